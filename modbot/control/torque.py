@@ -1,0 +1,108 @@
+"""Control stage: joint-velocity reference + measured state → arm joint torques [N·m].
+
+Two laws, both evaluated at every physics substep with Pinocchio as the controller's model:
+
+* `computed_torque` (the paper's eq. 1-2): τ = B(q)·kv⊙(q̇_ref − q̇) + τ_f(q̇) + C(q, q̇)q̇ + g(q).
+  That is one inverse-dynamics call, τ = RNEA(q, q̇, a) + τ_f with a = kv⊙(q̇_ref − q̇), so kv is
+  an acceleration gain [1/s] and each joint tracks its reference with time constant 1/kv.
+* `paper_code` (what the original code ran): τ = kv⊙(q̇_ref − q̇) + C(q, q̇)q̇ + g(q), kv in
+  [N·m·s/rad], no inertia and no friction term.
+
+Both clip to the URDF effort limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from modbot.robot.chain import Robot
+from modbot.robot.dynamics import PinocchioRobot
+from modbot.sim.indices import WorldIndex
+from modbot.spec.env import ControllerSpec
+
+# Gains chosen by the step-response tuning in docs/controller.md (tools/tune_controller.py).
+DEFAULT_KV_COMPUTED_TORQUE = 40.0  # [1/s]: time constant 25 ms, 90 % in 58 ms
+PAPER_KV = (8.0, 7.0, 6.0, 4.0, 2.0, 0.5, 0.1)  # [N·m·s/rad], the paper's eq. 3
+
+
+def _per_joint(value, n: int, name: str) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)) if np.ndim(value) == 0 \
+        else np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} needs {n} values, got {arr.size}")
+    return arr.copy()
+
+
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """A contiguous index array as a slice: slicing gives a view, fancy indexing a copy."""
+    indices = np.asarray(indices, dtype=int)
+    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
+        return slice(int(indices[0]), int(indices[0]) + indices.size)
+    return indices
+
+
+class TorqueController:
+    """Stateless torque law; `torque()` is called once per physics substep."""
+
+    def __init__(self, spec: ControllerSpec, robot: Robot, pin_robot: PinocchioRobot,
+                 index: WorldIndex):
+        self.spec = spec
+        self.law = spec.law
+        n = robot.n_arm
+        if spec.kv is not None:
+            kv = spec.kv
+        elif spec.law == "paper_code":
+            kv = PAPER_KV if n == len(PAPER_KV) else PAPER_KV[0]
+        else:
+            kv = DEFAULT_KV_COMPUTED_TORQUE
+        self.kv = _per_joint(kv, n, "controller.kv")
+        self.effort = robot.arm_effort.copy()  # [N·m]
+        f = spec.friction
+        self.viscous = _per_joint(robot.arm_damping if f.viscous == "match" else f.viscous, n,
+                                  "controller.friction.viscous")
+        self.coulomb = _per_joint(robot.arm_frictionloss if f.coulomb == "match" else f.coulomb,
+                                  n, "controller.friction.coulomb")
+        self.coulomb_velocity = f.coulomb_velocity
+        self.has_coulomb = bool(np.any(self.coulomb))
+        self.pin_model, self.pin_data = pin_robot.model, pin_robot.data
+        # Pinocchio dof k lives at MuJoCo qpos/qvel address pin_qpos[k]/pin_qvel[k].
+        order = np.argsort(pin_robot.v_index)  # canonical index of each Pinocchio dof
+        mj_qpos = np.concatenate([index.arm_qpos, index.gripper_qpos]).astype(int)
+        mj_qvel = np.concatenate([index.arm_qvel, index.gripper_qvel]).astype(int)
+        self.pin_qpos, self.pin_qvel = _as_slice(mj_qpos[order]), _as_slice(mj_qvel[order])
+        self.arm_pin = _as_slice(pin_robot.v_index[:n])  # Pinocchio dof of each arm joint
+        self.arm_qvel = _as_slice(index.arm_qvel)
+        self._acc = np.zeros(pin_robot.nv)
+        self._zero = np.zeros(pin_robot.nv)
+        self._tau = np.zeros(n)
+        self._low = -self.effort
+
+    def friction_torque(self, qd_arm: np.ndarray) -> np.ndarray:
+        """τ_f(q̇) [N·m]: the controller's friction model."""
+        tau = self.viscous * qd_arm
+        if self.has_coulomb:
+            tau = tau + self.coulomb * np.tanh(qd_arm / self.coulomb_velocity)
+        return tau
+
+    def torque(self, qpos: np.ndarray, qvel: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
+        """Arm torques [N·m] for MuJoCo's `qpos`/`qvel` and the arm velocity reference [rad/s].
+
+        This runs at every physics substep, so it avoids temporaries (np.clip alone would cost
+        as much as the inverse dynamics). The returned array is reused by the next call.
+        """
+        q, v = qpos[self.pin_qpos], qvel[self.pin_qvel]
+        qd = qvel[self.arm_qvel]
+        tau = self._tau
+        if self.law == "computed_torque":
+            self._acc[self.arm_pin] = self.kv * (qd_ref - qd)
+            tau[:] = pin.rnea(self.pin_model, self.pin_data, q, v, self._acc)[self.arm_pin]
+            tau += self.viscous * qd
+            if self.has_coulomb:
+                tau += self.coulomb * np.tanh(qd / self.coulomb_velocity)
+        else:
+            tau[:] = pin.rnea(self.pin_model, self.pin_data, q, v, self._zero)[self.arm_pin]
+            tau += self.kv * (qd_ref - qd)
+        np.minimum(tau, self.effort, out=tau)
+        np.maximum(tau, self._low, out=tau)
+        return tau

@@ -1,0 +1,196 @@
+"""Robot stage: a parsed URDF + robot spec → `Robot`, the one canonical joint order and its limits.
+
+Every later index (qpos, qvel, actuator, observation slice, cluster slice) is derived from the
+joint names fixed here: arm joints root → tip, then gripper joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from modbot.errors import UserError, did_you_mean
+from modbot.robot.sources import resolve_urdf
+from modbot.robot.urdf import MOVABLE_TYPES, Joint, UrdfRobot, load_urdf
+from modbot.spec.robot import RobotSpec
+
+
+@dataclass(frozen=True)
+class Robot:
+    spec: RobotSpec
+    urdf: UrdfRobot
+    arm_joints: tuple[str, ...]
+    gripper_joints: tuple[str, ...]
+    tip_link: str
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Canonical order: arm (root → tip), then gripper."""
+        return self.arm_joints + self.gripper_joints
+
+    @property
+    def n_arm(self) -> int:
+        return len(self.arm_joints)
+
+    @property
+    def has_gripper(self) -> bool:
+        return bool(self.gripper_joints)
+
+    def joint(self, name: str) -> Joint:
+        return self.urdf.joints[name]
+
+    def _per_arm_joint(self, attr: str) -> np.ndarray:
+        return np.array([getattr(self.joint(n), attr) for n in self.arm_joints], dtype=float)
+
+    @cached_property
+    def arm_lower(self) -> np.ndarray:  # [rad]
+        return self._per_arm_joint("lower")
+
+    @cached_property
+    def arm_upper(self) -> np.ndarray:  # [rad]
+        return self._per_arm_joint("upper")
+
+    @cached_property
+    def arm_effort(self) -> np.ndarray:  # [N·m]
+        return self._per_arm_joint("effort")
+
+    @cached_property
+    def arm_velocity_limit(self) -> np.ndarray:  # [rad/s]
+        return self._per_arm_joint("velocity")
+
+    def _per_joint_setting(self, value: float | list[float] | None, urdf_attr: str,
+                           key: str) -> np.ndarray:
+        if value is None:
+            return self._per_arm_joint(urdf_attr)
+        if isinstance(value, list):
+            if len(value) != self.n_arm:
+                raise UserError(f"robot '{self.name}': {key} has {len(value)} values, "
+                                f"the arm has {self.n_arm} joints {list(self.arm_joints)}.")
+            return np.array(value, dtype=float)
+        return np.full(self.n_arm, float(value))
+
+    @cached_property
+    def arm_damping(self) -> np.ndarray:
+        """Simulated viscous joint friction [N·m·s/rad]."""
+        return self._per_joint_setting(self.spec.joint_damping, "damping", "joint_damping")
+
+    @cached_property
+    def arm_frictionloss(self) -> np.ndarray:
+        """Simulated Coulomb joint friction [N·m]."""
+        return self._per_joint_setting(self.spec.joint_frictionloss, "friction",
+                                       "joint_frictionloss")
+
+    @cached_property
+    def q0(self) -> np.ndarray:
+        """Start pose of the arm [rad]."""
+        if self.spec.q0 is None:
+            return 0.5 * (self.arm_lower + self.arm_upper)
+        q0 = np.array(self.spec.q0, dtype=float)
+        if q0.shape != (self.n_arm,):
+            raise UserError(f"robot '{self.name}': q0 has {q0.size} values, the arm has "
+                            f"{self.n_arm} joints {list(self.arm_joints)}.")
+        outside = [n for n, q, lo, hi in zip(self.arm_joints, q0, self.arm_lower, self.arm_upper)
+                   if not lo <= q <= hi]
+        if outside:
+            raise UserError(f"robot '{self.name}': q0 is outside the joint limits of {outside}.")
+        return q0
+
+    def gripper_range(self) -> tuple[float, float]:
+        """(open, closed) target of the gripper joints [m]."""
+        first = self.joint(self.gripper_joints[0])
+        g = self.spec.gripper
+        open_pos = first.upper if g.open_position is None else g.open_position
+        closed = first.lower if g.closed_position is None else g.closed_position
+        return open_pos, closed
+
+
+def _movable(joint: Joint) -> bool:
+    return joint.type in MOVABLE_TYPES
+
+
+def _subtree_movable(urdf: UrdfRobot, joint_name: str) -> list[str]:
+    """Movable joints at or below `joint_name`."""
+    joint = urdf.joints[joint_name]
+    out = [joint_name] if _movable(joint) else []
+    for child in urdf.children[joint.child]:
+        out += _subtree_movable(urdf, child)
+    return out
+
+
+def _detect_chain(urdf: UrdfRobot) -> tuple[list[str], list[str], str]:
+    """Walk from the root while the movable tree does not branch; a branch of single prismatic
+    (or mimic) joints at the end is the gripper."""
+    arm: list[str] = []
+    link = urdf.root
+    last_arm_link = urdf.root
+    while True:
+        branches = [j for j in urdf.children[link] if _subtree_movable(urdf, j)]
+        if not branches:
+            return arm, [], last_arm_link
+        if len(branches) == 1:
+            joint = urdf.joints[branches[0]]
+            if _movable(joint):
+                arm.append(joint.name)
+                last_arm_link = joint.child
+            link = joint.child
+            continue
+        # Several movable sub-trees below `link`: a gripper if each is a single finger joint.
+        fingers = [_subtree_movable(urdf, j) for j in branches]
+        if all(len(f) == 1 for f in fingers):
+            return arm, [f[0] for f in fingers], link
+        raise UserError(
+            f"{urdf.path}: no serial chain: link '{link}' branches into several moving sub-trees "
+            f"({', '.join(branches)}). Name the chain with 'arm_joints' in the robot spec.")
+
+
+def build_robot(spec: RobotSpec) -> Robot:
+    """Load the URDF of `spec`, find the arm chain and the gripper, and check everything."""
+    urdf = load_urdf(resolve_urdf(spec.urdf))
+    unsupported = [j.name for j in urdf.joints.values() if j.type in ("continuous", "floating",
+                                                                      "planar")]
+    if unsupported:
+        raise UserError(f"{urdf.path}: joints {unsupported} are continuous/floating/planar; modbot "
+                        "supports serial chains of revolute and prismatic joints.")
+    movable = [j.name for j in urdf.joints.values() if _movable(j)]
+    if not movable:
+        raise UserError(f"{urdf.path}: no revolute or prismatic joint: nothing to control.")
+    for key, names in (("arm_joints", spec.arm_joints), ("gripper_joints", spec.gripper_joints)):
+        for name in names or ():
+            if name not in movable:
+                raise UserError(f"robot '{spec.name}': {key} names '{name}', which is not a "
+                                f"movable joint of {urdf.path.name}. {did_you_mean(name, movable)}")
+
+    if spec.arm_joints is None and spec.gripper_joints is None:
+        arm, gripper, tip = _detect_chain(urdf)
+    else:
+        gripper = list(spec.gripper_joints or [])
+        arm = list(spec.arm_joints) if spec.arm_joints else [n for n in movable if n not in gripper]
+        tip = urdf.joints[arm[-1]].child
+        # The arm must be one path from the root: each joint's parent link descends from the last.
+        path = [j.name for j in urdf.joint_path(tip) if _movable(j)]
+        if path != arm:
+            raise UserError(f"robot '{spec.name}': arm_joints {arm} are not one serial chain "
+                            f"from the root; the chain to '{tip}' is {path}.")
+        if gripper:
+            tip = urdf.joints[gripper[0]].parent
+    if not arm:
+        raise UserError(f"{urdf.path}: no serial arm chain found below the root link.")
+    if spec.tip_link is not None:
+        if spec.tip_link not in urdf.links:
+            raise UserError(f"robot '{spec.name}': tip_link '{spec.tip_link}' is not a link. "
+                            f"{did_you_mean(spec.tip_link, list(urdf.links))}")
+        tip = spec.tip_link
+    for name in arm + gripper:
+        joint = urdf.joints[name]
+        if joint.effort <= 0:
+            raise UserError(f"{urdf.path}: joint '{name}' has effort limit {joint.effort}; "
+                            "a torque-controlled joint needs a positive <limit effort>.")
+    robot = Robot(spec, urdf, tuple(arm), tuple(gripper), tip)
+    robot.q0  # validate the start pose early
+    return robot

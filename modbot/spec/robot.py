@@ -1,0 +1,44 @@
+"""Config stage: the robot spec (which URDF, which joints, start pose, actuation, scene placement)."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
+
+
+class GripperSpec(StrictModel):
+    """Mirrored parallel gripper: one command drives every gripper joint to the same target."""
+
+    open_position: float | None = None  # [m] or [rad]; None → the joint's upper limit
+    closed_position: float | None = None  # [m] or [rad]; None → the joint's lower limit
+    start_position: float | None = None  # [m]; None → half open (as the original code)
+    kp: float = Field(400.0, gt=0)  # position-actuator stiffness [N/m]
+    kv: float = Field(10.0, ge=0)  # position-actuator damping [N·s/m]
+    force_limit: float = Field(40.0, gt=0)  # per finger [N]; the Panda hand gives 70 N continuous
+
+
+class RobotSpec(StrictModel):
+    """A serial-chain manipulator built from a URDF. Every key has a sensible default."""
+
+    name: str = "panda"
+    # `example-robot-data:<path inside its robots/ folder>` or a file path.
+    urdf: str = "example-robot-data:panda_description/urdf/panda.urdf"
+    # Overrides of the automatic chain detection (root → tip order for the arm).
+    arm_joints: list[str] | None = None
+    gripper_joints: list[str] | None = None
+    tip_link: str | None = None  # the "hand" frame; None → where the gripper branches off
+    # Grip point in the tip-link frame [m]; None → midpoint of the fingertip pads.
+    grip_point: list[float] | None = Field(None, min_length=3, max_length=3)
+    q0: list[float] | None = None  # start pose of the arm [rad]; None → mid-range
+    base_position: list[float] = Field([-0.56, 0.0, 0.912], min_length=3, max_length=3)  # [m]
+    # Simulated joint friction. None → the URDF <dynamics> values.
+    joint_damping: float | list[float] | None = 0.1  # viscous [N·m·s/rad]
+    joint_frictionloss: float | list[float] | None = 0.0  # Coulomb [N·m]
+    armature: float = Field(0.0, ge=0)  # rotor inertia [kg·m²], same in MuJoCo and Pinocchio
+    gripper: GripperSpec = GripperSpec()
+
+
+def load_robot_spec(name_or_path: str) -> RobotSpec:
+    path = resolve_scenario(name_or_path, "robots")
+    return validate(RobotSpec, read_yaml(path), str(path))
