@@ -1,2 +1,176 @@
-def main():
-    pass
+"""CLI: `modbot <command>`. Each subcommand parses its flags, calls library code, and prints.
+
+User errors (`modbot.errors.UserError`) print one paragraph to stderr and exit with code 2,
+without a traceback. `--json` prints exactly one JSON object on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Callable
+
+from modbot.errors import UserError
+
+
+def _emit(result: dict[str, Any], as_json: bool, text: Callable[[dict[str, Any]], str]) -> None:
+    if as_json:
+        json.dump(result, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(text(result))
+
+
+# ----------------------------------------------------------------------------- robot show
+def _robot_show(args: argparse.Namespace) -> None:
+    from modbot.robot.report import robot_report
+    from modbot.spec.robot import RobotSpec, load_robot_spec
+
+    if args.urdf:
+        from pathlib import Path
+
+        spec = RobotSpec(name=Path(args.urdf).stem, urdf=args.urdf, q0=None)
+    else:
+        spec = load_robot_spec(args.robot)
+    _emit(robot_report(spec, states=args.states), args.json, _robot_text)
+
+
+def _robot_text(r: dict[str, Any]) -> str:
+    lines = [f"robot '{r['name']}' from {r['urdf']}", "",
+             f"  {'joint':<24} {'type':<10} {'lower':>8} {'upper':>8} {'vel':>7} {'effort':>7}"]
+    for j in r["joints"]:
+        lines.append(f"  {j['name']:<24} {j['type']:<10} {j['lower']:>8.3f} {j['upper']:>8.3f} "
+                     f"{j['velocity']:>7.2f} {j['effort']:>7.1f}")
+    c = r["dynamics_check"]
+    lines += ["", f"  arm joints:     {', '.join(r['arm_joints'])}",
+              f"  gripper joints: {', '.join(r['gripper_joints']) or '(none)'}",
+              f"  hand (tip) link: {r['tip_link']}",
+              f"  Pinocchio vs MuJoCo over {c['states']} random states: "
+              f"max |ΔM| = {c['max_mass_matrix_error']:.2e}, "
+              f"max |Δ(Cq̇+g)| = {c['max_bias_error']:.2e}"]
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- env show
+def _env_show(args: argparse.Namespace) -> None:
+    from modbot.envs import make_env
+
+    env = make_env(args.config)
+    result = {
+        "preset": env.spec_config.preset,
+        "task": env.spec_config.task,
+        "robot": env.robot.name,
+        "observation": [{"name": s.name, "start": s.start, "stop": s.stop, "unit": s.unit}
+                        for s in env.observation_slices],
+        "observation_dim": int(env.observation_space.shape[0]),
+        "action": [{"name": s.name, "start": s.start, "stop": s.stop}
+                   for s in env.action_slices],
+        "action_dim": int(env.action_space.shape[0]),
+        "control_dt": env.control_dt,
+        "episode_steps": env.episode_steps,
+        "controller": env.spec_config.controller.law,
+    }
+    _emit(result, args.json, _env_text)
+
+
+def _env_text(r: dict[str, Any]) -> str:
+    lines = [f"preset '{r['preset']}': task {r['task']}, robot {r['robot']}, controller "
+             f"{r['controller']}, {r['episode_steps']} steps of {r['control_dt'] * 1e3:.1f} ms",
+             "", f"observation ({r['observation_dim']}):"]
+    lines += [f"  [{s['start']:>2}:{s['stop']:<2}] {s['name']:<18} {s['unit']}"
+              for s in r["observation"]]
+    lines += ["", f"action ({r['action_dim']}):"]
+    lines += [f"  [{s['start']:>2}] {s['name']}" for s in r["action"]]
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- simulate
+def _simulate(args: argparse.Namespace) -> None:
+    from modbot.envs import make_env
+    from modbot.eval.rollout import simulate
+
+    env = make_env(args.config)
+    result = simulate(env, args.policy, args.episodes, args.seed, progress=not args.json)
+    _emit(result, args.json, _simulate_text)
+
+
+def _simulate_text(r: dict[str, Any]) -> str:
+    lines = [f"policy '{r['policy']}' on preset '{r['preset']}': {len(r['episodes'])} episodes",
+             f"  {'seed':>6} {'return':>9} {'success':>8} {'steps':>6}"]
+    for e in r["episodes"]:
+        lines.append(f"  {e['seed']:>6} {e['return']:>9.1f} {str(e['success']):>8} {e['steps']:>6}")
+    lines.append(f"success rate {r['success_rate']:.0%}, mean return {r['mean_return']:.1f} "
+                 f"± {r['std_return']:.1f}")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- bench env
+def _bench_env(args: argparse.Namespace) -> None:
+    from modbot.bench.env_bench import bench_env, format_bench
+
+    _emit(bench_env(args.config, rounds=args.rounds), args.json, format_bench)
+
+
+# ----------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="modbot", description="Fault-tolerance experiments on modular robots.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    robot = sub.add_parser("robot", help="inspect a robot").add_subparsers(
+        dest="action", required=True, metavar="ACTION")
+    show = robot.add_parser("show", help="joints, chain, gripper, Pinocchio vs MuJoCo check")
+    show.add_argument("--urdf", help="a URDF file (default: the robot spec --robot)")
+    show.add_argument("--robot", default="panda",
+                      help="robot spec name in scenarios/robots/ or a YAML path (default: panda)")
+    show.add_argument("--states", type=int, default=100, help="random states for the check")
+    show.add_argument("--json", action="store_true", help="print one JSON object")
+    show.set_defaults(func=_robot_show)
+
+    env = sub.add_parser("env", help="inspect an environment").add_subparsers(
+        dest="action", required=True, metavar="ACTION")
+    show = env.add_parser("show", help="observation and action layouts")
+    show.add_argument("--config", default="default",
+                      help="task preset name in scenarios/tasks/ or a YAML path (default: default)")
+    show.add_argument("--json", action="store_true", help="print one JSON object")
+    show.set_defaults(func=_env_show)
+
+    sim = sub.add_parser("simulate", help="run a non-learning policy for a few episodes")
+    sim.add_argument("--config", default="default", help="task preset or YAML path")
+    sim.add_argument("--policy", required=True, choices=("scripted", "random", "zero"))
+    sim.add_argument("--episodes", type=int, default=10)
+    sim.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
+    sim.add_argument("--json", action="store_true", help="print one JSON object")
+    sim.set_defaults(func=_simulate)
+
+    bench = sub.add_parser("bench", help="benchmarks").add_subparsers(
+        dest="action", required=True, metavar="ACTION")
+    benv = bench.add_parser("env", help="env step vs raw mj_step, reset time")
+    benv.add_argument("--config", default="default", help="task preset or YAML path")
+    benv.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
+    benv.add_argument("--json", action="store_true", help="print one JSON object")
+    benv.set_defaults(func=_bench_env)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except UserError as exc:
+        print(f"modbot: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("modbot: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+def run() -> None:
+    """Console-script entry point."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()

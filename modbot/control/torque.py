@@ -72,11 +72,8 @@ class TorqueController:
         mj_qvel = np.concatenate([index.arm_qvel, index.gripper_qvel]).astype(int)
         self.pin_qpos, self.pin_qvel = _as_slice(mj_qpos[order]), _as_slice(mj_qvel[order])
         self.arm_pin = _as_slice(pin_robot.v_index[:n])  # Pinocchio dof of each arm joint
-        self.arm_qvel = _as_slice(index.arm_qvel)
         self._acc = np.zeros(pin_robot.nv)
         self._zero = np.zeros(pin_robot.nv)
-        self._tau = np.zeros(n)
-        self._low = -self.effort
 
     def friction_torque(self, qd_arm: np.ndarray) -> np.ndarray:
         """τ_f(q̇) [N·m]: the controller's friction model."""
@@ -88,21 +85,53 @@ class TorqueController:
     def torque(self, qpos: np.ndarray, qvel: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
         """Arm torques [N·m] for MuJoCo's `qpos`/`qvel` and the arm velocity reference [rad/s].
 
-        This runs at every physics substep, so it avoids temporaries (np.clip alone would cost
-        as much as the inverse dynamics). The returned array is reused by the next call.
+        Not clipped: the MuJoCo motors clamp `ctrl` to ±effort (their ctrlrange), so the applied
+        torque respects the URDF effort limits; `clipped_torque` clips for other callers.
         """
-        q, v = qpos[self.pin_qpos], qvel[self.pin_qvel]
-        qd = qvel[self.arm_qvel]
-        tau = self._tau
+        v = np.ascontiguousarray(qvel[self.pin_qvel])
+        q = np.ascontiguousarray(qpos[self.pin_qpos])
+        qd = v[self.arm_pin]
         if self.law == "computed_torque":
-            self._acc[self.arm_pin] = self.kv * (qd_ref - qd)
-            tau[:] = pin.rnea(self.pin_model, self.pin_data, q, v, self._acc)[self.arm_pin]
-            tau += self.viscous * qd
+            acc = np.zeros(self.pin_model.nv)
+            acc[self.arm_pin] = self.kv * (qd_ref - qd)
+            tau = pin.rnea(self.pin_model, self.pin_data, q, v, acc)[self.arm_pin]
+            return tau + self.friction_torque(qd)
+        return pin.rnea(self.pin_model, self.pin_data, q, v, self._zero)[self.arm_pin] \
+            + self.kv * (qd_ref - qd)
+
+    def bind(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Keep views of MuJoCo's state so `substep_torque` needs no indexing (the hot path)."""
+        self._qpos, self._qvel = qpos, qvel
+        self._views = isinstance(self.pin_qpos, slice) and isinstance(self.pin_qvel, slice) \
+            and isinstance(self.arm_pin, slice)
+        if self._views:
+            self._q, self._v = qpos[self.pin_qpos], qvel[self.pin_qvel]
+            self._qd = self._v[self.arm_pin]
+            self._acc_arm = self._acc[self.arm_pin]
+            self._tmp = np.zeros(len(self.kv))
+
+    def substep_torque(self, kv_ref: np.ndarray) -> np.ndarray:
+        """`torque` for the bound state, given kv⊙q̇_ref (precomputed once per control step).
+
+        Called at every physics substep: no temporaries beyond the RNEA result, no indexing.
+        """
+        if not self._views:
+            return self.torque(self._qpos, self._qvel, kv_ref / self.kv)
+        qd, tmp = self._qd, self._tmp
+        np.multiply(self.kv, qd, out=tmp)
+        if self.law == "computed_torque":
+            np.subtract(kv_ref, tmp, out=self._acc_arm)
+            tau = pin.rnea(self.pin_model, self.pin_data, self._q, self._v, self._acc)[self.arm_pin]
+            np.multiply(self.viscous, qd, out=tmp)
+            tau += tmp
             if self.has_coulomb:
                 tau += self.coulomb * np.tanh(qd / self.coulomb_velocity)
-        else:
-            tau[:] = pin.rnea(self.pin_model, self.pin_data, q, v, self._zero)[self.arm_pin]
-            tau += self.kv * (qd_ref - qd)
-        np.minimum(tau, self.effort, out=tau)
-        np.maximum(tau, self._low, out=tau)
+            return tau
+        tau = pin.rnea(self.pin_model, self.pin_data, self._q, self._v, self._zero)[self.arm_pin]
+        tau += kv_ref
+        tau -= tmp
         return tau
+
+    def clipped_torque(self, qpos: np.ndarray, qvel: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
+        """`torque` clipped to the URDF effort limits [N·m]."""
+        return np.clip(self.torque(qpos, qvel, qd_ref), -self.effort, self.effort)

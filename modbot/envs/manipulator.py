@@ -22,8 +22,8 @@ from modbot.sim.indices import WorldIndex
 from modbot.sim.world import build_world
 from modbot.spec.env import EnvSpec
 
-_BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                       mujoco.mjtWarning.mjWARN_BADQACC)
+_BAD_STATE_WARNINGS = np.array([mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                mujoco.mjtWarning.mjWARN_BADQACC], dtype=int)
 
 
 @dataclass
@@ -70,6 +70,7 @@ class ManipulatorEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         self.controller = TorqueController(spec.controller, self.robot, self.assembly.pin_robot,
                                            self.index)
+        self.controller.bind(self.data.qpos, self.data.qvel)
         self.render_mode = render_mode
         self._renderer = None
         n = self.robot.n_arm
@@ -90,10 +91,14 @@ class ManipulatorEnv(gym.Env):
         self._slices = {s.name: s.as_slice() for s in self.observation_slices}
         self._prev_ref = np.zeros(n)  # last arm velocity reference [rad/s]
         self.last_ref = np.zeros(n)  # reference at the last substep [rad/s]
-        self.last_torque = np.zeros(n)  # commanded arm torque at the last substep [N·m]
+        arm_act = self.index.arm_actuator
+        self._arm_actuator = (slice(int(arm_act[0]), int(arm_act[0]) + n)
+                              if np.array_equal(arm_act, np.arange(arm_act[0], arm_act[0] + n))
+                              else arm_act)
         if self.robot.has_gripper:
             self.gripper_open, self.gripper_closed = self.robot.gripper_range()
         self._twist = np.zeros(6)
+        self._pairs: set[tuple[int, int]] | None = None
         self._step_count = 0
         self.nominal_cube_pos = self._nominal_cube_position()
         self.cube_start = self.nominal_cube_pos.copy()
@@ -121,13 +126,16 @@ class ManipulatorEnv(gym.Env):
     def control_dt(self) -> float:
         return self.spec_config.control_dt
 
+    def contact_pairs(self) -> set[tuple[int, int]]:
+        """Geom pairs (low id, high id) in contact now; computed once per step."""
+        if self._pairs is None:
+            geoms = self.data.contact.geom[: self.data.ncon].tolist()
+            self._pairs = {(a, b) if a < b else (b, a) for a, b in geoms}
+        return self._pairs
+
     def contact_between(self, geom_a: int, geom_b: int) -> bool:
-        n = self.data.ncon
-        if n == 0:
-            return False
-        pairs = self.data.contact.geom[:n]
-        return bool(np.any(((pairs[:, 0] == geom_a) & (pairs[:, 1] == geom_b))
-                           | ((pairs[:, 0] == geom_b) & (pairs[:, 1] == geom_a))))
+        pair = (geom_a, geom_b) if geom_a < geom_b else (geom_b, geom_a)
+        return pair in self.contact_pairs()
 
     def is_grasped(self) -> bool:
         """Both fingertip pads touch the cube."""
@@ -154,8 +162,7 @@ class ManipulatorEnv(gym.Env):
         d.qpos[idx.cube_qpos] = np.concatenate([cube, [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]])
         self.cube_start = cube
         self._prev_ref[:] = 0.0
-        self.last_ref[:] = 0.0
-        self.last_torque[:] = 0.0
+        self.last_ref = np.zeros(self.n_arm)
         self._step_count = 0
         self._reset_task(rng)
         mujoco.mj_forward(m, d)
@@ -172,8 +179,9 @@ class ManipulatorEnv(gym.Env):
         self._simulate(a)
         self._step_count += 1
         truncated = self._step_count >= self.episode_steps
-        if self._bad_state_warnings() != warnings_before or not (
-                np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+        d = self.data
+        if self._bad_state_warnings() != warnings_before or not np.isfinite(
+                d.qpos @ d.qpos + d.qvel @ d.qvel):
             # MuJoCo reset its state or produced NaN: end the episode, keep the last good obs.
             info = self._reset_info() | {"diverged": True, "reward_terms": dict.fromkeys(
                 self.reward_term_names, 0.0)}
@@ -191,21 +199,30 @@ class ManipulatorEnv(gym.Env):
             g = 0.5 * (a[n] + 1.0)  # 0 = open, 1 = closed
             d.ctrl[idx.gripper_actuator] = self.gripper_open + g * (self.gripper_closed
                                                                     - self.gripper_open)
-        prev, delta = self._prev_ref, cmd - self._prev_ref
-        arm_act, torque = idx.arm_actuator, self.controller.torque
-        qpos, qvel = d.qpos, d.qvel
-        for frac in self._ramp:
-            ref = prev + frac * delta
-            d.ctrl[arm_act] = torque(qpos, qvel, ref)
-            mujoco.mj_step(m, d)
-        self.last_ref = ref
-        self.last_torque = d.ctrl[arm_act].copy()
+        refs = self._prev_ref + self._ramp[:, None] * (cmd - self._prev_ref)  # (substeps, n)
+        kv_refs = refs * self.controller.kv
+        arm_act, torque = self._arm_actuator, self.controller.substep_torque
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        ctrl = d.ctrl
+        # mj_step2 then mj_step1 (dm_control's order) does the work of one mj_step but leaves
+        # positions, velocities and contacts consistent with the new qpos for the observation.
+        for kv_ref in kv_refs:
+            ctrl[arm_act] = torque(kv_ref)
+            step2(m, d)
+            step1(m, d)
+        self.last_ref = refs[-1]
         self._prev_ref = cmd
 
+    @property
+    def applied_torque(self) -> np.ndarray:
+        """Arm motor torques MuJoCo applied at the last substep, after its clamps [N·m]."""
+        return self.data.actuator_force[self.index.arm_actuator]
+
     def _bad_state_warnings(self) -> int:
-        return sum(int(self.data.warning[w].number) for w in _BAD_STATE_WARNINGS)
+        return int(self.data.warning.number[_BAD_STATE_WARNINGS].sum())
 
     def _observe(self) -> np.ndarray:
+        self._pairs = None  # new physics state: contacts change
         d, idx, s, o = self.data, self.index, self._slices, self._obs
         q = d.qpos[idx.arm_qpos]
         o[s["joint_sin"]] = np.sin(q)
@@ -215,8 +232,9 @@ class ManipulatorEnv(gym.Env):
             o[s["finger_pos"]] = d.qpos[idx.gripper_qpos]
         o[s["hand_pos"]] = d.xpos[idx.tip_body]
         o[s["hand_quat"]] = _xyzw(d.xquat[idx.tip_body])
-        # mj_objectVelocity gives (angular, linear) at the body origin, world-aligned.
-        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, idx.tip_body,
+        # mj_objectVelocity gives (angular, linear) at the body frame origin (XBODY; BODY would
+        # be the centre of mass), world-aligned.
+        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, idx.tip_body,
                                  self._twist, 0)
         o[s["hand_linvel"]] = self._twist[3:]
         o[s["hand_angvel"]] = self._twist[:3]

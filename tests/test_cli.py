@@ -1,0 +1,131 @@
+"""CLI contracts (stable: later tools rely on them) and user errors, through real processes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+MODBOT = [sys.executable, "-m", "modbot.cli.main"]
+
+
+def run(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    proc = subprocess.run([*MODBOT, *args], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def run_json(*args: str) -> dict:
+    proc = run(*args, "--json")
+    return json.loads(proc.stdout)  # exactly one JSON object on stdout
+
+
+def test_console_script_is_installed():
+    exe = shutil.which("modbot", path=os.path.dirname(sys.executable))
+    assert exe is not None
+    proc = subprocess.run([exe, "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "simulate" in proc.stdout
+
+
+def test_robot_show_contract():
+    r = run_json("robot", "show")
+    assert r["name"] == "panda"
+    assert {"name", "type", "lower", "upper", "velocity", "effort"} <= set(r["joints"][0])
+    assert r["arm_joints"] == [f"panda_joint{i}" for i in range(1, 8)]
+    assert r["gripper_joints"] == ["panda_finger_joint1", "panda_finger_joint2"]
+    check = r["dynamics_check"]
+    assert check["states"] >= 100
+    assert check["max_mass_matrix_error"] <= 1e-8 and check["max_bias_error"] <= 1e-8
+
+
+def test_robot_show_with_a_user_urdf(data_dir):
+    r = run_json("robot", "show", "--urdf", str(data_dir / "two_link.urdf"))
+    assert r["arm_joints"] == ["shoulder", "elbow"] and r["gripper_joints"] == []
+
+
+def test_env_show_contract():
+    r = run_json("env", "show", "--config", "paper")
+    assert r["preset"] == "paper" and r["observation_dim"] == 46 and r["action_dim"] == 8
+    assert r["observation"][0] == {"name": "joint_sin", "start": 0, "stop": 7, "unit": "1"}
+    assert r["observation"][-1]["stop"] == 46
+    assert [a["name"] for a in r["action"]][-1] == "gripper"
+
+
+def test_simulate_contract():
+    r = run_json("simulate", "--policy", "scripted", "--episodes", "2", "--seed", "5")
+    assert [e["seed"] for e in r["episodes"]] == [5, 6]
+    assert {"seed", "return", "success", "steps"} <= set(r["episodes"][0])
+    assert r["success_rate"] == pytest.approx(sum(e["success"] for e in r["episodes"]) / 2)
+    assert r["episodes"][0]["steps"] == 600
+
+
+def test_bench_env_contract():
+    r = run_json("bench", "env", "--rounds", "1")
+    names = [c["name"] for c in r["cases"]]
+    assert len(names) == 2 and {c["substeps"] for c in r["cases"]} == {2, 25}
+    for case in r["cases"]:
+        assert {"name", "substeps", "env_steps_per_s", "physics_steps_per_s", "ratio"} <= set(case)
+        assert case["ratio"] > 1.0  # the env does strictly more work than raw physics
+    assert r["reset_ms"] > 0
+
+
+def _assert_user_error(proc, *fragments):
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    for fragment in fragments:
+        assert fragment in proc.stderr, proc.stderr
+
+
+def test_missing_urdf(tmp_path):
+    missing = tmp_path / "none.urdf"
+    _assert_user_error(run("robot", "show", "--urdf", str(missing), check=False), str(missing))
+
+
+def test_malformed_urdf(tmp_path):
+    path = tmp_path / "bad.urdf"
+    path.write_text("<robot name='x'><link name='a'>")
+    _assert_user_error(run("robot", "show", "--urdf", str(path), check=False), str(path),
+                       "not a valid XML")
+
+
+def test_urdf_without_serial_chain(data_dir):
+    path = str(data_dir / "branching.urdf")
+    _assert_user_error(run("robot", "show", "--urdf", path, check=False), path,
+                       "no serial chain", "arm_joints")
+
+
+def test_mistyped_yaml_key(tmp_path):
+    path = tmp_path / "preset.yaml"
+    path.write_text("task: grasp_lift\ntiming:\n  substep: 4\n")
+    _assert_user_error(run("env", "show", "--config", str(path), check=False), str(path),
+                       "timing.substep", "Did you mean 'substeps'")
+
+
+def test_bad_yaml_value(tmp_path):
+    path = tmp_path / "preset.yaml"
+    path.write_text("controller:\n  law: pid\n")
+    _assert_user_error(run("env", "show", "--config", str(path), check=False), str(path),
+                       "controller.law", "computed_torque", "paper_code")
+
+
+def test_unknown_preset_name():
+    _assert_user_error(run("env", "show", "--config", "papr", check=False),
+                       "Did you mean 'paper'")
+
+
+def test_invalid_yaml_syntax(tmp_path):
+    path = tmp_path / "preset.yaml"
+    path.write_text("timing: [1, 2\n")
+    _assert_user_error(run("env", "show", "--config", str(path), check=False), str(path),
+                       "not valid YAML")
+
+
+def test_bad_flag_exits_non_zero_without_traceback():
+    proc = run("simulate", "--policy", "genius", check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and "scripted" in proc.stderr
