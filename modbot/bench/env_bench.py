@@ -1,8 +1,9 @@
 """Benchmark: the env step (controller at every substep, observation, reward) against raw
 `mj_step` of the same substeps, measured side by side in one run, and the reset time.
 
-The action sequence is the scripted expert's (so contacts, grasp and lift are all exercised);
-the raw loop runs the same substeps from the same recorded states, with the env's torques.
+The action sequence is the scripted expert's (so contacts, grasp and lift are all exercised).
+Each control step of that episode is replayed twice from the same recorded state: once through
+`env.step`, once as `substeps` plain `mj_step` calls holding the controls the env started from.
 """
 
 from __future__ import annotations
@@ -22,42 +23,47 @@ CASES = (("paper timing: 2 ms x 2 substeps (250 Hz)", 2, 0.002),
 
 
 def _record_episode(env, seed: int) -> tuple[np.ndarray, list[tuple[np.ndarray, ...]]]:
-    """Expert actions, and per control step the state it started from and the last controls."""
+    """Expert actions, and the full state each control step started from."""
     expert = ScriptedExpert(env)
     obs, _ = env.reset(seed=seed)
     actions, states = [], []
     d = env.data
     for _ in range(env.episode_steps):
         a = expert.act(obs)
-        start = (d.qpos.copy(), d.qvel.copy(), d.act.copy())
+        states.append((d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(),
+                       d.qacc_warmstart.copy(), env._prev_ref.copy()))
         obs, *_ = env.step(a)
         actions.append(a)
-        states.append(start + (d.ctrl.copy(),))
     return np.array(actions), states
 
 
-def _time_env(env, actions: np.ndarray, seed: int) -> float:
-    env.reset(seed=seed)
-    step = env.step
-    start = time.perf_counter()
-    for a in actions:
-        step(a)
-    return time.perf_counter() - start
+def _restore(env, state) -> None:
+    d = env.data
+    qpos, qvel, act, ctrl, warmstart, prev_ref = state
+    d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:], d.qacc_warmstart[:] = qpos, qvel, act, ctrl, warmstart
+    env._prev_ref = prev_ref.copy()
+    mujoco.mj_forward(env.model, d)
 
 
-def _time_raw(env, states, seed: int, substeps: int) -> float:
-    """Raw physics over the same states: each control step restarts from the env's recorded
-    state (so contacts match the env's trajectory), then `substeps` plain `mj_step` calls."""
-    env.reset(seed=seed)
+def _paired_round(env, actions, states, substeps: int) -> tuple[float, float]:
+    """Per control step, from the same restored state: one env step, then the raw substeps.
+
+    Pairing at millisecond granularity makes the ratio robust to a shared machine's noise.
+    """
     m, d = env.model, env.data
-    total = 0.0
-    for qpos, qvel, act, ctrl in states:
-        d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:] = qpos, qvel, act, ctrl
-        start = time.perf_counter()
+    step, mj_step, clock = env.step, mujoco.mj_step, time.perf_counter
+    t_env = t_raw = 0.0
+    for a, state in zip(actions, states):
+        _restore(env, state)
+        start = clock()
+        step(a)
+        t_env += clock() - start
+        _restore(env, state)
+        start = clock()
         for _ in range(substeps):
-            mujoco.mj_step(m, d)
-        total += time.perf_counter() - start
-    return total
+            mj_step(m, d)
+        t_raw += clock() - start
+    return t_env, t_raw
 
 
 def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | None = None,
@@ -70,12 +76,10 @@ def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | Non
         spec = load_env_spec(config, {"timing": {"physics_dt": dt, "substeps": substeps,
                                                  "episode_steps": steps}})
         env = make_env(spec)
-        actions, ctrls = _record_episode(env, seed)
-        env_times, raw_times = [], []
-        for _ in range(rounds):  # interleaved, so machine noise hits both alike
-            env_times.append(_time_env(env, actions, seed))
-            raw_times.append(_time_raw(env, ctrls, seed, substeps))
-        t_env, t_raw = float(np.median(env_times)), float(np.median(raw_times))
+        actions, states = _record_episode(env, seed)
+        timings = [_paired_round(env, actions, states, substeps) for _ in range(rounds)]
+        t_env = float(np.median([t for t, _ in timings]))
+        t_raw = float(np.median([t for _, t in timings]))
         n = len(actions)
         cases.append({"name": name, "substeps": substeps, "control_hz": 1.0 / (dt * substeps),
                       "env_steps_per_s": n / t_env, "physics_steps_per_s": n * substeps / t_raw,
@@ -91,7 +95,7 @@ def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | Non
 
 def format_bench(result: dict[str, Any]) -> str:
     lines = [f"modbot env benchmark (preset '{result['config']}', median of {result['rounds']} "
-             "interleaved rounds)"]
+             "rounds, env and raw paired per control step)"]
     for c in result["cases"]:
         lines.append(f"  {c['name']}: {c['env_steps_per_s']:.0f} env steps/s, "
                      f"{c['physics_steps_per_s']:.0f} raw mj_step/s, "
