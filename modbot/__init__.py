@@ -6,4 +6,12 @@ __version__ = "0.1.0"
 
 register_envs()
 
-__all__ = ["__version__", "make_env", "register_envs"]
+
+def make_parallel_env(experiment: str):
+    """A PettingZoo ParallelEnv of an experiment (one agent per cluster)."""
+    from modbot.agents.parallel_env import make_parallel_env as make
+
+    return make(experiment)
+
+
+__all__ = ["__version__", "make_env", "make_parallel_env", "register_envs"]

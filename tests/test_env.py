@@ -227,7 +227,8 @@ def test_reach_task_on_an_arm_without_gripper():
     d = np.linalg.norm(obs[s["grip_minus_target"]])
     assert info["distance"] == pytest.approx(d)
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
-    assert info["reward_terms"]["reach_dist"] == pytest.approx(0.6 * (1 - math.tanh(10 * d)))
+    # The reach preset: weight 5, sharpness 3 [1/m] (scenarios/tasks/reach_ur5.yaml).
+    assert info["reward_terms"]["reach_dist"] == pytest.approx(5.0 * (1 - math.tanh(3 * d)))
 
 
 def test_grasp_task_needs_a_gripper(tmp_path):

@@ -151,6 +151,10 @@ def build_parser() -> argparse.ArgumentParser:
     benv.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
     benv.add_argument("--json", action="store_true", help="print one JSON object")
     benv.set_defaults(func=_bench_env)
+
+    from modbot.cli.train_cmds import add_train_commands
+
+    add_train_commands(sub, _emit)
     return parser
 
 

@@ -1,0 +1,81 @@
+"""Agents stage: a PettingZoo `ParallelEnv` view of any experiment, so that other multi-agent
+libraries can drive modbot's env: one PettingZoo agent per partition agent, each with its own
+observation view and action cluster; rewards are shared, or weighted by the agent's own terms.
+
+    env = modbot.make_parallel_env("scenarios/experiments/paper/two-sac.yaml")
+"""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+from pettingzoo import ParallelEnv
+
+from modbot.agents.partition import build_partition, load_partition_spec
+from modbot.agents.views import build_views
+from modbot.envs import make_env
+from modbot.spec.experiment import load_experiment_spec
+
+
+class ModbotParallelEnv(ParallelEnv):
+    metadata = {"name": "modbot_parallel_v0", "render_modes": []}
+
+    def __init__(self, experiment: str):
+        from modbot.train.system import load_env_for
+
+        spec, _ = load_experiment_spec(experiment)
+        self.env = make_env(load_env_for(spec))
+        partition_spec, source = load_partition_spec(spec.partition)
+        action_names = tuple(s.name for s in self.env.action_slices)
+        self.partition = build_partition(partition_spec, action_names, source)
+        self.views = build_views(partition_spec, self.partition, self.env.observation_slices,
+                                 self.env.robot.arm_joints)
+        self.reward_weights = {a: dict(partition_spec.agents[a].reward_terms)
+                               for a in self.partition.agents}
+        self.possible_agents = list(self.partition.agents)
+        self.agents: list[str] = []
+        self._previous = np.zeros(len(action_names))
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> gym.spaces.Box:
+        return gym.spaces.Box(-np.inf, np.inf, (self.views[agent].size,), np.float64)
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> gym.spaces.Box:
+        return gym.spaces.Box(-1.0, 1.0, (self.partition.size(agent),), np.float32)
+
+    def _observations(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        return {a: self.views[a](obs, self._previous) for a in self.agents}
+
+    def reset(self, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed)
+        self.agents = list(self.possible_agents)
+        self._previous = np.zeros(len(self.partition.action_names))
+        return self._observations(obs), {a: dict(info) for a in self.agents}
+
+    def step(self, actions: dict[str, np.ndarray]):
+        action = self.partition.merge({a: np.asarray(actions[a], dtype=np.float64)
+                                       for a in self.agents})
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._previous = action
+        observations = self._observations(obs)
+        terms = info.get("reward_terms", {})
+        rewards = {}
+        for a in self.agents:
+            w = self.reward_weights[a]
+            rewards[a] = float(sum(v * w.get(k, 1.0) for k, v in terms.items())) if w else reward
+        terminations = {a: terminated for a in self.agents}
+        truncations = {a: truncated for a in self.agents}
+        infos = {a: dict(info) for a in self.agents}
+        if terminated or truncated:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def close(self):
+        self.env.close()
+
+
+def make_parallel_env(experiment: str) -> ModbotParallelEnv:
+    return ModbotParallelEnv(experiment)

@@ -1,0 +1,114 @@
+"""Agents stage: a partition spec (YAML) + the env's action names → `Partition`, the algebra of
+clusters: `split` a joint action into per-agent actions and `merge` them back.
+
+Every actuated DoF (each arm joint, and the mirrored gripper as one DoF named `gripper`) belongs
+to exactly one agent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from modbot.errors import UserError, did_you_mean
+from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
+
+ALGORITHM_NAMES = ("sac", "ppo")
+
+
+class AgentSpec(StrictModel):
+    """One RL agent: the DoFs it drives, its learner, and what it observes."""
+
+    joints: list[str] = Field(min_length=1)  # action names: arm joint names and/or "gripper"
+    algorithm: str = "sac"
+    preset: str = "faithful"  # hyper-parameter preset (modbot/train/algorithms.py)
+    hyperparameters: dict[str, Any] = {}  # overrides of the preset, SB3 constructor names
+    observe: Literal["full", "local"] = "full"  # full: the paper's 46 values
+    observe_previous_actions: bool = False  # append the other agents' previous actions
+    # Multipliers on the env's weighted reward terms for this agent (1.0 where absent).
+    reward_terms: dict[str, float] = {}
+
+
+class MetaSpec(StrictModel):
+    """A PPO meta-agent that every `period` steps weighs the low-level agents' commands."""
+
+    period: int = Field(10, ge=1)  # control steps per meta decision
+    preset: str = "faithful"
+    hyperparameters: dict[str, Any] = {}
+
+
+class PartitionSpec(StrictModel):
+    name: str
+    description: str = ""
+    # independent: one learner per agent (the paper's multi-agent runs);
+    # split_head: one learner whose policy has one output head per agent (the paper's
+    # "decentralized single agent"; all agents then share one algorithm and its settings).
+    learners: Literal["independent", "split_head"] = "independent"
+    agents: dict[str, AgentSpec] = Field(min_length=1)
+    meta: MetaSpec | None = None
+
+
+@dataclass(frozen=True)
+class Partition:
+    """Clusters of the env's action vector, one per agent (in the spec's agent order)."""
+
+    action_names: tuple[str, ...]
+    agents: tuple[str, ...]
+    indices: tuple[np.ndarray, ...]  # action indices of each agent's cluster
+
+    def split(self, action: np.ndarray) -> dict[str, np.ndarray]:
+        return {agent: action[idx] for agent, idx in zip(self.agents, self.indices)}
+
+    def merge(self, parts: dict[str, np.ndarray]) -> np.ndarray:
+        action = np.zeros(len(self.action_names))
+        for agent, idx in zip(self.agents, self.indices):
+            action[idx] = parts[agent]
+        return action
+
+    def cluster(self, agent: str) -> np.ndarray:
+        return self.indices[self.agents.index(agent)]
+
+    def size(self, agent: str) -> int:
+        return len(self.cluster(agent))
+
+
+def build_partition(spec: PartitionSpec, action_names: tuple[str, ...], source: str) -> Partition:
+    """Check that the clusters are disjoint and complete, and that names exist."""
+    owner: dict[str, str] = {}
+    for agent, agent_spec in spec.agents.items():
+        if agent_spec.algorithm not in ALGORITHM_NAMES:
+            raise UserError(f"{source}: agents.{agent}.algorithm is '{agent_spec.algorithm}'. "
+                            f"{did_you_mean(agent_spec.algorithm, ALGORITHM_NAMES)}")
+        for joint in agent_spec.joints:
+            if joint not in action_names:
+                raise UserError(f"{source}: agents.{agent}.joints names '{joint}', which is not "
+                                f"an actuated DoF of this robot. {did_you_mean(joint, action_names)}")
+            if joint in owner:
+                raise UserError(f"{source}: '{joint}' is assigned to both agents '{owner[joint]}' "
+                                f"and '{agent}'; every DoF belongs to exactly one agent.")
+            owner[joint] = agent
+    missing = [name for name in action_names if name not in owner]
+    if missing:
+        raise UserError(f"{source}: DoFs {missing} belong to no agent; assign each of "
+                        f"{list(action_names)} to exactly one agent.")
+    if spec.learners == "split_head":
+        settings = {(a.algorithm, a.preset, repr(sorted(a.hyperparameters.items())), a.observe)
+                    for a in spec.agents.values()}
+        if len(settings) > 1:
+            raise UserError(f"{source}: learners: split_head is one learner with one head per "
+                            "agent, so all agents need the same algorithm, preset, "
+                            "hyperparameters and observation.")
+        if spec.meta is not None:
+            raise UserError(f"{source}: a meta-agent needs learners: independent.")
+    agents = tuple(spec.agents)
+    indices = tuple(np.array([action_names.index(j) for j in spec.agents[a].joints], dtype=int)
+                    for a in agents)
+    return Partition(tuple(action_names), agents, indices)
+
+
+def load_partition_spec(name_or_path: str) -> tuple[PartitionSpec, str]:
+    path = resolve_scenario(name_or_path, "partitions")
+    return validate(PartitionSpec, read_yaml(path), str(path)), str(path)

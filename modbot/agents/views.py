@@ -1,0 +1,55 @@
+"""Agents stage: what each agent observes, as index arrays into the env's observation.
+
+`full` is the paper's (all values). `local` keeps the agent's own joints (sin, cos, velocity),
+the finger positions if it drives the gripper, the hand state and the object; optionally the
+other agents' previous actions are appended.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from modbot.agents.partition import Partition, PartitionSpec
+
+
+
+@dataclass(frozen=True)
+class ObservationView:
+    indices: np.ndarray  # into the env observation
+    previous_actions: np.ndarray  # indices into the previous joint action (other agents')
+
+    @property
+    def size(self) -> int:
+        return len(self.indices) + len(self.previous_actions)
+
+    def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> np.ndarray:
+        if len(self.previous_actions) == 0:
+            return obs[self.indices]
+        return np.concatenate([obs[self.indices], previous_action[self.previous_actions]])
+
+
+def build_views(spec: PartitionSpec, partition: Partition, observation_slices,
+                arm_joints: tuple[str, ...]) -> dict[str, ObservationView]:
+    slices = {s.name: s for s in observation_slices}
+    total = observation_slices[-1].stop
+    views = {}
+    for agent in partition.agents:
+        agent_spec = spec.agents[agent]
+        if agent_spec.observe == "full":
+            idx = np.arange(total)
+        else:
+            own = [arm_joints.index(j) for j in agent_spec.joints if j in arm_joints]
+            parts = [slices[n].start + np.array(own, dtype=int)
+                     for n in ("joint_sin", "joint_cos", "joint_vel")]
+            if "gripper" in agent_spec.joints and "finger_pos" in slices:
+                parts.append(np.arange(slices["finger_pos"].start, slices["finger_pos"].stop))
+            # Hand and object: everything after the finger positions.
+            first = slices["hand_pos"].start
+            parts.append(np.arange(first, total))
+            idx = np.concatenate(parts)
+        prev = (np.setdiff1d(np.arange(len(partition.action_names)), partition.cluster(agent))
+                if agent_spec.observe_previous_actions else np.zeros(0, dtype=int))
+        views[agent] = ObservationView(idx.astype(int), prev.astype(int))
+    return views

@@ -1,0 +1,106 @@
+"""CLI: `modbot train`, `modbot evaluate`, `modbot plot` (thin: parse, call library code, print)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from modbot.errors import UserError
+
+
+def _train(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.trainer import Trainer, TrainingInterrupted
+
+    overrides: dict[str, Any] = {}
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    if args.steps is not None:
+        overrides.setdefault("train", {})["steps"] = args.steps
+    spec, _ = load_experiment_spec(args.experiment, overrides)
+    out = Path(args.out) if args.out else Path("runs") / spec.name / f"seed{spec.seed}"
+    if args.resume:
+        from modbot.spec.base import validate
+        from modbot.spec.experiment import ExperimentSpec
+        from modbot.train.runs import read_run_config
+
+        stored = validate(ExperimentSpec, read_run_config(out)["experiment"],
+                          str(out / "config.yaml"))
+        if stored.name != spec.name:
+            raise UserError(f"--resume: {out} holds a run of '{stored.name}', not '{spec.name}'.")
+        spec = stored.model_copy(update={"train": stored.train.model_copy(
+            update={"steps": spec.train.steps})})
+    trainer = Trainer(spec, out, resume=args.resume, progress=not args.json)
+    try:
+        return trainer.train(spec.train.steps)
+    except TrainingInterrupted as exc:
+        print(f"modbot: {exc}", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+def _train_text(r: dict[str, Any]) -> str:
+    ev = r["final_evaluation"]
+    return (f"trained {r['steps']} steps ({r['episodes']} episodes) in {r['run_dir']}\n"
+            f"final evaluation: success rate {ev['success_rate']:.0%} "
+            f"(95 % CI {ev['success_ci95'][0]:.0%}–{ev['success_ci95'][1]:.0%}), "
+            f"mean return {ev['mean_return']:.1f}")
+
+
+def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.train.evaluation import evaluate_system
+    from modbot.train.runs import system_from_run
+
+    if args.episodes < 1:
+        raise UserError(f"--episodes must be at least 1, got {args.episodes}.")
+    system, spec = system_from_run(Path(args.run_dir))
+    result = evaluate_system(system, system.env, args.episodes, args.seed)
+    return {"run_dir": args.run_dir, "experiment": spec.name, **result}
+
+
+def _evaluate_text(r: dict[str, Any]) -> str:
+    lines = [f"{r['experiment']} ({r['run_dir']}): {len(r['episodes'])} episodes",
+             f"success rate {r['success_rate']:.0%} (95 % CI {r['success_ci95'][0]:.0%}–"
+             f"{r['success_ci95'][1]:.0%}), mean return {r['mean_return']:.1f} ± "
+             f"{r['std_return']:.1f}"]
+    for agent, figures in r["agents"].items():
+        lines.append(f"  agent {agent}: mean |action| {figures['mean_abs_action']:.3f}")
+    return "\n".join(lines)
+
+
+def _plot(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.train.plots import plot_runs
+
+    groups = plot_runs([Path(p) for p in args.run_dirs], Path(args.out), args.title)
+    return {"out": args.out, "experiments": groups}
+
+
+def _plot_text(r: dict[str, Any]) -> str:
+    parts = ", ".join(f"{k} ({v} runs)" for k, v in r["experiments"].items())
+    return f"wrote {r['out']}: {parts}"
+
+
+def add_train_commands(sub, emit) -> None:
+    train = sub.add_parser("train", help="train the agents of an experiment")
+    train.add_argument("experiment", help="experiment YAML (scenarios/experiments/...) or name")
+    train.add_argument("--steps", type=int, help="env steps (overrides train.steps)")
+    train.add_argument("--seed", type=int, help="overrides the experiment's seed")
+    train.add_argument("--out", help="run folder (default runs/<name>/seed<seed>)")
+    train.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    train.add_argument("--json", action="store_true", help="print one JSON object")
+    train.set_defaults(func=lambda a: emit(_train(a), a.json, _train_text))
+
+    ev = sub.add_parser("evaluate", help="evaluate a trained run")
+    ev.add_argument("run_dir")
+    ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--seed", type=int, default=1_000_000, help="episode i uses seed + i")
+    ev.add_argument("--json", action="store_true", help="print one JSON object")
+    ev.set_defaults(func=lambda a: emit(_evaluate(a), a.json, _evaluate_text))
+
+    plot = sub.add_parser("plot", help="learning curves of run folders (mean ± std over seeds)")
+    plot.add_argument("run_dirs", nargs="+")
+    plot.add_argument("--out", required=True, help="PNG file")
+    plot.add_argument("--title")
+    plot.add_argument("--json", action="store_true", help="print one JSON object")
+    plot.set_defaults(func=lambda a: emit(_plot(a), a.json, _plot_text))

@@ -1,0 +1,58 @@
+"""Config stage: an experiment = robot/task preset + partition + training budget + evaluation
+schedule + seed (`scenarios/experiments/**/*.yaml`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field
+
+from modbot.spec.base import StrictModel, deep_merge, read_yaml, resolve_scenario, validate
+
+
+class TrainSpec(StrictModel):
+    steps: int = Field(2_000_000, ge=1)  # env steps (control steps)
+    checkpoint_every: int = Field(60_000, ge=1)  # env steps between checkpoints
+    save_replay_buffers: bool = True  # in checkpoints, so --resume continues off-policy learning
+    keep_checkpoints: int = Field(2, ge=1)
+
+
+class EvalSpec(StrictModel):
+    every: int = Field(30_000, ge=1)  # env steps between evaluations
+    episodes: int = Field(20, ge=1)  # deterministic policy, start noise of `preset`
+    seed: int = 1_000_000  # evaluation episode i uses seed + i: the same episodes every time
+    preset: str | None = None  # task preset for evaluation; None → the training preset
+
+
+class NormalizationSpec(StrictModel):
+    """Running mean/std of the observation (as the original code), saved with the policy."""
+
+    enabled: bool = True
+    std_floor: float = Field(0.01, gt=0)
+    clip: float = Field(5.0, gt=0)
+
+
+class ExperimentSpec(StrictModel):
+    name: str
+    description: str = ""
+    env: str = "default"  # task preset name or YAML path
+    env_overrides: dict[str, Any] = {}  # deep-merged onto the preset
+    partition: str  # partition name in scenarios/partitions/ or YAML path
+    train: TrainSpec = TrainSpec()
+    evaluation: EvalSpec = EvalSpec()
+    normalize_observations: NormalizationSpec = NormalizationSpec()
+    seed: int = 0
+
+
+def load_experiment_spec(path: str, overrides: dict[str, Any] | None = None
+                         ) -> tuple[ExperimentSpec, str]:
+    resolved = resolve_scenario(path, "experiments")
+    data = read_yaml(resolved)
+    if overrides:
+        data = deep_merge(data, overrides)
+    return validate(ExperimentSpec, data, str(resolved)), str(resolved)
+
+
+def experiment_dir(path: str | Path) -> Path:
+    return Path(path).parent

@@ -1,0 +1,80 @@
+"""Training stage: the registry of learners (SB3's SAC and PPO) and their hyper-parameter presets.
+
+`faithful` reproduces the original code's settings (paper-notes §3) with its defects fixed:
+PPO's entropy term has the right sign (coefficient 0), SAC's target Q is not clamped (the
+original clamp to ±100 saturates in the lift phase). `fast` is for cheap learning checks.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any
+
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from modbot.errors import UserError, did_you_mean
+
+# Keys that modbot's runner reads itself (not SB3 constructor arguments).
+RUNNER_KEYS = ("net_arch",)
+
+
+@dataclass(frozen=True)
+class AlgorithmEntry:
+    cls: type[BaseAlgorithm]
+    presets: dict[str, dict[str, Any]]
+
+    def valid_keys(self) -> list[str]:
+        params = inspect.signature(self.cls.__init__).parameters
+        return sorted(set(params) - {"self", "policy", "env", "_init_setup_model"}
+                      | set(RUNNER_KEYS))
+
+
+ALGORITHMS: dict[str, AlgorithmEntry] = {
+    "sac": AlgorithmEntry(SAC, {
+        "faithful": dict(
+            net_arch=[64, 64], learning_rate=3e-4, gamma=0.99, tau=0.005,
+            batch_size=256,  # the code's value (the paper says 512)
+            train_freq=600, gradient_steps=50,  # 50 gradient steps after each 600-step episode
+            buffer_size=600_000, learning_starts=0, ent_coef="auto_1.0",
+            target_entropy="auto",  # −|A| of the agent's own action
+        ),
+        "fast": dict(
+            net_arch=[64, 64], learning_rate=1e-3, gamma=0.9, tau=0.01, batch_size=128,
+            train_freq=1, gradient_steps=1, buffer_size=100_000, learning_starts=500,
+            ent_coef="auto_0.1",
+        ),
+    }),
+    "ppo": AlgorithmEntry(PPO, {
+        "faithful": dict(
+            net_arch=[64, 64], learning_rate=3e-4, n_steps=600, batch_size=256,
+            n_epochs=21,  # 50 minibatches of 256 per 600-step update, as the code ran
+            gamma=0.99, gae_lambda=0.95, clip_range=0.2,
+            max_grad_norm=1e9,  # no gradient clipping, as the code ran
+            ent_coef=0.0,  # the code's entropy term had the wrong sign: fixed by leaving it out
+        ),
+        "fast": dict(
+            net_arch=[64, 64], learning_rate=3e-4, n_steps=1024, batch_size=128, n_epochs=10,
+            gamma=0.95, gae_lambda=0.95, clip_range=0.2, ent_coef=0.0,
+        ),
+    }),
+}
+
+
+def resolve_hyperparameters(algorithm: str, preset: str, overrides: dict[str, Any],
+                            where: str) -> dict[str, Any]:
+    """Preset + overrides, checked against the SB3 constructor's parameter names."""
+    if algorithm not in ALGORITHMS:
+        raise UserError(f"{where}: unknown algorithm '{algorithm}'. "
+                        f"{did_you_mean(algorithm, list(ALGORITHMS))}")
+    entry = ALGORITHMS[algorithm]
+    if preset not in entry.presets:
+        raise UserError(f"{where}: unknown {algorithm} preset '{preset}'. "
+                        f"{did_you_mean(preset, list(entry.presets))}")
+    valid = entry.valid_keys()
+    for key in overrides:
+        if key not in valid:
+            raise UserError(f"{where}: unknown {algorithm} hyper-parameter '{key}'. "
+                            f"{did_you_mean(key, valid)}")
+    return {**entry.presets[preset], **overrides}

@@ -1,0 +1,198 @@
+"""Training stage: one SB3 model driven step by step in lockstep with the other agents.
+
+Each learner is a real SB3 `SAC` or `PPO` (its own policy, optimizer and buffer); the runner
+feeds it its own observation view, its own action, its reward, and calls SB3's own `train()` on
+the learner's schedule: SAC every `train_freq` steps for `gradient_steps`, PPO when its rollout
+buffer is full. Nothing of SB3's update code is re-implemented.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.logger import Logger
+
+from modbot.train.algorithms import ALGORITHMS
+from modbot.train.split_policy import SplitHeadActorCriticPolicy, SplitHeadSACPolicy
+
+
+class SpacesOnly(gym.Env):
+    """Carries an agent's spaces to SB3's constructor; never stepped."""
+
+    def __init__(self, obs_dim: int, act_dim: int):
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        return np.zeros(self.observation_space.shape, np.float32), {}
+
+    def step(self, action):
+        raise RuntimeError("SpacesOnly is never stepped: modbot's runner drives the model")
+
+
+def _silent_logger() -> Logger:
+    return Logger(folder=None, output_formats=[])
+
+
+class Learner:
+    """Base: an SB3 model for one agent (or one split-head learner) over its action cluster."""
+
+    algorithm: str
+
+    def __init__(self, name: str, obs_dim: int, act_dim: int, hp: dict[str, Any], seed: int,
+                 head_sizes: list[int] | None = None):
+        self.name = name
+        hp = dict(hp)
+        net_arch = hp.pop("net_arch", [64, 64])
+        self.hp = hp
+        self.model = self._make_model(SpacesOnly(obs_dim, act_dim), hp, net_arch, seed,
+                                      head_sizes)
+        self.model.set_logger(_silent_logger())
+        self.rng = np.random.default_rng(seed)
+        self.losses: dict[str, float] = {}
+        self.total_steps = 1
+
+    def _make_model(self, env, hp, net_arch, seed, head_sizes):
+        raise NotImplementedError
+
+    def set_progress(self, step: int, total: int) -> None:
+        self.total_steps = total
+        self.model.num_timesteps = step
+        self.model._update_current_progress_remaining(step, max(total, 1))
+
+    def _collect_losses(self) -> None:
+        values = dict(self.model.logger.name_to_value)
+        self.model.logger.dump()  # clears
+        self.losses = {k.split("/", 1)[-1]: float(v) for k, v in values.items()
+                       if k.startswith("train/") and "n_updates" not in k}
+
+    def save(self, folder: Path, with_buffer: bool) -> None:
+        self.model.save(folder / f"{self.name}.zip")
+
+    def load(self, folder: Path, with_buffer: bool) -> None:
+        cls = type(self.model)
+        loaded = cls.load(folder / f"{self.name}.zip", device="cpu")
+        self.model.set_parameters(loaded.get_parameters(), exact_match=True)
+        self.model._n_updates = loaded._n_updates
+        if hasattr(loaded, "log_ent_coef"):
+            with th.no_grad():
+                self.model.log_ent_coef.copy_(loaded.log_ent_coef)
+
+    def deterministic_action(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=np.float64)
+
+
+class SacLearner(Learner):
+    algorithm = "sac"
+
+    def _make_model(self, env, hp, net_arch, seed, head_sizes):
+        self.train_freq = int(hp.pop("train_freq", 1))
+        self.gradient_steps = int(hp.pop("gradient_steps", 1))
+        self.learning_starts = int(hp.get("learning_starts", 0))
+        policy = "MlpPolicy"
+        kwargs = {"net_arch": net_arch}
+        if head_sizes is not None:
+            policy, kwargs["head_sizes"] = SplitHeadSACPolicy, head_sizes
+        return SAC(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0,
+                   train_freq=self.train_freq, gradient_steps=self.gradient_steps, **hp)
+
+    def act(self, obs: np.ndarray, step: int) -> np.ndarray:
+        if step < self.learning_starts:
+            return self.rng.uniform(-1.0, 1.0, self.model.action_space.shape)
+        action, _ = self.model.predict(obs, deterministic=False)
+        return np.asarray(action, dtype=np.float64)
+
+    def store(self, obs, action, reward, next_obs, terminated: bool, truncated: bool) -> None:
+        done = terminated or truncated
+        self.model.replay_buffer.add(
+            obs[None], next_obs[None], action[None].astype(np.float32), np.array([reward]),
+            np.array([done]), [{"TimeLimit.truncated": truncated and not terminated}])
+
+    def after_step(self, step: int, next_obs: np.ndarray, done: bool) -> bool:
+        """Train on SAC's schedule; True when gradient steps were taken."""
+        if step % self.train_freq or step <= self.learning_starts:
+            return False
+        if self.model.replay_buffer.size() < self.model.batch_size:
+            return False
+        self.model.train(gradient_steps=self.gradient_steps, batch_size=self.model.batch_size)
+        self._collect_losses()
+        return True
+
+    _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones",
+                      "timeouts")
+
+    def save(self, folder: Path, with_buffer: bool) -> None:
+        super().save(folder, with_buffer)
+        if with_buffer:
+            # Only the filled part: SB3's own pickle would write the whole allocated buffer.
+            buf = self.model.replay_buffer
+            n = buf.size()
+            arrays = {f: getattr(buf, f)[:n] for f in self._BUFFER_FIELDS}
+            np.savez(folder / f"{self.name}.replay.npz", pos=buf.pos, full=buf.full, **arrays)
+
+    def load(self, folder: Path, with_buffer: bool) -> None:
+        super().load(folder, with_buffer)
+        path = folder / f"{self.name}.replay.npz"
+        if with_buffer and path.exists():
+            data = np.load(path)
+            buf = self.model.replay_buffer
+            for f in self._BUFFER_FIELDS:
+                values = data[f]
+                getattr(buf, f)[: len(values)] = values
+            buf.pos, buf.full = int(data["pos"]), bool(data["full"])
+
+
+class PpoLearner(Learner):
+    algorithm = "ppo"
+
+    def _make_model(self, env, hp, net_arch, seed, head_sizes):
+        policy = "MlpPolicy"
+        kwargs = {"net_arch": dict(pi=list(net_arch), vf=list(net_arch))}
+        if head_sizes is not None:
+            policy, kwargs["head_sizes"] = SplitHeadActorCriticPolicy, head_sizes
+        model = PPO(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0, **hp)
+        self._episode_start = True
+        self._pending: tuple[th.Tensor, th.Tensor, np.ndarray] | None = None
+        return model
+
+    def act(self, obs: np.ndarray, step: int) -> np.ndarray:
+        policy = self.model.policy
+        policy.set_training_mode(False)
+        with th.no_grad():
+            actions, values, log_probs = policy(th.as_tensor(obs[None], dtype=th.float32))
+        raw = actions.numpy()[0]
+        self._pending = (values, log_probs, raw)
+        return np.clip(raw, -1.0, 1.0).astype(np.float64)
+
+    def _value(self, obs: np.ndarray) -> th.Tensor:
+        with th.no_grad():
+            return self.model.policy.predict_values(th.as_tensor(obs[None], dtype=th.float32))
+
+    def store(self, obs, action, reward, next_obs, terminated: bool, truncated: bool) -> None:
+        values, log_probs, raw = self._pending
+        if truncated and not terminated:  # bootstrap the time limit, as SB3's PPO does
+            reward = reward + self.model.gamma * float(self._value(next_obs)[0, 0])
+        self.model.rollout_buffer.add(obs[None], raw[None], np.array([reward]),
+                                      np.array([self._episode_start]), values, log_probs)
+        self._episode_start = terminated or truncated
+
+    def after_step(self, step: int, next_obs: np.ndarray, done: bool) -> bool:
+        buffer = self.model.rollout_buffer
+        if not buffer.full:
+            return False
+        buffer.compute_returns_and_advantage(last_values=self._value(next_obs),
+                                             dones=np.array([done]))
+        self.model.train()
+        buffer.reset()
+        self._collect_losses()
+        return True
+
+
+LEARNERS = {"sac": SacLearner, "ppo": PpoLearner}
+assert set(LEARNERS) == set(ALGORITHMS)

@@ -1,0 +1,52 @@
+"""Training stage: running mean/std observation normalization with a std floor, as the original
+code ran it (std floored at 0.01, result clipped to ±5), saved with the policy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+class ObservationNormalizer:
+    def __init__(self, size: int, std_floor: float = 0.01, clip: float = 5.0,
+                 enabled: bool = True):
+        self.enabled = enabled
+        self.std_floor, self.clip = std_floor, clip
+        self.count = 0
+        self.mean = np.zeros(size)
+        self.m2 = np.zeros(size)  # sum of squared deviations (Welford)
+
+    def update(self, obs: np.ndarray) -> None:
+        if not self.enabled:
+            return
+        self.count += 1
+        delta = obs - self.mean
+        self.mean += delta / self.count
+        self.m2 += delta * (obs - self.mean)
+
+    @property
+    def std(self) -> np.ndarray:
+        var = self.m2 / self.count if self.count > 1 else np.ones_like(self.mean)
+        return np.maximum(np.sqrt(var), self.std_floor)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if not self.enabled:
+            return obs.astype(np.float32)
+        return np.clip((obs - self.mean) / self.std, -self.clip, self.clip).astype(np.float32)
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"count": np.array(self.count), "mean": self.mean, "m2": self.m2,
+                "std_floor": np.array(self.std_floor), "clip": np.array(self.clip),
+                "enabled": np.array(self.enabled)}
+
+    def save(self, path: Path) -> None:
+        np.savez(path, **self.state())
+
+    @staticmethod
+    def load(path: Path) -> "ObservationNormalizer":
+        data = np.load(path)
+        norm = ObservationNormalizer(len(data["mean"]), float(data["std_floor"]),
+                                     float(data["clip"]), bool(data["enabled"]))
+        norm.count, norm.mean, norm.m2 = int(data["count"]), data["mean"].copy(), data["m2"].copy()
+        return norm

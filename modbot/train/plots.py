@@ -1,0 +1,64 @@
+"""Training stage: learning curves of run folders (mean ± std over seeds of each experiment)."""
+
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from modbot.errors import UserError  # noqa: E402
+from modbot.train.runs import read_metrics, read_run_config  # noqa: E402
+
+
+def _curve(rows, key):
+    steps = np.array([float(r["step"]) for r in rows if r.get(key, "") != ""])
+    values = np.array([float(r[key]) for r in rows if r.get(key, "") != ""])
+    return steps, values
+
+
+def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None) -> dict[str, int]:
+    """Eval return and success rate against env steps; one line per experiment, shaded ± std."""
+    groups: dict[str, list[list[dict[str, str]]]] = defaultdict(list)
+    for run in run_dirs:
+        name = read_run_config(run)["experiment"]["name"]
+        groups[name].append(read_metrics(run))
+    if not groups:
+        raise UserError("modbot plot: give at least one run folder.")
+    fig, (ax_ret, ax_succ) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for name, runs in sorted(groups.items()):
+        for ax, key in ((ax_ret, "eval_return"), (ax_succ, "success_rate")):
+            curves = [_curve(rows, key) for rows in runs]
+            grid = np.unique(np.concatenate([s for s, _ in curves]))
+            stop = min(s.max() for s, _ in curves)  # the span every seed covers
+            grid = grid[grid <= stop]
+            values = np.array([np.interp(grid, s, v) for s, v in curves])
+            mean, std = values.mean(axis=0), values.std(axis=0)
+            scale = 100.0 if key == "success_rate" else 1.0
+            line, = ax.plot(grid, mean * scale, label=f"{name} ({len(runs)} seed"
+                            f"{'s' if len(runs) > 1 else ''})")
+            if len(runs) > 1:
+                ax.fill_between(grid, (mean - std) * scale, (mean + std) * scale,
+                                color=line.get_color(), alpha=0.2)
+    ax_ret.set(xlabel="env steps", ylabel="mean return (deterministic eval)",
+               title="Evaluation return")
+    ax_succ.set(xlabel="env steps", ylabel="success rate [%]", title="Evaluation success rate",
+                ylim=(-2, 102))
+    for ax in (ax_ret, ax_succ):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, out)
+    return {name: len(runs) for name, runs in groups.items()}

@@ -1,0 +1,62 @@
+"""Training stage: run folders → a learning system restored from its own resolved config and its
+latest checkpoint (for `modbot evaluate`, `modbot plot`, and resuming)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from modbot.agents.partition import PartitionSpec
+from modbot.envs import make_env
+from modbot.errors import UserError
+from modbot.spec.base import validate
+from modbot.spec.env import EnvSpec
+from modbot.spec.experiment import ExperimentSpec
+from modbot.train.system import LearningSystem
+
+
+def read_run_config(run_dir: Path) -> dict[str, Any]:
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        raise UserError(f"{run_dir} is not a modbot run folder (no config.yaml).")
+    return yaml.safe_load(path.read_text())
+
+
+def latest_checkpoint(run_dir: Path) -> Path:
+    latest = Path(run_dir) / "checkpoints" / "latest"
+    if not latest.is_file():
+        raise UserError(f"{run_dir} has no checkpoint yet (missing {latest}).")
+    folder = latest.parent / latest.read_text().strip()
+    if not (folder / "state.json").is_file():
+        raise UserError(f"checkpoint {folder} is missing or incomplete.")
+    return folder
+
+
+def system_from_run(run_dir: Path) -> tuple[LearningSystem, ExperimentSpec]:
+    """The learning system of a run, with the weights and normalizer of its latest checkpoint."""
+    from modbot.train.normalizer import ObservationNormalizer
+
+    config = read_run_config(run_dir)
+    source = str(Path(run_dir) / "config.yaml")
+    spec = validate(ExperimentSpec, config["experiment"], f"{source} (experiment)")
+    env_spec = validate(EnvSpec, config["env"], f"{source} (env)")
+    partition = validate(PartitionSpec, config["partition"], f"{source} (partition)")
+    system = LearningSystem(spec, make_env(env_spec), partition, source)
+    folder = latest_checkpoint(run_dir)
+    for learner in system.learners:
+        if not (folder / f"{learner.name}.zip").is_file():
+            raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}'.")
+        learner.load(folder, with_buffer=False)
+    system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz")
+    return system, spec
+
+
+def read_metrics(run_dir: Path) -> list[dict[str, str]]:
+    path = Path(run_dir) / "metrics.csv"
+    if not path.is_file():
+        raise UserError(f"{run_dir} has no metrics.csv.")
+    with path.open() as f:
+        return list(csv.DictReader(f))

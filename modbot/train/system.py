@@ -1,0 +1,149 @@
+"""Training stage: an experiment → the learning system: env, partition, observation views,
+normalizer and learners (and the meta-agent), with one `act` for training and for evaluation.
+
+Shapes of learning system (partition `learners:`):
+* one agent → the centralized learner (plain SB3);
+* `split_head` → one learner over all clusters with one policy head per cluster;
+* `independent` → one learner per agent, stepped in lockstep, each with its own buffer.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from modbot.agents.partition import Partition, PartitionSpec, build_partition, load_partition_spec
+from modbot.agents.views import ObservationView, build_views
+from modbot.envs import make_env
+from modbot.envs.manipulator import ManipulatorEnv
+from modbot.spec.base import deep_merge, resolve_scenario, read_yaml
+from modbot.spec.env import EnvSpec, env_spec_from_dict
+from modbot.spec.experiment import ExperimentSpec
+from modbot.train.algorithms import resolve_hyperparameters
+from modbot.train.learners import LEARNERS, Learner, PpoLearner
+from modbot.train.normalizer import ObservationNormalizer
+
+# PPO's faithful preset (600-step rollouts, minibatches of 256) leaves a short last minibatch;
+# SB3 warns about it, and that is how the original code ran.
+warnings.filterwarnings("ignore", message=".*mini-batch size.*", module="stable_baselines3")
+warnings.filterwarnings("ignore", message=".*You have specified a mini-batch size.*")
+
+META_DEFAULTS = {"n_steps": 60, "batch_size": 60, "n_epochs": 10}
+
+
+@dataclass
+class Slot:
+    """A learner and the env action indices (and observation view) it owns."""
+
+    learner: Learner
+    action_indices: np.ndarray
+    view: ObservationView
+    agents: tuple[str, ...]  # partition agents it stands for (several for split_head)
+    reward_weights: dict[str, float] = field(default_factory=dict)
+
+
+def load_env_for(spec: ExperimentSpec, preset: str | None = None) -> EnvSpec:
+    path = resolve_scenario(preset or spec.env, "tasks")
+    data = read_yaml(path)
+    if spec.env_overrides:
+        data = deep_merge(data, spec.env_overrides)
+    return env_spec_from_dict(data, str(path))
+
+
+class LearningSystem:
+    def __init__(self, spec: ExperimentSpec, env: ManipulatorEnv, partition_spec: PartitionSpec,
+                 partition_source: str):
+        self.spec = spec
+        self.env = env
+        self.partition_spec = partition_spec
+        action_names = tuple(s.name for s in env.action_slices)
+        self.partition: Partition = build_partition(partition_spec, action_names,
+                                                    partition_source)
+        self.views = build_views(partition_spec, self.partition, env.observation_slices,
+                                 env.robot.arm_joints)
+        norm = spec.normalize_observations
+        self.normalizer = ObservationNormalizer(env.observation_space.shape[0], norm.std_floor,
+                                                norm.clip, norm.enabled)
+        self.slots = self._build_slots(partition_source)
+        self.meta: PpoLearner | None = None
+        if partition_spec.meta is not None:
+            meta = partition_spec.meta
+            hp = resolve_hyperparameters("ppo", meta.preset, meta.hyperparameters,
+                                         f"{partition_source}: meta")
+            hp.update({k: v for k, v in META_DEFAULTS.items() if k not in meta.hyperparameters})
+            self.meta = PpoLearner("meta", env.observation_space.shape[0], len(self.slots), hp,
+                                   spec.seed + 7919)
+            self.meta_period = meta.period
+        self.previous_action = np.zeros(len(action_names))
+        self.meta_weights = np.ones(len(self.slots))
+
+    def _build_slots(self, source: str) -> list[Slot]:
+        ps, part, seed = self.partition_spec, self.partition, self.spec.seed
+        if ps.learners == "split_head":
+            first = next(iter(ps.agents.values()))
+            hp = resolve_hyperparameters(first.algorithm, first.preset, first.hyperparameters,
+                                         f"{source}: agents")
+            indices = np.concatenate(part.indices)
+            sizes = [len(i) for i in part.indices]
+            view = self.views[part.agents[0]]
+            learner = LEARNERS[first.algorithm]("split", view.size, len(indices), hp, seed,
+                                                head_sizes=sizes)
+            return [Slot(learner, indices, view, part.agents, dict(first.reward_terms))]
+        slots = []
+        for i, agent in enumerate(part.agents):
+            a = ps.agents[agent]
+            hp = resolve_hyperparameters(a.algorithm, a.preset, a.hyperparameters,
+                                         f"{source}: agents.{agent}")
+            view = self.views[agent]
+            learner = LEARNERS[a.algorithm](agent, view.size, len(part.indices[i]), hp,
+                                            seed + 1000 * i)
+            slots.append(Slot(learner, part.indices[i], view, (agent,), dict(a.reward_terms)))
+        return slots
+
+    @property
+    def learners(self) -> list[Learner]:
+        return [s.learner for s in self.slots] + ([self.meta] if self.meta else [])
+
+    # ---------------------------------------------------------------------------------- acting
+    def observe(self, raw_obs: np.ndarray) -> list[np.ndarray]:
+        norm = self.normalizer(raw_obs)
+        return [slot.view(norm, self.previous_action).astype(np.float32) for slot in self.slots]
+
+    def joint_action(self, cluster_actions: list[np.ndarray]) -> np.ndarray:
+        action = np.zeros(len(self.partition.action_names))
+        n_arm = self.env.n_arm
+        for slot, part, w in zip(self.slots, cluster_actions, self.meta_weights):
+            scaled = part.copy()
+            # The meta-agent weighs velocity commands only; the gripper passes through.
+            scaled[slot.action_indices < n_arm] *= w
+            action[slot.action_indices] = scaled
+        return action
+
+    def act_deterministic(self, raw_obs: np.ndarray, step_in_episode: int) -> np.ndarray:
+        views = self.observe(raw_obs)
+        if self.meta is not None and step_in_episode % self.meta_period == 0:
+            meta_action = self.meta.deterministic_action(self.normalizer(raw_obs))
+            self.meta_weights = 0.5 * (np.clip(meta_action, -1, 1) + 1.0)
+        parts = [s.learner.deterministic_action(v) for s, v in zip(self.slots, views)]
+        action = self.joint_action(parts)
+        self.previous_action = action
+        return action
+
+    def reset_episode(self) -> None:
+        self.previous_action = np.zeros(len(self.partition.action_names))
+        self.meta_weights = np.ones(len(self.slots))
+
+    def agent_reward(self, slot: Slot, reward: float, terms: dict[str, float]) -> float:
+        if not slot.reward_weights:
+            return reward
+        return float(sum(v * slot.reward_weights.get(k, 1.0) for k, v in terms.items()))
+
+
+def build_system(spec: ExperimentSpec, env_spec: EnvSpec | None = None) -> LearningSystem:
+    env_spec = env_spec or load_env_for(spec)
+    env = make_env(env_spec)
+    partition_spec, source = load_partition_spec(spec.partition)
+    return LearningSystem(spec, env, partition_spec, source)

@@ -1,0 +1,288 @@
+"""Training stage: experiment → run folder. The loop, top to bottom: observe → every learner acts
+on its cluster → one env step → every learner stores its transition and trains on its own
+schedule → periodic evaluation (CSV, TensorBoard) and atomic checkpoints.
+
+Run folder: `config.yaml` (resolved experiment, env and partition), `versions.json`,
+`metrics.csv`, `tb/` (TensorBoard), `checkpoints/step_<N>/` and `checkpoints/latest`.
+Ctrl-C saves a checkpoint and exits; `--resume` continues from the latest checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import shutil
+import signal
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+from tqdm import tqdm
+
+from modbot.errors import UserError
+from modbot.envs import make_env
+from modbot.spec.experiment import ExperimentSpec
+from modbot.train.evaluation import evaluate_system
+from modbot.train.normalizer import ObservationNormalizer
+from modbot.train.system import LearningSystem, build_system, load_env_for
+
+CHECKPOINTS = "checkpoints"
+PACKAGES = ("modbot", "mujoco", "pin", "torch", "stable-baselines3", "gymnasium", "numpy",
+            "example-robot-data", "pydantic")
+
+
+class TrainingInterrupted(Exception):
+    def __init__(self, step: int, run_dir: Path):
+        super().__init__(f"interrupted at step {step}; checkpoint saved in {run_dir}. "
+                         f"Continue with: modbot train ... --out {run_dir} --resume")
+        self.step = step
+
+
+def versions() -> dict[str, str]:
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def resolved_config(system: LearningSystem) -> dict[str, Any]:
+    return {"experiment": system.spec.model_dump(mode="json"),
+            "env": system.env.spec_config.model_dump(mode="json"),
+            "partition": system.partition_spec.model_dump(mode="json")}
+
+
+class Trainer:
+    def __init__(self, spec: ExperimentSpec, run_dir: Path, resume: bool = False,
+                 progress: bool = True):
+        self.spec, self.run_dir, self.progress = spec, Path(run_dir), progress
+        th.set_num_threads(1)  # one torch thread per training process: faster here
+        th.manual_seed(spec.seed)
+        self.system = build_system(spec)
+        eval_spec = load_env_for(spec, spec.evaluation.preset)
+        self.eval_env = make_env(eval_spec)
+        self.step = 0
+        self.episode = 0
+        self.metrics_path = self.run_dir / "metrics.csv"
+        self.first_success_step: int | None = None
+        self._prepare_folder(resume)
+        self._tb = None
+
+    # ------------------------------------------------------------------------- run folder
+    def _prepare_folder(self, resume: bool) -> None:
+        ckpt_root = self.run_dir / CHECKPOINTS
+        if resume:
+            latest = ckpt_root / "latest"
+            if not latest.is_file():
+                raise UserError(f"--resume: no checkpoint in {self.run_dir} "
+                                f"(missing {latest}); start without --resume.")
+            self._load_checkpoint(ckpt_root / latest.read_text().strip())
+            return
+        if (self.run_dir / "metrics.csv").exists():
+            raise UserError(f"{self.run_dir} already holds a run; pass --resume to continue it, "
+                            "or choose another --out.")
+        ckpt_root.mkdir(parents=True, exist_ok=True)
+        write_atomic(self.run_dir / "config.yaml",
+                     yaml.safe_dump(resolved_config(self.system), sort_keys=False))
+        write_atomic(self.run_dir / "versions.json", json.dumps(versions(), indent=2))
+        write_atomic(self.run_dir / "seed.txt", f"{self.spec.seed}\n")
+
+    def _tensorboard(self):
+        if self._tb is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb = SummaryWriter(str(self.run_dir / "tb"))
+        return self._tb
+
+    # ------------------------------------------------------------------------- checkpoints
+    def save_checkpoint(self) -> Path:
+        root = self.run_dir / CHECKPOINTS
+        final = root / f"step_{self.step:010d}"
+        tmp = root / f"step_{self.step:010d}.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        with_buffer = self.spec.train.save_replay_buffers
+        for learner in self.system.learners:
+            learner.save(tmp, with_buffer)
+        self.system.normalizer.save(tmp / "normalizer.npz")
+        state = {"step": self.step, "episode": self.episode,
+                 "first_success_step": self.first_success_step}
+        (tmp / "state.json").write_text(json.dumps(state))
+        shutil.rmtree(final, ignore_errors=True)
+        os.replace(tmp, final)
+        write_atomic(root / "latest", final.name + "\n")
+        kept = sorted(p for p in root.glob("step_*") if p.is_dir() and not p.name.endswith(".tmp"))
+        for old in kept[: -self.spec.train.keep_checkpoints]:
+            shutil.rmtree(old, ignore_errors=True)
+        return final
+
+    def _load_checkpoint(self, folder: Path) -> None:
+        if not (folder / "state.json").is_file():
+            raise UserError(f"checkpoint {folder} is incomplete (no state.json).")
+        state = json.loads((folder / "state.json").read_text())
+        with_buffer = self.spec.train.save_replay_buffers
+        for learner in self.system.learners:
+            if not (folder / f"{learner.name}.zip").is_file():
+                raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}' "
+                                "(was it made by another experiment?).")
+            learner.load(folder, with_buffer)
+        self.system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz")
+        self.step, self.episode = state["step"], state["episode"]
+        self.first_success_step = state.get("first_success_step")
+        self._truncate_metrics(self.step)
+
+    def _truncate_metrics(self, step: int) -> None:
+        """Drop metric rows written after the checkpoint we resume from."""
+        if not self.metrics_path.exists():
+            return
+        with self.metrics_path.open() as f:
+            rows = list(csv.DictReader(f))
+        keep = [r for r in rows if int(r["step"]) <= step]
+        if rows:
+            self._write_rows(list(rows[0].keys()), keep)
+
+    def _write_rows(self, fields: list[str], rows: list[dict[str, Any]]) -> None:
+        tmp = self.metrics_path.with_name("metrics.csv.tmp")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(rows)
+        os.replace(tmp, self.metrics_path)
+
+    # ------------------------------------------------------------------------- evaluation
+    def evaluate(self) -> dict[str, Any]:
+        ev = self.spec.evaluation
+        result = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
+        if result["success_rate"] > 0 and self.first_success_step is None:
+            self.first_success_step = self.step
+        row: dict[str, Any] = {
+            "step": self.step, "episodes": self.episode,
+            "eval_return": result["mean_return"], "eval_return_std": result["std_return"],
+            "success_rate": result["success_rate"],
+            "success_ci_low": result["success_ci95"][0], "success_ci_high": result["success_ci95"][1],
+            "first_success_step": self.first_success_step if self.first_success_step is not None else "",
+            "train_return": np.mean(self._train_returns[-10:]) if self._train_returns else "",
+        }
+        for k, v in sorted(result["reward_terms"].items()):
+            row[f"term_{k}"] = v
+        for learner in self.system.learners:
+            for k, v in sorted(learner.losses.items()):
+                row[f"{learner.name}/{k}"] = v
+        self._append_metrics(row)
+        tb = self._tensorboard()
+        for k, v in row.items():
+            if isinstance(v, (int, float, np.floating)) and k not in ("step",):
+                tb.add_scalar(k if "/" in k else f"eval/{k}", float(v), self.step)
+        tb.flush()
+        return result
+
+    def _append_metrics(self, row: dict[str, Any]) -> None:
+        rows = []
+        fields = list(row)
+        if self.metrics_path.exists():
+            with self.metrics_path.open() as f:
+                reader = csv.DictReader(f)
+                rows = list(reader)
+                fields = list(reader.fieldnames or []) + [k for k in row if k not in (reader.fieldnames or [])]
+        rows.append(row)
+        self._write_rows(fields, rows)
+
+    # ------------------------------------------------------------------------- the loop
+    def train(self, total_steps: int) -> dict[str, Any]:
+        system, env = self.system, self.system.env
+        spec = self.spec
+        self._train_returns: list[float] = []
+        interrupted = {"flag": False}
+
+        def on_signal(signum, frame):
+            interrupted["flag"] = True
+
+        previous = signal.signal(signal.SIGTERM, on_signal)
+        bar = tqdm(total=total_steps, initial=self.step, unit="step", mininterval=1.0,
+               disable=not (self.progress and sys.stderr.isatty()),
+                   desc=spec.name, dynamic_ncols=True, file=sys.stderr)
+        last_eval: dict[str, Any] | None = None
+        try:
+            if self.step == 0:
+                last_eval = self.evaluate()
+            obs, _ = env.reset(seed=spec.seed * 1_000_003 + self.episode)
+            system.reset_episode()
+            episode_return, episode_step = 0.0, 0
+            meta_obs = meta_reward = None
+            while self.step < total_steps:
+                if interrupted["flag"]:
+                    raise KeyboardInterrupt
+                system.normalizer.update(obs)
+                views = system.observe(obs)
+                for learner in system.learners:
+                    learner.set_progress(self.step, total_steps)
+                if system.meta is not None and episode_step % system.meta_period == 0:
+                    meta_obs = system.normalizer(obs)
+                    meta_action = system.meta.act(meta_obs, self.step)
+                    system.meta_weights = 0.5 * (meta_action + 1.0)
+                    meta_reward = 0.0
+                parts = [s.learner.act(v, self.step) for s, v in zip(system.slots, views)]
+                action = system.joint_action(parts)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                system.previous_action = action
+                self.step += 1
+                episode_step += 1
+                episode_return += reward
+                done = terminated or truncated
+                next_views = system.observe(next_obs)
+                terms = info.get("reward_terms", {})
+                for slot, v, nv in zip(system.slots, views, next_views):
+                    executed = action[slot.action_indices]
+                    slot.learner.store(v, executed, system.agent_reward(slot, reward, terms),
+                                       nv, terminated, truncated)
+                    slot.learner.after_step(self.step, nv, done)
+                if system.meta is not None:
+                    meta_reward += reward
+                    if done or episode_step % system.meta_period == 0:
+                        next_meta_obs = system.normalizer(next_obs)
+                        system.meta.store(meta_obs, meta_action, meta_reward, next_meta_obs,
+                                          terminated, truncated)
+                        system.meta.after_step(self.step, next_meta_obs, done)
+                bar.update(1)
+                if done:
+                    self._train_returns.append(episode_return)
+                    self.episode += 1
+                    obs, _ = env.reset(seed=spec.seed * 1_000_003 + self.episode)
+                    system.reset_episode()
+                    episode_return, episode_step = 0.0, 0
+                    bar.set_postfix(ret=f"{self._train_returns[-1]:.0f}",
+                                    success=f"{last_eval['success_rate']:.0%}" if last_eval else "-")
+                else:
+                    obs = next_obs
+                if self.step % spec.evaluation.every == 0 or self.step == total_steps:
+                    last_eval = self.evaluate()
+                    bar.set_postfix(success=f"{last_eval['success_rate']:.0%}",
+                                    ret=f"{last_eval['mean_return']:.0f}")
+                if self.step % spec.train.checkpoint_every == 0 or self.step == total_steps:
+                    self.save_checkpoint()
+        except KeyboardInterrupt:
+            self.save_checkpoint()
+            raise TrainingInterrupted(self.step, self.run_dir) from None
+        finally:
+            bar.close()
+            signal.signal(signal.SIGTERM, previous)
+            if self._tb is not None:
+                self._tb.close()
+        return {"run_dir": str(self.run_dir), "steps": self.step, "episodes": self.episode,
+                "final_evaluation": {k: last_eval[k] for k in
+                                     ("success_rate", "success_ci95", "mean_return")}
+                if last_eval else None}

@@ -1,0 +1,163 @@
+"""Training on real SB3 with tiny budgets: every experiment trains, save → load round trips,
+same seed → same metrics, resume continues, and the split policy's log-prob is a sum of parts."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch as th
+
+from modbot.spec.base import SCENARIOS_DIR
+from modbot.spec.experiment import load_experiment_spec
+from modbot.train.learners import PpoLearner, SacLearner
+from modbot.train.runs import system_from_run
+from modbot.train.trainer import Trainer
+
+EXPERIMENTS = sorted(SCENARIOS_DIR.glob("experiments/**/*.yaml"))
+TINY = {"train": {"steps": 600, "checkpoint_every": 600},
+        "evaluation": {"every": 600, "episodes": 1}}
+
+
+def _train(path, out, overrides=TINY, steps=None):
+    spec, _ = load_experiment_spec(str(path), overrides)
+    trainer = Trainer(spec, out, progress=False)
+    return trainer, trainer.train(steps or spec.train.steps)
+
+
+@pytest.mark.parametrize("path", EXPERIMENTS, ids=lambda p: str(p.relative_to(SCENARIOS_DIR)))
+def test_every_experiment_trains_and_round_trips(path, tmp_path):
+    th.manual_seed(0)
+    trainer, result = _train(path, tmp_path / "run")
+    assert result["steps"] == 600
+    run = tmp_path / "run"
+    for name in ("config.yaml", "versions.json", "metrics.csv", "seed.txt"):
+        assert (run / name).is_file()
+    assert json.loads((run / "versions.json").read_text())["mujoco"].startswith("4.")
+    with (run / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == [0, 600]
+    # Every learner trained at least once (SAC after its 600-step episode, PPO after 600 steps).
+    trained = [l for l in trainer.system.learners if l.losses]
+    assert trained, "no learner took a gradient step"
+    # Save → load gives identical deterministic actions.
+    restored, _ = system_from_run(run)
+    env = trainer.system.env
+    obs, _ = env.reset(seed=123)
+    trainer.system.reset_episode()
+    restored.reset_episode()
+    for step in range(5):
+        a = trainer.system.act_deterministic(obs, step)
+        b = restored.act_deterministic(obs, step)
+        np.testing.assert_array_equal(a, b)
+        obs, *_ = env.step(a)
+
+
+def test_same_seed_same_metrics(tmp_path):
+    path = SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"
+    overrides = {"train": {"steps": 1200, "checkpoint_every": 1200},
+                 "evaluation": {"every": 600, "episodes": 1}}
+    rows = []
+    for i in range(2):
+        _train(path, tmp_path / f"run{i}", overrides)
+        rows.append((tmp_path / f"run{i}" / "metrics.csv").read_text())
+    assert rows[0] == rows[1]
+    _train(path, tmp_path / "other", {**overrides, "seed": 1})
+    assert (tmp_path / "other" / "metrics.csv").read_text() != rows[0]
+
+
+def test_resume_continues_the_step_counter_and_the_curve(tmp_path):
+    path = SCENARIOS_DIR / "experiments" / "paper" / "sac-ppo.yaml"
+    overrides = {"train": {"steps": 1200, "checkpoint_every": 600},
+                 "evaluation": {"every": 600, "episodes": 1}}
+    _train(path, tmp_path / "run", overrides)
+    spec, _ = load_experiment_spec(str(path), {**overrides, "train": {"steps": 1800,
+                                                                       "checkpoint_every": 600}})
+    trainer = Trainer(spec, tmp_path / "run", resume=True, progress=False)
+    assert trainer.step == 1200
+    buffer = trainer.system.slots[0].learner.model.replay_buffer
+    assert buffer.size() == 1200  # the replay buffer came back with the checkpoint
+    trainer.train(1800)
+    with (tmp_path / "run" / "metrics.csv").open() as f:
+        steps = [int(r["step"]) for r in csv.DictReader(f)]
+    assert steps == [0, 600, 1200, 1800]
+
+
+def test_ctrl_c_saves_and_resume_finishes(tmp_path):
+    """A real `modbot train` process, interrupted with SIGINT after its first checkpoint."""
+    exp = SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "modbot.cli.main", "train", str(exp), "--out", str(out),
+           "--steps", "100000"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    latest = out / "checkpoints" / "latest"
+    deadline = time.time() + 240
+    while not latest.exists() and time.time() < deadline:
+        time.sleep(0.5)
+    assert latest.exists(), "no checkpoint written"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    state = json.loads((out / "checkpoints" / latest.read_text().strip() / "state.json").read_text())
+    assert state["step"] > 0
+    done = subprocess.run(cmd[:-1] + [str(state["step"] + 200), "--resume", "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["steps"] == state["step"] + 200
+
+
+def test_split_sac_log_prob_is_the_sum_of_its_clusters():
+    learner = SacLearner("split", 46, 8, {"buffer_size": 1000}, seed=0, head_sizes=[4, 4])
+    actor = learner.model.actor
+    obs = th.randn(16, 46)
+    mean, log_std, _ = actor.get_action_dist_params(obs)
+    dist = actor.action_dist.proba_distribution(mean, log_std)
+    actions, log_prob = dist.log_prob_from_params(mean, log_std)
+    assert len(actor.mu.heads) == 2
+    total = th.zeros(16)
+    for part in (slice(0, 4), slice(4, 8)):
+        sub = type(actor.action_dist)(4)
+        sub.proba_distribution(mean[:, part], log_std[:, part])
+        total += sub.log_prob(actions[:, part])
+    th.testing.assert_close(log_prob, total, atol=1e-4, rtol=1e-4)
+
+
+def test_split_ppo_log_prob_is_the_sum_of_its_clusters():
+    learner = PpoLearner("split", 46, 8, {"n_steps": 64, "batch_size": 64}, seed=0,
+                         head_sizes=[4, 4])
+    policy = learner.model.policy
+    obs = th.randn(16, 46)
+    actions = th.rand(16, 8) * 2 - 1
+    _, log_prob, _ = policy.evaluate_actions(obs, actions)
+    dist = policy.get_distribution(obs).distribution  # torch Normal
+    parts = sum(dist.log_prob(actions)[:, s].sum(dim=1) for s in (slice(0, 4), slice(4, 8)))
+    th.testing.assert_close(log_prob, parts)
+    assert len(policy.action_net.heads) == 2
+
+
+def test_two_sac_agents_learn_to_reach(tmp_path):
+    """Learning is real: two independent SAC agents beat a random policy clearly (by more than
+    three standard deviations of its return) within a few minutes on one core."""
+    from modbot.envs import make_env
+    from modbot.eval.rollout import simulate
+
+    path = SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"
+    overrides = {"train": {"steps": 6000, "checkpoint_every": 6000},
+                 "evaluation": {"every": 6000, "episodes": 10}}
+    trainer, result = _train(path, tmp_path / "run", overrides)
+    spec = trainer.spec
+    random = simulate(make_env("reach"), "random", episodes=10, seed=spec.evaluation.seed,
+                      progress=False)
+    learned = result["final_evaluation"]["mean_return"]
+    assert learned > random["mean_return"] + 3 * random["std_return"], (learned, random)
+    with (tmp_path / "run" / "metrics.csv").open() as f:
+        first = float(next(csv.DictReader(f))["eval_return"])
+    assert learned > first + 20  # and it improved on the untrained policy
