@@ -161,3 +161,15 @@ def test_two_sac_agents_learn_to_reach(tmp_path):
     with (tmp_path / "run" / "metrics.csv").open() as f:
         first = float(next(csv.DictReader(f))["eval_return"])
     assert learned > first + 20  # and it improved on the untrained policy
+
+
+def test_target_q_clamp_switch_reproduces_the_original_defect():
+    free = SacLearner("a", 4, 2, {"buffer_size": 100}, seed=0)
+    clamped = SacLearner("a", 4, 2, {"buffer_size": 100, "target_q_clamp": 100.0}, seed=0)
+    obs, act = th.zeros(3, 4), th.zeros(3, 2)
+    for learner in (free, clamped):  # make the target critic predict a large value
+        with th.no_grad():
+            for q_net in learner.model.critic_target.q_networks:
+                q_net[-1].bias.fill_(500.0)
+    assert float(free.model.critic_target(obs, act)[0].max()) > 400
+    assert float(clamped.model.critic_target(obs, act)[0].max()) == 100.0

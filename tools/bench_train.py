@@ -48,6 +48,9 @@ def bench_partitioned_env(steps: int = 3000) -> dict:
         start = time.perf_counter()
         par.step(parts)
         t_par += time.perf_counter() - start
+        if not par.agents:  # episode over (both envs truncate at the same step)
+            plain.reset(seed=0)
+            par.reset(seed=0)
     return {"steps": steps, "plain_env_steps_per_s": steps / t_plain,
             "partitioned_env_steps_per_s": steps / t_par, "ratio": t_par / t_plain}
 

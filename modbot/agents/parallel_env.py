@@ -14,7 +14,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from modbot.agents.partition import build_partition, load_partition_spec
-from modbot.agents.views import build_views
+from modbot.agents.views import build_views, gather_views
 from modbot.envs import make_env
 from modbot.spec.experiment import load_experiment_spec
 
@@ -32,11 +32,13 @@ class ModbotParallelEnv(ParallelEnv):
         self.partition = build_partition(partition_spec, action_names, source)
         self.views = build_views(partition_spec, self.partition, self.env.observation_slices,
                                  self.env.robot.arm_joints)
+        self._buffer_indices = {a: v.buffer_indices for a, v in self.views.items()}
         self.reward_weights = {a: dict(partition_spec.agents[a].reward_terms)
                                for a in self.partition.agents}
         self.possible_agents = list(self.partition.agents)
         self.agents: list[str] = []
         self._previous = np.zeros(len(action_names))
+        self._action = np.zeros(len(action_names))
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> gym.spaces.Box:
@@ -47,7 +49,8 @@ class ModbotParallelEnv(ParallelEnv):
         return gym.spaces.Box(-1.0, 1.0, (self.partition.size(agent),), np.float32)
 
     def _observations(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        return {a: self.views[a](obs, self._previous) for a in self.agents}
+        views = gather_views(self.views, obs, self._previous, self._buffer_indices)
+        return {a: views[a] for a in self.agents}
 
     def reset(self, seed=None, options=None):
         obs, info = self.env.reset(seed=seed)
@@ -56,19 +59,23 @@ class ModbotParallelEnv(ParallelEnv):
         return self._observations(obs), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]):
-        action = self.partition.merge({a: np.asarray(actions[a], dtype=np.float64)
-                                       for a in self.agents})
+        # Hot path: one preallocated joint action, one info dict shared by all agents.
+        action, self._action = self._action, self._previous  # two buffers, swapped each step
+        for agent, idx in zip(self.partition.agents, self.partition.indices):
+            action[idx] = actions[agent]
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._previous = action
-        observations = self._observations(obs)
+        agents = self.agents
+        observations = gather_views(self.views, obs, self._previous, self._buffer_indices)
         terms = info.get("reward_terms", {})
         rewards = {}
-        for a in self.agents:
+        for a in agents:  # reward + Σ (wₖ − 1)·termₖ over the agent's few weighted terms
             w = self.reward_weights[a]
-            rewards[a] = float(sum(v * w.get(k, 1.0) for k, v in terms.items())) if w else reward
-        terminations = {a: terminated for a in self.agents}
-        truncations = {a: truncated for a in self.agents}
-        infos = {a: dict(info) for a in self.agents}
+            rewards[a] = reward + sum((wk - 1.0) * terms.get(k, 0.0) for k, wk in w.items()) \
+                if w else reward
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        infos = dict.fromkeys(agents, info)
         if terminated or truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos

@@ -19,15 +19,29 @@ from modbot.agents.partition import Partition, PartitionSpec
 class ObservationView:
     indices: np.ndarray  # into the env observation
     previous_actions: np.ndarray  # indices into the previous joint action (other agents')
+    obs_size: int  # size of the env observation
 
     @property
     def size(self) -> int:
         return len(self.indices) + len(self.previous_actions)
 
+    @property
+    def buffer_indices(self) -> np.ndarray:
+        """Indices into `concatenate([obs, previous_action])`: one gather per agent."""
+        return np.concatenate([self.indices, self.obs_size + self.previous_actions])
+
     def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> np.ndarray:
         if len(self.previous_actions) == 0:
             return obs[self.indices]
         return np.concatenate([obs[self.indices], previous_action[self.previous_actions]])
+
+
+def gather_views(views: dict[str, ObservationView], obs: np.ndarray,
+                 previous_action: np.ndarray, buffer_indices: dict[str, np.ndarray]
+                 ) -> dict[str, np.ndarray]:
+    """Every agent's observation with one concatenation and one gather each (the hot path)."""
+    buffer = np.concatenate([obs, previous_action])
+    return {agent: buffer[idx] for agent, idx in buffer_indices.items()}
 
 
 def build_views(spec: PartitionSpec, partition: Partition, observation_slices,
@@ -51,5 +65,5 @@ def build_views(spec: PartitionSpec, partition: Partition, observation_slices,
             idx = np.concatenate(parts)
         prev = (np.setdiff1d(np.arange(len(partition.action_names)), partition.cluster(agent))
                 if agent_spec.observe_previous_actions else np.zeros(0, dtype=int))
-        views[agent] = ObservationView(idx.astype(int), prev.astype(int))
+        views[agent] = ObservationView(idx.astype(int), prev.astype(int), total)
     return views

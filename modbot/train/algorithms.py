@@ -2,7 +2,8 @@
 
 `faithful` reproduces the original code's settings (paper-notes §3) with its defects fixed:
 PPO's entropy term has the right sign (coefficient 0), SAC's target Q is not clamped (the
-original clamp to ±100 saturates in the lift phase). `fast` is for cheap learning checks.
+original clamp to ±100 saturates in the lift phase; `target_q_clamp: 100` reproduces it).
+`fast` is for cheap learning checks.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from modbot.errors import UserError, did_you_mean
 
 # Keys that modbot's runner reads itself (not SB3 constructor arguments).
-RUNNER_KEYS = ("net_arch",)
+RUNNER_KEYS = ("net_arch", "target_q_clamp")
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,7 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
             train_freq=600, gradient_steps=50,  # 50 gradient steps after each 600-step episode
             buffer_size=600_000, learning_starts=0, ent_coef="auto_1.0",
             target_entropy="auto",  # −|A| of the agent's own action
+            target_q_clamp=None,  # the original clamped target Q to ±100: set 100 to reproduce
         ),
         "fast": dict(
             net_arch=[64, 64], learning_rate=1e-3, gamma=0.9, tau=0.01, batch_size=128,

@@ -88,10 +88,26 @@ class Learner:
         return np.asarray(action, dtype=np.float64)
 
 
+def _clamp_target_critic(model: SAC, bound: float) -> None:
+    """Reproduce the original code's defect: bootstrapped Q estimates clamped to ±bound.
+
+    SB3's SAC computes its target from `critic_target(next_obs, next_action)`; clamping those
+    outputs bounds the target at r + γ·bound, as the original's clamp did.
+    """
+    critic_target = model.critic_target
+    forward = critic_target.forward
+
+    def clamped(obs, actions):
+        return tuple(th.clamp(q, -bound, bound) for q in forward(obs, actions))
+
+    critic_target.forward = clamped
+
+
 class SacLearner(Learner):
     algorithm = "sac"
 
     def _make_model(self, env, hp, net_arch, seed, head_sizes):
+        clamp = hp.pop("target_q_clamp", None)
         self.train_freq = int(hp.pop("train_freq", 1))
         self.gradient_steps = int(hp.pop("gradient_steps", 1))
         self.learning_starts = int(hp.get("learning_starts", 0))
@@ -99,8 +115,11 @@ class SacLearner(Learner):
         kwargs = {"net_arch": net_arch}
         if head_sizes is not None:
             policy, kwargs["head_sizes"] = SplitHeadSACPolicy, head_sizes
-        return SAC(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0,
-                   train_freq=self.train_freq, gradient_steps=self.gradient_steps, **hp)
+        model = SAC(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0,
+                    train_freq=self.train_freq, gradient_steps=self.gradient_steps, **hp)
+        if clamp is not None:
+            _clamp_target_critic(model, float(clamp))
+        return model
 
     def act(self, obs: np.ndarray, step: int) -> np.ndarray:
         if step < self.learning_starts:
