@@ -129,3 +129,47 @@ def test_invalid_yaml_syntax(tmp_path):
 def test_bad_flag_exits_non_zero_without_traceback():
     proc = run("simulate", "--policy", "genius", check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "scripted" in proc.stderr
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "reach"
+    exp = os.path.join(os.path.dirname(__file__), "..", "scenarios", "experiments",
+                       "reach-two-sac.yaml")
+    r = run_json("train", exp, "--steps", "600", "--out", str(out))
+    assert r["steps"] == 600 and r["run_dir"] == str(out)
+    return out
+
+
+def test_evaluate_contract(tiny_run):
+    r = run_json("evaluate", str(tiny_run), "--episodes", "3", "--seed", "7")
+    assert {"success_rate", "success_ci95", "mean_return", "episodes", "agents"} <= set(r)
+    assert [e["seed"] for e in r["episodes"]] == [7, 8, 9]
+    low, high = r["success_ci95"]
+    assert 0.0 <= low <= r["success_rate"] <= high <= 1.0
+    assert set(r["agents"]) == {"A", "B"}
+
+
+def test_plot_writes_a_png(tiny_run, tmp_path):
+    out = tmp_path / "curves.png"
+    r = run_json("plot", str(tiny_run), "--out", str(out))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert r["experiments"] == {"reach-two-sac": 1}
+
+
+def test_train_refuses_to_overwrite_a_run(tiny_run):
+    exp = os.path.join(os.path.dirname(__file__), "..", "scenarios", "experiments",
+                       "reach-two-sac.yaml")
+    _assert_user_error(run("train", exp, "--steps", "600", "--out", str(tiny_run), check=False),
+                       "already holds a run", "--resume")
+
+
+def test_bad_experiment_file(tmp_path):
+    path = tmp_path / "exp.yaml"
+    path.write_text("name: x\npartition: two-sac\ntrain: {stepz: 10}\n")
+    _assert_user_error(run("train", str(path), check=False), str(path), "train.stepz",
+                       "Did you mean 'steps'")
+
+
+def test_evaluate_a_folder_that_is_not_a_run(tmp_path):
+    _assert_user_error(run("evaluate", str(tmp_path), check=False), "not a modbot run folder")
