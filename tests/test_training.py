@@ -173,3 +173,36 @@ def test_target_q_clamp_switch_reproduces_the_original_defect():
                 q_net[-1].bias.fill_(500.0)
     assert float(free.model.critic_target(obs, act)[0].max()) > 400
     assert float(clamped.model.critic_target(obs, act)[0].max()) == 100.0
+
+
+def test_joint_action_critic_sees_the_other_agents_actions(tmp_path):
+    path = SCENARIOS_DIR / "experiments" / "two-sac-joint-critic.yaml"
+    trainer, _ = _train(path, tmp_path / "run")
+    a_slot, b_slot = trainer.system.slots
+    model = a_slot.learner.model
+    critic_in = model.critic.qf0[0].in_features
+    actor_in = model.actor.latent_pi[0].in_features
+    assert actor_in == 46 and critic_in == 46 + 4 + 4  # obs + B's 4 actions, + its own 4
+    # The stored critic input ends with the action B executed at that step.
+    buffer = model.replay_buffer
+    np.testing.assert_allclose(buffer.observations[:600, 0, 46:],
+                               b_slot.learner.model.replay_buffer.actions[:600, 0], atol=1e-6)
+    # The actor ignores that tail: changing it leaves the action unchanged.
+    obs = th.randn(1, 50)
+    other = obs.clone()
+    other[0, 46:] = 5.0
+    th.testing.assert_close(model.actor(obs, deterministic=True),
+                            model.actor(other, deterministic=True))
+
+
+def test_joint_action_critic_needs_sac(tmp_path):
+    from modbot.agents.partition import build_partition, load_partition_spec
+    from modbot.errors import UserError
+
+    path = tmp_path / "p.yaml"
+    path.write_text("name: x\nagents:\n  A: {joints: [panda_joint1, panda_joint2, panda_joint3, "
+                    "panda_joint4], algorithm: ppo, critic: joint_action}\n  B: {joints: "
+                    "[panda_joint5, panda_joint6, panda_joint7, gripper]}\n")
+    spec, source = load_partition_spec(str(path))
+    with pytest.raises(UserError, match="joint_action needs"):
+        build_partition(spec, tuple(f"panda_joint{i}" for i in range(1, 8)) + ("gripper",), source)

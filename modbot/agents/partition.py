@@ -30,6 +30,9 @@ class AgentSpec(StrictModel):
     observe_previous_actions: bool = False  # append the other agents' previous actions
     # Multipliers on the env's weighted reward terms for this agent (1.0 where absent).
     reward_terms: dict[str, float] = {}
+    # own_action: the critic sees the agent's own action (the paper); joint_action: it also sees
+    # the other agents' actions (a centralized critic, SAC only; docs/training.md).
+    critic: Literal["own_action", "joint_action"] = "own_action"
 
 
 class MetaSpec(StrictModel):
@@ -94,6 +97,12 @@ def build_partition(spec: PartitionSpec, action_names: tuple[str, ...], source: 
     if missing:
         raise UserError(f"{source}: DoFs {missing} belong to no agent; assign each of "
                         f"{list(action_names)} to exactly one agent.")
+    for agent, agent_spec in spec.agents.items():
+        if agent_spec.critic == "joint_action" and (agent_spec.algorithm != "sac"
+                                                     or spec.learners != "independent"):
+            raise UserError(f"{source}: agents.{agent}.critic: joint_action needs "
+                            "algorithm: sac and learners: independent (PPO's value function "
+                            "sees no action).")
     if spec.learners == "split_head":
         settings = {(a.algorithm, a.preset, repr(sorted(a.hyperparameters.items())), a.observe)
                     for a in spec.agents.values()}

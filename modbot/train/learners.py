@@ -18,7 +18,8 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.logger import Logger
 
 from modbot.train.algorithms import ALGORITHMS
-from modbot.train.split_policy import SplitHeadActorCriticPolicy, SplitHeadSACPolicy
+from modbot.train.split_policy import (JointActionCriticSACPolicy, SplitHeadActorCriticPolicy,
+                                       SplitHeadSACPolicy)
 
 
 class SpacesOnly(gym.Env):
@@ -45,11 +46,12 @@ class Learner:
     algorithm: str
 
     def __init__(self, name: str, obs_dim: int, act_dim: int, hp: dict[str, Any], seed: int,
-                 head_sizes: list[int] | None = None):
+                 head_sizes: list[int] | None = None, actor_obs_dim: int | None = None):
         self.name = name
         hp = dict(hp)
         net_arch = hp.pop("net_arch", [64, 64])
         self.hp = hp
+        self.actor_obs_dim = actor_obs_dim  # set: a joint-action critic sees obs_dim values
         self.model = self._make_model(SpacesOnly(obs_dim, act_dim), hp, net_arch, seed,
                                       head_sizes)
         self.model.set_logger(_silent_logger())
@@ -115,6 +117,8 @@ class SacLearner(Learner):
         kwargs = {"net_arch": net_arch}
         if head_sizes is not None:
             policy, kwargs["head_sizes"] = SplitHeadSACPolicy, head_sizes
+        if self.actor_obs_dim is not None:
+            policy, kwargs["actor_obs_dim"] = JointActionCriticSACPolicy, self.actor_obs_dim
         model = SAC(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0,
                     train_freq=self.train_freq, gradient_steps=self.gradient_steps, **hp)
         if clamp is not None:

@@ -15,6 +15,7 @@ from functools import partial
 import numpy as np
 import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.sac.policies import Actor, SACPolicy
 from torch import nn
 
@@ -69,6 +70,34 @@ class SplitHeadActorCriticPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self):
         return {**super()._get_constructor_parameters(), "head_sizes": self.head_sizes}
+
+
+class LeadingSlice(BaseFeaturesExtractor):
+    """Features = the first `size` observation values (the actor's part of the input)."""
+
+    def __init__(self, observation_space, size: int):
+        super().__init__(observation_space, features_dim=size)
+        self.size = size
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return obs[..., : self.size]
+
+
+class JointActionCriticSACPolicy(SACPolicy):
+    """SAC policy whose critic input is the observation followed by the other agents' actions,
+    while the actor sees only the first `actor_obs_dim` values (a centralized critic)."""
+
+    def __init__(self, *args, actor_obs_dim: int, **kwargs):
+        self.actor_obs_dim = actor_obs_dim
+        super().__init__(*args, **kwargs)
+
+    def make_actor(self, features_extractor=None) -> Actor:
+        extractor = LeadingSlice(self.observation_space, self.actor_obs_dim)
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, extractor)
+        return Actor(**actor_kwargs).to(self.device)
+
+    def _get_constructor_parameters(self):
+        return {**super()._get_constructor_parameters(), "actor_obs_dim": self.actor_obs_dim}
 
 
 def head_slices(head_sizes: list[int]) -> list[slice]:

@@ -43,6 +43,9 @@ class Slot:
     view: ObservationView
     agents: tuple[str, ...]  # partition agents it stands for (several for split_head)
     reward_weights: dict[str, float] = field(default_factory=dict)
+    # Joint-action critic: env action indices of the other agents, appended to the critic's
+    # input (empty: the critic sees only the agent's own action).
+    critic_extra: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
 def load_env_for(spec: ExperimentSpec, preset: str | None = None) -> EnvSpec:
@@ -98,10 +101,27 @@ class LearningSystem:
             hp = resolve_hyperparameters(a.algorithm, a.preset, a.hyperparameters,
                                          f"{source}: agents.{agent}")
             view = self.views[agent]
-            learner = LEARNERS[a.algorithm](agent, view.size, len(part.indices[i]), hp,
-                                            seed + 1000 * i)
-            slots.append(Slot(learner, part.indices[i], view, (agent,), dict(a.reward_terms)))
+            extra = (np.setdiff1d(np.arange(len(part.action_names)), part.indices[i])
+                     if a.critic == "joint_action" else np.zeros(0, dtype=int))
+            learner = LEARNERS[a.algorithm](
+                agent, view.size + len(extra), len(part.indices[i]), hp, seed + 1000 * i,
+                actor_obs_dim=view.size if len(extra) else None)
+            slots.append(Slot(learner, part.indices[i], view, (agent,), dict(a.reward_terms),
+                              extra))
         return slots
+
+    @property
+    def has_joint_critic(self) -> bool:
+        return any(len(s.critic_extra) for s in self.slots)
+
+    @staticmethod
+    def with_actions(slot: Slot, view: np.ndarray, action: np.ndarray | None) -> np.ndarray:
+        """The model input of a slot: its view, then (joint-action critic) the others' actions;
+        zeros when acting, since the actor reads only the view."""
+        if not len(slot.critic_extra):
+            return view
+        tail = np.zeros(len(slot.critic_extra)) if action is None else action[slot.critic_extra]
+        return np.concatenate([view, tail]).astype(np.float32)
 
     @property
     def learners(self) -> list[Learner]:
@@ -109,8 +129,13 @@ class LearningSystem:
 
     # ---------------------------------------------------------------------------------- acting
     def observe(self, raw_obs: np.ndarray) -> list[np.ndarray]:
+        """Each slot's actor input (its observation view)."""
         norm = self.normalizer(raw_obs)
         return [slot.view(norm, self.previous_action).astype(np.float32) for slot in self.slots]
+
+    def deterministic_parts(self, views: list[np.ndarray]) -> list[np.ndarray]:
+        return [s.learner.deterministic_action(self.with_actions(s, v, None))
+                for s, v in zip(self.slots, views)]
 
     def joint_action(self, cluster_actions: list[np.ndarray]) -> np.ndarray:
         action = np.zeros(len(self.partition.action_names))
@@ -127,8 +152,7 @@ class LearningSystem:
         if self.meta is not None and step_in_episode % self.meta_period == 0:
             meta_action = self.meta.deterministic_action(self.normalizer(raw_obs))
             self.meta_weights = 0.5 * (np.clip(meta_action, -1, 1) + 1.0)
-        parts = [s.learner.deterministic_action(v) for s, v in zip(self.slots, views)]
-        action = self.joint_action(parts)
+        action = self.joint_action(self.deterministic_parts(views))
         self.previous_action = action
         return action
 

@@ -235,7 +235,8 @@ class Trainer:
                     meta_action = system.meta.act(meta_obs, self.step)
                     system.meta_weights = 0.5 * (meta_action + 1.0)
                     meta_reward = 0.0
-                parts = [s.learner.act(v, self.step) for s, v in zip(system.slots, views)]
+                parts = [s.learner.act(system.with_actions(s, v, None), self.step)
+                         for s, v in zip(system.slots, views)]
                 action = system.joint_action(parts)
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 system.previous_action = action
@@ -244,12 +245,18 @@ class Trainer:
                 episode_return += reward
                 done = terminated or truncated
                 next_views = system.observe(next_obs)
+                # A joint-action critic bootstraps on the others' current deterministic actions
+                # at the next state (MADDPG's target, with the policies of collection time).
+                next_action = (system.joint_action(system.deterministic_parts(next_views))
+                               if system.has_joint_critic else None)
                 terms = info.get("reward_terms", {})
                 for slot, v, nv in zip(system.slots, views, next_views):
                     executed = action[slot.action_indices]
-                    slot.learner.store(v, executed, system.agent_reward(slot, reward, terms),
-                                       nv, terminated, truncated)
-                    slot.learner.after_step(self.step, nv, done)
+                    x = system.with_actions(slot, v, action)
+                    nx = system.with_actions(slot, nv, next_action)
+                    slot.learner.store(x, executed, system.agent_reward(slot, reward, terms),
+                                       nx, terminated, truncated)
+                    slot.learner.after_step(self.step, nx, done)
                 if system.meta is not None:
                     meta_reward += reward
                     if done or episode_step % system.meta_period == 0:
