@@ -91,12 +91,17 @@ class ManipulatorEnv(gym.Env):
         self._slices = {s.name: s.as_slice() for s in self.observation_slices}
         self._prev_ref = np.zeros(n)  # last arm velocity reference [rad/s]
         self.last_ref = np.zeros(n)  # reference at the last substep [rad/s]
+        self.last_action = np.zeros(len(self.action_slices))
         arm_act = self.index.arm_actuator
         self._arm_actuator = (slice(int(arm_act[0]), int(arm_act[0]) + n)
                               if np.array_equal(arm_act, np.arange(arm_act[0], arm_act[0] + n))
                               else arm_act)
         if self.robot.has_gripper:
             self.gripper_open, self.gripper_closed = self.robot.gripper_range()
+        # Motor faults set this to a function of the controller's torques [N·m] → applied ones;
+        # while set, the controller's torques before it are kept in last_commanded_torque.
+        self.torque_filter = None
+        self.last_commanded_torque = np.zeros(n)
         self._twist = np.zeros(6)
         self._pairs: set[tuple[int, int]] | None = None
         self._step_count = 0
@@ -163,6 +168,7 @@ class ManipulatorEnv(gym.Env):
         self.cube_start = cube
         self._prev_ref[:] = 0.0
         self.last_ref = np.zeros(self.n_arm)
+        self.last_action = np.zeros(self.action_space.shape)
         self._step_count = 0
         self._reset_task(rng)
         mujoco.mj_forward(m, d)
@@ -175,6 +181,7 @@ class ManipulatorEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {a}")
         a = np.clip(a, -1.0, 1.0)
+        self.last_action = a  # the action the robot received (after any fault hooks)
         warnings_before = self._bad_state_warnings()
         self._simulate(a)
         self._step_count += 1
@@ -203,11 +210,15 @@ class ManipulatorEnv(gym.Env):
         kv_refs = refs * self.controller.kv
         arm_act, torque = self._arm_actuator, self.controller.substep_torque
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        ctrl = d.ctrl
+        ctrl, torque_filter = d.ctrl, self.torque_filter
         # mj_step2 then mj_step1 (dm_control's order) does the work of one mj_step but leaves
         # positions, velocities and contacts consistent with the new qpos for the observation.
         for kv_ref in kv_refs:
-            ctrl[arm_act] = torque(kv_ref)
+            tau = torque(kv_ref)
+            if torque_filter is not None:  # motor faults (modbot.faults), None otherwise
+                self.last_commanded_torque = tau.copy()
+                tau = torque_filter(tau)
+            ctrl[arm_act] = tau
             step2(m, d)
             step1(m, d)
         self.last_ref = refs[-1]

@@ -164,6 +164,14 @@ def _build_robot_bodies(spec: mujoco.MjSpec, robot: Robot, scene: SceneSpec) -> 
         a.forcerange = [-g.force_limit, g.force_limit]
         a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
+    # One disabled joint-equality constraint per arm joint: fault injection enables it to lock
+    # the joint in the simulation (q = polycoef[0]), not through the policy or the controller.
+    for name in robot.arm_joints:
+        eq = spec.add_equality(name=f"lock_{name}", type=mujoco.mjtEq.mjEQ_JOINT, name1=name)
+        eq.objtype = mujoco.mjtObj.mjOBJ_JOINT
+        eq.active = False
+        eq.solref = [0.004, 1.0]  # stiff: two physics steps of time constant
+
     # Fingertip pads, for grasp detection, and the grip point between them.
     tip = spec.body(body_name(robot.tip_link))
     pad_centres = []
@@ -183,6 +191,10 @@ def _build_robot_bodies(spec: mujoco.MjSpec, robot: Robot, scene: SceneSpec) -> 
         grip = np.mean(pad_centres, axis=0)
     else:
         grip = np.zeros(3)  # arm without gripper: the tip link origin
+    # A massless body at the grip point, welded to the hand: a payload fault gives it mass.
+    payload = tip.add_body(name="payload", pos=grip)
+    payload.explicitinertial = True
+    payload.mass, payload.inertia = 0.0, [0.0, 0.0, 0.0]
     tip.add_site(name=NAMES.grip_site, pos=grip, size=[0.008, 0, 0], rgba=[1, 0.2, 0.2, 0.8],
                  group=VISUAL_GROUP)
 

@@ -1,0 +1,90 @@
+"""Faults stage: the fault hook interface and its active window.
+
+A fault is active from `onset_step` (a control step of the episode) for `duration_steps`
+(None: to the end). While active it may change the policy's action (`action`), the motor torques
+at every physics substep (`torque`), the observation the policy receives (`observation`), or the
+simulated robot itself (`start` / `stop`, e.g. lock a joint, swap a module). An inactive fault
+touches nothing, so the trajectory is bit-identical to the fault-free one.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import Field
+
+from modbot.envs.manipulator import ManipulatorEnv
+from modbot.errors import UserError, did_you_mean
+from modbot.spec.base import StrictModel
+
+
+class FaultParams(StrictModel):
+    """Base of each fault's parameters."""
+
+
+class JointParams(FaultParams):
+    joint: str  # an arm joint name
+
+
+class Fault:
+    name: ClassVar[str]
+    description: ClassVar[str]
+    Params: ClassVar[type[FaultParams]] = FaultParams
+
+    def __init__(self, params: FaultParams, env: ManipulatorEnv, rng: np.random.Generator):
+        self.params = params
+        self.env = env
+        self.rng = rng
+
+    # ---- helpers
+    def joint_index(self, joint: str) -> int:
+        """Index of an arm joint in modbot's joint order (torques, obs slices, actions)."""
+        names = list(self.env.robot.arm_joints)
+        if joint not in names:
+            raise UserError(f"fault '{self.name}': unknown joint '{joint}'. "
+                            f"{did_you_mean(joint, names)}")
+        return names.index(joint)
+
+    # ---- hooks (defaults do nothing)
+    def start(self) -> None:
+        """At onset."""
+
+    def stop(self) -> None:
+        """At the end of the window, and at reset if still active (restore the robot)."""
+
+    def torque(self, tau: np.ndarray) -> np.ndarray:
+        """Arm torques [N·m] at each physics substep while active."""
+        return tau
+
+    def action(self, action: np.ndarray, step: int) -> np.ndarray:
+        """The policy's action, before the env, at each control step while active."""
+        return action
+
+    def observation(self, obs: np.ndarray, step: int) -> np.ndarray:
+        """The observation handed to the policy, at each control step while active."""
+        return obs
+
+    uses_torque: ClassVar[bool] = False
+    uses_action: ClassVar[bool] = False
+    uses_observation: ClassVar[bool] = False
+
+
+class FaultWindow(StrictModel):
+    onset_step: int = Field(0, ge=0)  # control step of the episode at which it starts
+    duration_steps: int | None = Field(None, ge=1)  # None: permanent
+
+    def active(self, step: int) -> bool:
+        return step >= self.onset_step and (self.duration_steps is None
+                                            or step < self.onset_step + self.duration_steps)
+
+
+def describe(cls: type[Fault]) -> dict[str, Any]:
+    """`modbot faults list` entry: name, description, parameters with types and defaults."""
+    params = []
+    for key, field in cls.Params.model_fields.items():
+        params.append({"name": key, "type": str(field.annotation).replace("typing.", ""),
+                       "default": None if field.is_required() else field.default,
+                       "required": field.is_required(),
+                       "description": field.description or ""})
+    return {"name": cls.name, "description": cls.description, "parameters": params}

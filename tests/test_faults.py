@@ -1,0 +1,281 @@
+"""Fault injection on the real env: every registered fault leaves the trajectory bit-identical
+while inactive and has its documented effect while active; bad scenarios give clear errors."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from modbot.envs import make_env
+from modbot.errors import UserError
+from modbot.expert.scripted import ScriptedExpert
+from modbot.faults.library import FAULTS
+from modbot.faults.scenario import FaultInjector, FaultScenario, check_scenario, load_scenario
+from modbot.spec.base import SCENARIOS_DIR
+
+PARAMS = {  # the parameters each fault needs in these tests
+    "locked_joint": {"joint": "panda_joint4"}, "free_joint": {"joint": "panda_joint2"},
+    "weak_motor": {"joint": "panda_joint4", "scale": 0.25},
+    "torque_limit": {"joint": "panda_joint2", "limit": 5.0},
+    "intermittent_motor": {"joint": "panda_joint2", "duty": 0.5, "period_steps": 4},
+    "encoder_noise": {"joint": "panda_joint1"}, "encoder_bias": {"joint": "panda_joint1"},
+    "encoder_stuck": {"joint": "panda_joint1"}, "encoder_dropout": {"joint": "panda_joint1"},
+    "action_delay": {"steps": 3}, "observation_delay": {"steps": 2},
+    "agent_dropout": {"dofs": ["panda_joint5", "panda_joint6", "panda_joint7", "gripper"]},
+    "gripper_failure": {"mode": "stuck_open"},
+    "swapped_module": {"joint": "panda_joint4", "mass_scale": 1.5, "length_scale": 1.1},
+    "payload": {"mass": 1.0},
+}
+
+
+def test_every_fault_has_test_parameters():
+    assert set(PARAMS) == set(FAULTS)
+
+
+def injected(fault: str, onset: int = 0, params: dict | None = None, preset: str = "paper"):
+    env = make_env(preset)
+    scenario = FaultScenario.model_validate({"name": "t", "faults": [
+        {"type": fault, "params": params or PARAMS[fault], "onset_step": onset}]})
+    check_scenario(scenario, env, "test")
+    return FaultInjector(env, scenario, seed=0), env
+
+
+def rollout(env, steps: int, seed: int = 0):
+    """Expert actions (contacts, grasp) from the true state, and the observations returned."""
+    base = env.unwrapped
+    expert = ScriptedExpert(base)
+    obs, _ = env.reset(seed=seed)
+    true_obs = base._observe()
+    states, observations, actions = [], [obs], []
+    for _ in range(steps):
+        a = expert.act(true_obs)
+        obs, *_ = env.step(a)
+        true_obs = base._obs.copy()
+        states.append(np.r_[base.data.qpos, base.data.qvel, base.data.ctrl])
+        observations.append(obs)
+        actions.append(a)
+    return np.array(states), np.array(observations), np.array(actions)
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_inactive_fault_is_bit_identical(fault):
+    env, _ = injected(fault, onset=400)
+    with_fault = rollout(env, 120)
+    plain = rollout(make_env("paper"), 120)
+    for a, b in zip(with_fault, plain):
+        np.testing.assert_array_equal(a, b)
+
+
+def _steps(env, n, action=None):
+    info = None
+    for _ in range(n):
+        a = np.zeros(8) if action is None else action
+        obs, _, _, _, info = env.step(a)
+    return obs, info
+
+
+def test_locked_joint_holds_its_angle():
+    env, base = injected("locked_joint", onset=10)
+    env.reset(seed=0)
+    _steps(env, 10)
+    j = base.index.arm_qpos[3]
+    angle = base.data.qpos[j]
+    action = np.zeros(8)
+    action[3] = 1.0  # the policy tries to move it at full speed
+    for _ in range(100):
+        env.step(action)
+        assert abs(base.data.qpos[j] - angle) < 2e-3
+        assert abs(base.data.qvel[base.index.arm_qvel[3]]) < 0.05
+    env.reset(seed=1)  # reset releases the lock (onset 10 again later)
+    assert not base.data.eq_active.any()
+
+
+@pytest.mark.parametrize("fault, check", [
+    ("weak_motor", lambda applied, commanded: applied[3] == pytest.approx(0.25 * commanded[3])),
+    ("free_joint", lambda applied, commanded: applied[1] == 0.0 and commanded[1] != 0.0),
+    ("torque_limit", lambda applied, commanded: abs(applied[1]) <= 5.0 < abs(commanded[1])),
+])
+def test_motor_faults_change_exactly_their_joints_torque(fault, check):
+    env, base = injected(fault)
+    env.reset(seed=0)
+    _steps(env, 5)
+    applied, commanded = base.applied_torque, base.last_commanded_torque
+    assert check(applied, commanded)
+    others = [i for i in range(7) if i != {"weak_motor": 3}.get(fault, 1)]
+    np.testing.assert_allclose(applied[others], np.clip(commanded[others], -base.robot.arm_effort[others],
+                                                        base.robot.arm_effort[others]))
+
+
+def test_intermittent_motor_follows_its_duty_cycle():
+    env, base = injected("intermittent_motor")
+    env.reset(seed=0)
+    zeros = []
+    for step in range(8):
+        env.step(np.zeros(8))
+        zeros.append(base.applied_torque[1] == 0.0)
+    assert zeros == [False, False, True, True] * 2  # on 2 of every 4 steps
+
+
+def test_action_delay_shifts_commands_by_exactly_n_steps():
+    env, base = injected("action_delay")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    sent, applied = [], []
+    for _ in range(10):
+        a = rng.uniform(-1, 1, 8)
+        env.step(a)
+        sent.append(a[:7])
+        applied.append(base.last_ref / base.velocity_scale)  # the ramp ends on the command
+    np.testing.assert_allclose(applied[:3], 0.0)
+    np.testing.assert_allclose(applied[3:], sent[:-3])
+
+
+def test_observation_delay():
+    env, base = injected("observation_delay")
+    env.reset(seed=0)
+    seen, true = [], []
+    for _ in range(6):
+        obs, *_ = env.step(np.full(8, 0.3))
+        seen.append(obs)
+        true.append(base._obs.copy())
+    np.testing.assert_array_equal(seen[2:], true[:-2])
+
+
+def _angle(obs, j=0):
+    return np.arctan2(obs[j], obs[7 + j])
+
+
+def test_encoder_faults_change_only_what_the_policy_sees():
+    env, base = injected("encoder_stuck")
+    obs, _ = env.reset(seed=0)
+    stuck = (_angle(obs), obs[14])
+    a = np.zeros(8)
+    a[0] = 0.5
+    for _ in range(20):
+        obs, *_ = env.step(a)
+        assert (_angle(obs), obs[14]) == pytest.approx(stuck)
+    assert abs(base.data.qpos[0] - stuck[0]) > 0.02  # the joint really moved
+
+    env, base = injected("encoder_bias")
+    obs, _ = env.reset(seed=0)
+    assert _angle(obs) == pytest.approx(base.data.qpos[0] + 0.05)
+
+    env, base = injected("encoder_dropout", params={"joint": "panda_joint1", "probability": 1.0})
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(a)
+    assert obs[0] == 0.0 and obs[7] == 1.0 and obs[14] == 0.0 and base.data.qvel[0] != 0.0
+
+    env, base = injected("encoder_noise")
+    obs, _ = env.reset(seed=0)
+    assert _angle(obs) != base.data.qpos[0]
+    np.testing.assert_array_equal(obs[1:7], base._obs[1:7])  # other joints untouched
+
+
+@pytest.mark.parametrize("mode, target", [("zeros", 0.0), ("repeat", 0.7)])
+def test_agent_dropout(mode, target):
+    params = {**PARAMS["agent_dropout"], "mode": mode}
+    env, base = injected("agent_dropout", onset=1, params=params)
+    env.reset(seed=0)
+    env.step(np.full(8, 0.7))  # before onset: the agent's last command
+    env.step(np.full(8, -0.2))
+    np.testing.assert_allclose(base.last_ref[4:] / base.velocity_scale, target)
+    np.testing.assert_allclose(base.last_ref[:4] / base.velocity_scale, -0.2)
+
+
+def test_gripper_failures():
+    env, base = injected("gripper_failure")
+    env.reset(seed=0)
+    a = np.zeros(8)
+    a[7] = 1.0  # close
+    env.step(a)
+    np.testing.assert_allclose(base.data.ctrl[base.index.gripper_actuator], base.gripper_open)
+    env, base = injected("gripper_failure", params={"mode": "weak", "scale": 0.25})
+    nominal = base.model.actuator_forcerange[base.index.gripper_actuator].copy()
+    env.reset(seed=0)
+    np.testing.assert_allclose(base.model.actuator_forcerange[base.index.gripper_actuator],
+                               0.25 * nominal)
+
+
+@pytest.mark.parametrize("knows", [False, True])
+def test_swapped_module_changes_mujoco_and_pinocchio_only_if_known(knows):
+    params = {**PARAMS["swapped_module"], "controller_knows": knows}
+    env, base = injected("swapped_module", params=params)
+    body = base.model.body("panda_link4").id
+    child = base.model.body("panda_link5").id
+    mass, pos = base.model.body_mass[body], base.model.body_pos[child].copy()
+    pin_model = base.assembly.pin_robot.model
+    jid = pin_model.getJointId("panda_joint4")
+    pin_mass = pin_model.inertias[jid].mass
+    env.reset(seed=0)
+    assert base.model.body_mass[body] == pytest.approx(1.5 * mass)
+    np.testing.assert_allclose(base.model.body_pos[child], 1.1 * pos)
+    expected = 1.5 * pin_mass if knows else pin_mass
+    assert pin_model.inertias[jid].mass == pytest.approx(expected)
+    env.close()  # restores both models
+    assert base.model.body_mass[body] == pytest.approx(mass)
+    assert pin_model.inertias[jid].mass == pytest.approx(pin_mass)
+
+
+def test_payload_adds_mass_at_the_hand_and_reset_removes_it():
+    env, base = injected("payload", onset=5)
+    env.reset(seed=0)
+    body = base.model.body("payload").id
+    assert base.model.body_mass[body] == 0.0
+    _steps(env, 5)
+    assert base.model.body_mass[body] == pytest.approx(1.0)
+    env.reset(seed=0)
+    assert base.model.body_mass[body] == 0.0
+
+
+def test_info_reports_fault_onsets():
+    env, _ = injected("free_joint", onset=3)
+    env.reset(seed=0)
+    events = []
+    for _ in range(5):
+        _, _, _, _, info = env.step(np.zeros(8))
+        events += info["fault_events"]
+    assert events == [{"fault": "free_joint", "event": "onset", "step": 3}]
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS_DIR.glob("faults/*.yaml")), ids=lambda p: p.stem)
+def test_shipped_scenarios_load_and_run(path):
+    base = make_env("default")
+    env = FaultInjector(base, load_scenario(str(path), base), seed=0)
+    env.reset(seed=0)
+    for _ in range(20):
+        _, reward, _, _, info = env.step(env.action_space.sample())
+        assert np.isfinite(reward) and not info["diverged"]
+
+
+def test_shipped_scenarios_cover_every_fault_type():
+    import yaml
+
+    types = {f["type"] for p in SCENARIOS_DIR.glob("faults/*.yaml")
+             for f in yaml.safe_load(p.read_text())["faults"]}
+    assert types == set(FAULTS)
+
+
+@pytest.mark.parametrize("text, fragments", [
+    ("name: x\nfaults:\n  - type: lockd_joint\n    params: {joint: panda_joint1}\n",
+     ["faults[0].type", "'lockd_joint'", "Did you mean 'locked_joint'"]),
+    ("name: x\nfaults:\n  - type: locked_joint\n    params: {joint: panda_joint9}\n",
+     ["faults[0].params.joint", "'panda_joint9'", "panda_joint1"]),
+    ("name: x\nfaults:\n  - type: free_joint\n    params: {joint: panda_joint1}\n    onset_step: 600\n",
+     ["faults[0].onset_step", "600", "600 steps"]),
+    ("name: x\nfaults:\n  - type: weak_motor\n    params: {joint: panda_joint1, scale: -0.5}\n",
+     ["faults[0].params", "scale", "greater than or equal to 0"]),
+    ("name: x\nfaults:\n  - type: weak_motor\n    params: {joint: panda_joint1, scal: 0.5}\n",
+     ["unknown key 'scal'", "Did you mean 'scale'"]),
+    ("name: x\nfaults:\n  - type: weak_motor\n    params: {joint: panda_joint1}\n    onset: 3\n",
+     ["unknown key 'faults.0.onset'", "onset_step"]),
+])
+def test_bad_scenario_files(tmp_path, text, fragments):
+    path = tmp_path / "scenario.yaml"
+    path.write_text(text)
+    with pytest.raises(UserError) as info:
+        load_scenario(str(path), make_env("paper"))
+    message = str(info.value)
+    assert str(path) in message
+    for fragment in fragments:
+        assert fragment in message, message
