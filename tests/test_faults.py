@@ -279,3 +279,32 @@ def test_bad_scenario_files(tmp_path, text, fragments):
     assert str(path) in message
     for fragment in fragments:
         assert fragment in message, message
+
+
+def test_cli_faults_list_and_evaluate_under_faults():
+    import json
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "modbot.cli.main"]
+    listed = json.loads(subprocess.run(cmd + ["faults", "list", "--json"], capture_output=True,
+                                       text=True, check=True).stdout)
+    assert {f["name"] for f in listed["faults"]} == set(FAULTS)
+    weak = next(f for f in listed["faults"] if f["name"] == "weak_motor")
+    assert {"name": "scale", "default": 0.5} .items() <= next(
+        p for p in weak["parameters"] if p["name"] == "scale").items()
+    out = subprocess.run(cmd + ["evaluate", "--policy", "scripted", "--faults", "locked-wrist",
+                                "--episodes", "3", "--json"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    for key in ("success_rate", "success_ci95", "mean_return", "episodes", "nominal", "faulted"):
+        assert key in r
+    nominal, faulted = r["nominal"], r["faulted"]
+    assert [e["seed"] for e in nominal["episodes"]] == [e["seed"] for e in faulted["episodes"]]
+    assert nominal["success_rate"] == 1.0
+    for key in ("lift_height", "time_to_grasp", "recovery_time", "max_tracking_error"):
+        assert key in faulted
+    assert all(150 <= e["fault_onset"] <= 250 for e in faulted["episodes"])  # randomized onset
+    bad = subprocess.run(cmd + ["evaluate", "--policy", "scripted", "--faults", "lockd-wrist"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "locked-wrist" in bad.stderr

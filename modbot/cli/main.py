@@ -168,6 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("modbot: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `modbot faults list | head`
+        sys.stderr.close()
+        return 0
     return 0
 
 

@@ -49,22 +49,50 @@ def _train_text(r: dict[str, Any]) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.train.evaluation import evaluate_system
-    from modbot.train.runs import system_from_run
+    from modbot.faults.evaluate import evaluate, run_policy, scripted_policy
 
+    if (args.run_dir is None) == (args.policy is None):
+        raise UserError("modbot evaluate: give a RUN_DIR or --policy scripted (one of them).")
     if args.episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {args.episodes}.")
-    system, spec = system_from_run(Path(args.run_dir))
-    result = evaluate_system(system, system.env, args.episodes, args.seed)
-    return {"run_dir": args.run_dir, "experiment": spec.name, **result}
+    if args.run_dir is not None and args.faults is None:
+        from modbot.train.evaluation import evaluate_system
+        from modbot.train.runs import system_from_run
+
+        system, spec = system_from_run(Path(args.run_dir))
+        result = evaluate_system(system, system.env, args.episodes, args.seed)
+        return {"run_dir": args.run_dir, "experiment": spec.name, "faults": None, **result}
+    policy = run_policy(args.run_dir) if args.run_dir else scripted_policy(args.config)
+    result = evaluate(policy, args.faults, args.episodes, args.seed, progress=not args.json)
+    return {"run_dir": args.run_dir, "experiment": policy.label, **result}
+
+
+def _pct(x):
+    return "–" if x is None else f"{x:.0%}"
+
+
+def _num(x, unit=""):
+    return "–" if x is None else f"{x:.3g}{unit}"
 
 
 def _evaluate_text(r: dict[str, Any]) -> str:
-    lines = [f"{r['experiment']} ({r['run_dir']}): {len(r['episodes'])} episodes",
-             f"success rate {r['success_rate']:.0%} (95 % CI {r['success_ci95'][0]:.0%}–"
-             f"{r['success_ci95'][1]:.0%}), mean return {r['mean_return']:.1f} ± "
-             f"{r['std_return']:.1f}"]
-    for agent, figures in r["agents"].items():
+    lines = [f"{r['experiment']}: {len(r['episodes'])} episodes"
+             + (f" under faults {r['faults']}" if r.get("faults") else "")]
+    if "nominal" in r:
+        lines.append(f"  {'condition':<10} {'success':>8} {'95 % CI':>12} {'return':>8} "
+                     f"{'lift [m]':>9} {'grasp at':>9} {'recovery':>9} {'max |Δq̇|':>10}")
+        for label in ("nominal", "faulted"):
+            if label in r:
+                s = r[label]
+                ci = f"{s['success_ci95'][0]:.0%}–{s['success_ci95'][1]:.0%}"
+                lines.append(f"  {label:<10} {_pct(s['success_rate']):>8} {ci:>12} "
+                             f"{s['mean_return']:>8.1f} {s['lift_height']:>9.3f} "
+                             f"{_num(s['time_to_grasp']):>9} {_num(s['recovery_time']):>9} "
+                             f"{s['max_tracking_error']:>10.3f}")
+    else:
+        lines.append(f"success rate {r['success_rate']:.0%} (95 % CI {r['success_ci95'][0]:.0%}–"
+                     f"{r['success_ci95'][1]:.0%}), mean return {r['mean_return']:.1f}")
+    for agent, figures in r.get("agents", {}).items():
         lines.append(f"  agent {agent}: mean |action| {figures['mean_abs_action']:.3f}")
     return "\n".join(lines)
 
@@ -81,7 +109,29 @@ def _plot_text(r: dict[str, Any]) -> str:
     return f"wrote {r['out']}: {parts}"
 
 
+def _faults_list(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.base import describe
+    from modbot.faults.library import FAULTS
+
+    return {"faults": [describe(cls) for cls in FAULTS.values()]}
+
+
+def _faults_text(r: dict[str, Any]) -> str:
+    lines = []
+    for f in r["faults"]:
+        params = ", ".join(p["name"] + ("" if p["required"] else f"={p['default']}")
+                           for p in f["parameters"])
+        lines.append(f"{f['name']:<20} {f['description']}\n{'':<20} parameters: {params}")
+    return "\n".join(lines)
+
+
 def add_train_commands(sub, emit) -> None:
+    faults = sub.add_parser("faults", help="fault injection").add_subparsers(
+        dest="action", required=True, metavar="ACTION")
+    flist = faults.add_parser("list", help="the registered fault types and their parameters")
+    flist.add_argument("--json", action="store_true", help="print one JSON object")
+    flist.set_defaults(func=lambda a: emit(_faults_list(a), a.json, _faults_text))
+
     train = sub.add_parser("train", help="train the agents of an experiment")
     train.add_argument("experiment", help="experiment YAML (scenarios/experiments/...) or name")
     train.add_argument("--steps", type=int, help="env steps (overrides train.steps)")
@@ -91,8 +141,12 @@ def add_train_commands(sub, emit) -> None:
     train.add_argument("--json", action="store_true", help="print one JSON object")
     train.set_defaults(func=lambda a: emit(_train(a), a.json, _train_text))
 
-    ev = sub.add_parser("evaluate", help="evaluate a trained run")
-    ev.add_argument("run_dir")
+    ev = sub.add_parser("evaluate", help="evaluate a trained run or the scripted expert, "
+                                        "optionally under faults")
+    ev.add_argument("run_dir", nargs="?", help="a run folder of modbot train")
+    ev.add_argument("--policy", choices=("scripted",), help="evaluate the scripted expert instead")
+    ev.add_argument("--config", default=None, help="task preset for --policy scripted")
+    ev.add_argument("--faults", help="fault scenario (scenarios/faults/) name or YAML path")
     ev.add_argument("--episodes", type=int, default=20)
     ev.add_argument("--seed", type=int, default=1_000_000, help="episode i uses seed + i")
     ev.add_argument("--json", action="store_true", help="print one JSON object")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from typing import Any, Callable
 
 import numpy as np
@@ -84,7 +86,7 @@ def simulate(env: ManipulatorEnv, policy_name: str, episodes: int, seed: int = 0
     policy = make_policy(policy_name, env)
     results = [run_episode(env, policy, seed + i)
                for i in tqdm(range(episodes), desc=f"{policy_name} episodes", unit="ep",
-                             disable=not progress, leave=False)]
+                             disable=not (progress and sys.stderr.isatty()), leave=False)]
     returns = np.array([r["return"] for r in results])
     return {"policy": policy_name, "preset": env.spec_config.preset, "episodes": results,
             "success_rate": float(np.mean([r["success"] for r in results])),
