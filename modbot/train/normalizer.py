@@ -12,13 +12,14 @@ class ObservationNormalizer:
     def __init__(self, size: int, std_floor: float = 0.01, clip: float = 5.0,
                  enabled: bool = True):
         self.enabled = enabled
+        self.enabled_updates = True  # adaptation freezes the statistics the frozen agents know
         self.std_floor, self.clip = std_floor, clip
         self.count = 0
         self.mean = np.zeros(size)
         self.m2 = np.zeros(size)  # sum of squared deviations (Welford)
 
     def update(self, obs: np.ndarray) -> None:
-        if not self.enabled:
+        if not (self.enabled and self.enabled_updates):
             return
         self.count += 1
         delta = obs - self.mean

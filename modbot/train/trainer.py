@@ -67,14 +67,22 @@ def resolved_config(system: LearningSystem) -> dict[str, Any]:
 
 
 class Trainer:
+    """`train(total_steps)` runs the loop. Adaptation (modbot.faults.adapt) passes a restored
+    `system`, fault-injected `train_env` / `eval_env`, the `frozen` learners (they act
+    deterministically and never train) and `extra_config` for config.yaml."""
+
     def __init__(self, spec: ExperimentSpec, run_dir: Path, resume: bool = False,
-                 progress: bool = True):
+                 progress: bool = True, system: LearningSystem | None = None,
+                 train_env=None, eval_env=None, frozen: frozenset[str] = frozenset(),
+                 extra_config: dict[str, Any] | None = None):
         self.spec, self.run_dir, self.progress = spec, Path(run_dir), progress
         th.set_num_threads(1)  # one torch thread per training process: faster here
         th.manual_seed(spec.seed)
-        self.system = build_system(spec)
-        eval_spec = load_env_for(spec, spec.evaluation.preset)
-        self.eval_env = make_env(eval_spec)
+        self.system = system or build_system(spec)
+        self.train_env = train_env or self.system.env
+        self.eval_env = eval_env or make_env(load_env_for(spec, spec.evaluation.preset))
+        self.frozen = frozen
+        self.extra_config = extra_config or {}
         self.step = 0
         self.episode = 0
         self.metrics_path = self.run_dir / "metrics.csv"
@@ -97,7 +105,8 @@ class Trainer:
                             "or choose another --out.")
         ckpt_root.mkdir(parents=True, exist_ok=True)
         write_atomic(self.run_dir / "config.yaml",
-                     yaml.safe_dump(resolved_config(self.system), sort_keys=False))
+                     yaml.safe_dump({**resolved_config(self.system), **self.extra_config},
+                                    sort_keys=False))
         write_atomic(self.run_dir / "versions.json", json.dumps(versions(), indent=2))
         write_atomic(self.run_dir / "seed.txt", f"{self.spec.seed}\n")
 
@@ -203,8 +212,9 @@ class Trainer:
 
     # ------------------------------------------------------------------------- the loop
     def train(self, total_steps: int) -> dict[str, Any]:
-        system, env = self.system, self.system.env
+        system, env = self.system, self.train_env
         spec = self.spec
+        frozen = self.frozen
         self._train_returns: list[float] = []
         interrupted = {"flag": False}
 
@@ -219,6 +229,8 @@ class Trainer:
         try:
             if self.step == 0:
                 last_eval = self.evaluate()
+            if frozen:
+                system.normalizer.enabled_updates = False
             obs, _ = env.reset(seed=spec.seed * 1_000_003 + self.episode)
             system.reset_episode()
             episode_return, episode_step = 0.0, 0
@@ -232,11 +244,13 @@ class Trainer:
                     learner.set_progress(self.step, total_steps)
                 if system.meta is not None and episode_step % system.meta_period == 0:
                     meta_obs = system.normalizer(obs)
-                    meta_action = system.meta.act(meta_obs, self.step)
+                    meta_action = (system.meta.deterministic_action(meta_obs)
+                                   if "meta" in frozen else system.meta.act(meta_obs, self.step))
                     system.meta_weights = 0.5 * (meta_action + 1.0)
                     meta_reward = 0.0
-                parts = [s.learner.act(system.with_actions(s, v, None), self.step)
-                         for s, v in zip(system.slots, views)]
+                parts = [(s.learner.deterministic_action if s.learner.name in frozen
+                          else lambda x, _s=s: _s.learner.act(x, self.step))(
+                    system.with_actions(s, v, None)) for s, v in zip(system.slots, views)]
                 action = system.joint_action(parts)
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 system.previous_action = action
@@ -251,13 +265,15 @@ class Trainer:
                                if system.has_joint_critic else None)
                 terms = info.get("reward_terms", {})
                 for slot, v, nv in zip(system.slots, views, next_views):
+                    if slot.learner.name in frozen:
+                        continue
                     executed = action[slot.action_indices]
                     x = system.with_actions(slot, v, action)
                     nx = system.with_actions(slot, nv, next_action)
                     slot.learner.store(x, executed, system.agent_reward(slot, reward, terms),
                                        nx, terminated, truncated)
                     slot.learner.after_step(self.step, nx, done)
-                if system.meta is not None:
+                if system.meta is not None and "meta" not in frozen:
                     meta_reward += reward
                     if done or episode_step % system.meta_period == 0:
                         next_meta_obs = system.normalizer(next_obs)

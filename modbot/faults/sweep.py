@@ -1,0 +1,217 @@
+"""Faults stage: a sweep = a grid of fault type × joint(s) × severity × policy, evaluated in
+parallel processes, resumable (finished cells are kept in `cells.jsonl` and never redone), with a
+results table (CSV, Markdown) and plots (degradation curves, heatmaps).
+
+Sweep files live in `scenarios/sweeps/`:
+
+```yaml
+name: default
+preset: default        # task preset for the scripted expert (runs use their own)
+episodes: 10           # per cell, seeds seed .. seed + episodes − 1, the same in every cell
+seed: 0
+cells:
+  - {type: locked_joint, joints: all}
+  - {type: weak_motor, joints: all, param: scale, values: [0.75, 0.5, 0.25]}
+  - {type: locked_joint, joints: all, pairs: true}   # every two-joint combination
+```
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import multiprocessing as mp
+import os
+import sys
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field
+from tqdm import tqdm
+
+from modbot.errors import UserError, did_you_mean
+from modbot.faults.library import FAULTS
+from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
+
+NOMINAL = "nominal"
+
+
+class CellSpec(StrictModel):
+    type: str
+    joints: Literal["all"] | list[str] = "all"
+    param: str | None = None  # the severity parameter swept (e.g. scale)
+    values: list[float] = []
+    params: dict[str, Any] = {}  # fixed parameters
+    pairs: bool = False  # every two-joint combination of `joints`, faulted together
+
+
+class SweepSpec(StrictModel):
+    name: str
+    description: str = ""
+    preset: str = "default"
+    episodes: int = Field(10, ge=1)
+    seed: int = 0
+    onset_step: int = Field(0, ge=0)
+    cells: list[CellSpec] = Field(min_length=1)
+
+
+def load_sweep(name_or_path: str) -> tuple[SweepSpec, str]:
+    path = resolve_scenario(name_or_path, "sweeps")
+    spec = validate(SweepSpec, read_yaml(path), str(path))
+    for i, cell in enumerate(spec.cells):
+        if cell.type not in FAULTS:
+            raise UserError(f"{path}: cells[{i}].type: unknown fault '{cell.type}'. "
+                            f"{did_you_mean(cell.type, list(FAULTS))}")
+        fields = FAULTS[cell.type].Params.model_fields
+        if cell.param is not None and cell.param not in fields:
+            raise UserError(f"{path}: cells[{i}].param: '{cell.type}' has no parameter "
+                            f"'{cell.param}'. {did_you_mean(cell.param, list(fields))}")
+    return spec, str(path)
+
+
+def expand(spec: SweepSpec, arm_joints: tuple[str, ...]) -> list[dict[str, Any]]:
+    """The grid's cells (without the policy), nominal first."""
+    cells = [{"key": NOMINAL, "fault": NOMINAL, "joints": [], "severity": None,
+              "scenario": None}]
+    for c in spec.cells:
+        joints = list(arm_joints) if c.joints == "all" else list(c.joints)
+        for j in joints:
+            if j not in arm_joints:
+                raise UserError(f"sweep '{spec.name}': unknown joint '{j}'. "
+                                f"{did_you_mean(j, list(arm_joints))}")
+        groups = (list(itertools.combinations(joints, 2)) if c.pairs else [(j,) for j in joints])
+        severities = c.values if c.param else [None]
+        for group in groups:
+            for value in severities:
+                faults = []
+                for j in group:
+                    params = {**c.params, "joint": j}
+                    if c.param:
+                        params[c.param] = value
+                    faults.append({"type": c.type, "params": params, "onset_step": spec.onset_step})
+                label = c.type + (f" {c.param}={value:g}" if c.param else "")
+                key = f"{label} @ {'+'.join(group)}"
+                cells.append({"key": key, "fault": label, "joints": list(group),
+                              "severity": value,
+                              "scenario": {"name": key, "faults": faults}})
+    return cells
+
+
+# ----------------------------------------------------------------------------- workers
+_POLICIES: dict[str, Any] = {}
+
+
+def _policy(policy: str, preset: str):
+    from modbot.faults.evaluate import run_policy, scripted_policy
+
+    if policy not in _POLICIES:
+        _POLICIES[policy] = scripted_policy(preset) if policy == "scripted" else run_policy(policy)
+    return _POLICIES[policy]
+
+
+def run_cell(job: dict[str, Any]) -> dict[str, Any]:
+    """Evaluate one (policy, cell); runs in a worker process."""
+    import torch as th
+
+    th.set_num_threads(1)
+    from modbot.faults.evaluate import _episode, _summary
+    from modbot.faults.scenario import FaultInjector, FaultScenario, check_scenario
+
+    policy = _policy(job["policy"], job["preset"])
+    env = policy.env
+    if job["cell"]["scenario"] is not None:
+        scenario = FaultScenario.model_validate(job["cell"]["scenario"])
+        check_scenario(scenario, env, job["cell"]["key"])
+        env = FaultInjector(env, scenario, seed=job["seed"])
+    episodes = [_episode(env, policy, job["seed"] + i) for i in range(job["episodes"])]
+    if env is not policy.env:
+        env.close()  # restore the robot for the next cell in this worker
+    s = _summary(episodes)
+    return {"policy": job["policy_label"], "policy_path": job["policy"], "key": job["cell"]["key"],
+            "fault": job["cell"]["fault"], "joints": job["cell"]["joints"],
+            "severity": job["cell"]["severity"], "episodes": job["episodes"],
+            **{k: s[k] for k in ("success_rate", "success_ci95", "mean_return", "lift_height",
+                                 "grasp_rate", "max_tracking_error")}}
+
+
+def policy_label(policy: str) -> str:
+    if policy == "scripted":
+        return "scripted"
+    from modbot.train.runs import read_run_config
+
+    return read_run_config(Path(policy))["experiment"]["name"]
+
+
+def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
+              progress: bool = True) -> list[dict[str, Any]]:
+    from modbot.envs import make_env
+
+    out.mkdir(parents=True, exist_ok=True)
+    arm_joints = make_env(spec.preset).robot.arm_joints
+    cells = expand(spec, arm_joints)
+    labels = {p: policy_label(p) for p in policies}
+    if len(set(labels.values())) < len(labels):
+        raise UserError(f"two policies share a name: {labels}; give runs of different experiments.")
+    done_path = out / "cells.jsonl"
+    done: dict[tuple[str, str], dict[str, Any]] = {}
+    if done_path.exists():
+        for line in done_path.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                done[(row["policy"], row["key"])] = row
+    jobs = [{"policy": p, "policy_label": labels[p], "preset": spec.preset, "cell": c,
+             "episodes": spec.episodes, "seed": spec.seed}
+            for p in policies for c in cells if (labels[p], c["key"]) not in done]
+    bar = tqdm(total=len(policies) * len(cells), initial=len(policies) * len(cells) - len(jobs),
+               unit="cell", desc=f"sweep {spec.name}",
+               disable=not (progress and sys.stderr.isatty()))
+    with done_path.open("a") as log:
+        def record(row):
+            log.write(json.dumps(row) + "\n")
+            log.flush()
+            os.fsync(log.fileno())  # a finished cell survives an interruption
+            done[(row["policy"], row["key"])] = row
+            bar.update(1)
+
+        if workers <= 1:
+            for job in jobs:
+                record(run_cell(job))
+        else:
+            with mp.get_context("spawn").Pool(workers) as pool:
+                for row in pool.imap_unordered(run_cell, jobs):
+                    record(row)
+    bar.close()
+    order = {c["key"]: i for i, c in enumerate(cells)}
+    rows = sorted(done.values(), key=lambda r: (r["policy"], order.get(r["key"], 1e9)))
+    write_tables(rows, out)
+    from modbot.faults.plots import plot_sweep
+
+    plot_sweep(rows, out)
+    return rows
+
+
+def write_tables(rows: list[dict[str, Any]], out: Path) -> None:
+    import csv
+
+    fields = ["policy", "fault", "joints", "severity", "episodes", "success_rate",
+              "success_ci_low", "success_ci_high", "mean_return", "lift_height", "grasp_rate",
+              "max_tracking_error"]
+    tmp = out / "results.csv.tmp"
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            w.writerow({**{k: r.get(k) for k in fields}, "joints": "+".join(r["joints"]),
+                        "success_ci_low": r["success_ci95"][0],
+                        "success_ci_high": r["success_ci95"][1]})
+    os.replace(tmp, out / "results.csv")
+    lines = ["| policy | fault | joints | success | 95 % CI | return | lift [m] |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lo, hi = r["success_ci95"]
+        lines.append(f"| {r['policy']} | {r['fault']} | {'+'.join(r['joints']) or '–'} | "
+                     f"{r['success_rate']:.0%} | {lo:.0%}–{hi:.0%} | {r['mean_return']:.0f} | "
+                     f"{r['lift_height']:.3f} |")
+    tmp = out / "results.md.tmp"
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, out / "results.md")

@@ -1,0 +1,113 @@
+"""Fault sweeps (parallel, resumable, tables and plots) and re-adaptation of trained runs."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch as th
+from stable_baselines3 import SAC
+
+from modbot.faults.sweep import expand, load_sweep
+from modbot.spec.base import SCENARIOS_DIR
+from modbot.spec.experiment import load_experiment_spec
+from modbot.train.trainer import Trainer
+
+CLI = [sys.executable, "-m", "modbot.cli.main"]
+ARM = tuple(f"panda_joint{i}" for i in range(1, 8))
+
+
+def test_default_sweep_grid():
+    spec, _ = load_sweep("default")
+    cells = expand(spec, ARM)
+    keys = [c["key"] for c in cells]
+    assert keys[0] == "nominal" and len(keys) == len(set(keys))
+    # 7 joints × (locked, free, k = 0.75, 0.5, 0.25) + 21 lock pairs + nominal
+    assert len(cells) == 7 * 5 + 21 + 1
+    assert "locked_joint @ panda_joint2+panda_joint6" in keys
+    assert "weak_motor scale=0.25 @ panda_joint4" in keys
+
+
+def test_sweep_is_resumable_after_a_kill(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", "quick", "--out", str(out),
+                 "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = out / "cells.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (log.exists() and log.read_text().count("\n") >= 2):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = log.read_text().splitlines()
+    assert 2 <= len(before) < 5, "the sweep should have been interrupted part-way"
+    done = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    after = log.read_text().splitlines()
+    assert after[: len(before)] == before  # finished cells were kept, not redone
+    keys = [json.loads(line)["key"] for line in after]
+    assert len(keys) == len(set(keys)) == 5  # each cell exactly once
+    result = json.loads(done.stdout)
+    for path in result["files"]:
+        assert (tmp_path / "sweep" / path.split("/")[-1]).stat().st_size > 0
+    assert (out / "degradation.png").read_bytes()[:4] == b"\x89PNG"
+    table = (out / "results.md").read_text()
+    assert "| scripted | nominal | – | 100% |" in table
+
+
+def test_sweep_with_two_workers_gives_the_same_table(tmp_path):
+    tables = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        subprocess.run(CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", "quick",
+                              "--out", str(out), "--workers", str(workers)], check=True,
+                       capture_output=True)
+        tables.append((out / "results.csv").read_text())
+    assert tables[0] == tables[1]
+
+
+@pytest.fixture(scope="module")
+def two_agent_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("adapt") / "two-sac"
+    spec, _ = load_experiment_spec(
+        str(SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"),
+        {"train": {"steps": 600, "checkpoint_every": 600},
+         "evaluation": {"every": 600, "episodes": 1}})
+    Trainer(spec, out, progress=False).train(600)
+    return out
+
+
+def _params(path):
+    model = SAC.load(path, device="cpu")
+    return {k: v.clone() for k, v in model.policy.state_dict().items()}
+
+
+def test_adapt_trains_only_the_affected_agent(two_agent_run, tmp_path):
+    out = tmp_path / "adapted"
+    r = subprocess.run(CLI + ["adapt", str(two_agent_run), "--faults", "weak-elbow", "--steps",
+                              "600", "--out", str(out), "--json"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["trained"] == ["A"] and result["frozen"] == ["B"]  # the elbow is joint 4: A
+    parent = two_agent_run / "checkpoints" / (two_agent_run / "checkpoints" / "latest").read_text().strip()
+    child = out / "checkpoints" / (out / "checkpoints" / "latest").read_text().strip()
+    before_b, after_b = _params(parent / "B.zip"), _params(child / "B.zip")
+    assert before_b.keys() == after_b.keys()
+    for k in before_b:
+        assert th.equal(before_b[k], after_b[k]), k  # frozen: byte for byte
+    before_a, after_a = _params(parent / "A.zip"), _params(child / "A.zip")
+    assert any(not th.equal(before_a[k], after_a[k]) for k in before_a)  # adapted
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert rows[1].startswith("0,")  # step 0: the unadapted policy under the fault
+
+
+def test_adapt_all_trains_every_agent(two_agent_run, tmp_path):
+    from modbot.faults.adapt import adapt
+
+    result = adapt(two_agent_run, "weak-elbow", 600, "all", tmp_path / "all", progress=False)
+    assert result["trained"] == ["A", "B"] and result["frozen"] == []
