@@ -1,0 +1,95 @@
+"""Benchmark fault evaluation, side by side in one run (see docs/benchmarks.md).
+
+    tools/venv.sh python tools/bench_faults.py [--run RUN_DIR] [--json]
+
+1. A sweep (the `quick` grid, scripted expert, 4 episodes per cell) with 2 worker processes
+   against 1: episodes per second, and their ratio.
+2. Policy inference + env step against the env step alone: a trained run's deterministic
+   policy (`--run`, else a freshly initialized two-SAC system) on the default preset, paired
+   per step with the same action replayed through a second env.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from modbot.envs import make_env
+from modbot.faults.sweep import expand, load_sweep, run_sweep
+
+
+def bench_sweep_workers(episodes: int = 4) -> dict:
+    spec, _ = load_sweep("quick")
+    spec = spec.model_copy(update={"episodes": episodes})
+    cells = len(expand(spec, make_env(spec.preset).robot.arm_joints))
+    times = {}
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            run_sweep(spec, ["scripted"], Path(tmp), workers=workers, progress=False)
+            times[workers] = time.perf_counter() - start
+    n = cells * episodes
+    return {"cells": cells, "episodes": n, "episodes_per_s_1_worker": n / times[1],
+            "episodes_per_s_2_workers": n / times[2], "speedup": times[1] / times[2],
+            "note": "includes starting the worker processes"}
+
+
+def bench_inference(run_dir: str | None, steps: int = 3000) -> dict:
+    if run_dir:
+        from modbot.train.runs import system_from_run
+
+        system, _ = system_from_run(Path(run_dir))
+    else:
+        from modbot.spec.base import SCENARIOS_DIR
+        from modbot.spec.experiment import load_experiment_spec
+        from modbot.train.system import build_system
+
+        spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"))
+        system = build_system(spec)
+    env, replay = system.env, make_env(system.env.spec_config)
+    obs, _ = env.reset(seed=0)
+    replay.reset(seed=0)
+    system.reset_episode()
+    t_policy_env = t_env = 0.0
+    for k in range(steps):
+        start = time.perf_counter()
+        action = system.act_deterministic(obs, k % env.episode_steps)
+        obs, _, _, truncated, _ = env.step(action)
+        t_policy_env += time.perf_counter() - start
+        start = time.perf_counter()
+        replay.step(action)
+        t_env += time.perf_counter() - start
+        if truncated:
+            obs, _ = env.reset(seed=k)
+            replay.reset(seed=k)
+            system.reset_episode()
+    return {"steps": steps, "policy_and_env_steps_per_s": steps / t_policy_env,
+            "env_steps_per_s": steps / t_env, "ratio": t_policy_env / t_env,
+            "policy": run_dir or "two-sac (untrained weights)"}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", help="a trained run for the inference benchmark")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    result = {"sweep_workers": bench_sweep_workers(), "inference": bench_inference(args.run)}
+    if args.json:
+        print(json.dumps(result))
+        return
+    s, i = result["sweep_workers"], result["inference"]
+    print(f"sweep ({s['episodes']} episodes): 1 worker {s['episodes_per_s_1_worker']:.2f} ep/s, "
+          f"2 workers {s['episodes_per_s_2_workers']:.2f} ep/s, speed-up {s['speedup']:.2f}×")
+    print(f"policy inference + env step vs env step ({i['policy']}): "
+          f"{i['policy_and_env_steps_per_s']:.0f} vs {i['env_steps_per_s']:.0f} steps/s, "
+          f"ratio {i['ratio']:.2f}")
+
+
+if __name__ == "__main__":
+    np.set_printoptions(precision=3)
+    main()
