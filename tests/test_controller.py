@@ -79,16 +79,22 @@ def test_applied_torque_respects_the_effort_limits():
     assert exceeded  # the law asked for more than the motors can give, and was clamped
 
 
+def _moving_state(env, seed):
+    """Random arm velocities and reference; the robot's q and q̇ in modbot's joint order."""
+    env.reset(seed=0)
+    rng = np.random.default_rng(seed)
+    env.data.qvel[env.index.arm_qvel] = rng.uniform(-1, 1, 7)
+    ref = rng.uniform(-1, 1, 7)
+    q = env.data.qpos[np.r_[env.index.arm_qpos, env.index.gripper_qpos]]
+    v = env.data.qvel[np.r_[env.index.arm_qvel, env.index.gripper_qvel]]
+    return ref, q, v
+
+
 def test_computed_torque_equals_the_papers_equation(paper_env):
     """τ = B(q)·kv(q̇_ref − q̇) + τ_f + C q̇ + g, with B, C, g from Pinocchio's crba and nle."""
     env = paper_env
-    env.reset(seed=0)
-    rng = np.random.default_rng(3)
-    env.data.qvel[env.index.arm_qvel] = rng.uniform(-1, 1, 7)
-    ref = rng.uniform(-1, 1, 7)
+    ref, q, v = _moving_state(env, 3)
     pr = env.assembly.pin_robot
-    q = env.data.qpos[np.r_[env.index.arm_qpos, env.index.gripper_qpos]]
-    v = env.data.qvel[np.r_[env.index.arm_qvel, env.index.gripper_qvel]]
     B = pr.mass_matrix(q)[:7, :7]
     h = pr.bias(q, v)[:7]
     qd = v[:7]
@@ -99,14 +105,9 @@ def test_computed_torque_equals_the_papers_equation(paper_env):
 
 def test_paper_code_law():
     env = make_env("paper_code")
-    env.reset(seed=0)
     np.testing.assert_allclose(env.controller.kv, PAPER_KV)
-    rng = np.random.default_rng(4)
-    env.data.qvel[env.index.arm_qvel] = rng.uniform(-1, 1, 7)
-    ref = rng.uniform(-1, 1, 7)
+    ref, q, v = _moving_state(env, 4)
     pr = env.assembly.pin_robot
-    q = env.data.qpos[np.r_[env.index.arm_qpos, env.index.gripper_qpos]]
-    v = env.data.qvel[np.r_[env.index.arm_qvel, env.index.gripper_qvel]]
     expected = np.array(PAPER_KV) * (ref - v[:7]) + pr.bias(q, v)[:7]
     np.testing.assert_allclose(env.controller.torque(env.data.qpos, env.data.qvel, ref),
                                expected, atol=1e-9)
@@ -114,10 +115,7 @@ def test_paper_code_law():
 
 def test_hot_path_equals_the_reference_implementation(default_env):
     env = default_env
-    env.reset(seed=5)
-    rng = np.random.default_rng(5)
-    env.data.qvel[env.index.arm_qvel] = rng.uniform(-1, 1, 7)
-    ref = rng.uniform(-1, 1, 7)
+    ref, _, _ = _moving_state(env, 5)
     slow = env.controller.torque(env.data.qpos, env.data.qvel, ref).copy()
     fast = env.controller.substep_torque(env.controller.kv * ref)
     np.testing.assert_allclose(fast, slow, atol=1e-12)
