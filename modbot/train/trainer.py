@@ -185,6 +185,8 @@ class Trainer:
             "success_ci_low": result["success_ci95"][0], "success_ci_high": result["success_ci95"][1],
             "first_success_step": self.first_success_step if self.first_success_step is not None else "",
             "train_return": np.mean(self._train_returns[-10:]) if self._train_returns else "",
+            # The paper's Table 1 statistic: the best single training episode so far.
+            "max_train_episode_return": max(self._train_returns) if self._train_returns else "",
         }
         for k, v in sorted(result["reward_terms"].items()):
             row[f"term_{k}"] = v
