@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 
 def _save(fig, path: Path) -> None:
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=100)
+    fig.savefig(tmp, dpi=100, bbox_inches="tight")
     plt.close(fig)
     os.replace(tmp, path)
 
@@ -52,8 +52,9 @@ def plot_sweep(rows: list[dict[str, Any]], out: Path) -> None:
 
     # Heatmap: single-joint faults × joint, per policy.
     faults = sorted({r["fault"] for r in rows if len(r["joints"]) == 1})
-    fig, axes = plt.subplots(1, len(policies), figsize=(1.2 + 0.9 * len(joints) * len(policies),
-                                                        1.2 + 0.45 * len(faults)), squeeze=False)
+    fig, axes = plt.subplots(1, len(policies), squeeze=False,
+                             figsize=(len(policies) * (2.5 + 0.7 * len(joints)),
+                                      1.8 + 0.4 * len(faults)))
     for ax, policy in zip(axes[0], policies):
         grid = np.full((len(faults), len(joints)), np.nan)
         for r in rows:
@@ -68,4 +69,5 @@ def plot_sweep(rows: list[dict[str, Any]], out: Path) -> None:
                 ax.text(k, i, f"{100 * v:.0f}", ha="center", va="center", fontsize=7)
         ax.set_title(f"{policy} (nominal {100 * nominal.get(policy, np.nan):.0f} %)", fontsize=9)
     fig.colorbar(im, ax=axes[0].tolist(), label="success rate [%]", shrink=0.8)
+    fig.suptitle("Success under single-joint faults (per cent of episodes)", y=1.04)
     _save(fig, out / "heatmap.png")
