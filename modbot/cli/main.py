@@ -155,7 +155,23 @@ def build_parser() -> argparse.ArgumentParser:
     from modbot.cli.train_cmds import add_train_commands
 
     add_train_commands(sub, _emit)
+
+    demo = sub.add_parser("demo", help="modbot's main job: a shipped decentralized policy, "
+                                       "nominal and under faults, with a trace and a plot")
+    demo.add_argument("--episodes", type=int, default=10, help="per condition")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--out", default="runs/demo", help="folder for the trace and the plot")
+    demo.add_argument("--json", action="store_true", help="print one JSON object")
+    demo.set_defaults(func=_demo)
     return parser
+
+
+def _demo(args: argparse.Namespace) -> None:
+    from pathlib import Path
+
+    from modbot.demo import format_demo, run_demo
+
+    _emit(run_demo(Path(args.out), args.episodes, args.seed), args.json, format_demo)
 
 
 def main(argv: list[str] | None = None) -> int:

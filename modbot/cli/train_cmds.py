@@ -163,7 +163,42 @@ def _adapt_text(r: dict[str, Any]) -> str:
             f"(95 % CI {ev['success_ci95'][0]:.0%}–{ev['success_ci95'][1]:.0%})")
 
 
+def _record(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.evaluate import run_policy, scripted_policy
+    from modbot.viz.record import record
+
+    if (args.run_dir is None) == (args.policy is None):
+        raise UserError("modbot record: give a RUN_DIR or --policy scripted (one of them).")
+    policy = run_policy(args.run_dir) if args.run_dir else scripted_policy(args.config)
+    result = record(policy, Path(args.out), args.faults, args.episodes, args.seed)
+    if args.open:
+        import subprocess
+
+        # The native viewer reads the file locally: nothing is served on the network.
+        subprocess.Popen([sys.executable, "-m", "rerun", args.out])
+    return result
+
+
+def _record_text(r: dict[str, Any]) -> str:
+    wins = sum(e["success"] for e in r["episodes"])
+    return (f"recorded {len(r['episodes'])} episodes of {r['policy']}"
+            + (f" under {r['faults']}" if r["faults"] else "")
+            + f" ({wins} successes) to {r['out']}\nopen it with: tools/venv.sh rerun {r['out']}")
+
+
 def add_train_commands(sub, emit) -> None:
+    rec = sub.add_parser("record", help="record episodes as a Rerun trace (.rrd)")
+    rec.add_argument("run_dir", nargs="?", help="a run folder of modbot train")
+    rec.add_argument("--policy", choices=("scripted",), help="record the scripted expert")
+    rec.add_argument("--config", default=None, help="task preset for --policy scripted")
+    rec.add_argument("--faults", help="fault scenario name or YAML path")
+    rec.add_argument("--episodes", type=int, default=1)
+    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--out", required=True, help="the .rrd file to write")
+    rec.add_argument("--open", action="store_true", help="open the local Rerun viewer on it")
+    rec.add_argument("--json", action="store_true", help="print one JSON object")
+    rec.set_defaults(func=lambda a: emit(_record(a), a.json, _record_text))
+
     ad = sub.add_parser("adapt", help="fine-tune a trained run under a fault scenario")
     ad.add_argument("run_dir")
     ad.add_argument("--faults", required=True, help="fault scenario name or YAML path")

@@ -1,0 +1,246 @@
+"""Traces stage: step records of episodes → a Rerun recording (.rrd). The only module that imports
+rerun (pinned in pyproject.toml: its API moves between releases).
+
+Per control step it keeps arrays (cheap appends); at the end of each episode it sends them as
+columns, so recording costs little over the episode itself. Layout:
+
+* `world/bodies/<body>`: each body's pose; its geoms (MuJoCo's own meshes and boxes, as
+  simulated) are logged once beneath it;
+* `agents/<agent>/{q, qd_ref, qd, tau_cmd, tau_applied}` (one column per joint of the agent:
+  angle [rad], velocity reference and actual velocity [rad/s], commanded and applied torque
+  [N·m]) and `agents/<agent>/action` (one column per DoF): time series grouped by agent cluster;
+* `task/{reward, phase, success, grasp, lift}`, `task/terms` (one column per reward term),
+  `meta/weights` (the meta-agent's weight of each agent);
+* `faults/log` (text log) and `faults/active` (1 while any fault is active);
+* timelines `step` (control steps, counted across episodes) and `sim_time` [s].
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from modbot.envs.manipulator import ManipulatorEnv
+
+
+def _xyzw(wxyz: np.ndarray) -> np.ndarray:
+    return np.asarray(wxyz)[..., [1, 2, 3, 0]]
+
+
+class TraceRecorder:
+    def __init__(self, env: ManipulatorEnv, groups: dict[str, list[int]], path: Path,
+                 application_id: str = "modbot"):
+        self.env = env
+        self.groups = groups  # agent → action indices it drives
+        self.rec = rr.RecordingStream(application_id)
+        self.rec.save(str(path))
+        self.path = Path(path)
+        self.step_offset = 0
+        m = env.model
+        # Bodies to animate: the robot's links and the cube.
+        robot_bodies = sorted({int(m.geom_bodyid[g]) for g in env.index.robot_geoms})
+        self.bodies = robot_bodies + [env.index.cube_body]
+        self._log_static_geometry()
+        self.rec.send_blueprint(self.blueprint())
+        self._reset_buffers()
+
+    # ----------------------------------------------------------------------------- static
+    def _log_static_geometry(self) -> None:
+        m, rec = self.env.model, self.rec
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        for b in self.bodies:
+            for g in range(m.ngeom):
+                if m.geom_bodyid[g] != b:
+                    continue
+                visual = m.geom_group[g] == 2 or b == self.env.index.cube_body
+                if not visual:
+                    continue
+                path = f"world/bodies/{m.body(b).name}/geom{g}"
+                rec.log(path, rr.Transform3D(translation=m.geom_pos[g],
+                                             quaternion=_xyzw(m.geom_quat[g])), static=True)
+                color = (np.asarray(m.geom_rgba[g][:3]) * 255).astype(np.uint8)
+                gtype = m.geom_type[g]
+                if gtype == mujoco.mjtGeom.mjGEOM_MESH:
+                    mid = m.geom_dataid[g]
+                    v0, nv = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
+                    f0, nf = m.mesh_faceadr[mid], m.mesh_facenum[mid]
+                    rec.log(path, rr.Mesh3D(vertex_positions=m.mesh_vert[v0:v0 + nv],
+                                            triangle_indices=m.mesh_face[f0:f0 + nf],
+                                            albedo_factor=color), static=True)
+                elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
+                    rec.log(path, rr.Boxes3D(half_sizes=[m.geom_size[g]], colors=[color],
+                                             fill_mode="solid"), static=True)
+        table = self.env.index.table_geom
+        rec.log("world/table", rr.Boxes3D(centers=[m.geom_pos[table]],
+                                          half_sizes=[m.geom_size[table]],
+                                          colors=[[140, 107, 77]], fill_mode="solid"), static=True)
+
+    def blueprint(self) -> rrb.Blueprint:
+        plots = [rrb.TimeSeriesView(origin=f"agents/{agent}", name=f"agent {agent}")
+                 for agent in self.groups]  # angles, velocities, torques, actions
+        return rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Vertical(rrb.Spatial3DView(origin="world", name="scene"),
+                             rrb.TextLogView(origin="faults", name="fault log"),
+                             row_shares=[3, 1]),
+                rrb.Vertical(*plots, rrb.TimeSeriesView(origin="task", name="reward and phase")),
+                column_shares=[1, 1]),
+            collapse_panels=True)
+
+    # ----------------------------------------------------------------------------- steps
+    _QUANTITIES = ("q", "qd_ref", "qd", "tau_cmd", "tau_applied")
+
+    def _reset_buffers(self) -> None:
+        self.rows: list[np.ndarray] = []  # per step: 5 × n_arm joint values, then the action
+        self.scalars: list[tuple[float, ...]] = []  # reward, phase, success, grasp, lift, faults
+        self.terms: list[list[float]] = []
+        self.term_names: list[str] = []
+        self.meta: list[np.ndarray] = []
+        self.poses: list[tuple[np.ndarray, np.ndarray]] = []
+        self.events: list[tuple[int, str]] = []
+
+    def begin_episode(self, episode: int, seed: int) -> None:
+        self._reset_buffers()
+        self.events.append((0, f"episode {episode} (seed {seed}) starts"))
+        self._record_pose()
+
+    def _record_pose(self) -> None:
+        d = self.env.data
+        self.poses.append((d.xpos[self.bodies], d.xquat[self.bodies]))  # fancy index: copies
+
+    def record_step(self, action: np.ndarray, reward: float, info: dict[str, Any],
+                    meta_weights: np.ndarray | None = None) -> None:
+        """After `env.step(action)`: the state it reached and what produced it (cheap: one
+        concatenation per step; the columns are sent at the end of the episode)."""
+        env, d, idx = self.env, self.env.data, self.env.index
+        cmd = env.last_commanded_torque if env.torque_filter is not None else \
+            d.ctrl[idx.arm_actuator]
+        self.rows.append(np.concatenate([d.qpos[idx.arm_qpos], env.last_ref,
+                                         d.qvel[idx.arm_qvel], cmd, env.applied_torque, action]))
+        self.scalars.append((reward, info.get("phase") == "lift", bool(info.get("success")),
+                             bool(info.get("grasp")), info.get("lift", 0.0),
+                             bool(info.get("faults"))))
+        terms = info.get("reward_terms")
+        if terms:
+            if not self.term_names:
+                self.term_names = list(terms)
+            self.terms.append(list(terms.values()))
+        if meta_weights is not None:
+            self.meta.append(meta_weights.copy())
+        if info.get("fault_events"):
+            self.fault_events(info)
+        self._record_pose()
+
+    def fault_events(self, info: dict[str, Any]) -> None:
+        """Fault onsets and ends from a reset's or a step's info, for the fault log."""
+        for event in info.get("fault_events", []):
+            self.events.append((event["step"], f"fault {event['fault']}: {event['event']} at "
+                                               f"step {event['step']}"))
+
+    def end_episode(self) -> None:
+        rec, env = self.rec, self.env
+        n = len(self.rows)
+        if n == 0:
+            return
+        steps = self.step_offset + np.arange(1, n + 1)
+        dt = env.control_dt
+        index = [rr.TimeColumn("step", sequence=steps),
+                 rr.TimeColumn("sim_time", duration=steps * dt)]
+
+        def series(path: str, values: np.ndarray) -> None:
+            rec.send_columns(path, indexes=index,
+                             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+        rows = np.array(self.rows)
+        k = env.n_arm
+        names = [s.name for s in env.action_slices]
+        for agent, dofs in self.groups.items():
+            joints = [i for i in dofs if i < k]
+            for q, quantity in enumerate(self._QUANTITIES):
+                if joints:  # one entity per quantity, one column per joint of the agent
+                    series(f"agents/{agent}/{quantity}", rows[:, q * k + np.array(joints)])
+            series(f"agents/{agent}/action", rows[:, 5 * k + np.array(dofs)])
+        scalars = np.array(self.scalars, dtype=float)
+        for c, key in enumerate(("reward", "phase", "success", "grasp", "lift")):
+            series(f"task/{key}", scalars[:, c])
+        series("faults/active", scalars[:, 5])
+        if self.terms:
+            series("task/terms", np.array(self.terms))
+        if self.meta:
+            series("meta/weights", np.array(self.meta))
+        if self.step_offset == 0:
+            self._name_series(names, k)
+        # Poses: one more sample than steps (the state after reset at step offset).
+        pose_steps = self.step_offset + np.arange(0, n + 1)
+        pose_index = [rr.TimeColumn("step", sequence=pose_steps),
+                      rr.TimeColumn("sim_time", duration=pose_steps * dt)]
+        pos = np.array([p for p, _ in self.poses])
+        quat = _xyzw(np.array([q for _, q in self.poses]))
+        for j, body in enumerate(self.bodies):
+            rec.send_columns(f"world/bodies/{env.model.body(body).name}", indexes=pose_index,
+                             columns=rr.Transform3D.columns(translation=pos[:, j],
+                                                            quaternion=quat[:, j]))
+        for step, text in self.events:
+            rec.set_time("step", sequence=self.step_offset + step)
+            rec.set_time("sim_time", duration=(self.step_offset + step) * dt)
+            rec.log("faults/log", rr.TextLog(text, level="WARN" if "fault" in text else "INFO"))
+        self.step_offset += n + 1
+
+    def _name_series(self, names: list[str], k: int) -> None:
+        """Legend names of the multi-column series (static)."""
+        for agent, dofs in self.groups.items():
+            joints = [names[i] for i in dofs if i < k]
+            for quantity in self._QUANTITIES:
+                if joints:
+                    self.rec.log(f"agents/{agent}/{quantity}",
+                                 rr.SeriesLines(names=[f"{j} {quantity}" for j in joints]),
+                                 static=True)
+            self.rec.log(f"agents/{agent}/action",
+                         rr.SeriesLines(names=[names[i] for i in dofs]), static=True)
+        if self.term_names:
+            self.rec.log("task/terms", rr.SeriesLines(names=self.term_names), static=True)
+        if self.meta:
+            self.rec.log("meta/weights", rr.SeriesLines(names=list(self.groups)), static=True)
+
+    def close(self) -> None:
+        self.rec.flush()
+        self.rec.disconnect()
+
+
+def read_series(path: Path, entity: str) -> tuple[list[int], list[list[float]]]:
+    """(steps, values per step) of a scalar entity in an .rrd file, read back with Rerun's own
+    reader (one value per column of a multi-column series)."""
+    from rerun.chunk import RrdReader
+
+    steps, values = [], []
+    for chunk in RrdReader(str(path)).stream():
+        if chunk.entity_path != "/" + entity.strip("/"):
+            continue
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        if "step" not in names or "Scalars:scalars" not in names:
+            continue  # e.g. the static series names
+        steps += batch.column(names.index("step")).to_pylist()
+        values += batch.column(names.index("Scalars:scalars")).to_pylist()
+    order = np.argsort(steps, kind="stable")
+    return [steps[i] for i in order], [values[i] for i in order]
+
+
+def read_text_log(path: Path, entity: str = "faults/log") -> list[tuple[int, str]]:
+    from rerun.chunk import RrdReader
+
+    out = []
+    for chunk in RrdReader(str(path)).stream():
+        if chunk.entity_path != "/" + entity:
+            continue
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        steps = batch.column(names.index("step")).to_pylist()
+        texts = [t[0] for t in batch.column(names.index("TextLog:text")).to_pylist()]
+        out += list(zip(steps, texts))
+    return sorted(out)

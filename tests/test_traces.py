@@ -1,0 +1,85 @@
+"""Rerun traces written to a temporary folder and read back with Rerun's own reader, and the
+demo end to end."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from modbot.faults.evaluate import run_policy, scripted_policy
+from modbot.spec.base import REPO_ROOT
+from modbot.viz.record import record
+from modbot.viz.rerun_trace import read_series, read_text_log
+
+
+def _reference(policy, faults, seed):
+    """The same seeded episode without recording: joint angles at each step."""
+    from modbot.faults.scenario import FaultInjector, load_scenario
+
+    env = FaultInjector(policy.env, load_scenario(faults, policy.env), seed=seed)
+    obs, _ = env.reset(seed=seed)
+    policy.reset()
+    q = []
+    for step in range(policy.env.episode_steps):
+        obs, *_ = env.step(policy.act(obs, step))
+        q.append(policy.env.data.qpos[policy.env.index.arm_qpos].copy())
+    env.close()
+    return np.array(q)
+
+
+def test_joint_angles_and_fault_onset_are_in_the_trace(tmp_path):
+    policy = scripted_policy("default")
+    out = tmp_path / "trace.rrd"
+    result = record(policy, out, faults="locked-wrist-early", episodes=1, seed=3)
+    assert out.is_file() and result["episodes"][0]["steps"] == 600
+    steps, q = read_series(out, "agents/scripted/q")  # one column per joint
+    assert steps == list(range(1, 601))
+    q_ref = _reference(policy, "locked-wrist-early", 3)
+    np.testing.assert_allclose(np.array(q), q_ref)  # logged at step t = the env's at step t
+    log = read_text_log(out)
+    assert (10, "fault locked_joint: onset at step 10") in log
+    # Commanded against applied torque, per joint, and the reward terms are there too.
+    _, tau_cmd = read_series(out, "agents/scripted/tau_cmd")
+    _, tau_app = read_series(out, "agents/scripted/tau_applied")
+    assert np.array(tau_cmd).shape == np.array(tau_app).shape == (600, 7)
+    _, success = read_series(out, "task/success")
+    assert success[-1] == [float(result["episodes"][0]["success"])]
+    _, terms = read_series(out, "task/terms")
+    _, reward = read_series(out, "task/reward")
+    np.testing.assert_allclose(np.sum(terms, axis=1), np.array(reward)[:, 0])
+
+
+def test_trace_groups_series_by_agent(tmp_path):
+    policy = run_policy(str(REPO_ROOT / "examples" / "policies" / "reach-two-sac"))
+    out = tmp_path / "agents.rrd"
+    record(policy, out, episodes=2, seed=0)
+    steps, a = read_series(out, "agents/A/action")
+    _, b = read_series(out, "agents/B/action")
+    assert np.array(a).shape == (2 * policy.env.episode_steps, 4)  # joints 1-4
+    assert np.array(b).shape == (2 * policy.env.episode_steps, 4)  # joints 5-7 + gripper
+    assert steps[policy.env.episode_steps] == policy.env.episode_steps + 2  # 2nd episode follows
+
+
+def test_bad_out_path(tmp_path):
+    from modbot.errors import UserError
+
+    with pytest.raises(UserError, match=".rrd"):
+        record(scripted_policy(), tmp_path / "trace.txt")
+
+
+def test_demo_end_to_end(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "modbot.cli.main", "demo", "--episodes", "2",
+                           "--out", str(tmp_path), "--json"], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    conditions = {(row["policy"].split(" (")[0], row["condition"]) for row in r["rows"]}
+    assert ("decentralized policy", "nominal") in conditions
+    assert len(r["rows"]) == 6
+    for key in ("trace", "expert_trace", "plot"):
+        assert (tmp_path / r[key].split("/")[-1]).stat().st_size > 0
+    assert (tmp_path / "demo.png").read_bytes()[:4] == b"\x89PNG"
