@@ -220,6 +220,24 @@ def _rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
     ])
 
 
+def _look_at(eye, target) -> list[float]:
+    """MuJoCo camera `xyaxes` for a camera at `eye` looking at `target` (z up)."""
+    forward = np.subtract(target, eye) / np.linalg.norm(np.subtract(target, eye))
+    x = np.cross(forward, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(x, forward)
+    return [*x, *y]
+
+
+def _look_at(eye, target) -> list[float]:
+    """MuJoCo camera `xyaxes` for a camera at `eye` looking at `target` (z up)."""
+    forward = np.subtract(target, eye) / np.linalg.norm(np.subtract(target, eye))
+    x = np.cross(forward, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(x, forward)
+    return [*x, *y]
+
+
 def _build_scene(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
     world = spec.worldbody
     floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],
@@ -248,7 +266,10 @@ def _build_scene(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
     g.contype, g.conaffinity, g.condim = ENV_CONTYPE, ENV_CONAFFINITY, 4
     cube.add_site(name="cube_centre", size=[0.005, 0, 0], group=VISUAL_GROUP)
     world.add_light(name="top", pos=[0, 0, 3], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
-    world.add_camera(name="overview", pos=[0.9, -1.2, 1.6], xyaxes=[0.8, 0.6, 0, -0.3, 0.4, 0.87])
+    world.add_light(name="front", pos=[1.5, -2.0, 2.5], dir=[-0.5, 0.7, -0.6],
+                    diffuse=[0.5, 0.5, 0.5], castshadow=False)
+    world.add_camera(name="overview", pos=[0.9, -1.5, 1.75],
+                     xyaxes=_look_at([0.9, -1.5, 1.75], [-0.25, 0.0, 1.0]))
 
 
 def build_world_spec(robot: Robot, scene: SceneSpec, timestep: float) -> mujoco.MjSpec:
