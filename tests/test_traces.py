@@ -83,3 +83,26 @@ def test_demo_end_to_end(tmp_path):
     for key in ("trace", "expert_trace", "plot"):
         assert (tmp_path / r[key].split("/")[-1]).stat().st_size > 0
     assert (tmp_path / "demo.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_traces_from_training_and_from_sweep_cells(tmp_path):
+    from modbot.faults.sweep import load_sweep, run_sweep
+    from modbot.spec.base import SCENARIOS_DIR
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.trainer import Trainer
+
+    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"),
+                                   {"train": {"steps": 80, "trace_every_episodes": 1},
+                                    "evaluation": {"every": 80, "episodes": 1}})
+    Trainer(spec, tmp_path / "run", progress=False).train(80)
+    traces = sorted((tmp_path / "run" / "traces").glob("*.rrd"))
+    assert [t.name for t in traces] == ["episode_0000001.rrd", "episode_0000002.rrd"]
+    steps, _ = read_series(traces[0], "agents/A/q")
+    assert len(steps) == 40
+
+    sweep, _ = load_sweep("quick")
+    sweep = sweep.model_copy(update={"episodes": 1})
+    run_sweep(sweep, ["scripted"], tmp_path / "sweep", progress=False,
+              trace_cells=("locked_joint @ panda_joint6",))
+    trace = tmp_path / "sweep" / "traces" / "scripted__locked_joint___panda_joint6.rrd"
+    assert (0, "fault locked_joint: onset at step 0") in read_text_log(trace)

@@ -135,7 +135,8 @@ def _faults_sweep(args: argparse.Namespace) -> dict[str, Any]:
         raise UserError(f"--workers must be at least 1, got {args.workers}.")
     spec, _ = load_sweep(args.sweep)
     out = Path(args.out or f"runs/sweeps/{spec.name}")
-    rows = run_sweep(spec, policies, out, args.workers, progress=not args.json)
+    rows = run_sweep(spec, policies, out, args.workers, progress=not args.json,
+                     trace_cells=tuple(args.trace or ()))
     return {"out": str(out), "cells": len(rows), "policies": sorted({r["policy"] for r in rows}),
             "files": [str(out / f) for f in ("results.csv", "results.md", "degradation.png",
                                               "heatmap.png")]}
@@ -221,6 +222,9 @@ def add_train_commands(sub, emit) -> None:
     sweep.add_argument("--workers", type=int, default=1, help="parallel processes")
     sweep.add_argument("--out", help="output folder (default runs/sweeps/<name>); rerun the "
                                      "same command to resume")
+    sweep.add_argument("--trace", action="append", metavar="CELL",
+                       help="also record this cell's first episode as a Rerun trace (the cell "
+                            "key as in results.csv, e.g. 'locked_joint @ panda_joint6'); repeatable")
     sweep.add_argument("--json", action="store_true", help="print one JSON object")
     sweep.set_defaults(func=lambda a: emit(_faults_sweep(a), a.json, _sweep_text))
 

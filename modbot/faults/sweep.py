@@ -124,6 +124,8 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
         check_scenario(scenario, env, job["cell"]["key"])
         env = FaultInjector(env, scenario, seed=job["seed"])
     episodes = [_episode(env, policy, job["seed"] + i) for i in range(job["episodes"])]
+    if job.get("trace_dir"):  # a selected cell: its first episode as a Rerun trace
+        _trace_cell(policy, job)
     if env is not policy.env:
         env.close()  # restore the robot for the next cell in this worker
     s = _summary(episodes)
@@ -132,6 +134,24 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
             "severity": job["cell"]["severity"], "episodes": job["episodes"],
             **{k: s[k] for k in ("success_rate", "success_ci95", "mean_return", "lift_height",
                                  "grasp_rate", "max_tracking_error")}}
+
+
+def _trace_cell(policy, job: dict[str, Any]) -> None:
+    """Record the cell's first episode to traces/<policy>__<cell>.rrd."""
+    import tempfile
+
+    import yaml
+
+    from modbot.viz.record import record
+
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in job["cell"]["key"])
+    out = Path(job["trace_dir"]) / f"{job['policy_label']}__{safe}.rrd"
+    with tempfile.TemporaryDirectory() as tmp:
+        faults = None
+        if job["cell"]["scenario"] is not None:
+            faults = Path(tmp) / "cell.yaml"
+            faults.write_text(yaml.safe_dump(job["cell"]["scenario"]))
+        record(policy, out, faults=str(faults) if faults else None, episodes=1, seed=job["seed"])
 
 
 def policy_label(policy: str) -> str:
@@ -143,7 +163,7 @@ def policy_label(policy: str) -> str:
 
 
 def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
-              progress: bool = True) -> list[dict[str, Any]]:
+              progress: bool = True, trace_cells: tuple[str, ...] = ()) -> list[dict[str, Any]]:
     from modbot.envs import make_env
 
     out.mkdir(parents=True, exist_ok=True)
@@ -159,8 +179,14 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
             if line.strip():
                 row = json.loads(line)
                 done[(row["policy"], row["key"])] = row
+    keys = [c["key"] for c in cells]
+    for key in trace_cells:
+        if key not in keys:
+            raise UserError(f"--trace: no cell '{key}' in sweep '{spec.name}'. "
+                            f"{did_you_mean(key, keys)}")
     jobs = [{"policy": p, "policy_label": labels[p], "preset": spec.preset, "cell": c,
-             "episodes": spec.episodes, "seed": spec.seed}
+             "episodes": spec.episodes, "seed": spec.seed,
+             "trace_dir": str(out / "traces") if c["key"] in trace_cells else None}
             for p in policies for c in cells if (labels[p], c["key"]) not in done]
     bar = tqdm(total=len(policies) * len(cells), initial=len(policies) * len(cells) - len(jobs),
                unit="cell", desc=f"sweep {spec.name}",

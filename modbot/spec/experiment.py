@@ -16,6 +16,9 @@ class TrainSpec(StrictModel):
     checkpoint_every: int = Field(60_000, ge=1)  # env steps between checkpoints
     save_replay_buffers: bool = True  # in checkpoints, so --resume continues off-policy learning
     keep_checkpoints: int = Field(2, ge=1)
+    # Record one deterministic evaluation episode as a Rerun trace every N training episodes
+    # (run_dir/traces/episode_<N>.rrd); None: no traces.
+    trace_every_episodes: int | None = Field(None, ge=1)
 
 
 class EvalSpec(StrictModel):

@@ -201,6 +201,17 @@ class Trainer:
         tb.flush()
         return result
 
+    def trace_episode(self) -> Path:
+        """One deterministic evaluation episode as a Rerun trace (traces/episode_<N>.rrd)."""
+        from modbot.faults.evaluate import PolicyAdapter
+        from modbot.viz.record import record
+
+        policy = PolicyAdapter(self.system.act_deterministic, self.system.reset_episode,
+                               self.eval_env.unwrapped, self.spec.name, self.system)
+        out = self.run_dir / "traces" / f"episode_{self.episode:07d}.rrd"
+        record(policy, out, episodes=1, seed=self.spec.evaluation.seed)
+        return out
+
     def _append_metrics(self, row: dict[str, Any]) -> None:
         rows = []
         fields = list(row)
@@ -286,6 +297,9 @@ class Trainer:
                 if done:
                     self._train_returns.append(episode_return)
                     self.episode += 1
+                    every = spec.train.trace_every_episodes
+                    if every and self.episode % every == 0:
+                        self.trace_episode()
                     obs, _ = env.reset(seed=spec.seed * 1_000_003 + self.episode)
                     system.reset_episode()
                     episode_return, episode_step = 0.0, 0
