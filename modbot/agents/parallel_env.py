@@ -14,7 +14,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from modbot.agents.partition import build_partition, load_partition_spec
-from modbot.agents.views import build_views, gather_views
+from modbot.agents.views import ViewGather, build_views
 from modbot.envs import make_env
 from modbot.spec.experiment import load_experiment_spec
 
@@ -32,9 +32,10 @@ class ModbotParallelEnv(ParallelEnv):
         self.partition = build_partition(partition_spec, action_names, source)
         self.views = build_views(partition_spec, self.partition, self.env.observation_slices,
                                  self.env.robot.arm_joints)
-        self._buffer_indices = {a: v.buffer_indices for a, v in self.views.items()}
+        self._gather = ViewGather(self.views)
         self.reward_weights = {a: dict(partition_spec.agents[a].reward_terms)
                                for a in self.partition.agents}
+        self._weighted = [(a, list(w.items())) for a, w in self.reward_weights.items() if w]
         self.possible_agents = list(self.partition.agents)
         self.agents: list[str] = []
         self._previous = np.zeros(len(action_names))
@@ -49,8 +50,8 @@ class ModbotParallelEnv(ParallelEnv):
         return gym.spaces.Box(-1.0, 1.0, (self.partition.size(agent),), np.float32)
 
     def _observations(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        views = gather_views(self.views, obs, self._previous, self._buffer_indices)
-        return {a: views[a] for a in self.agents}
+        views = self._gather(obs, self._previous)
+        return {a: views[a].copy() for a in self.agents}
 
     def reset(self, seed=None, options=None):
         obs, info = self.env.reset(seed=seed)
@@ -66,13 +67,12 @@ class ModbotParallelEnv(ParallelEnv):
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._previous = action
         agents = self.agents
-        observations = gather_views(self.views, obs, self._previous, self._buffer_indices)
+        observations = self._gather(obs, self._previous)  # views of one fresh array
         terms = info.get("reward_terms", {})
-        rewards = {}
-        for a in agents:  # reward + Σ (wₖ − 1)·termₖ over the agent's few weighted terms
-            w = self.reward_weights[a]
-            rewards[a] = reward + sum((wk - 1.0) * terms.get(k, 0.0) for k, wk in w.items()) \
-                if w else reward
+        rewards = dict.fromkeys(agents, reward)
+        for a, w in self._weighted:  # reward + Σ (wₖ − 1)·termₖ over the agent's weighted terms
+            if a in rewards:
+                rewards[a] = reward + sum((wk - 1.0) * terms.get(k, 0.0) for k, wk in w)
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         infos = dict.fromkeys(agents, info)

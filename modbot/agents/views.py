@@ -36,12 +36,21 @@ class ObservationView:
         return np.concatenate([obs[self.indices], previous_action[self.previous_actions]])
 
 
-def gather_views(views: dict[str, ObservationView], obs: np.ndarray,
-                 previous_action: np.ndarray, buffer_indices: dict[str, np.ndarray]
-                 ) -> dict[str, np.ndarray]:
-    """Every agent's observation with one concatenation and one gather each (the hot path)."""
-    buffer = np.concatenate([obs, previous_action])
-    return {agent: buffer[idx] for agent, idx in buffer_indices.items()}
+class ViewGather:
+    """Every agent's observation at once: one concatenation, one gather, then slices (views)
+    of the gathered array, the hot path of the multi-agent env."""
+
+    def __init__(self, views: dict[str, ObservationView]):
+        self.agents = list(views)
+        self.index = np.concatenate([v.buffer_indices for v in views.values()])
+        edges = np.cumsum([0] + [v.size for v in views.values()])
+        self.slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+        self.uses_previous = any(len(v.previous_actions) for v in views.values())
+
+    def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> dict[str, np.ndarray]:
+        buffer = np.concatenate([obs, previous_action]) if self.uses_previous else obs
+        flat = buffer[self.index]
+        return {agent: flat[s] for agent, s in zip(self.agents, self.slices)}
 
 
 def build_views(spec: PartitionSpec, partition: Partition, observation_slices,
