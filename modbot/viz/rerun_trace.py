@@ -5,7 +5,7 @@ Per control step it keeps arrays (cheap appends); at the end of each episode it 
 columns, so recording costs little over the episode itself. Layout:
 
 * `world/bodies/<body>`: each body's pose; its geoms (MuJoCo's own meshes and boxes, as
-  simulated) are logged once beneath it;
+  simulated) are logged once beneath it; `world/grip_point` the grip point;
 * `agents/<agent>/{q, qd_ref, qd, tau_cmd, tau_applied}` (one column per joint of the agent:
   angle [rad], velocity reference and actual velocity [rad/s], commanded and applied torque
   [N·m]) and `agents/<agent>/action` (one column per DoF): time series grouped by agent cluster;
@@ -53,6 +53,8 @@ class TraceRecorder:
     def _log_static_geometry(self) -> None:
         m, rec = self.env.model, self.rec
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log("world/grip_point", rr.Points3D.from_fields(radii=0.008, colors=[255, 60, 60]),
+                static=True)
         for b in self.bodies:
             for g in range(m.ngeom):
                 if m.geom_bodyid[g] != b:
@@ -102,6 +104,7 @@ class TraceRecorder:
         self.term_names: list[str] = []
         self.meta: list[np.ndarray] = []
         self.poses: list[tuple[np.ndarray, np.ndarray]] = []
+        self.grips: list[np.ndarray] = []
         self.events: list[tuple[int, str]] = []
 
     def begin_episode(self, episode: int, seed: int) -> None:
@@ -112,6 +115,7 @@ class TraceRecorder:
     def _record_pose(self) -> None:
         d = self.env.data
         self.poses.append((d.xpos[self.bodies], d.xquat[self.bodies]))  # fancy index: copies
+        self.grips.append(d.site_xpos[self.env.index.grip_site].copy())
 
     def record_step(self, action: np.ndarray, reward: float, info: dict[str, Any],
                     meta_weights: np.ndarray | None = None) -> None:
@@ -185,6 +189,9 @@ class TraceRecorder:
             rec.send_columns(f"world/bodies/{env.model.body(body).name}", indexes=pose_index,
                              columns=rr.Transform3D.columns(translation=pos[:, j],
                                                             quaternion=quat[:, j]))
+        grips = np.array(self.grips)
+        rec.send_columns("world/grip_point", indexes=pose_index,
+                         columns=rr.Points3D.columns(positions=grips).partition([1] * len(grips)))
         for step, text in self.events:
             rec.set_time("step", sequence=self.step_offset + step)
             rec.set_time("sim_time", duration=(self.step_offset + step) * dt)
