@@ -1,6 +1,6 @@
 """modbot's main job, `modbot demo`: all of modbot in one command.
 
-Builds the default Panda, loads the decentralized policy shipped in `examples/policies/`
+Builds the default Panda, loads the decentralized policy shipped in `modbot/examples/`
 (two SAC agents, trained by `modbot train`), evaluates it nominally and under two fault
 scenarios (a wrist joint that locks, a weakened elbow), with the scripted expert on the
 grasp-and-lift task as the reference, prints the success table, writes a Rerun trace and a PNG
@@ -15,9 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from modbot.errors import UserError
-from modbot.spec.base import REPO_ROOT
+from modbot.spec.base import PACKAGE_EXAMPLES
 
-SHIPPED_POLICY = REPO_ROOT / "examples" / "policies" / "reach-two-sac"
+SHIPPED_POLICY = PACKAGE_EXAMPLES / "reach-two-sac"
 SCENARIOS = ("locked-wrist-early", "weak-elbow")
 
 

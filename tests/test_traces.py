@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from modbot.faults.evaluate import run_policy, scripted_policy
-from modbot.spec.base import REPO_ROOT
+from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.viz.record import record
 from modbot.viz.rerun_trace import read_series, read_text_log
 
@@ -54,7 +54,7 @@ def test_joint_angles_and_fault_onset_are_in_the_trace(tmp_path):
 
 
 def test_trace_groups_series_by_agent(tmp_path):
-    policy = run_policy(str(REPO_ROOT / "examples" / "policies" / "reach-two-sac"))
+    policy = run_policy(str(PACKAGE_EXAMPLES / "reach-two-sac"))
     out = tmp_path / "agents.rrd"
     record(policy, out, episodes=2, seed=0)
     steps, a = read_series(out, "agents/A/action")

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from modbot.faults.evaluate import _episode, run_policy, scripted_policy
-from modbot.spec.base import REPO_ROOT
+from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.viz.record import record
 
 
@@ -44,7 +44,7 @@ if __name__ == "__main__":
     args = parser.parse_args()
     for label, policy in (("scripted expert, grasp and lift (600 steps)", scripted_policy()),
                           ("shipped reach-two-sac (40 steps)",
-                           run_policy(str(REPO_ROOT / "examples" / "policies" / "reach-two-sac")))):
+                           run_policy(str(PACKAGE_EXAMPLES / "reach-two-sac")))):
         r = bench(policy, args.episodes)
         print(f"{label}: evaluation {r['eval_s'] / r['episodes'] * 1e3:.0f} ms/episode, "
               f"with recording {r['record_s'] / r['episodes'] * 1e3:.0f} ms/episode: "

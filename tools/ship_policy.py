@@ -1,4 +1,4 @@
-"""Copy a trained run into examples/policies/<name>/ as a small shipped policy, with its training
+"""Copy a trained run into modbot/examples/<name>/ as a small shipped policy, with its training
 command, its learning curve and its measured success beside it.
 
     tools/venv.sh python tools/ship_policy.py RUN_DIR --name NAME --command "modbot train ..."
@@ -28,7 +28,7 @@ def main() -> None:
     parser.add_argument("--command", required=True, help="the modbot train command that made it")
     parser.add_argument("--episodes", type=int, default=50)
     args = parser.parse_args()
-    dest = ROOT / "examples" / "policies" / args.name
+    dest = ROOT / "modbot" / "examples" / args.name
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)

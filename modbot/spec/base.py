@@ -18,6 +18,7 @@ from modbot.errors import UserError, did_you_mean
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS_DIR = REPO_ROOT / "scenarios"
+PACKAGE_EXAMPLES = Path(__file__).resolve().parents[1] / "examples"  # shipped policies
 
 M = TypeVar("M", bound=BaseModel)
 
