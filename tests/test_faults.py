@@ -3,7 +3,6 @@ while inactive and has its documented effect while active; bad scenarios give cl
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 

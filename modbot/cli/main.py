@@ -152,9 +152,11 @@ def build_parser() -> argparse.ArgumentParser:
     benv.add_argument("--json", action="store_true", help="print one JSON object")
     benv.set_defaults(func=_bench_env)
 
+    from modbot.cli.fault_cmds import add_fault_commands
     from modbot.cli.train_cmds import add_train_commands
 
     add_train_commands(sub, _emit)
+    add_fault_commands(sub, _emit)
 
     demo = sub.add_parser("demo", help="modbot's main job: a shipped decentralized policy, "
                                        "nominal and under faults, with a trace and a plot")

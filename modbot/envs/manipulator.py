@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from modbot.control.torque import TorqueController
-from modbot.envs.layout import Slice, action_layout, observation_layout
+from modbot.envs.layout import action_layout, observation_layout
 from modbot.robot.chain import Robot, build_robot
 from modbot.robot.dynamics import PinocchioRobot, build_pinocchio
 from modbot.sim.indices import WorldIndex

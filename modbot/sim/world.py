@@ -229,15 +229,6 @@ def _look_at(eye, target) -> list[float]:
     return [*x, *y]
 
 
-def _look_at(eye, target) -> list[float]:
-    """MuJoCo camera `xyaxes` for a camera at `eye` looking at `target` (z up)."""
-    forward = np.subtract(target, eye) / np.linalg.norm(np.subtract(target, eye))
-    x = np.cross(forward, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(x, forward)
-    return [*x, *y]
-
-
 def _build_scene(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
     world = spec.worldbody
     floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1],

@@ -1,0 +1,131 @@
+"""CLI: `modbot faults list|sweep`, `modbot adapt`, `modbot record` (thin: parse, call library
+code, print)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from modbot.errors import UserError
+
+
+def _faults_list(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.base import describe
+    from modbot.faults.library import FAULTS
+
+    return {"faults": [describe(cls) for cls in FAULTS.values()]}
+
+
+def _faults_text(r: dict[str, Any]) -> str:
+    lines = []
+    for f in r["faults"]:
+        params = ", ".join(p["name"] + ("" if p["required"] else f"={p['default']}")
+                           for p in f["parameters"])
+        lines.append(f"{f['name']:<20} {f['description']}\n{'':<20} parameters: {params}")
+    return "\n".join(lines)
+
+
+def _faults_sweep(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.sweep import load_sweep, run_sweep
+
+    policies = list(args.run_dirs) + (["scripted"] if args.policy == "scripted" else [])
+    if not policies:
+        raise UserError("modbot faults sweep: give RUN_DIRs and/or --policy scripted.")
+    if args.workers < 1:
+        raise UserError(f"--workers must be at least 1, got {args.workers}.")
+    spec, _ = load_sweep(args.sweep)
+    out = Path(args.out or f"runs/sweeps/{spec.name}")
+    rows = run_sweep(spec, policies, out, args.workers, progress=not args.json,
+                     trace_cells=tuple(args.trace or ()))
+    return {"out": str(out), "cells": len(rows), "policies": sorted({r["policy"] for r in rows}),
+            "files": [str(out / f) for f in ("results.csv", "results.md", "degradation.png",
+                                              "heatmap.png")]}
+
+
+def _sweep_text(r: dict[str, Any]) -> str:
+    return (f"{r['cells']} cells for {', '.join(r['policies'])} in {r['out']}:\n  "
+            + "\n  ".join(r["files"]))
+
+
+def _adapt(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.adapt import adapt
+
+    if args.steps < 1:
+        raise UserError(f"--steps must be at least 1, got {args.steps}.")
+    return adapt(Path(args.run_dir), args.faults, args.steps, args.agents,
+                 Path(args.out) if args.out else None, progress=not args.json)
+
+
+def _adapt_text(r: dict[str, Any]) -> str:
+    ev = r["final_evaluation"]
+    return (f"adapted {', '.join(r['trained'])} (frozen: {', '.join(r['frozen']) or 'none'}) "
+            f"under {r['faults']} for {r['steps']} steps in {r['run_dir']}\n"
+            f"success rate under the fault: {ev['success_rate']:.0%} "
+            f"(95 % CI {ev['success_ci95'][0]:.0%}–{ev['success_ci95'][1]:.0%})")
+
+
+def _record(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.evaluate import run_policy, scripted_policy
+    from modbot.viz.record import record
+
+    if (args.run_dir is None) == (args.policy is None):
+        raise UserError("modbot record: give a RUN_DIR or --policy scripted (one of them).")
+    policy = run_policy(args.run_dir) if args.run_dir else scripted_policy(args.config)
+    result = record(policy, Path(args.out), args.faults, args.episodes, args.seed)
+    if args.open:
+        import subprocess
+
+        # The native viewer reads the file locally: nothing is served on the network.
+        subprocess.Popen([sys.executable, "-m", "rerun", args.out])
+    return result
+
+
+def _record_text(r: dict[str, Any]) -> str:
+    wins = sum(e["success"] for e in r["episodes"])
+    return (f"recorded {len(r['episodes'])} episodes of {r['policy']}"
+            + (f" under {r['faults']}" if r["faults"] else "")
+            + f" ({wins} successes) to {r['out']}\nopen it with: tools/venv.sh rerun {r['out']}")
+
+
+def add_fault_commands(sub, emit) -> None:
+    rec = sub.add_parser("record", help="record episodes as a Rerun trace (.rrd)")
+    rec.add_argument("run_dir", nargs="?", help="a run folder of modbot train")
+    rec.add_argument("--policy", choices=("scripted",), help="record the scripted expert")
+    rec.add_argument("--config", default=None, help="task preset for --policy scripted")
+    rec.add_argument("--faults", help="fault scenario name or YAML path")
+    rec.add_argument("--episodes", type=int, default=1)
+    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--out", required=True, help="the .rrd file to write")
+    rec.add_argument("--open", action="store_true", help="open the local Rerun viewer on it")
+    rec.add_argument("--json", action="store_true", help="print one JSON object")
+    rec.set_defaults(func=lambda a: emit(_record(a), a.json, _record_text))
+
+    ad = sub.add_parser("adapt", help="fine-tune a trained run under a fault scenario")
+    ad.add_argument("run_dir")
+    ad.add_argument("--faults", required=True, help="fault scenario name or YAML path")
+    ad.add_argument("--steps", type=int, required=True)
+    ad.add_argument("--agents", choices=("affected", "all"), default="affected",
+                    help="train only the agents whose cluster holds a faulty DoF, or all")
+    ad.add_argument("--out", help="run folder (default beside RUN_DIR)")
+    ad.add_argument("--json", action="store_true", help="print one JSON object")
+    ad.set_defaults(func=lambda a: emit(_adapt(a), a.json, _adapt_text))
+
+    faults = sub.add_parser("faults", help="fault injection").add_subparsers(
+        dest="action", required=True, metavar="ACTION")
+    flist = faults.add_parser("list", help="the registered fault types and their parameters")
+    flist.add_argument("--json", action="store_true", help="print one JSON object")
+    flist.set_defaults(func=lambda a: emit(_faults_list(a), a.json, _faults_text))
+    sweep = faults.add_parser("sweep", help="grid of fault × joint × severity × policy")
+    sweep.add_argument("run_dirs", nargs="*", help="run folders of modbot train")
+    sweep.add_argument("--policy", choices=("scripted",), help="also sweep the scripted expert")
+    sweep.add_argument("--sweep", default="default", help="sweep (scenarios/sweeps/) or YAML path")
+    sweep.add_argument("--workers", type=int, default=1, help="parallel processes")
+    sweep.add_argument("--out", help="output folder (default runs/sweeps/<name>); rerun the "
+                                     "same command to resume")
+    sweep.add_argument("--trace", action="append", metavar="CELL",
+                       help="also record this cell's first episode as a Rerun trace (the cell "
+                            "key as in results.csv, e.g. 'locked_joint @ panda_joint6'); repeatable")
+    sweep.add_argument("--json", action="store_true", help="print one JSON object")
+    sweep.set_defaults(func=lambda a: emit(_faults_sweep(a), a.json, _sweep_text))
