@@ -311,6 +311,10 @@ class Trainer:
                     last_eval = self.evaluate()
                     bar.set_postfix(success=f"{last_eval['success_rate']:.0%}",
                                     ret=f"{last_eval['mean_return']:.0f}")
+                    if bar.disable and self.progress:  # no terminal: one line per evaluation
+                        print(f"{spec.name}: step {self.step:,}/{total_steps:,}: success "
+                              f"{last_eval['success_rate']:.0%}, return "
+                              f"{last_eval['mean_return']:.1f}", file=sys.stderr, flush=True)
                 if self.step % spec.train.checkpoint_every == 0 or self.step == total_steps:
                     self.save_checkpoint()
         except KeyboardInterrupt:
