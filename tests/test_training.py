@@ -205,3 +205,26 @@ def test_joint_action_critic_needs_sac(tmp_path):
     spec, source = load_partition_spec(str(path))
     with pytest.raises(UserError, match="joint_action needs"):
         build_partition(spec, tuple(f"panda_joint{i}" for i in range(1, 8)) + ("gripper",), source)
+
+
+@pytest.mark.parametrize("kind", ["sac", "sac_split", "sac_joint_critic", "ppo", "ppo_split"])
+def test_numpy_inference_equals_sb3_predict(kind):
+    from modbot.train.inference import NumpyActor
+
+    if kind.startswith("sac"):
+        learner = SacLearner("a", 50 if kind == "sac_joint_critic" else 46, 8,
+                             {"buffer_size": 100}, seed=1,
+                             head_sizes=[4, 4] if kind == "sac_split" else None,
+                             actor_obs_dim=46 if kind == "sac_joint_critic" else None)
+    else:
+        learner = PpoLearner("a", 46, 8, {"n_steps": 64, "batch_size": 64}, seed=1,
+                             head_sizes=[4, 4] if kind == "ppo_split" else None)
+    with th.no_grad():  # move the weights away from their initialization
+        for p in learner.model.policy.parameters():
+            p.add_(0.3 * th.randn_like(p))
+    fast = NumpyActor(learner.model)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        obs = rng.normal(size=learner.model.observation_space.shape).astype(np.float32)
+        expected, _ = learner.model.predict(obs, deterministic=True)
+        np.testing.assert_allclose(fast(obs), expected, atol=1e-5)

@@ -2,17 +2,19 @@
 
     tools/venv.sh python tools/bench_faults.py [--run RUN_DIR] [--json]
 
-1. A sweep (the `quick` grid, scripted expert, 4 episodes per cell) with 2 worker processes
-   against 1: episodes per second, and their ratio.
+1. A sweep (`scenarios/sweeps/bench.yaml`, scripted expert) with 2 worker processes against 1:
+   episodes per second, and their ratio.
 2. Policy inference + env step against the env step alone: a trained run's deterministic
-   policy (`--run`, else a freshly initialized two-SAC system) on the default preset, paired
-   per step with the same action replayed through a second env.
+   policy (`--run`, else a two-SAC system on the grasp-and-lift default preset), paired per
+   step with the same action replayed through a second env.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -20,23 +22,25 @@ from pathlib import Path
 import numpy as np
 
 from modbot.envs import make_env
-from modbot.faults.sweep import expand, load_sweep, run_sweep
+from modbot.faults.sweep import expand, load_sweep
 
 
-def bench_sweep_workers(episodes: int = 4) -> dict:
-    spec, _ = load_sweep("quick")
-    spec = spec.model_copy(update={"episodes": episodes})
+def bench_sweep_workers() -> dict:
+    """`modbot faults sweep --sweep bench` with --workers 1 and 2, as a user runs it (fresh
+    processes both, interpreter start and policy loading included)."""
+    spec, _ = load_sweep("bench")
     cells = len(expand(spec, make_env(spec.preset).robot.arm_joints))
     times = {}
     for workers in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            run_sweep(spec, ["scripted"], Path(tmp), workers=workers, progress=False)
+            subprocess.run([sys.executable, "-m", "modbot.cli.main", "faults", "sweep",
+                            "--policy", "scripted", "--sweep", "bench", "--out", tmp,
+                            "--workers", str(workers)], check=True, capture_output=True)
             times[workers] = time.perf_counter() - start
-    n = cells * episodes
+    n = cells * spec.episodes
     return {"cells": cells, "episodes": n, "episodes_per_s_1_worker": n / times[1],
-            "episodes_per_s_2_workers": n / times[2], "speedup": times[1] / times[2],
-            "note": "includes starting the worker processes"}
+            "episodes_per_s_2_workers": n / times[2], "speedup": times[1] / times[2]}
 
 
 def bench_inference(run_dir: str | None, steps: int = 3000) -> dict:

@@ -18,6 +18,7 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.logger import Logger
 
 from modbot.train.algorithms import ALGORITHMS
+from modbot.train.inference import NumpyActor
 from modbot.train.split_policy import (JointActionCriticSACPolicy, SplitHeadActorCriticPolicy,
                                        SplitHeadSACPolicy)
 
@@ -58,6 +59,7 @@ class Learner:
         self.rng = np.random.default_rng(seed)
         self.losses: dict[str, float] = {}
         self.total_steps = 1
+        self._fast = None  # NumpyActor of the current weights, rebuilt after each update
 
     def _make_model(self, env, hp, net_arch, seed, head_sizes):
         raise NotImplementedError
@@ -68,6 +70,7 @@ class Learner:
         self.model._update_current_progress_remaining(step, max(total, 1))
 
     def _collect_losses(self) -> None:
+        self._fast = None  # the weights changed
         values = dict(self.model.logger.name_to_value)
         self.model.logger.dump()  # clears
         self.losses = {k.split("/", 1)[-1]: float(v) for k, v in values.items()
@@ -84,10 +87,13 @@ class Learner:
         if hasattr(loaded, "log_ent_coef"):
             with th.no_grad():
                 self.model.log_ent_coef.copy_(loaded.log_ent_coef)
+        self._fast = None
 
     def deterministic_action(self, obs: np.ndarray) -> np.ndarray:
-        action, _ = self.model.predict(obs, deterministic=True)
-        return np.asarray(action, dtype=np.float64)
+        """The policy's deterministic action, computed with NumPy (modbot/train/inference.py)."""
+        if self._fast is None:
+            self._fast = NumpyActor(self.model)
+        return self._fast(obs)
 
 
 def _clamp_target_critic(model: SAC, bound: float) -> None:
