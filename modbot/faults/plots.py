@@ -55,7 +55,7 @@ def plot_sweep(rows: list[dict[str, Any]], out: Path) -> None:
     fig, axes = plt.subplots(1, len(policies), squeeze=False,
                              figsize=(len(policies) * (2.5 + 0.7 * len(joints)),
                                       1.8 + 0.4 * len(faults)))
-    for ax, policy in zip(axes[0], policies):
+    for n, (ax, policy) in enumerate(zip(axes[0], policies)):
         grid = np.full((len(faults), len(joints)), np.nan)
         for r in rows:
             if r["policy"] == policy and len(r["joints"]) == 1:
@@ -63,7 +63,7 @@ def plot_sweep(rows: list[dict[str, Any]], out: Path) -> None:
         im = ax.imshow(100 * grid, vmin=0, vmax=100, cmap="RdYlGn", aspect="auto")
         ax.set_xticks(range(len(joints)), [j.replace("panda_", "") for j in joints], rotation=45,
                       ha="right", fontsize=8)
-        ax.set_yticks(range(len(faults)), faults, fontsize=8)
+        ax.set_yticks(range(len(faults)), faults if n == 0 else [], fontsize=8)
         for (i, k), v in np.ndenumerate(grid):
             if np.isfinite(v):
                 ax.text(k, i, f"{100 * v:.0f}", ha="center", va="center", fontsize=7)

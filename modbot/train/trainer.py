@@ -60,8 +60,8 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def resolved_config(system: LearningSystem) -> dict[str, Any]:
-    return {"experiment": system.spec.model_dump(mode="json"),
+def resolved_config(system: LearningSystem, spec: ExperimentSpec | None = None) -> dict[str, Any]:
+    return {"experiment": (spec or system.spec).model_dump(mode="json"),
             "env": system.env.spec_config.model_dump(mode="json"),
             "partition": system.partition_spec.model_dump(mode="json")}
 
@@ -105,7 +105,7 @@ class Trainer:
                             "or choose another --out.")
         ckpt_root.mkdir(parents=True, exist_ok=True)
         write_atomic(self.run_dir / "config.yaml",
-                     yaml.safe_dump({**resolved_config(self.system), **self.extra_config},
+                     yaml.safe_dump({**resolved_config(self.system, self.spec), **self.extra_config},
                                     sort_keys=False))
         write_atomic(self.run_dir / "versions.json", json.dumps(versions(), indent=2))
         write_atomic(self.run_dir / "seed.txt", f"{self.spec.seed}\n")
