@@ -38,9 +38,44 @@ def bench_sweep_workers() -> dict:
                             "--policy", "scripted", "--sweep", "bench", "--out", tmp,
                             "--workers", str(workers)], check=True, capture_output=True)
             times[workers] = time.perf_counter() - start
+    # The workload's own ceiling: two independent 1-worker sweeps at once (no shared work).
+    with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
+        start = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-m", "modbot.cli.main", "faults", "sweep",
+                                   "--policy", "scripted", "--sweep", "bench", "--out", out,
+                                   "--workers", "1"], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL) for out in (a, b)]
+        for p in procs:
+            p.wait()
+        both = time.perf_counter() - start
     n = cells * spec.episodes
     return {"cells": cells, "episodes": n, "episodes_per_s_1_worker": n / times[1],
-            "episodes_per_s_2_workers": n / times[2], "speedup": times[1] / times[2]}
+            "episodes_per_s_2_workers": n / times[2], "speedup": times[1] / times[2],
+            "independent_pair_speedup": 2 * times[1] / both}
+
+
+def _spin(n: int) -> int:
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def machine_parallel_ceiling(n: int = 15_000_000) -> float:
+    """Speed-up of 2 processes over 1 on pure CPU-bound Python: the most a 2-worker sweep can
+    get on this machine (its two vCPUs do not give twice the work of one)."""
+    import multiprocessing as mp
+
+    start = time.perf_counter()
+    _spin(n)
+    _spin(n)
+    serial = time.perf_counter() - start
+    with mp.get_context("spawn").Pool(2) as pool:
+        pool.map(_spin, [1, 1])  # start the workers before timing
+        start = time.perf_counter()
+        pool.map(_spin, [n, n])
+        parallel = time.perf_counter() - start
+    return serial / parallel
 
 
 def bench_inference(run_dir: str | None, steps: int = 3000) -> dict:
@@ -82,13 +117,16 @@ def main() -> None:
     parser.add_argument("--run", help="a trained run for the inference benchmark")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    result = {"sweep_workers": bench_sweep_workers(), "inference": bench_inference(args.run)}
+    result = {"sweep_workers": bench_sweep_workers(), "machine_ceiling": machine_parallel_ceiling(),
+              "inference": bench_inference(args.run)}
     if args.json:
         print(json.dumps(result))
         return
     s, i = result["sweep_workers"], result["inference"]
     print(f"sweep ({s['episodes']} episodes): 1 worker {s['episodes_per_s_1_worker']:.2f} ep/s, "
-          f"2 workers {s['episodes_per_s_2_workers']:.2f} ep/s, speed-up {s['speedup']:.2f}×")
+          f"2 workers {s['episodes_per_s_2_workers']:.2f} ep/s, speed-up {s['speedup']:.2f}×; "
+          f"two independent 1-worker sweeps at once: {s['independent_pair_speedup']:.2f}×; "
+          f"2 processes of pure Python: {result['machine_ceiling']:.2f}×")
     print(f"policy inference + env step vs env step ({i['policy']}): "
           f"{i['policy_and_env_steps_per_s']:.0f} vs {i['env_steps_per_s']:.0f} steps/s, "
           f"ratio {i['ratio']:.2f}")

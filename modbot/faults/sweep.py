@@ -203,7 +203,10 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
             for job in jobs:
                 record(run_cell(job))
         else:
-            with mp.get_context("spawn").Pool(workers) as pool:
+            # fork (Linux): the workers inherit the imported modules instead of importing torch,
+            # SB3 and MuJoCo again; the parent runs no torch op and no thread pool before it.
+            method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+            with mp.get_context(method).Pool(workers) as pool:
                 for row in pool.imap_unordered(run_cell, jobs):
                     record(row)
     bar.close()

@@ -129,8 +129,8 @@ class LearningSystem:
     # ---------------------------------------------------------------------------------- acting
     def observe(self, raw_obs: np.ndarray) -> list[np.ndarray]:
         """Each slot's actor input (its observation view)."""
-        norm = self.normalizer(raw_obs)
-        return [slot.view(norm, self.previous_action).astype(np.float32) for slot in self.slots]
+        norm = self.normalizer(raw_obs)  # float32 already
+        return [slot.view(norm, self.previous_action) for slot in self.slots]
 
     def deterministic_parts(self, views: list[np.ndarray]) -> list[np.ndarray]:
         return [s.learner.deterministic_action(self.with_actions(s, v, None))

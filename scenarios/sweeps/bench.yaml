@@ -1,8 +1,8 @@
-# The sweep of tools/bench_faults.py: 4 joints × {locked, free, k = 0.5} + nominal, 8 episodes per cell.
+# The sweep of tools/bench_faults.py: 4 joints × {locked, free, k = 0.5} + nominal, 16 episodes per cell.
 name: bench
-description: Four joints × {locked, free, k = 0.5}, 8 episodes per cell (benchmark).
+description: Four joints × {locked, free, k = 0.5}, 16 episodes per cell (benchmark).
 preset: default
-episodes: 8
+episodes: 16
 seed: 0
 cells:
   - {type: locked_joint, joints: [panda_joint1, panda_joint2, panda_joint4, panda_joint6]}
