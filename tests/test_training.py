@@ -170,8 +170,8 @@ def test_target_q_clamp_switch_reproduces_the_original_defect():
         with th.no_grad():
             for q_net in learner.model.critic_target.q_networks:
                 q_net[-1].bias.fill_(500.0)
-    assert float(free.model.critic_target(obs, act)[0].max()) > 400
-    assert float(clamped.model.critic_target(obs, act)[0].max()) == 100.0
+    assert float(free.model.critic_target(obs, act)[0].max().detach()) > 400
+    assert float(clamped.model.critic_target(obs, act)[0].max().detach()) == 100.0
 
 
 def test_joint_action_critic_sees_the_other_agents_actions(tmp_path):
