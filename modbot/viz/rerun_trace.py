@@ -28,6 +28,14 @@ import rerun.blueprint as rrb
 from modbot.envs.manipulator import ManipulatorEnv
 
 
+def _as_slice(indices: np.ndarray):
+    """Contiguous addresses as a slice (a view, cheaper than fancy indexing every step)."""
+    i = np.asarray(indices)
+    if i.size and np.array_equal(i, np.arange(i[0], i[0] + i.size)):
+        return slice(int(i[0]), int(i[0]) + i.size)
+    return i
+
+
 def _xyzw(wxyz: np.ndarray) -> np.ndarray:
     return np.asarray(wxyz)[..., [1, 2, 3, 0]]
 
@@ -44,7 +52,10 @@ class TraceRecorder:
         m = env.model
         # Bodies to animate: the robot's links and the cube.
         robot_bodies = sorted({int(m.geom_bodyid[g]) for g in env.index.robot_geoms})
-        self.bodies = robot_bodies + [env.index.cube_body]
+        self.bodies = np.array(robot_bodies + [env.index.cube_body])  # an array: fast gathers
+        idx = env.index
+        self._qpos, self._qvel, self._act = (_as_slice(idx.arm_qpos), _as_slice(idx.arm_qvel),
+                                             _as_slice(idx.arm_actuator))
         self._log_static_geometry()
         self.rec.send_blueprint(self.blueprint())
         self._reset_buffers()
@@ -55,7 +66,7 @@ class TraceRecorder:
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log("world/grip_point", rr.Points3D.from_fields(radii=0.008, colors=[255, 60, 60]),
                 static=True)
-        for b in self.bodies:
+        for b in self.bodies.tolist():
             for g in range(m.ngeom):
                 if m.geom_bodyid[g] != b:
                     continue
@@ -121,11 +132,11 @@ class TraceRecorder:
                     meta_weights: np.ndarray | None = None) -> None:
         """After `env.step(action)`: the state it reached and what produced it (cheap: one
         concatenation per step; the columns are sent at the end of the episode)."""
-        env, d, idx = self.env, self.env.data, self.env.index
-        cmd = env.last_commanded_torque if env.torque_filter is not None else \
-            d.ctrl[idx.arm_actuator]
-        self.rows.append(np.concatenate([d.qpos[idx.arm_qpos], env.last_ref,
-                                         d.qvel[idx.arm_qvel], cmd, env.applied_torque, action]))
+        env, d = self.env, self.env.data
+        qpos, qvel, act = self._qpos, self._qvel, self._act
+        cmd = env.last_commanded_torque if env.torque_filter is not None else d.ctrl[act]
+        self.rows.append(np.concatenate([d.qpos[qpos], env.last_ref, d.qvel[qvel], cmd,
+                                         d.actuator_force[act], action]))
         self.scalars.append((reward, info.get("phase") == "lift", bool(info.get("success")),
                              bool(info.get("grasp")), info.get("lift", 0.0),
                              bool(info.get("faults"))))
@@ -185,7 +196,7 @@ class TraceRecorder:
                       rr.TimeColumn("sim_time", duration=pose_steps * dt)]
         pos = np.array([p for p, _ in self.poses])
         quat = _xyzw(np.array([q for _, q in self.poses]))
-        for j, body in enumerate(self.bodies):
+        for j, body in enumerate(self.bodies.tolist()):
             rec.send_columns(f"world/bodies/{env.model.body(body).name}", indexes=pose_index,
                              columns=rr.Transform3D.columns(translation=pos[:, j],
                                                             quaternion=quat[:, j]))
