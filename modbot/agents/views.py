@@ -32,6 +32,8 @@ class ObservationView:
 
     def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> np.ndarray:
         if len(self.previous_actions) == 0:
+            if len(self.indices) == self.obs_size:  # `full`: the observation itself
+                return obs
             return obs[self.indices]
         return np.concatenate([obs[self.indices], previous_action[self.previous_actions]])
 
