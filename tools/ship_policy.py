@@ -52,7 +52,7 @@ Experiment `{spec.name}` ({spec.description}), trained by modbot itself:
 
 then shipped with
 
-    tools/venv.sh python tools/ship_policy.py {args.run_dir} --name {args.name} --command "..."
+    tools/venv.sh python tools/ship_policy.py {args.run_dir} --name {args.name} --command '{args.command}'
 
 Measured by this script on {args.episodes} seeded episodes (seeds 3000000 onwards) of the
 deterministic policy, with the preset's start noise: **success rate {ev['success_rate']:.0%}**

@@ -67,12 +67,10 @@ def _adapt_text(r: dict[str, Any]) -> str:
 
 
 def _record(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.faults.evaluate import run_policy, scripted_policy
+    from modbot.faults.evaluate import policy_from_cli
     from modbot.viz.record import record
 
-    if (args.run_dir is None) == (args.policy is None):
-        raise UserError("modbot record: give a RUN_DIR or --policy scripted (one of them).")
-    policy = run_policy(args.run_dir) if args.run_dir else scripted_policy(args.config)
+    policy = policy_from_cli(args.run_dir, args.policy, args.config, "record")
     result = record(policy, Path(args.out), args.faults, args.episodes, args.seed)
     if args.open:
         import subprocess

@@ -49,20 +49,18 @@ def _train_text(r: dict[str, Any]) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.faults.evaluate import evaluate, run_policy, scripted_policy
+    from modbot.faults.evaluate import evaluate, policy_from_cli
 
-    if (args.run_dir is None) == (args.policy is None):
-        raise UserError("modbot evaluate: give a RUN_DIR or --policy scripted (one of them).")
     if args.episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {args.episodes}.")
-    if args.run_dir is not None and args.faults is None:
+    if args.run_dir is not None and args.policy is None and args.faults is None:
         from modbot.train.evaluation import evaluate_system
         from modbot.train.runs import system_from_run
 
         system, spec = system_from_run(Path(args.run_dir))
         result = evaluate_system(system, system.env, args.episodes, args.seed)
         return {"run_dir": args.run_dir, "experiment": spec.name, "faults": None, **result}
-    policy = run_policy(args.run_dir) if args.run_dir else scripted_policy(args.config)
+    policy = policy_from_cli(args.run_dir, args.policy, args.config, "evaluate")
     result = evaluate(policy, args.faults, args.episodes, args.seed, progress=not args.json)
     return {"run_dir": args.run_dir, "experiment": policy.label, **result}
 

@@ -7,7 +7,7 @@ observation. Tasks (grasp_lift.py, reach.py) add the reward terms and the succes
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -35,7 +35,6 @@ class Assembly:
     model: mujoco.MjModel
     pin_robot: PinocchioRobot
     index: WorldIndex
-    extras: dict[str, Any] = field(default_factory=dict)
 
     @staticmethod
     def build(spec: EnvSpec) -> "Assembly":

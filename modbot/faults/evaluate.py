@@ -45,6 +45,14 @@ def run_policy(run_dir: str) -> PolicyAdapter:
                          system)
 
 
+def policy_from_cli(run_dir: str | None, policy: str | None, preset: str | None,
+                    command: str) -> PolicyAdapter:
+    """The policy a CLI command names: a run folder, or `--policy scripted` (exactly one)."""
+    if (run_dir is None) == (policy is None):
+        raise UserError(f"modbot {command}: give a RUN_DIR or --policy scripted (one of them).")
+    return run_policy(run_dir) if run_dir else scripted_policy(preset)
+
+
 def _episode(env, policy: PolicyAdapter, seed: int) -> dict[str, Any]:
     base: ManipulatorEnv = env.unwrapped
     obs, info = env.reset(seed=seed)
