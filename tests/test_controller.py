@@ -113,11 +113,14 @@ def test_paper_code_law():
                                expected, atol=1e-9)
 
 
-def test_hot_path_equals_the_reference_implementation(default_env):
-    env = default_env
+@pytest.mark.parametrize("backend", ["python", "auto"])
+@pytest.mark.parametrize("preset", ["default", "paper_code"])
+def test_hot_path_equals_the_reference_implementation(preset, backend):
+    env = make_env(load_env_spec(preset, {"controller": {"backend": backend}}))
     ref, _, _ = _moving_state(env, 5)
     slow = env.controller.torque(env.data.qpos, env.data.qvel, ref).copy()
-    fast = env.controller.substep_torque(env.controller.kv * ref)
+    env.controller.kv_refs[0] = env.controller.kv * ref
+    fast = env.controller.substep_torque(0)
     np.testing.assert_allclose(fast, slow, atol=1e-12)
 
 

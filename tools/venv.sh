@@ -37,6 +37,16 @@ if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
   "${pip[@]}" install -e "$root[test]"
   echo "$want" > "$stamp"
 fi
+# The controller's compiled torque law (modbot/control/native): built once per source version, so
+# the first env does not pay the minute it takes. Without a compiler modbot runs the Python law.
+native_src="$root/modbot/control/native/torque_law.cpp"
+native_stamp="$venv/.modbot-native"
+native_want="$(sha256sum "$native_src" | cut -d' ' -f1)"
+if [[ "${MODBOT_NATIVE:-auto}" != "0" && "$(cat "$native_stamp" 2>/dev/null)" != "$native_want" ]]; then
+  if "$venv/bin/python" -m modbot.control.native build; then
+    echo "$native_want" > "$native_stamp"
+  fi
+fi
 export PATH="$venv/bin:$PATH" VIRTUAL_ENV="$venv"
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"  # one torch thread per process (faster here)
 if [[ $# -eq 0 ]]; then

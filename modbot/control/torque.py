@@ -8,14 +8,20 @@ Two laws, both evaluated at every physics substep with Pinocchio as the controll
 * `paper_code` (what the original code ran): τ = kv⊙(q̇_ref − q̇) + C(q, q̇)q̇ + g(q), kv in
   [N·m·s/rad], no inertia and no friction term.
 
-Both clip to the URDF effort limits.
+Both clip to the URDF effort limits. Each runs either compiled (modbot.control.native: the same
+law with Pinocchio's RNEA templates in C++, the whole substep loop without Python) or from Python
+(`pin.rnea`); `controller.backend` picks, `auto` takes the compiled one where it builds.
 """
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
+from modbot.control.native.law import NativeLaw
+
+from modbot.errors import UserError
 from modbot.robot.chain import Robot
 from modbot.robot.dynamics import PinocchioRobot
 from modbot.sim.indices import WorldIndex
@@ -74,6 +80,15 @@ class TorqueController:
         self.arm_pin = _as_slice(pin_robot.v_index[:n])  # Pinocchio dof of each arm joint
         self._acc = np.zeros(pin_robot.nv)
         self._zero = np.zeros(pin_robot.nv)
+        self.native = None if spec.backend == "python" else NativeLaw.create(pin_robot.model)
+        if self.native is None and spec.backend == "native":
+            raise UserError("controller.backend is 'native' but the compiled torque law is "
+                            "unavailable here (the reason is printed above; MODBOT_NATIVE=0 also "
+                            "turns it off). Valid choices: auto, native, python.")
+        if self.native is not None:
+            self.native.configure(self.law, mj_qpos[order], mj_qvel[order], pin_robot.v_index[:n],
+                                  index.arm_actuator, self.kv, self.viscous, self.coulomb,
+                                  self.coulomb_velocity)
 
     def friction_torque(self, qd_arm: np.ndarray) -> np.ndarray:
         """τ_f(q̇) [N·m]: the controller's friction model."""
@@ -99,22 +114,46 @@ class TorqueController:
         return pin.rnea(self.pin_model, self.pin_data, q, v, self._zero)[self.arm_pin] \
             + self.kv * (qd_ref - qd)
 
-    def bind(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Keep views of MuJoCo's state so `substep_torque` needs no indexing (the hot path)."""
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData, substeps: int) -> None:
+        """Keep views of MuJoCo's state and a (substeps × n_arm) buffer `kv_refs` of kv⊙q̇_ref,
+        so the per-substep calls need no indexing and no allocation (the hot path)."""
+        qpos, qvel = data.qpos, data.qvel
         self._qpos, self._qvel = qpos, qvel
+        n = len(self.kv)
+        self.kv_refs = np.zeros((substeps, n))
         self._views = isinstance(self.pin_qpos, slice) and isinstance(self.pin_qvel, slice) \
             and isinstance(self.arm_pin, slice)
         if self._views:
             self._q, self._v = qpos[self.pin_qpos], qvel[self.pin_qvel]
             self._qd = self._v[self.arm_pin]
             self._acc_arm = self._acc[self.arm_pin]
-            self._tmp = np.zeros(len(self.kv))
+            self._tmp = np.zeros(n)
+        if self.native is not None:
+            self.native.bind(model, data)
+            base = self.kv_refs.__array_interface__["data"][0]
+            self._row_address = [base + i * n * self.kv_refs.itemsize for i in range(substeps)]
 
-    def substep_torque(self, kv_ref: np.ndarray) -> np.ndarray:
-        """`torque` for the bound state, given kv⊙q̇_ref (precomputed once per control step).
+    @property
+    def compiled(self) -> bool:
+        """True where the compiled law (modbot.control.native) runs this controller."""
+        return self.native is not None
 
-        Called at every physics substep: no temporaries beyond the RNEA result, no indexing.
-        """
+    def sync_model(self) -> None:
+        """Re-read the Pinocchio model after it was edited (a swapped module it knows about)."""
+        if self.native is not None:
+            self.native.sync_model()
+
+    def run_substeps(self) -> None:
+        """All substeps of a control step with the compiled law: for each row of `kv_refs`,
+        torque → ctrl → mj_step2 → mj_step1. Only where `compiled`."""
+        self.native.run(self._row_address[0], len(self._row_address))
+
+    def substep_torque(self, row: int) -> np.ndarray:
+        """`torque` for the bound state and row `row` of `kv_refs` (kv⊙q̇_ref, set once per
+        control step). Called at every physics substep: no temporaries beyond the result."""
+        if self.native is not None:
+            return self.native.torque(self._row_address[row])
+        kv_ref = self.kv_refs[row]
         if not self._views:
             return self.torque(self._qpos, self._qvel, kv_ref / self.kv)
         qd, tmp = self._qd, self._tmp

@@ -9,6 +9,7 @@ cube, effective from the next step; it never switches back.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -59,7 +60,8 @@ class GraspLiftEnv(ManipulatorEnv):
 
     def _task_reward(self, a: np.ndarray) -> tuple[float, dict[str, Any]]:
         w = self.spec_config.reward
-        distance = float(np.linalg.norm(self.grip_point - self.cube_position))
+        gap = self.grip_point - self.cube_position
+        distance = math.sqrt(gap @ gap)  # [m]; np.linalg.norm costs twice as much
         r_dist = distance_reward(distance, w.dist_sharpness)
         r_vel = velocity_reward(self._twist, distance, w.vel_sharpness, w.vel_radius)
         a_grip = float(a[self.n_arm])

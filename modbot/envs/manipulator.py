@@ -22,8 +22,10 @@ from modbot.sim.indices import WorldIndex
 from modbot.sim.world import build_world
 from modbot.spec.env import EnvSpec
 
-_BAD_STATE_WARNINGS = np.array([mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                mujoco.mjtWarning.mjWARN_BADQACC], dtype=int)
+# MuJoCo resets the state and counts one of these when qpos, qvel or qacc is NaN or huge.
+_BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(mujoco.mjtWarning.mjWARN_BADQPOS),
+                                   int(mujoco.mjtWarning.mjWARN_BADQVEL),
+                                   int(mujoco.mjtWarning.mjWARN_BADQACC))
 
 
 @dataclass
@@ -47,6 +49,14 @@ def _xyzw(wxyz: np.ndarray) -> np.ndarray:
     return wxyz[[1, 2, 3, 0]]
 
 
+def _as_slice(indices) -> slice | np.ndarray:
+    """Contiguous indices as a slice, so indexing MjData's arrays gives a view."""
+    indices = np.atleast_1d(np.asarray(indices, dtype=int))
+    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
+        return slice(int(indices[0]), int(indices[0]) + indices.size)
+    return indices
+
+
 class ManipulatorEnv(gym.Env):
     """Joint-velocity control of a serial-chain arm on a table with a cube (see docs/environment.md).
 
@@ -67,9 +77,10 @@ class ManipulatorEnv(gym.Env):
         self.robot, self.model = self.assembly.robot, self.assembly.model
         self.index = self.assembly.index
         self.data = mujoco.MjData(self.model)
+        self._warning_count = self.data.warning.number
         self.controller = TorqueController(spec.controller, self.robot, self.assembly.pin_robot,
                                            self.index)
-        self.controller.bind(self.data.qpos, self.data.qvel)
+        self.controller.bind(self.model, self.data, spec.timing.substeps)
         self.render_mode = render_mode
         self._renderer = None
         n = self.robot.n_arm
@@ -88,6 +99,8 @@ class ManipulatorEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (len(self.action_slices),), np.float32)
         self._obs = np.zeros(obs_dim)
         self._slices = {s.name: s.as_slice() for s in self.observation_slices}
+        self._twist = np.zeros(6)
+        self._bind_observation()
         self._prev_ref = np.zeros(n)  # last arm velocity reference [rad/s]
         self.last_ref = np.zeros(n)  # reference at the last substep [rad/s]
         self.last_action = np.zeros(len(self.action_slices))
@@ -101,7 +114,6 @@ class ManipulatorEnv(gym.Env):
         # while set, the controller's torques before it are kept in last_commanded_torque.
         self.torque_filter = None
         self.last_commanded_torque = np.zeros(n)
-        self._twist = np.zeros(6)
         self._pairs: set[tuple[int, int]] | None = None
         self._step_count = 0
         self.nominal_cube_pos = self._nominal_cube_position()
@@ -177,9 +189,9 @@ class ManipulatorEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action has shape {a.shape}, expected {self.action_space.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a}")
-        a = np.clip(a, -1.0, 1.0)
+        a = np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip costs 3 µs on 8 numbers
         self.last_action = a  # the action the robot received (after any fault hooks)
         warnings_before = self._bad_state_warnings()
         self._simulate(a)
@@ -206,20 +218,23 @@ class ManipulatorEnv(gym.Env):
             d.ctrl[idx.gripper_actuator] = self.gripper_open + g * (self.gripper_closed
                                                                     - self.gripper_open)
         refs = self._prev_ref + self._ramp[:, None] * (cmd - self._prev_ref)  # (substeps, n)
-        kv_refs = refs * self.controller.kv
-        arm_act, torque = self._arm_actuator, self.controller.substep_torque
-        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        ctrl, torque_filter = d.ctrl, self.torque_filter
-        # mj_step2 then mj_step1 (dm_control's order) does the work of one mj_step but leaves
-        # positions, velocities and contacts consistent with the new qpos for the observation.
-        for kv_ref in kv_refs:
-            tau = torque(kv_ref)
-            if torque_filter is not None:  # motor faults (modbot.faults), None otherwise
-                self.last_commanded_torque = tau.copy()
-                tau = torque_filter(tau)
-            ctrl[arm_act] = tau
-            step2(m, d)
-            step1(m, d)
+        controller, torque_filter = self.controller, self.torque_filter
+        np.multiply(refs, controller.kv, out=controller.kv_refs)
+        if torque_filter is None and controller.compiled:
+            controller.run_substeps()  # the loop below, compiled (modbot.control.native)
+        else:
+            arm_act, torque, ctrl = self._arm_actuator, controller.substep_torque, d.ctrl
+            step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+            # mj_step2 then mj_step1 (dm_control's order) does the work of one mj_step but leaves
+            # positions, velocities and contacts consistent with the new qpos for the observation.
+            for row in range(self.substeps):
+                tau = torque(row)
+                if torque_filter is not None:  # motor faults (modbot.faults), None otherwise
+                    self.last_commanded_torque = tau.copy()
+                    tau = torque_filter(tau)
+                ctrl[arm_act] = tau
+                step2(m, d)
+                step1(m, d)
         self.last_ref = refs[-1]
         self._prev_ref = cmd
 
@@ -229,31 +244,46 @@ class ManipulatorEnv(gym.Env):
         return self.data.actuator_force[self.index.arm_actuator]
 
     def _bad_state_warnings(self) -> int:
-        return int(self.data.warning.number[_BAD_STATE_WARNINGS].sum())
+        w = self._warning_count  # a view of MjData's warning counters
+        return int(w[_BAD_QPOS] + w[_BAD_QVEL] + w[_BAD_QACC])
+
+    def _bind_observation(self) -> None:
+        """Views of MjData and of the observation buffer, so `_observe` neither looks up nor
+        copies anything but the values it needs (it runs at every control step)."""
+        d, idx, o = self.data, self.index, self._obs
+        view = {name: o[sl] for name, sl in self._slices.items()}
+        self._arm_q = d.qpos[_as_slice(idx.arm_qpos)]
+        self._arm_qd = d.qvel[_as_slice(idx.arm_qvel)]
+        self._fingers = d.qpos[_as_slice(idx.gripper_qpos)] if "finger_pos" in view else None
+        self._hand_pos, self._hand_quat = d.xpos[idx.tip_body], d.xquat[idx.tip_body]
+        self._grip_site = d.site_xpos[idx.grip_site]
+        name = self.object_name
+        self._view = view
+        self._copies = [(view["joint_vel"], self._arm_qd), (view["hand_pos"], self._hand_pos),
+                        (view["hand_linvel"], self._twist[3:]),
+                        (view["hand_angvel"], self._twist[:3])]
+        if self._fingers is not None:
+            self._copies.append((view["finger_pos"], self._fingers))
+        self._obj_pos, self._obj_quat = view[f"{name}_pos"], view[f"{name}_quat"]
+        self._grip_minus = view[f"grip_minus_{name}"]
 
     def _observe(self) -> np.ndarray:
         self._pairs = None  # new physics state: contacts change
-        d, idx, s, o = self.data, self.index, self._slices, self._obs
-        q = d.qpos[idx.arm_qpos]
-        o[s["joint_sin"]] = np.sin(q)
-        o[s["joint_cos"]] = np.cos(q)
-        o[s["joint_vel"]] = d.qvel[idx.arm_qvel]
-        if "finger_pos" in s:
-            o[s["finger_pos"]] = d.qpos[idx.gripper_qpos]
-        o[s["hand_pos"]] = d.xpos[idx.tip_body]
-        o[s["hand_quat"]] = _xyzw(d.xquat[idx.tip_body])
+        d, v, o = self.data, self._view, self._obs
+        np.sin(self._arm_q, out=v["joint_sin"])
+        np.cos(self._arm_q, out=v["joint_cos"])
         # mj_objectVelocity gives (angular, linear) at the body frame origin (XBODY; BODY would
         # be the centre of mass), world-aligned.
-        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, idx.tip_body,
+        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, self.index.tip_body,
                                  self._twist, 0)
-        o[s["hand_linvel"]] = self._twist[3:]
-        o[s["hand_angvel"]] = self._twist[:3]
+        for dst, src in self._copies:
+            dst[:] = src
+        quat = v["hand_quat"]  # MuJoCo's (w, x, y, z) → (x, y, z, w)
+        quat[:3], quat[3] = self._hand_quat[1:], self._hand_quat[0]
         obj_pos, obj_quat = self._object_pose()
-        name = self.object_name
-        o[s[f"{name}_pos"]] = obj_pos
-        o[s[f"{name}_quat"]] = obj_quat
-        o[s[f"grip_minus_{name}"]] = d.site_xpos[idx.grip_site] - obj_pos
-        self._observe_extras(o, s)
+        self._obj_pos[:], self._obj_quat[:] = obj_pos, obj_quat
+        np.subtract(self._grip_site, obj_pos, out=self._grip_minus)
+        self._observe_extras(o, self._slices)
         return o.copy()
 
     @property

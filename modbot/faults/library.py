@@ -320,6 +320,7 @@ class SwappedModule(Fault):
         mujoco.mj_setConst(m, mujoco.MjData(m))  # scratch data: keep the state
         if p.controller_knows:
             self._update_pinocchio(p.mass_scale, p.length_scale)
+            env.controller.sync_model()  # the compiled law keeps its own copy of the model
             env.controller.viscous[j] *= p.damping_scale
 
     def _update_pinocchio(self, mass_scale: float, length_scale: float):
@@ -353,6 +354,7 @@ class SwappedModule(Fault):
             model.inertias[jid] = self.pin_saved[0]
             for k, placement in zip(self.pin_children, self.pin_saved[1]):
                 model.jointPlacements[k] = placement
+            env.controller.sync_model()
 
     def torque(self, tau):
         # A different gear: the same command gives gear_scale times the torque; a controller

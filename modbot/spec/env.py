@@ -39,6 +39,10 @@ class ControllerSpec(StrictModel):
     velocity_scale: float = Field(1.0, gt=0)  # action 1.0 → this joint velocity reference [rad/s]
     ramp: bool = True  # ramp the reference linearly from the last one over the substeps
     friction: FrictionModelSpec = FrictionModelSpec()
+    # Who evaluates the law at each substep: `native` (compiled C++ calling Pinocchio's RNEA,
+    # modbot.control.native), `python` (pin.rnea from Python), `auto` (native where it builds).
+    # Same law and model either way; results agree to rounding (tests/test_native.py).
+    backend: Literal["auto", "native", "python"] = "auto"
 
 
 class TimingSpec(StrictModel):

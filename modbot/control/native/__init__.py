@@ -1,0 +1,205 @@
+"""Control stage, compiled: the per-substep torque law and substep loop in C++ (torque_law.cpp).
+
+Why: at 20 Hz over 25 substeps the Python loop (one `pin.rnea` call, NumPy glue and two MuJoCo
+calls per substep) costs about 5 µs against a 15-20 µs `mj_step`. The same law compiled, calling
+Pinocchio's own RNEA templates and MuJoCo's mj_step2/mj_step1 through function pointers, costs
+under 1 µs per substep.
+
+The library is built once per installation with the system C++ compiler against the installed
+Pinocchio headers (and the Eigen headers of the `cmeel-eigen` package), and cached under
+`<sys.prefix>/share/modbot/native/` (or `$MODBOT_NATIVE_CACHE`). `tools/venv.sh` builds it when it
+installs; otherwise the first env builds it (about 45 s, once). Without a compiler modbot uses the
+Python law, with the same results to rounding (tests/test_native.py).
+
+`MODBOT_NATIVE=0` forces the Python law; `MODBOT_NATIVE=1` makes a failed build an error.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("torque_law.cpp")
+ABI = 1
+# Pinocchio's joint variant has 25 types: boost.MPL needs the limits Pinocchio's CMake exports.
+DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+           "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
+FLAGS = ("-O2", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden",
+         "-fvisibility-inlines-hidden")
+
+
+class NativeUnavailable(RuntimeError):
+    """The compiled law cannot be built or loaded here (the reason is the message)."""
+
+
+def _include_dirs() -> list[Path]:
+    """Pinocchio's, boost's and Eigen's headers, found from the installed `pinocchio` module."""
+    import pinocchio
+
+    roots = [p for p in Path(pinocchio.__file__).resolve().parents
+             if (p / "include" / "pinocchio" / "multibody.hpp").is_file()]
+    if not roots:
+        raise NativeUnavailable("the installed Pinocchio ships no C++ headers")
+    include = roots[0] / "include"
+    dirs = [include]
+    for eigen in (include / "eigen3", Path(sys.prefix) / "include" / "eigen3",
+                  Path("/usr/include/eigen3")):
+        if (eigen / "Eigen" / "Core").is_file():
+            dirs.append(eigen)
+            break
+    else:
+        raise NativeUnavailable("no Eigen headers (pip install cmeel-eigen)")
+    return dirs
+
+
+def _compiler() -> str:
+    cxx = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++") \
+        or shutil.which("clang++")
+    if not cxx:
+        raise NativeUnavailable("no C++ compiler (set CXX or install g++)")
+    return cxx
+
+
+def _cache_dir() -> Path:
+    if os.environ.get("MODBOT_NATIVE_CACHE"):
+        return Path(os.environ["MODBOT_NATIVE_CACHE"])
+    prefix = Path(sys.prefix) / "share" / "modbot" / "native"
+    try:
+        prefix.mkdir(parents=True, exist_ok=True)
+        if os.access(prefix, os.W_OK):
+            return prefix
+    except OSError:
+        pass
+    return Path.home() / ".cache" / "modbot" / "native"
+
+
+def library_path() -> tuple[Path, list[str]]:
+    """Where the library for this source, compiler and Pinocchio lives, and the build command."""
+    import pinocchio
+
+    cxx = _compiler()
+    includes = [f"-I{d}" for d in _include_dirs()]
+    version = subprocess.run([cxx, "--version"], capture_output=True, text=True).stdout
+    key = hashlib.sha256("\0".join([SOURCE.read_text(), cxx, version, pinocchio.__version__,
+                                    *FLAGS, *DEFINES, *includes]).encode()).hexdigest()[:16]
+    path = _cache_dir() / f"modbot_torque_law_{key}.so"
+    return path, [cxx, *FLAGS, *DEFINES, *includes, str(SOURCE)]
+
+
+def build(verbose: bool = True) -> Path:
+    """Compile the library if it is not cached yet; written to a temporary file and renamed."""
+    path, command = library_path()
+    if path.is_file():
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if verbose:
+        print("modbot: compiling the controller's torque law against Pinocchio "
+              "(once per installation, about a minute)...", file=sys.stderr, flush=True)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=path.parent)
+    os.close(fd)
+    try:
+        result = subprocess.run([*command, "-o", tmp], capture_output=True, text=True)
+        if result.returncode != 0:
+            raise NativeUnavailable("compiling torque_law.cpp failed:\n" + result.stderr[-2000:])
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def _mujoco_library() -> ctypes.CDLL:
+    """The libmujoco the `mujoco` module already loaded (same file, so the same instance)."""
+    import mujoco
+
+    candidates = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
+    if not candidates:
+        raise NativeUnavailable("no libmujoco.so next to the mujoco module")
+    return ctypes.CDLL(str(candidates[-1]))
+
+
+def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
+    vp, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    signatures = {
+        "modbot_native_abi": ([], i),
+        "modbot_controller_new": ([i, vp, vp, vp, vp, vp, vp, vp], vp),
+        "modbot_controller_free": ([vp], None),
+        "modbot_controller_nv": ([vp], i),
+        "modbot_controller_set_bodies": ([vp, vp, vp], None),
+        "modbot_controller_configure": ([vp, i, i, vp, vp, vp, vp, vp, vp, vp, d], None),
+        "modbot_controller_bind": ([vp, vp, vp, vp, vp, vp, vp, vp], None),
+        "modbot_controller_torque": ([vp, vp, vp], None),
+        "modbot_controller_run": ([vp, vp, i, vp], None),
+    }
+    for name, (args, res) in signatures.items():
+        fn = getattr(lib, name)
+        fn.argtypes, fn.restype = args, res
+    return lib
+
+
+@lru_cache(maxsize=1)
+def _load_once() -> tuple[ctypes.CDLL, ctypes.CDLL] | NativeUnavailable:
+    try:
+        lib = _declare(ctypes.CDLL(str(build())))
+        if lib.modbot_native_abi() != ABI:
+            raise NativeUnavailable("stale native library (ABI mismatch)")
+        return lib, _mujoco_library()
+    except (NativeUnavailable, OSError, AttributeError) as err:  # remembered, not retried
+        return err if isinstance(err, NativeUnavailable) else NativeUnavailable(str(err))
+
+
+def load() -> tuple[ctypes.CDLL, ctypes.CDLL]:
+    """(modbot's compiled law, libmujoco), building the former if needed."""
+    result = _load_once()
+    if isinstance(result, NativeUnavailable):
+        raise result
+    return result
+
+
+def mode() -> str:
+    """'off', 'on' (required) or 'auto', from $MODBOT_NATIVE."""
+    value = os.environ.get("MODBOT_NATIVE", "auto").strip().lower()
+    return {"0": "off", "false": "off", "off": "off", "1": "on", "true": "on", "on": "on"}.get(
+        value, "auto")
+
+
+_warned = False
+
+
+def try_load() -> tuple[ctypes.CDLL, ctypes.CDLL] | None:
+    """`load()`, or None (with one warning on stderr) where it is off or cannot be built."""
+    global _warned
+    if mode() == "off":
+        return None
+    try:
+        return load()
+    except NativeUnavailable as err:
+        if mode() == "on":
+            raise
+        if not _warned:
+            print(f"modbot: using the Python torque law ({err}). It is slower at many "
+                  "substeps; results are the same.", file=sys.stderr)
+            _warned = True
+        return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m modbot.control.native [build|path]`: build the library, or say where it is."""
+    args = sys.argv[1:] if argv is None else argv
+    try:
+        if args[:1] == ["path"]:
+            print(library_path()[0])
+        else:
+            print(f"modbot: compiled torque law ready: {build()}", file=sys.stderr)
+    except NativeUnavailable as err:
+        print(f"modbot: the compiled torque law is unavailable ({err}); modbot will use the "
+              "Python law.", file=sys.stderr)
+        return 1
+    return 0

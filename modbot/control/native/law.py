@@ -1,0 +1,112 @@
+"""The compiled torque law bound to one env's Pinocchio model and MuJoCo data (see __init__.py)."""
+
+from __future__ import annotations
+
+import ctypes
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from modbot.control.native import NativeUnavailable, try_load
+
+# Pinocchio joint model → the type code of torque_law.cpp.
+JOINT_TYPES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
+               "JointModelRevoluteUnaligned": 3, "JointModelPX": 4, "JointModelPY": 5,
+               "JointModelPZ": 6, "JointModelPrismaticUnaligned": 7}
+
+
+def _address(array: np.ndarray) -> int:
+    return array.__array_interface__["data"][0]
+
+
+def _bodies(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """Joint placements (rotation row-major, translation) and inertias (mass, lever, I at the
+    centre of mass), one row per joint after the universe."""
+    placements = np.array([np.concatenate([model.jointPlacements[i].rotation.reshape(-1),
+                                           model.jointPlacements[i].translation])
+                           for i in range(1, model.njoints)], dtype=np.float64)
+    inertias = np.array([np.concatenate([[model.inertias[i].mass], model.inertias[i].lever,
+                                         model.inertias[i].inertia.reshape(-1)])
+                         for i in range(1, model.njoints)], dtype=np.float64)
+    return np.ascontiguousarray(placements), np.ascontiguousarray(inertias)
+
+
+class NativeLaw:
+    """One compiled controller: Pinocchio model copy, gains (shared with Python), MuJoCo pointers.
+
+    The gain and friction arrays are the Python controller's own (faults edit them in place);
+    `sync_model` re-reads the Pinocchio model after a fault changed it.
+    """
+
+    def __init__(self, lib: ctypes.CDLL, mujoco_lib: ctypes.CDLL, model: pin.Model):
+        self.lib, self.model = lib, model
+        types, axes = [], []
+        for i in range(1, model.njoints):
+            joint = model.joints[i]
+            code = JOINT_TYPES.get(joint.shortname())
+            if code is None:
+                raise NativeUnavailable(f"joint type {joint.shortname()} is not compiled in")
+            types.append(code)
+            axis = getattr(joint.extract(), "axis", None)  # the unaligned joints have one
+            if code in (3, 7) and axis is None:
+                raise NativeUnavailable(f"no axis for joint {model.names[i]}")
+            axes.append(np.zeros(3) if axis is None else np.asarray(axis, dtype=float))
+        self._keep = [np.array(model.parents[1:], dtype=np.int32), np.array(types, np.int32),
+                      np.ascontiguousarray(axes, dtype=np.float64), *_bodies(model),
+                      np.ascontiguousarray(model.armature, dtype=np.float64),
+                      np.ascontiguousarray(model.gravity.linear, dtype=np.float64)]
+        self.ctx = lib.modbot_controller_new(model.njoints - 1, *map(_address, self._keep))
+        self._step1 = ctypes.cast(mujoco_lib.mj_step1, ctypes.c_void_p).value
+        self._step2 = ctypes.cast(mujoco_lib.mj_step2, ctypes.c_void_p).value
+        self.tau = np.zeros(0)
+
+    @staticmethod
+    def create(model: pin.Model) -> "NativeLaw | None":
+        libs = try_load()
+        if libs is None:
+            return None
+        try:
+            return NativeLaw(*libs, model)
+        except NativeUnavailable:
+            return None
+
+    def configure(self, law: str, qpos_adr: np.ndarray, qvel_adr: np.ndarray,
+                  arm_dof: np.ndarray, arm_ctrl: np.ndarray, kv: np.ndarray,
+                  viscous: np.ndarray, coulomb: np.ndarray, coulomb_velocity: float) -> None:
+        n = len(kv)
+        self._config = [np.ascontiguousarray(a, dtype=np.int64)
+                        for a in (qpos_adr, qvel_adr, arm_dof, arm_ctrl)]
+        for gains in (kv, viscous, coulomb):  # shared, so they must be contiguous float64
+            assert gains.dtype == np.float64 and gains.flags.c_contiguous
+        self._gains = (kv, viscous, coulomb)
+        self.lib.modbot_controller_configure(
+            self.ctx, 0 if law == "computed_torque" else 1, n, *map(_address, self._config),
+            *map(_address, self._gains), float(coulomb_velocity))
+        self.tau = np.zeros(n)
+        self._tau_address = _address(self.tau)
+
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self._mj = (model, data)  # keep them alive while the library points into them
+        self.lib.modbot_controller_bind(self.ctx, model._address, data._address,
+                                        _address(data.qpos), _address(data.qvel),
+                                        _address(data.ctrl), self._step1, self._step2)
+
+    def sync_model(self) -> None:
+        self._bodies = _bodies(self.model)
+        self.lib.modbot_controller_set_bodies(self.ctx, *map(_address, self._bodies))
+
+    def torque(self, kv_ref_address: int) -> np.ndarray:
+        """Arm torques [N·m] for the bound state; the returned array is reused by the next call."""
+        self.lib.modbot_controller_torque(self.ctx, kv_ref_address, self._tau_address)
+        return self.tau
+
+    def run(self, kv_refs_address: int, substeps: int) -> None:
+        """A whole control step: substeps × (torque → ctrl → mj_step2 → mj_step1)."""
+        self.lib.modbot_controller_run(self.ctx, kv_refs_address, substeps, self._tau_address)
+
+    def __del__(self):
+        ctx = getattr(self, "ctx", None)
+        if ctx:
+            self.lib.modbot_controller_free(ctx)
+            self.ctx = None
