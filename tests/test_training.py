@@ -228,3 +228,35 @@ def test_numpy_inference_equals_sb3_predict(kind):
         obs = rng.normal(size=learner.model.observation_space.shape).astype(np.float32)
         expected, _ = learner.model.predict(obs, deterministic=True)
         np.testing.assert_allclose(fast(obs), expected, atol=1e-5)
+
+
+@pytest.mark.parametrize("experiment", ["paper/two-sac", "three-sac", "per-joint-sac",
+                                        "paper/sac-ppo", "two-sac-joint-critic"])
+def test_batched_actors_equal_each_agent_alone(experiment):
+    """All agents' actors in one batch give each agent's own action (or are not batched)."""
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.system import build_system
+
+    spec, _ = load_experiment_spec(experiment)
+    system = build_system(spec)
+    with th.no_grad():  # distinct weights per agent, away from their initialization
+        for slot in system.slots:
+            for p in slot.learner.model.policy.parameters():
+                p.add_(0.3 * th.randn_like(p))
+            slot.learner._fast = None
+    batched = system.batched_actors()
+    kinds = {type(s.learner).__name__ for s in system.slots}
+    assert (batched is None) == (len(kinds) > 1)  # SAC and PPO actors differ: not batched
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        norm = rng.normal(size=system.env.observation_space.shape).astype(np.float32)
+        previous = rng.uniform(-1, 1, len(system.partition.action_names))
+        alone = np.concatenate([
+            s.learner.deterministic_action(system.with_actions(s, s.view(norm, previous), None))
+            for s in system.slots])
+        if batched is not None:
+            np.testing.assert_allclose(batched(norm, previous), alone, atol=2e-5)
+        system.previous_action = previous
+        action = system.joint_action(list(np.split(alone, np.cumsum(
+            [len(s.action_indices) for s in system.slots])[:-1])))
+        np.testing.assert_allclose(action[system._slot_action_indices], alone)

@@ -1,6 +1,6 @@
 """Benchmark the env step against raw mj_step, side by side in one run (see docs/benchmarks.md).
 
-    tools/venv.sh python tools/bench_env.py [--rounds 7] [--json]
+    tools/venv.sh python tools/bench_env.py [--rounds 7] [--json] [--no-python-law]
 
 Same as `modbot bench env`. Prints ratios measured in the same process, interleaved, so that the
 noise of a shared machine hits both sides alike.
@@ -18,6 +18,8 @@ if __name__ == "__main__":
     parser.add_argument("--config", default="default")
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--no-python-law", action="store_true",
+                        help="skip the same cases with the Python torque law")
     args = parser.parse_args()
-    result = bench_env(args.config, rounds=args.rounds)
+    result = bench_env(args.config, rounds=args.rounds, compare_python=not args.no_python_law)
     print(json.dumps(result) if args.json else format_bench(result))

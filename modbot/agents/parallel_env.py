@@ -19,6 +19,12 @@ from modbot.envs import make_env
 from modbot.spec.experiment import load_experiment_spec
 
 
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices
+
+
 class ModbotParallelEnv(ParallelEnv):
     metadata = {"name": "modbot_parallel_v0", "render_modes": []}
 
@@ -35,11 +41,16 @@ class ModbotParallelEnv(ParallelEnv):
         self._gather = ViewGather(self.views)
         self.reward_weights = {a: dict(partition_spec.agents[a].reward_terms)
                                for a in self.partition.agents}
-        self._weighted = [(a, list(w.items())) for a, w in self.reward_weights.items() if w]
+        self._weighted = [(a, [(k, wk - 1.0) for k, wk in w.items() if wk != 1.0])
+                          for a, w in self.reward_weights.items() if w]
         self.possible_agents = list(self.partition.agents)
         self.agents: list[str] = []
         self._previous = np.zeros(len(action_names))
-        self._action = np.zeros(len(action_names))
+        # Contiguous clusters are written through slices (a fancy-index write costs 3× more).
+        self._targets = [(agent, _as_slice(idx))
+                         for agent, idx in zip(self.partition.agents, self.partition.indices)]
+        self._in_order = np.array_equal(np.concatenate(self.partition.indices),
+                                        np.arange(len(action_names)))
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> gym.spaces.Box:
@@ -60,19 +71,27 @@ class ModbotParallelEnv(ParallelEnv):
         return self._observations(obs), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]):
-        # Hot path: one preallocated joint action, one info dict shared by all agents.
-        action, self._action = self._action, self._previous  # two buffers, swapped each step
-        for agent, idx in zip(self.partition.agents, self.partition.indices):
-            action[idx] = actions[agent]
+        # Hot path (tools/bench_train.py): one concatenation or slice writes for the joint action,
+        # one gather for all views, dict.fromkeys for the per-agent dicts, one shared info.
+        if self._in_order:  # clusters are consecutive action ranges: one concatenation
+            action = np.concatenate([actions[agent] for agent in self.possible_agents])
+        else:
+            action = np.empty(len(self._previous))
+            for agent, target in self._targets:
+                action[target] = actions[agent]
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._previous = action
         agents = self.agents
-        observations = self._gather(obs, self._previous)  # views of one fresh array
-        terms = info.get("reward_terms", {})
+        observations = self._gather(obs, action)  # views of one fresh array
         rewards = dict.fromkeys(agents, reward)
-        for a, w in self._weighted:  # reward + Σ (wₖ − 1)·termₖ over the agent's weighted terms
-            if a in rewards:
-                rewards[a] = reward + sum((wk - 1.0) * terms.get(k, 0.0) for k, wk in w)
+        if self._weighted:  # reward + Σ (wₖ − 1)·termₖ over the agent's weighted terms
+            terms = info.get("reward_terms", {})
+            for agent, extra in self._weighted:
+                if agent in rewards:
+                    r = reward
+                    for term, dw in extra:
+                        r += dw * terms.get(term, 0.0)
+                    rewards[agent] = r
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         infos = dict.fromkeys(agents, info)

@@ -48,11 +48,20 @@ class ViewGather:
         edges = np.cumsum([0] + [v.size for v in views.values()])
         self.slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
         self.uses_previous = any(len(v.previous_actions) for v in views.values())
+        self._agent_slices = list(zip(self.agents, self.slices))
+        self._source: np.ndarray | None = None
 
     def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> dict[str, np.ndarray]:
-        buffer = np.concatenate([obs, previous_action]) if self.uses_previous else obs
-        flat = buffer[self.index]
-        return {agent: flat[s] for agent, s in zip(self.agents, self.slices)}
+        if self.uses_previous:
+            n = len(obs)
+            if self._source is None or len(self._source) != n + len(previous_action):
+                self._source = np.zeros(n + len(previous_action))
+            source = self._source  # reused: only the gathered copy leaves this call
+            source[:n], source[n:] = obs, previous_action
+        else:
+            source = obs
+        flat = source.take(self.index)
+        return {agent: flat[s] for agent, s in self._agent_slices}
 
 
 def build_views(spec: PartitionSpec, partition: Partition, observation_slices,

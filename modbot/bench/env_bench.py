@@ -41,7 +41,7 @@ def _restore(env, state) -> None:
     d = env.data
     qpos, qvel, act, ctrl, warmstart, prev_ref = state
     d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:], d.qacc_warmstart[:] = qpos, qvel, act, ctrl, warmstart
-    env._prev_ref = prev_ref.copy()
+    env._prev_ref[:] = prev_ref
     mujoco.mj_forward(env.model, d)
 
 
@@ -66,15 +66,15 @@ def _paired_round(env, actions, states, substeps: int) -> tuple[float, float]:
     return t_env, t_raw
 
 
-def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | None = None,
-              seed: int = 0) -> dict[str, Any]:
-    cases = []
-    reset_ms = None
+def _bench_cases(config: str, rounds: int, episode_steps: int | None, seed: int,
+                 backend: str) -> tuple[list[dict[str, Any]], float]:
+    cases, reset_ms = [], None
     for name, substeps, dt in CASES:
         # Keep the simulated duration of the expert's episode (2.4 s) whatever the substeps.
         steps = episode_steps or max(1, round(2.4 / (dt * substeps)))
         spec = load_env_spec(config, {"timing": {"physics_dt": dt, "substeps": substeps,
-                                                 "episode_steps": steps}})
+                                                 "episode_steps": steps},
+                                      "controller": {"backend": backend}})
         env = make_env(spec)
         actions, states = _record_episode(env, seed)
         timings = [_paired_round(env, actions, states, substeps) for _ in range(rounds)]
@@ -82,6 +82,7 @@ def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | Non
         t_raw = float(np.median([t for _, t in timings]))
         n = len(actions)
         cases.append({"name": name, "substeps": substeps, "control_hz": 1.0 / (dt * substeps),
+                      "backend": "compiled" if env.unwrapped.controller.compiled else "python",
                       "env_steps_per_s": n / t_env, "physics_steps_per_s": n * substeps / t_raw,
                       "sim_seconds_per_s": n * dt * substeps / t_env,
                       "ratio": t_env / t_raw})
@@ -90,14 +91,26 @@ def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | Non
             for i in range(200):
                 env.reset(seed=i)
             reset_ms = (time.perf_counter() - t0) / 200 * 1e3
-    return {"config": config, "rounds": rounds, "cases": cases, "reset_ms": reset_ms}
+    return cases, reset_ms
+
+
+def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | None = None,
+              seed: int = 0, compare_python: bool = False) -> dict[str, Any]:
+    """`cases`: the controller as configured (compiled where it builds); with `compare_python`
+    also `python_law_cases`, the same cases with the Python law, measured in the same run."""
+    cases, reset_ms = _bench_cases(config, rounds, episode_steps, seed, "auto")
+    result = {"config": config, "rounds": rounds, "cases": cases, "reset_ms": reset_ms}
+    if compare_python:
+        result["python_law_cases"] = _bench_cases(config, rounds, episode_steps, seed,
+                                                  "python")[0]
+    return result
 
 
 def format_bench(result: dict[str, Any]) -> str:
     lines = [f"modbot env benchmark (preset '{result['config']}', median of {result['rounds']} "
              "rounds, env and raw paired per control step)"]
-    for c in result["cases"]:
-        lines.append(f"  {c['name']}: {c['env_steps_per_s']:.0f} env steps/s, "
+    for c in result["cases"] + result.get("python_law_cases", []):
+        lines.append(f"  {c['name']}, {c['backend']} law: {c['env_steps_per_s']:.0f} env steps/s, "
                      f"{c['physics_steps_per_s']:.0f} raw mj_step/s, "
                      f"env/raw ratio {c['ratio']:.2f}, {c['sim_seconds_per_s']:.1f} sim-s per wall-s")
     lines.append(f"  reset: {result['reset_ms']:.3f} ms")

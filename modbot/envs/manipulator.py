@@ -104,6 +104,12 @@ class ManipulatorEnv(gym.Env):
         self._prev_ref = np.zeros(n)  # last arm velocity reference [rad/s]
         self.last_ref = np.zeros(n)  # reference at the last substep [rad/s]
         self.last_action = np.zeros(len(self.action_slices))
+        self._cmd = np.zeros(n)  # arm velocity command of this step [rad/s]
+        self._cmd_address = self._cmd.__array_interface__["data"][0]
+        if self.controller.compiled:
+            self.controller.native.bind_step(self._ramp, self._prev_ref, self.last_ref,
+                                             self.controller.kv_refs, self._warning_count,
+                                             (_BAD_QPOS, _BAD_QVEL, _BAD_QACC))
         arm_act = self.index.arm_actuator
         self._arm_actuator = (slice(int(arm_act[0]), int(arm_act[0]) + n)
                               if np.array_equal(arm_act, np.arange(arm_act[0], arm_act[0] + n))
@@ -178,7 +184,7 @@ class ManipulatorEnv(gym.Env):
         d.qpos[idx.cube_qpos] = np.concatenate([cube, [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]])
         self.cube_start = cube
         self._prev_ref[:] = 0.0
-        self.last_ref = np.zeros(self.n_arm)
+        self.last_ref[:] = 0.0
         self.last_action = np.zeros(self.action_space.shape)
         self._step_count = 0
         self._reset_task(rng)
@@ -193,13 +199,20 @@ class ManipulatorEnv(gym.Env):
             raise ValueError(f"action contains NaN or inf: {a}")
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip costs 3 µs on 8 numbers
         self.last_action = a  # the action the robot received (after any fault hooks)
-        warnings_before = self._bad_state_warnings()
-        self._simulate(a)
+        if self.torque_filter is None and self.controller.compiled:
+            # The whole control step in one compiled call; it counts MuJoCo's bad-state warnings.
+            self._set_gripper(a)
+            np.multiply(a[:self.n_arm], self.velocity_scale, out=self._cmd)
+            diverged = self.controller.native.step(self._cmd_address) != 0
+        else:
+            warnings_before = self._bad_state_warnings()
+            self._simulate(a)
+            d = self.data
+            diverged = self._bad_state_warnings() != warnings_before or not np.isfinite(
+                d.qpos @ d.qpos + d.qvel @ d.qvel)
         self._step_count += 1
         truncated = self._step_count >= self.episode_steps
-        d = self.data
-        if self._bad_state_warnings() != warnings_before or not np.isfinite(
-                d.qpos @ d.qpos + d.qvel @ d.qvel):
+        if diverged:
             # MuJoCo reset its state or produced NaN: end the episode, keep the last good obs.
             info = self._reset_info() | {"diverged": True, "reward_terms": dict.fromkeys(
                 self.reward_term_names, 0.0)}
@@ -209,14 +222,18 @@ class ManipulatorEnv(gym.Env):
         info["diverged"] = False
         return obs, reward, False, truncated, info
 
-    def _simulate(self, a: np.ndarray) -> None:
-        m, d, idx = self.model, self.data, self.index
-        n = self.n_arm
-        cmd = a[:n] * self.velocity_scale
+    def _set_gripper(self, a: np.ndarray) -> None:
         if self.robot.has_gripper:
-            g = 0.5 * (a[n] + 1.0)  # 0 = open, 1 = closed
-            d.ctrl[idx.gripper_actuator] = self.gripper_open + g * (self.gripper_closed
-                                                                    - self.gripper_open)
+            g = 0.5 * (a[self.n_arm] + 1.0)  # 0 = open, 1 = closed
+            self.data.ctrl[self.index.gripper_actuator] = self.gripper_open + g * (
+                self.gripper_closed - self.gripper_open)
+
+    def _simulate(self, a: np.ndarray) -> None:
+        """One control step from Python: ramped reference, torque law and MuJoCo per substep.
+        (`step` runs the compiled equivalent, modbot_controller_step, where it can.)"""
+        m, d = self.model, self.data
+        cmd = a[:self.n_arm] * self.velocity_scale
+        self._set_gripper(a)
         refs = self._prev_ref + self._ramp[:, None] * (cmd - self._prev_ref)  # (substeps, n)
         controller, torque_filter = self.controller, self.torque_filter
         np.multiply(refs, controller.kv, out=controller.kv_refs)
@@ -235,8 +252,8 @@ class ManipulatorEnv(gym.Env):
                 ctrl[arm_act] = tau
                 step2(m, d)
                 step1(m, d)
-        self.last_ref = refs[-1]
-        self._prev_ref = cmd
+        self.last_ref[:] = refs[-1]
+        self._prev_ref[:] = cmd
 
     @property
     def applied_torque(self) -> np.ndarray:
@@ -266,20 +283,33 @@ class ManipulatorEnv(gym.Env):
             self._copies.append((view["finger_pos"], self._fingers))
         self._obj_pos, self._obj_quat = view[f"{name}_pos"], view[f"{name}_quat"]
         self._grip_minus = view[f"grip_minus_{name}"]
+        native = self.controller.native
+        self._native_observer = native is not None
+        if native is not None:
+            s = self._slices
+            offsets = [s[k].start for k in ("joint_sin", "joint_cos", "joint_vel")] + [
+                s["finger_pos"].start if "finger_pos" in s else -1] + [
+                s[k].start for k in ("hand_pos", "hand_quat", "hand_linvel", "hand_angvel")]
+            native.bind_observer(idx.tip_body, idx.arm_qpos, idx.arm_qvel,
+                                 idx.gripper_qpos if "finger_pos" in s else np.zeros(0, int),
+                                 self._twist, o, offsets)
 
     def _observe(self) -> np.ndarray:
         self._pairs = None  # new physics state: contacts change
-        d, v, o = self.data, self._view, self._obs
-        np.sin(self._arm_q, out=v["joint_sin"])
-        np.cos(self._arm_q, out=v["joint_cos"])
-        # mj_objectVelocity gives (angular, linear) at the body frame origin (XBODY; BODY would
-        # be the centre of mass), world-aligned.
-        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_XBODY, self.index.tip_body,
-                                 self._twist, 0)
-        for dst, src in self._copies:
-            dst[:] = src
-        quat = v["hand_quat"]  # MuJoCo's (w, x, y, z) → (x, y, z, w)
-        quat[:3], quat[3] = self._hand_quat[1:], self._hand_quat[0]
+        v, o = self._view, self._obs
+        if self._native_observer:
+            self.controller.native.observe()  # the robot part below, in one compiled call
+        else:
+            np.sin(self._arm_q, out=v["joint_sin"])
+            np.cos(self._arm_q, out=v["joint_cos"])
+            # mj_objectVelocity gives (angular, linear) at the body frame origin (XBODY; BODY
+            # would be the centre of mass), world-aligned.
+            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_XBODY,
+                                     self.index.tip_body, self._twist, 0)
+            for dst, src in self._copies:
+                dst[:] = src
+            quat = v["hand_quat"]  # MuJoCo's (w, x, y, z) → (x, y, z, w)
+            quat[:3], quat[3] = self._hand_quat[1:], self._hand_quat[0]
         obj_pos, obj_quat = self._object_pose()
         self._obj_pos[:], self._obj_quat[:] = obj_pos, obj_quat
         np.subtract(self._grip_site, obj_pos, out=self._grip_minus)

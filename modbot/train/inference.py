@@ -75,3 +75,65 @@ class NumpyActor:
             else:
                 x = np.clip(x, -1.0, 1.0)
         return x
+
+
+class BatchedActors:
+    """Several agents' `NumpyActor`s evaluated as one batch: one gather of all inputs, then one
+    batched matmul per layer instead of one per agent and layer.
+
+    Agents whose MLPs share their hidden sizes and activations qualify (any input and output
+    sizes: inputs are zero-padded, outputs sliced). The gather indexes
+    `concatenate([obs, previous_action, [0]])`, the last entry feeding the padding. Weights are
+    float32, the precision SB3's own `predict` runs at.
+    """
+
+    def __init__(self, actors: list[NumpyActor], input_indices: list[np.ndarray]):
+        kinds = [[k for k, _ in a.layers] for a in actors]
+        if any(k != kinds[0] for k in kinds):
+            raise ValueError("the actors' layers differ")
+        linears = [[p for k, p in a.layers if k == "linear"] for a in actors]
+        hidden = [[w.shape[1] for w, _ in ls[:-1]] for ls in linears]
+        if any(h != hidden[0] for h in hidden):
+            raise ValueError("the actors' hidden sizes differ")
+        self.kinds = kinds[0]
+        self.out_sizes = [ls[-1][0].shape[1] for ls in linears]
+        width = max(len(i) for i in input_indices)
+        sentinel = -1  # the appended 0: padding inputs multiply zero weights anyway
+        self.index = np.full((len(actors), width), sentinel, dtype=np.intp)
+        for a, idx in enumerate(input_indices):
+            self.index[a, :len(idx)] = idx
+        self.weights = []
+        for layer in range(len(linears[0])):
+            rows = max(ls[layer][0].shape[0] for ls in linears)
+            rows = width if layer == 0 else rows
+            cols = max(ls[layer][0].shape[1] for ls in linears)
+            w = np.zeros((len(actors), rows, cols), dtype=np.float32)
+            b = np.zeros((len(actors), 1, cols), dtype=np.float32)
+            for a, ls in enumerate(linears):
+                wa, ba = ls[layer]
+                w[a, :wa.shape[0], :wa.shape[1]] = wa
+                b[a, 0, :wa.shape[1]] = ba
+            self.weights.append((w, b))
+        self.edges = np.cumsum([0] + self.out_sizes)
+
+    def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> np.ndarray:
+        """All agents' actions, concatenated in agent order."""
+        source = np.concatenate([obs, previous_action, (0.0,)]).astype(np.float32)
+        x = source[self.index][:, None, :]  # (agents, 1, inputs)
+        layer = 0
+        for kind in self.kinds:
+            if kind == "linear":
+                w, b = self.weights[layer]
+                x = np.matmul(x, w)
+                x += b
+                layer += 1
+            elif kind == "relu":
+                np.maximum(x, 0.0, out=x)
+            elif kind == "tanh":
+                np.tanh(x, out=x)
+            else:
+                np.minimum(np.maximum(x, -1.0, out=x), 1.0, out=x)
+        x = x[:, 0, :]
+        if len(set(self.out_sizes)) == 1:
+            return x.reshape(-1).astype(np.float64)
+        return np.concatenate([x[a, :n] for a, n in enumerate(self.out_sizes)]).astype(np.float64)

@@ -89,11 +89,15 @@ class Learner:
                 self.model.log_ent_coef.copy_(loaded.log_ent_coef)
         self._fast = None
 
-    def deterministic_action(self, obs: np.ndarray) -> np.ndarray:
-        """The policy's deterministic action, computed with NumPy (modbot/train/inference.py)."""
+    def numpy_actor(self) -> NumpyActor:
+        """The current weights' NumPy actor (modbot/train/inference.py), rebuilt after updates."""
         if self._fast is None:
             self._fast = NumpyActor(self.model)
-        return self._fast(obs)
+        return self._fast
+
+    def deterministic_action(self, obs: np.ndarray) -> np.ndarray:
+        """The policy's deterministic action, computed with NumPy."""
+        return self.numpy_actor()(obs)
 
 
 def _clamp_target_critic(model: SAC, bound: float) -> None:

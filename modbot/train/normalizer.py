@@ -17,11 +17,13 @@ class ObservationNormalizer:
         self.count = 0
         self.mean = np.zeros(size)
         self.m2 = np.zeros(size)  # sum of squared deviations (Welford)
+        self._std: np.ndarray | None = None  # cached between updates (evaluation never updates)
 
     def update(self, obs: np.ndarray) -> None:
         if not (self.enabled and self.enabled_updates):
             return
         self.count += 1
+        self._std = None
         delta = obs - self.mean
         self.mean += delta / self.count
         self.m2 += delta * (obs - self.mean)
@@ -34,7 +36,12 @@ class ObservationNormalizer:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if not self.enabled:
             return obs.astype(np.float32)
-        return np.clip((obs - self.mean) / self.std, -self.clip, self.clip).astype(np.float32)
+        if self._std is None:
+            self._std = self.std
+        x = np.subtract(obs, self.mean)
+        np.divide(x, self._std, out=x)
+        np.minimum(np.maximum(x, -self.clip, out=x), self.clip, out=x)  # np.clip is slower
+        return x.astype(np.float32)
 
     def state(self) -> dict[str, np.ndarray]:
         return {"count": np.array(self.count), "mean": self.mean, "m2": self.m2,
@@ -50,4 +57,5 @@ class ObservationNormalizer:
         norm = ObservationNormalizer(len(data["mean"]), float(data["std_floor"]),
                                      float(data["clip"]), bool(data["enabled"]))
         norm.count, norm.mean, norm.m2 = int(data["count"]), data["mean"].copy(), data["m2"].copy()
+        norm._std = None
         return norm

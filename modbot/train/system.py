@@ -22,6 +22,7 @@ from modbot.spec.base import deep_merge, resolve_scenario, read_yaml
 from modbot.spec.env import EnvSpec, env_spec_from_dict
 from modbot.spec.experiment import ExperimentSpec
 from modbot.train.algorithms import resolve_hyperparameters
+from modbot.train.inference import BatchedActors
 from modbot.train.learners import LEARNERS, Learner, PpoLearner
 from modbot.train.normalizer import ObservationNormalizer
 
@@ -81,6 +82,8 @@ class LearningSystem:
             self.meta_period = meta.period
         self.previous_action = np.zeros(len(action_names))
         self.meta_weights = np.ones(len(self.slots))
+        self._slot_action_indices = np.concatenate([s.action_indices for s in self.slots])
+        self._batched: tuple[tuple[int, ...], BatchedActors | None] = ((), None)
 
     def _build_slots(self, source: str) -> list[Slot]:
         ps, part, seed = self.partition_spec, self.partition, self.spec.seed
@@ -136,8 +139,31 @@ class LearningSystem:
         return [s.learner.deterministic_action(self.with_actions(s, v, None))
                 for s, v in zip(self.slots, views)]
 
-    def joint_action(self, cluster_actions: list[np.ndarray]) -> np.ndarray:
+    def batched_actors(self) -> BatchedActors | None:
+        """All agents' actors as one batch (inference.BatchedActors), for the current weights;
+        None for a single learner or actors of different shapes."""
+        if len(self.slots) < 2:
+            return None
+        actors = [s.learner.numpy_actor() for s in self.slots]
+        key = tuple(id(a) for a in actors)
+        if key != self._batched[0]:
+            try:
+                batched = BatchedActors(actors, [s.view.buffer_indices for s in self.slots])
+            except ValueError:  # different hidden sizes or activations: one actor at a time
+                batched = None
+            self._batched = (key, batched)
+        return self._batched[1]
+
+    def joint_action(self, cluster_actions: list[np.ndarray] | np.ndarray) -> np.ndarray:
+        """The env action from each slot's part (a list, or all parts concatenated)."""
         action = np.zeros(len(self.partition.action_names))
+        if self.meta is None:  # no weighting: one scatter
+            action[self._slot_action_indices] = (cluster_actions if isinstance(
+                cluster_actions, np.ndarray) else np.concatenate(cluster_actions))
+            return action
+        if isinstance(cluster_actions, np.ndarray):
+            cluster_actions = np.split(cluster_actions, np.cumsum(
+                [len(s.action_indices) for s in self.slots])[:-1])
         n_arm = self.env.n_arm
         for slot, part, w in zip(self.slots, cluster_actions, self.meta_weights):
             scaled = part.copy()
@@ -147,11 +173,17 @@ class LearningSystem:
         return action
 
     def act_deterministic(self, raw_obs: np.ndarray, step_in_episode: int) -> np.ndarray:
-        views = self.observe(raw_obs)
+        norm = self.normalizer(raw_obs)
         if self.meta is not None and step_in_episode % self.meta_period == 0:
-            meta_action = self.meta.deterministic_action(self.normalizer(raw_obs))
+            meta_action = self.meta.deterministic_action(norm)
             self.meta_weights = 0.5 * (np.clip(meta_action, -1, 1) + 1.0)
-        action = self.joint_action(self.deterministic_parts(views))
+        batched = self.batched_actors()
+        if batched is not None:
+            parts = batched(norm, self.previous_action)
+        else:
+            parts = self.deterministic_parts([slot.view(norm, self.previous_action)
+                                              for slot in self.slots])
+        action = self.joint_action(parts)
         self.previous_action = action
         return action
 

@@ -27,11 +27,11 @@ from functools import lru_cache
 from pathlib import Path
 
 SOURCE = Path(__file__).with_name("torque_law.cpp")
-ABI = 1
+ABI = 3
 # Pinocchio's joint variant has 25 types: boost.MPL needs the limits Pinocchio's CMake exports.
 DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
-FLAGS = ("-O2", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden",
+FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden",
          "-fvisibility-inlines-hidden")
 
 
@@ -137,6 +137,10 @@ def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
         "modbot_controller_bind": ([vp, vp, vp, vp, vp, vp, vp, vp], None),
         "modbot_controller_torque": ([vp, vp, vp], None),
         "modbot_controller_run": ([vp, vp, i, vp], None),
+        "modbot_controller_bind_step": ([vp, i, vp, vp, vp, vp, vp, vp, vp, vp], None),
+        "modbot_controller_step": ([vp, vp], i),
+        "modbot_observer_bind": ([vp, vp, i, i, i, vp, vp, vp, vp, vp, vp, vp, vp], None),
+        "modbot_observe": ([vp], None),
     }
     for name, (args, res) in signatures.items():
         fn = getattr(lib, name)

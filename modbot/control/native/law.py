@@ -59,6 +59,7 @@ class NativeLaw:
         self.ctx = lib.modbot_controller_new(model.njoints - 1, *map(_address, self._keep))
         self._step1 = ctypes.cast(mujoco_lib.mj_step1, ctypes.c_void_p).value
         self._step2 = ctypes.cast(mujoco_lib.mj_step2, ctypes.c_void_p).value
+        self._object_velocity = ctypes.cast(mujoco_lib.mj_objectVelocity, ctypes.c_void_p).value
         self.tau = np.zeros(0)
 
     @staticmethod
@@ -91,6 +92,44 @@ class NativeLaw:
         self.lib.modbot_controller_bind(self.ctx, model._address, data._address,
                                         _address(data.qpos), _address(data.qvel),
                                         _address(data.ctrl), self._step1, self._step2)
+
+    def bind_step(self, ramp: np.ndarray, prev_ref: np.ndarray, last_ref: np.ndarray,
+                  kv_refs: np.ndarray, warning_count: np.ndarray, bad_state: tuple[int, ...]):
+        """Arrays `step` reads and writes in place (all owned by the env, kept alive here)."""
+        arrays = (ramp, prev_ref, last_ref, kv_refs)
+        for a in arrays:
+            assert a.dtype == np.float64 and a.flags.c_contiguous
+        self._step_arrays = (*arrays, warning_count)
+        stride = warning_count.strides[0]
+        counters = [_address(warning_count) + stride * k for k in bad_state]
+        self.lib.modbot_controller_bind_step(self.ctx, len(ramp), *map(_address, arrays),
+                                             self._tau_address, *counters)
+
+    def step(self, cmd_address: int) -> int:
+        """A whole control step for the arm command at `cmd_address` [rad/s]; returns how many
+        bad-state warnings MuJoCo raised (0: a sound step)."""
+        return self.lib.modbot_controller_step(self.ctx, cmd_address)
+
+    def bind_observer(self, tip_body: int, arm_qpos: np.ndarray, arm_qvel: np.ndarray,
+                      finger_qpos: np.ndarray, twist: np.ndarray, obs: np.ndarray,
+                      offsets: list[int]) -> None:
+        """Where `observe` writes the robot part of the observation (offsets: joint sin, cos,
+        velocity, fingers (-1: none), hand position, quaternion, linear, angular velocity)."""
+        model, data = self._mj
+        for a in (twist, obs):
+            assert a.dtype == np.float64 and a.flags.c_contiguous
+        ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (arm_qpos, arm_qvel, finger_qpos)]
+        self._observer_arrays = (*ints, np.array(offsets, dtype=np.int64), twist, obs,
+                                 data.xpos, data.xquat)
+        hand_pos = _address(data.xpos) + 3 * 8 * tip_body
+        hand_quat = _address(data.xquat) + 4 * 8 * tip_body
+        self.lib.modbot_observer_bind(
+            self.ctx, self._object_velocity, int(mujoco.mjtObj.mjOBJ_XBODY), tip_body,
+            len(finger_qpos), *map(_address, ints), hand_pos, hand_quat, _address(twist),
+            _address(obs), _address(self._observer_arrays[3]))
+
+    def observe(self) -> None:
+        self.lib.modbot_observe(self.ctx)
 
     def sync_model(self) -> None:
         self._bodies = _bodies(self.model)

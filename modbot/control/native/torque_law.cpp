@@ -19,6 +19,7 @@ namespace {
 using Model = pinocchio::Model;
 using Data = pinocchio::Data;
 using StepFn = void (*)(const void *, void *);
+using ObjectVelocityFn = void (*)(const void *, const void *, int, int, double *, int);
 
 // Joint type codes, shared with __init__.py.
 enum JointType { RX = 0, RY = 1, RZ = 2, R_AXIS = 3, PX = 4, PY = 5, PZ = 6, P_AXIS = 7 };
@@ -41,6 +42,20 @@ struct Controller {
   const double *qpos = nullptr, *qvel = nullptr;
   double *ctrl = nullptr;
   StepFn step1 = nullptr, step2 = nullptr;
+  // A whole control step (modbot_controller_step): the reference ramp over the substeps and the
+  // Python-visible arrays it updates, and MuJoCo's bad-state warning counters.
+  int substeps = 0;
+  const double *ramp = nullptr;
+  double *prev_ref = nullptr, *last_ref = nullptr, *kv_refs = nullptr, *tau = nullptr;
+  const int *warning_count[3] = {nullptr, nullptr, nullptr};
+  // The robot part of the observation (modbot_observe), written into the env's buffer.
+  ObjectVelocityFn object_velocity = nullptr;
+  int tip_body = 0, xbody_type = 0, n_fingers = 0;
+  std::vector<int64_t> arm_qpos_adr, arm_qvel_adr, finger_qpos_adr;
+  const double *hand_pos = nullptr, *hand_quat = nullptr;  // d->xpos, d->xquat of the tip body
+  double *twist = nullptr, *obs = nullptr;
+  int64_t at_sin = 0, at_cos = 0, at_vel = 0, at_finger = -1, at_hand_pos = 0, at_hand_quat = 0,
+          at_linvel = 0, at_angvel = 0;
 };
 
 pinocchio::JointModel make_joint(int type, const double *axis) {
@@ -105,7 +120,7 @@ inline void substep_torque(Controller *c, const double *kv_ref, double *tau) {
 
 extern "C" {
 
-MODBOT_API int modbot_native_abi() { return 1; }
+MODBOT_API int modbot_native_abi() { return 3; }
 
 MODBOT_API void *modbot_controller_new(int njoints, const int *parents, const int *types,
                                        const double *axes, const double *placements,
@@ -186,6 +201,100 @@ MODBOT_API void modbot_controller_run(void *ctx, const double *kv_refs, int subs
     c->step2(c->mj_model, c->mj_data);
     c->step1(c->mj_model, c->mj_data);
   }
+}
+
+// Where modbot_controller_step reads and writes: ramp (substeps fractions), the previous and last
+// references [rad/s] (n_arm each), kv_refs (substeps × n_arm), the last torques, and the counters
+// of MuJoCo's three bad-state warnings (qpos, qvel, qacc).
+MODBOT_API void modbot_controller_bind_step(void *ctx, int substeps, const double *ramp,
+                                            double *prev_ref, double *last_ref, double *kv_refs,
+                                            double *tau, const int *bad_qpos,
+                                            const int *bad_qvel, const int *bad_qacc) {
+  auto *c = static_cast<Controller *>(ctx);
+  c->substeps = substeps;
+  c->ramp = ramp;
+  c->prev_ref = prev_ref;
+  c->last_ref = last_ref;
+  c->kv_refs = kv_refs;
+  c->tau = tau;
+  c->warning_count[0] = bad_qpos;
+  c->warning_count[1] = bad_qvel;
+  c->warning_count[2] = bad_qacc;
+}
+
+// The observation layout (offsets into obs; at_finger < 0: no gripper) and its sources.
+MODBOT_API void modbot_observer_bind(void *ctx, void *object_velocity, int xbody_type,
+                                     int tip_body, int n_fingers, const int64_t *arm_qpos_adr,
+                                     const int64_t *arm_qvel_adr, const int64_t *finger_qpos_adr,
+                                     const double *hand_pos, const double *hand_quat,
+                                     double *twist, double *obs, const int64_t *offsets) {
+  auto *c = static_cast<Controller *>(ctx);
+  const int n = c->n_arm;
+  c->object_velocity = reinterpret_cast<ObjectVelocityFn>(object_velocity);
+  c->xbody_type = xbody_type;
+  c->tip_body = tip_body;
+  c->n_fingers = n_fingers;
+  c->arm_qpos_adr.assign(arm_qpos_adr, arm_qpos_adr + n);
+  c->arm_qvel_adr.assign(arm_qvel_adr, arm_qvel_adr + n);
+  c->finger_qpos_adr.assign(finger_qpos_adr, finger_qpos_adr + n_fingers);
+  c->hand_pos = hand_pos;
+  c->hand_quat = hand_quat;
+  c->twist = twist;
+  c->obs = obs;
+  c->at_sin = offsets[0];
+  c->at_cos = offsets[1];
+  c->at_vel = offsets[2];
+  c->at_finger = offsets[3];
+  c->at_hand_pos = offsets[4];
+  c->at_hand_quat = offsets[5];
+  c->at_linvel = offsets[6];
+  c->at_angvel = offsets[7];
+}
+
+// ManipulatorEnv._observe's robot part: joint sin, cos, velocity, finger positions, hand
+// position, quaternion (x, y, z, w) and twist at the body frame origin, world-aligned.
+MODBOT_API void modbot_observe(void *ctx) {
+  auto *c = static_cast<Controller *>(ctx);
+  double *o = c->obs;
+  for (int j = 0; j < c->n_arm; ++j) {
+    const double q = c->qpos[c->arm_qpos_adr[j]];
+    o[c->at_sin + j] = std::sin(q);
+    o[c->at_cos + j] = std::cos(q);
+    o[c->at_vel + j] = c->qvel[c->arm_qvel_adr[j]];
+  }
+  if (c->at_finger >= 0)
+    for (int k = 0; k < c->n_fingers; ++k) o[c->at_finger + k] = c->qpos[c->finger_qpos_adr[k]];
+  for (int k = 0; k < 3; ++k) o[c->at_hand_pos + k] = c->hand_pos[k];
+  for (int k = 0; k < 3; ++k) o[c->at_hand_quat + k] = c->hand_quat[k + 1];
+  o[c->at_hand_quat + 3] = c->hand_quat[0];
+  // (angular, linear), as mj_objectVelocity gives them.
+  c->object_velocity(c->mj_model, c->mj_data, c->xbody_type, c->tip_body, c->twist, 0);
+  for (int k = 0; k < 3; ++k) {
+    o[c->at_linvel + k] = c->twist[3 + k];
+    o[c->at_angvel + k] = c->twist[k];
+  }
+}
+
+// ManipulatorEnv._simulate for a new arm command cmd [rad/s], compiled: ramp the reference from
+// prev_ref to cmd over the substeps, run them, prev_ref = cmd. Returns how many bad-state warnings
+// MuJoCo raised meanwhile (it resets a diverged state itself), so 0 means a sound step.
+MODBOT_API int modbot_controller_step(void *ctx, const double *cmd) {
+  auto *c = static_cast<Controller *>(ctx);
+  const int n = c->n_arm;
+  int before = 0;
+  for (const int *w : c->warning_count) before += *w;
+  for (int s = 0; s < c->substeps; ++s) {
+    for (int j = 0; j < n; ++j) {
+      const double ref = c->prev_ref[j] + c->ramp[s] * (cmd[j] - c->prev_ref[j]);
+      c->kv_refs[s * n + j] = ref * c->kv[j];
+      if (s == c->substeps - 1) c->last_ref[j] = ref;
+    }
+  }
+  for (int j = 0; j < n; ++j) c->prev_ref[j] = cmd[j];
+  modbot_controller_run(ctx, c->kv_refs, c->substeps, c->tau);
+  int after = 0;
+  for (const int *w : c->warning_count) after += *w;
+  return after - before;
 }
 
 }  // extern "C"
