@@ -5,8 +5,8 @@
 1. A sweep (`scenarios/sweeps/bench.yaml`, scripted expert) with 2 worker processes against 1:
    episodes per second, and their ratio.
 2. Policy inference + env step against the env step alone: a trained run's deterministic
-   policy (`--run`, else a two-SAC system on the grasp-and-lift default preset), paired per
-   step with the same action replayed through a second env.
+   policy (`--run`, else a two-SAC system on the grasp-and-lift default preset) acting in
+   seeded episodes, against the same episodes replayed from its recorded actions in the same env.
 """
 
 from __future__ import annotations
@@ -78,7 +78,10 @@ def machine_parallel_ceiling(n: int = 15_000_000) -> float:
     return serial / parallel
 
 
-def bench_inference(run_dir: str | None, steps: int = 3000) -> dict:
+def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> dict:
+    """Seeded episodes run twice in the same env, as an evaluation runs them: once with the
+    policy acting, once replaying its recorded actions (the same trajectory, the env alone),
+    in alternating order per episode and round; totals of each side."""
     if run_dir:
         from modbot.train.runs import system_from_run
 
@@ -90,23 +93,45 @@ def bench_inference(run_dir: str | None, steps: int = 3000) -> dict:
 
         spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"))
         system = build_system(spec)
-    env, replay = system.env, make_env(system.env.spec_config)
-    obs, _ = env.reset(seed=0)
-    replay.reset(seed=0)
-    system.reset_episode()
+    env, clock = system.env, time.perf_counter
+
+    def with_policy(seed: int, record: list | None = None) -> float:
+        obs, _ = env.reset(seed=seed)
+        system.reset_episode()
+        elapsed = 0.0
+        for k in range(env.episode_steps):
+            start = clock()
+            action = system.act_deterministic(obs, k)
+            obs, *_ = env.step(action)
+            elapsed += clock() - start
+            if record is not None:
+                record.append(action)
+        return elapsed
+
+    def replay(seed: int, actions: list) -> float:
+        env.reset(seed=seed)
+        elapsed = 0.0
+        for action in actions:
+            start = clock()
+            env.step(action)
+            elapsed += clock() - start
+        return elapsed
+
+    recorded = []
+    for ep in range(episodes):
+        actions: list = []
+        with_policy(ep, actions)
+        recorded.append(actions)
     t_policy_env = t_env = 0.0
-    for k in range(steps):
-        start = time.perf_counter()
-        action = system.act_deterministic(obs, k % env.episode_steps)
-        obs, _, _, truncated, _ = env.step(action)
-        t_policy_env += time.perf_counter() - start
-        start = time.perf_counter()
-        replay.step(action)
-        t_env += time.perf_counter() - start
-        if truncated:
-            obs, _ = env.reset(seed=k)
-            replay.reset(seed=k)
-            system.reset_episode()
+    for r in range(rounds):
+        for ep, actions in enumerate(recorded):
+            if (ep + r) % 2 == 0:
+                t_policy_env += with_policy(ep)
+                t_env += replay(ep, actions)
+            else:
+                t_env += replay(ep, actions)
+                t_policy_env += with_policy(ep)
+    steps = rounds * sum(len(a) for a in recorded)
     return {"steps": steps, "policy_and_env_steps_per_s": steps / t_policy_env,
             "env_steps_per_s": steps / t_env, "ratio": t_policy_env / t_env,
             "policy": run_dir or "two-sac (untrained weights)"}
@@ -116,7 +141,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", help="a trained run for the inference benchmark")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--inference-only", action="store_true", help="skip the sweep timings")
     args = parser.parse_args()
+    if args.inference_only:
+        i = bench_inference(args.run)
+        print(json.dumps(i) if args.json else
+              f"policy inference + env step vs env step ({i['policy']}): "
+              f"{i['policy_and_env_steps_per_s']:.0f} vs {i['env_steps_per_s']:.0f} steps/s, "
+              f"ratio {i['ratio']:.2f}")
+        return
     result = {"sweep_workers": bench_sweep_workers(), "machine_ceiling": machine_parallel_ceiling(),
               "inference": bench_inference(args.run)}
     if args.json:

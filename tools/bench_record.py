@@ -20,7 +20,7 @@ from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.viz.record import record
 
 
-def bench(policy, episodes: int, rounds: int = 3) -> dict:
+def bench(policy, episodes: int, rounds: int = 5) -> dict:
     """`modbot record --episodes N` (one file, setup included) against N evaluation episodes;
     interleaved rounds, best of each side."""
     evals, recs = [], []

@@ -114,12 +114,18 @@ class BatchedActors:
                 w[a, :wa.shape[0], :wa.shape[1]] = wa
                 b[a, 0, :wa.shape[1]] = ba
             self.weights.append((w, b))
-        self.edges = np.cumsum([0] + self.out_sizes)
+        self._equal_outputs = len(set(self.out_sizes)) == 1
+        self._source: np.ndarray | None = None
 
     def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> np.ndarray:
-        """All agents' actions, concatenated in agent order."""
-        source = np.concatenate([obs, previous_action, (0.0,)]).astype(np.float32)
-        x = source[self.index][:, None, :]  # (agents, 1, inputs)
+        """All agents' actions (float32), concatenated in agent order."""
+        n, m = len(obs), len(previous_action)
+        source = self._source
+        if source is None or len(source) != n + m + 1:
+            source = self._source = np.zeros(n + m + 1, dtype=np.float32)  # last: the padding 0
+        source[:n] = obs
+        source[n:n + m] = previous_action
+        x = source.take(self.index)[:, None, :]  # (agents, 1, inputs)
         layer = 0
         for kind in self.kinds:
             if kind == "linear":
@@ -134,6 +140,6 @@ class BatchedActors:
             else:
                 np.minimum(np.maximum(x, -1.0, out=x), 1.0, out=x)
         x = x[:, 0, :]
-        if len(set(self.out_sizes)) == 1:
-            return x.reshape(-1).astype(np.float64)
-        return np.concatenate([x[a, :n] for a, n in enumerate(self.out_sizes)]).astype(np.float64)
+        if self._equal_outputs:
+            return x.reshape(-1)
+        return np.concatenate([x[a, :k] for a, k in enumerate(self.out_sizes)])

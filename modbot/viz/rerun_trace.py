@@ -109,14 +109,28 @@ class TraceRecorder:
     _QUANTITIES = ("q", "qd_ref", "qd", "tau_cmd", "tau_applied")
 
     def _reset_buffers(self) -> None:
-        self.rows: list[np.ndarray] = []  # per step: 5 × n_arm joint values, then the action
+        # Preallocated for an episode (grown if one runs longer): a recorded step costs a few
+        # slice copies, not a concatenation and fancy-indexed gathers.
+        k, d = self.env.n_arm, self.env.data
+        self._capacity = self.env.episode_steps + 1
+        self._rows = np.empty((self._capacity, 5 * k + self.env.action_space.shape[0]))
+        self._pos = np.empty((self._capacity,) + d.xpos.shape)  # every body; selected at the end
+        self._quat = np.empty((self._capacity,) + d.xquat.shape)
+        self._grip = np.empty((self._capacity, 3))
+        self.n_rows = self.n_poses = 0
         self.scalars: list[tuple[float, ...]] = []  # reward, phase, success, grasp, lift, faults
         self.terms: list[list[float]] = []
         self.term_names: list[str] = []
         self.meta: list[np.ndarray] = []
-        self.poses: list[tuple[np.ndarray, np.ndarray]] = []
-        self.grips: list[np.ndarray] = []
         self.events: list[tuple[int, str]] = []
+
+    def _grow(self) -> None:
+        self._capacity *= 2
+        for name in ("_rows", "_pos", "_quat", "_grip"):
+            old = getattr(self, name)
+            new = np.empty((self._capacity,) + old.shape[1:])
+            new[:len(old)] = old
+            setattr(self, name, new)
 
     def begin_episode(self, episode: int, seed: int) -> None:
         self._reset_buffers()
@@ -124,19 +138,30 @@ class TraceRecorder:
         self._record_pose()
 
     def _record_pose(self) -> None:
-        d = self.env.data
-        self.poses.append((d.xpos[self.bodies], d.xquat[self.bodies]))  # fancy index: copies
-        self.grips.append(d.site_xpos[self.env.index.grip_site].copy())
+        d, i = self.env.data, self.n_poses
+        if i >= self._capacity:
+            self._grow()
+        self._pos[i] = d.xpos
+        self._quat[i] = d.xquat
+        self._grip[i] = d.site_xpos[self.env.index.grip_site]
+        self.n_poses = i + 1
 
     def record_step(self, action: np.ndarray, reward: float, info: dict[str, Any],
                     meta_weights: np.ndarray | None = None) -> None:
-        """After `env.step(action)`: the state it reached and what produced it (cheap: one
-        concatenation per step; the columns are sent at the end of the episode)."""
+        """After `env.step(action)`: the state it reached and what produced it (cheap: a few
+        slice copies per step; the columns are sent at the end of the episode)."""
         env, d = self.env, self.env.data
-        qpos, qvel, act = self._qpos, self._qvel, self._act
-        cmd = env.last_commanded_torque if env.torque_filter is not None else d.ctrl[act]
-        self.rows.append(np.concatenate([d.qpos[qpos], env.last_ref, d.qvel[qvel], cmd,
-                                         d.actuator_force[act], action]))
+        if self.n_rows >= self._capacity:
+            self._grow()
+        row, k = self._rows[self.n_rows], env.n_arm
+        row[:k] = d.qpos[self._qpos]
+        row[k:2 * k] = env.last_ref
+        row[2 * k:3 * k] = d.qvel[self._qvel]
+        row[3 * k:4 * k] = (env.last_commanded_torque if env.torque_filter is not None
+                            else d.ctrl[self._act])
+        row[4 * k:5 * k] = d.actuator_force[self._act]
+        row[5 * k:] = action
+        self.n_rows += 1
         self.scalars.append((reward, info.get("phase") == "lift", bool(info.get("success")),
                              bool(info.get("grasp")), info.get("lift", 0.0),
                              bool(info.get("faults"))))
@@ -159,7 +184,7 @@ class TraceRecorder:
 
     def end_episode(self) -> None:
         rec, env = self.rec, self.env
-        n = len(self.rows)
+        n = self.n_rows
         if n == 0:
             return
         steps = self.step_offset + np.arange(1, n + 1)
@@ -171,7 +196,7 @@ class TraceRecorder:
             rec.send_columns(path, indexes=index,
                              columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
 
-        rows = np.array(self.rows)
+        rows = self._rows[:n]
         k = env.n_arm
         names = [s.name for s in env.action_slices]
         for agent, dofs in self.groups.items():
@@ -194,13 +219,13 @@ class TraceRecorder:
         pose_steps = self.step_offset + np.arange(0, n + 1)
         pose_index = [rr.TimeColumn("step", sequence=pose_steps),
                       rr.TimeColumn("sim_time", duration=pose_steps * dt)]
-        pos = np.array([p for p, _ in self.poses])
-        quat = _xyzw(np.array([q for _, q in self.poses]))
+        pos = self._pos[:n + 1][:, self.bodies]
+        quat = _xyzw(self._quat[:n + 1][:, self.bodies])
         for j, body in enumerate(self.bodies.tolist()):
             rec.send_columns(f"world/bodies/{env.model.body(body).name}", indexes=pose_index,
                              columns=rr.Transform3D.columns(translation=pos[:, j],
                                                             quaternion=quat[:, j]))
-        grips = np.array(self.grips)
+        grips = self._grip[:n + 1]
         rec.send_columns("world/grip_point", indexes=pose_index,
                          columns=rr.Points3D.columns(positions=grips).partition([1] * len(grips)))
         for step, text in self.events:
