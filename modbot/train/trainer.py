@@ -16,6 +16,7 @@ import platform
 import shutil
 import signal
 import sys
+import threading
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -234,7 +235,12 @@ class Trainer:
         def on_signal(signum, frame):
             interrupted["flag"] = True
 
-        previous = signal.signal(signal.SIGTERM, on_signal)
+        # Ctrl-C and SIGTERM stop at the next step boundary, so the checkpoint is consistent.
+        # SIGINT gets the handler even where a shell started us with it ignored (a background
+        # job): `kill -INT` then still means "save and stop".
+        handled = (signal.SIGINT, signal.SIGTERM)
+        in_main = threading.current_thread() is threading.main_thread()
+        previous = {s: signal.signal(s, on_signal) for s in handled} if in_main else {}
         bar = tqdm(total=total_steps, initial=self.step, unit="step", mininterval=1.0,
                disable=not (self.progress and sys.stderr.isatty()),
                    desc=spec.name, dynamic_ncols=True, file=sys.stderr)
@@ -322,7 +328,8 @@ class Trainer:
             raise TrainingInterrupted(self.step, self.run_dir) from None
         finally:
             bar.close()
-            signal.signal(signal.SIGTERM, previous)
+            for s, handler in previous.items():
+                signal.signal(s, handler)
             if self._tb is not None:
                 self._tb.close()
         return {"run_dir": str(self.run_dir), "steps": self.step, "episodes": self.episode,
