@@ -1,7 +1,7 @@
 """Benchmark training: partitioned env vs plain env, the multi-agent runner vs SB3 alone, and the
 wall time of 100 K steps of faithful SAC, each measured side by side in this one run.
 
-    tools/venv.sh python tools/bench_train.py [--sac-steps 100000] [--json]
+    tools/venv.sh python tools/bench_train.py [--sac-steps 100000] [--partition-only] [--json]
 
 1. Env step of a 3-cluster partitioned env (modbot's PettingZoo view: split, merge, per-agent
    observation views) against the plain env, on the same random actions, paired per step.
@@ -100,7 +100,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sac-steps", type=int, default=100_000)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--partition-only", action="store_true",
+                        help="only the partitioned-env measurement (a minute)")
     args = parser.parse_args()
+    if args.partition_only:
+        p = bench_partitioned_env()
+        print(json.dumps(p) if args.json else
+              f"3-cluster partitioned env vs plain env: {p['partitioned_env_steps_per_s']:.0f} "
+              f"vs {p['plain_env_steps_per_s']:.0f} steps/s, ratio {p['ratio']:.3f}")
+        return
     result = {"partitioned_env": bench_partitioned_env(),
               "runner_vs_sb3": bench_runner_vs_sb3(),
               "faithful_sac": bench_faithful_sac(args.sac_steps)}

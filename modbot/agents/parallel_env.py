@@ -16,13 +16,8 @@ from pettingzoo import ParallelEnv
 from modbot.agents.partition import build_partition, load_partition_spec
 from modbot.agents.views import ViewGather, build_views
 from modbot.envs import make_env
+from modbot.sim.indices import as_slice
 from modbot.spec.experiment import load_experiment_spec
-
-
-def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
-    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
-        return slice(int(indices[0]), int(indices[0]) + len(indices))
-    return indices
 
 
 class ModbotParallelEnv(ParallelEnv):
@@ -47,7 +42,7 @@ class ModbotParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self._previous = np.zeros(len(action_names))
         # Contiguous clusters are written through slices (a fancy-index write costs 3× more).
-        self._targets = [(agent, _as_slice(idx))
+        self._targets = [(agent, as_slice(idx))
                          for agent, idx in zip(self.partition.agents, self.partition.indices)]
         self._in_order = np.array_equal(np.concatenate(self.partition.indices),
                                         np.arange(len(action_names)))

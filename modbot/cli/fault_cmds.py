@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from modbot.cli.train_cmds import ci_text
 from modbot.errors import UserError
 
 
@@ -63,7 +64,7 @@ def _adapt_text(r: dict[str, Any]) -> str:
     return (f"adapted {', '.join(r['trained'])} (frozen: {', '.join(r['frozen']) or 'none'}) "
             f"under {r['faults']} for {r['steps']} steps in {r['run_dir']}\n"
             f"success rate under the fault: {ev['success_rate']:.0%} "
-            f"(95 % CI {ev['success_ci95'][0]:.0%}–{ev['success_ci95'][1]:.0%})")
+            f"(95 % CI {ci_text(ev)})")
 
 
 def _record(args: argparse.Namespace) -> dict[str, Any]:

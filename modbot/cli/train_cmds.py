@@ -40,11 +40,17 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(130) from None
 
 
+def ci_text(figures: dict[str, Any]) -> str:
+    """`success_ci95` as "low–high" percentages."""
+    low, high = figures["success_ci95"]
+    return f"{low:.0%}–{high:.0%}"
+
+
 def _train_text(r: dict[str, Any]) -> str:
     ev = r["final_evaluation"]
     return (f"trained {r['steps']} steps ({r['episodes']} episodes) in {r['run_dir']}\n"
             f"final evaluation: success rate {ev['success_rate']:.0%} "
-            f"(95 % CI {ev['success_ci95'][0]:.0%}–{ev['success_ci95'][1]:.0%}), "
+            f"(95 % CI {ci_text(ev)}), "
             f"mean return {ev['mean_return']:.1f}")
 
 
@@ -82,14 +88,14 @@ def _evaluate_text(r: dict[str, Any]) -> str:
         for label in ("nominal", "faulted"):
             if label in r:
                 s = r[label]
-                ci = f"{s['success_ci95'][0]:.0%}–{s['success_ci95'][1]:.0%}"
+                ci = ci_text(s)
                 lines.append(f"  {label:<10} {_pct(s['success_rate']):>8} {ci:>12} "
                              f"{s['mean_return']:>8.1f} {s['lift_height']:>9.3f} "
                              f"{_num(s['time_to_grasp']):>9} {_num(s['recovery_time']):>9} "
                              f"{s['max_tracking_error']:>10.3f}")
     else:
-        lines.append(f"success rate {r['success_rate']:.0%} (95 % CI {r['success_ci95'][0]:.0%}–"
-                     f"{r['success_ci95'][1]:.0%}), mean return {r['mean_return']:.1f}")
+        lines.append(f"success rate {r['success_rate']:.0%} (95 % CI {ci_text(r)}), "
+                     f"mean return {r['mean_return']:.1f}")
     for agent, figures in r.get("agents", {}).items():
         lines.append(f"  agent {agent}: mean |action| {figures['mean_abs_action']:.3f}")
     return "\n".join(lines)

@@ -20,11 +20,10 @@ import numpy as np
 import pinocchio as pin
 
 from modbot.control.native.law import NativeLaw
-
 from modbot.errors import UserError
 from modbot.robot.chain import Robot
 from modbot.robot.dynamics import PinocchioRobot
-from modbot.sim.indices import WorldIndex
+from modbot.sim.indices import WorldIndex, as_slice
 from modbot.spec.env import ControllerSpec
 
 # Gains chosen by the step-response tuning in docs/controller.md (tools/tune_controller.py).
@@ -38,14 +37,6 @@ def _per_joint(value, n: int, name: str) -> np.ndarray:
     if arr.shape != (n,):
         raise ValueError(f"{name} needs {n} values, got {arr.size}")
     return arr.copy()
-
-
-def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
-    """A contiguous index array as a slice: slicing gives a view, fancy indexing a copy."""
-    indices = np.asarray(indices, dtype=int)
-    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
-        return slice(int(indices[0]), int(indices[0]) + indices.size)
-    return indices
 
 
 class TorqueController:
@@ -76,8 +67,8 @@ class TorqueController:
         order = np.argsort(pin_robot.v_index)  # canonical index of each Pinocchio dof
         mj_qpos = np.concatenate([index.arm_qpos, index.gripper_qpos]).astype(int)
         mj_qvel = np.concatenate([index.arm_qvel, index.gripper_qvel]).astype(int)
-        self.pin_qpos, self.pin_qvel = _as_slice(mj_qpos[order]), _as_slice(mj_qvel[order])
-        self.arm_pin = _as_slice(pin_robot.v_index[:n])  # Pinocchio dof of each arm joint
+        self.pin_qpos, self.pin_qvel = as_slice(mj_qpos[order]), as_slice(mj_qvel[order])
+        self.arm_pin = as_slice(pin_robot.v_index[:n])  # Pinocchio dof of each arm joint
         self._acc = np.zeros(pin_robot.nv)
         self._zero = np.zeros(pin_robot.nv)
         self.native = None if spec.backend == "python" else NativeLaw.create(pin_robot.model)
@@ -142,11 +133,6 @@ class TorqueController:
         """Re-read the Pinocchio model after it was edited (a swapped module it knows about)."""
         if self.native is not None:
             self.native.sync_model()
-
-    def run_substeps(self) -> None:
-        """All substeps of a control step with the compiled law: for each row of `kv_refs`,
-        torque → ctrl → mj_step2 → mj_step1. Only where `compiled`."""
-        self.native.run(self._row_address[0], len(self._row_address))
 
     def substep_torque(self, row: int) -> np.ndarray:
         """`torque` for the bound state and row `row` of `kv_refs` (kv⊙q̇_ref, set once per

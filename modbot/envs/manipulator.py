@@ -18,7 +18,7 @@ from modbot.control.torque import TorqueController
 from modbot.envs.layout import action_layout, observation_layout
 from modbot.robot.chain import Robot, build_robot
 from modbot.robot.dynamics import PinocchioRobot, build_pinocchio
-from modbot.sim.indices import WorldIndex
+from modbot.sim.indices import WorldIndex, as_slice
 from modbot.sim.world import build_world
 from modbot.spec.env import EnvSpec
 
@@ -45,16 +45,9 @@ class Assembly:
         return Assembly(spec, robot, model, build_pinocchio(robot), WorldIndex.build(model, robot))
 
 
-def _xyzw(wxyz: np.ndarray) -> np.ndarray:
-    return wxyz[[1, 2, 3, 0]]
-
-
-def _as_slice(indices) -> slice | np.ndarray:
-    """Contiguous indices as a slice, so indexing MjData's arrays gives a view."""
-    indices = np.atleast_1d(np.asarray(indices, dtype=int))
-    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
-        return slice(int(indices[0]), int(indices[0]) + indices.size)
-    return indices
+def xyzw(wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) quaternions, last axis, as (x, y, z, w)."""
+    return np.asarray(wxyz)[..., [1, 2, 3, 0]]
 
 
 class ManipulatorEnv(gym.Env):
@@ -110,10 +103,7 @@ class ManipulatorEnv(gym.Env):
             self.controller.native.bind_step(self._ramp, self._prev_ref, self.last_ref,
                                              self.controller.kv_refs, self._warning_count,
                                              (_BAD_QPOS, _BAD_QVEL, _BAD_QACC))
-        arm_act = self.index.arm_actuator
-        self._arm_actuator = (slice(int(arm_act[0]), int(arm_act[0]) + n)
-                              if np.array_equal(arm_act, np.arange(arm_act[0], arm_act[0] + n))
-                              else arm_act)
+        self._arm_actuator = as_slice(self.index.arm_actuator)
         if self.robot.has_gripper:
             self.gripper_open, self.gripper_closed = self.robot.gripper_range()
         # Motor faults set this to a function of the controller's torques [N·m] → applied ones;
@@ -237,21 +227,18 @@ class ManipulatorEnv(gym.Env):
         refs = self._prev_ref + self._ramp[:, None] * (cmd - self._prev_ref)  # (substeps, n)
         controller, torque_filter = self.controller, self.torque_filter
         np.multiply(refs, controller.kv, out=controller.kv_refs)
-        if torque_filter is None and controller.compiled:
-            controller.run_substeps()  # the loop below, compiled (modbot.control.native)
-        else:
-            arm_act, torque, ctrl = self._arm_actuator, controller.substep_torque, d.ctrl
-            step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-            # mj_step2 then mj_step1 (dm_control's order) does the work of one mj_step but leaves
-            # positions, velocities and contacts consistent with the new qpos for the observation.
-            for row in range(self.substeps):
-                tau = torque(row)
-                if torque_filter is not None:  # motor faults (modbot.faults), None otherwise
-                    self.last_commanded_torque = tau.copy()
-                    tau = torque_filter(tau)
-                ctrl[arm_act] = tau
-                step2(m, d)
-                step1(m, d)
+        arm_act, torque, ctrl = self._arm_actuator, controller.substep_torque, d.ctrl
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        # mj_step2 then mj_step1 (dm_control's order) does the work of one mj_step but leaves
+        # positions, velocities and contacts consistent with the new qpos for the observation.
+        for row in range(self.substeps):
+            tau = torque(row)  # the compiled law's torque where it runs, else pin.rnea
+            if torque_filter is not None:  # motor faults (modbot.faults), None otherwise
+                self.last_commanded_torque = tau.copy()
+                tau = torque_filter(tau)
+            ctrl[arm_act] = tau
+            step2(m, d)
+            step1(m, d)
         self.last_ref[:] = refs[-1]
         self._prev_ref[:] = cmd
 
@@ -269,9 +256,9 @@ class ManipulatorEnv(gym.Env):
         copies anything but the values it needs (it runs at every control step)."""
         d, idx, o = self.data, self.index, self._obs
         view = {name: o[sl] for name, sl in self._slices.items()}
-        self._arm_q = d.qpos[_as_slice(idx.arm_qpos)]
-        self._arm_qd = d.qvel[_as_slice(idx.arm_qvel)]
-        self._fingers = d.qpos[_as_slice(idx.gripper_qpos)] if "finger_pos" in view else None
+        self._arm_q = d.qpos[as_slice(idx.arm_qpos)]
+        self._arm_qd = d.qvel[as_slice(idx.arm_qvel)]
+        self._fingers = d.qpos[as_slice(idx.gripper_qpos)] if "finger_pos" in view else None
         self._hand_pos, self._hand_quat = d.xpos[idx.tip_body], d.xquat[idx.tip_body]
         self._grip_site = d.site_xpos[idx.grip_site]
         name = self.object_name
@@ -341,7 +328,7 @@ class ManipulatorEnv(gym.Env):
 
     def _object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         qc = self.data.qpos[self.index.cube_qpos]
-        return qc[:3], _xyzw(qc[3:])
+        return qc[:3], xyzw(qc[3:])
 
     def _observe_extras(self, o: np.ndarray, s: dict[str, slice]) -> None:
         pass

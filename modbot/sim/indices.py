@@ -14,6 +14,15 @@ from modbot.robot.chain import Robot
 from modbot.sim.world import NAMES, body_name
 
 
+def as_slice(indices) -> slice | np.ndarray:
+    """Contiguous addresses as a slice: indexing MjData's (or any) array with it gives a view,
+    where an index array gives a copy, three times slower on the hot paths."""
+    indices = np.atleast_1d(np.asarray(indices, dtype=int))
+    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
+        return slice(int(indices[0]), int(indices[0]) + indices.size)
+    return indices
+
+
 @dataclass(frozen=True)
 class WorldIndex:
     arm_qpos: np.ndarray  # qpos address of each arm joint (canonical order)

@@ -104,8 +104,7 @@ class BatchedActors:
             self.index[a, :len(idx)] = idx
         self.weights = []
         for layer in range(len(linears[0])):
-            rows = max(ls[layer][0].shape[0] for ls in linears)
-            rows = width if layer == 0 else rows
+            rows = width if layer == 0 else hidden[0][layer - 1]
             cols = max(ls[layer][0].shape[1] for ls in linears)
             w = np.zeros((len(actors), rows, cols), dtype=np.float32)
             b = np.zeros((len(actors), 1, cols), dtype=np.float32)

@@ -25,19 +25,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from modbot.envs.manipulator import ManipulatorEnv
+from modbot.envs.manipulator import ManipulatorEnv, xyzw
+from modbot.sim.indices import as_slice
 
 
-def _as_slice(indices: np.ndarray):
-    """Contiguous addresses as a slice (a view, cheaper than fancy indexing every step)."""
-    i = np.asarray(indices)
-    if i.size and np.array_equal(i, np.arange(i[0], i[0] + i.size)):
-        return slice(int(i[0]), int(i[0]) + i.size)
-    return i
-
-
-def _xyzw(wxyz: np.ndarray) -> np.ndarray:
-    return np.asarray(wxyz)[..., [1, 2, 3, 0]]
 
 
 class TraceRecorder:
@@ -54,8 +45,8 @@ class TraceRecorder:
         robot_bodies = sorted({int(m.geom_bodyid[g]) for g in env.index.robot_geoms})
         self.bodies = np.array(robot_bodies + [env.index.cube_body])  # an array: fast gathers
         idx = env.index
-        self._qpos, self._qvel, self._act = (_as_slice(idx.arm_qpos), _as_slice(idx.arm_qvel),
-                                             _as_slice(idx.arm_actuator))
+        self._qpos, self._qvel, self._act = (as_slice(idx.arm_qpos), as_slice(idx.arm_qvel),
+                                             as_slice(idx.arm_actuator))
         self._log_static_geometry()
         self.rec.send_blueprint(self.blueprint())
         self._reset_buffers()
@@ -75,7 +66,7 @@ class TraceRecorder:
                     continue
                 path = f"world/bodies/{m.body(b).name}/geom{g}"
                 rec.log(path, rr.Transform3D(translation=m.geom_pos[g],
-                                             quaternion=_xyzw(m.geom_quat[g])), static=True)
+                                             quaternion=xyzw(m.geom_quat[g])), static=True)
                 color = (np.asarray(m.geom_rgba[g][:3]) * 255).astype(np.uint8)
                 gtype = m.geom_type[g]
                 if gtype == mujoco.mjtGeom.mjGEOM_MESH:
@@ -220,7 +211,7 @@ class TraceRecorder:
         pose_index = [rr.TimeColumn("step", sequence=pose_steps),
                       rr.TimeColumn("sim_time", duration=pose_steps * dt)]
         pos = self._pos[:n + 1][:, self.bodies]
-        quat = _xyzw(self._quat[:n + 1][:, self.bodies])
+        quat = xyzw(self._quat[:n + 1][:, self.bodies])
         for j, body in enumerate(self.bodies.tolist()):
             rec.send_columns(f"world/bodies/{env.model.body(body).name}", indexes=pose_index,
                              columns=rr.Transform3D.columns(translation=pos[:, j],

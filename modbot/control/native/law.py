@@ -140,10 +140,6 @@ class NativeLaw:
         self.lib.modbot_controller_torque(self.ctx, kv_ref_address, self._tau_address)
         return self.tau
 
-    def run(self, kv_refs_address: int, substeps: int) -> None:
-        """A whole control step: substeps × (torque → ctrl → mj_step2 → mj_step1)."""
-        self.lib.modbot_controller_run(self.ctx, kv_refs_address, substeps, self._tau_address)
-
     def __del__(self):
         ctx = getattr(self, "ctx", None)
         if ctx:

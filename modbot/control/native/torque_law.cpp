@@ -114,6 +114,18 @@ inline void substep_torque(Controller *c, const double *kv_ref, double *tau) {
   }
 }
 
+// For each row of kv_refs (substeps × n_arm): torque → ctrl → mj_step2 → mj_step1 (dm_control's
+// order, as in ManipulatorEnv._simulate). The last torques go to tau.
+void run_substeps(Controller *c, const double *kv_refs, int substeps, double *tau) {
+  const int n = c->n_arm;
+  for (int s = 0; s < substeps; ++s) {
+    substep_torque(c, kv_refs + s * n, tau);
+    for (int j = 0; j < n; ++j) c->ctrl[c->arm_ctrl[j]] = tau[j];
+    c->step2(c->mj_model, c->mj_data);
+    c->step1(c->mj_model, c->mj_data);
+  }
+}
+
 }  // namespace
 
 #define MODBOT_API __attribute__((visibility("default")))
@@ -143,8 +155,6 @@ MODBOT_API void *modbot_controller_new(int njoints, const int *parents, const in
 }
 
 MODBOT_API void modbot_controller_free(void *ctx) { delete static_cast<Controller *>(ctx); }
-
-MODBOT_API int modbot_controller_nv(void *ctx) { return static_cast<Controller *>(ctx)->model.nv; }
 
 // Re-read placements and inertias (a swapped module the controller knows about).
 MODBOT_API void modbot_controller_set_bodies(void *ctx, const double *placements,
@@ -189,19 +199,6 @@ MODBOT_API void modbot_controller_torque(void *ctx, const double *kv_ref, double
   substep_torque(static_cast<Controller *>(ctx), kv_ref, tau);
 }
 
-// A whole control step: for each row of kv_refs (substeps × n_arm), torque → ctrl → mj_step2 →
-// mj_step1 (dm_control's order, as in ManipulatorEnv._simulate). The last torques go to tau.
-MODBOT_API void modbot_controller_run(void *ctx, const double *kv_refs, int substeps,
-                                      double *tau) {
-  auto *c = static_cast<Controller *>(ctx);
-  const int n = c->n_arm;
-  for (int s = 0; s < substeps; ++s) {
-    substep_torque(c, kv_refs + s * n, tau);
-    for (int j = 0; j < n; ++j) c->ctrl[c->arm_ctrl[j]] = tau[j];
-    c->step2(c->mj_model, c->mj_data);
-    c->step1(c->mj_model, c->mj_data);
-  }
-}
 
 // Where modbot_controller_step reads and writes: ramp (substeps fractions), the previous and last
 // references [rad/s] (n_arm each), kv_refs (substeps × n_arm), the last torques, and the counters
@@ -291,7 +288,7 @@ MODBOT_API int modbot_controller_step(void *ctx, const double *cmd) {
     }
   }
   for (int j = 0; j < n; ++j) c->prev_ref[j] = cmd[j];
-  modbot_controller_run(ctx, c->kv_refs, c->substeps, c->tau);
+  run_substeps(c, c->kv_refs, c->substeps, c->tau);
   int after = 0;
   for (const int *w : c->warning_count) after += *w;
   return after - before;
