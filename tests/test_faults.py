@@ -45,12 +45,12 @@ def rollout(env, steps: int, seed: int = 0):
     base = env.unwrapped
     expert = ScriptedExpert(base)
     obs, _ = env.reset(seed=seed)
-    true_obs = base._observe()
+    true_obs = base.observation_buffer.copy()  # the unfaulted observation
     states, observations, actions = [], [obs], []
     for _ in range(steps):
         a = expert.act(true_obs)
         obs, *_ = env.step(a)
-        true_obs = base._obs.copy()
+        true_obs = base.observation_buffer.copy()
         states.append(np.r_[base.data.qpos, base.data.qvel, base.data.ctrl])
         observations.append(obs)
         actions.append(a)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
@@ -108,7 +110,109 @@ def test_local_view_holds_own_joints_hand_and_object():
     np.testing.assert_array_equal(b[-4:], previous[:4])
 
 
+HAS_CC = shutil.which("cc") is not None or shutil.which("gcc") is not None
+STEPS = [pytest.param("compiled", marks=pytest.mark.skipif(
+    not HAS_CC, reason="no C compiler: the PettingZoo view runs its Python step here")), "python"]
+
+
+def _parallel(experiment: str, step: str):
+    path = experiment if experiment.endswith(".yaml") else str(
+        SCENARIOS_DIR / "experiments" / f"{experiment}.yaml")
+    env = modbot.make_parallel_env(path)
+    if step == "python":
+        env._compiled = None
+    assert (env._compiled is not None) == (step == "compiled")
+    return env
+
+
+@pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("experiment", ["paper/two-sac", "three-sac", "paper/centralized-sac"])
-def test_pettingzoo_parallel_api(experiment):
-    env = modbot.make_parallel_env(str(SCENARIOS_DIR / "experiments" / f"{experiment}.yaml"))
-    parallel_api_test(env, num_cycles=30)
+def test_pettingzoo_parallel_api(experiment, step):
+    parallel_api_test(_parallel(experiment, step), num_cycles=30)
+
+
+def _interleaved_experiment(tmp_path) -> str:
+    """Clusters that are not consecutive action ranges, local views, previous actions, weights."""
+    (tmp_path / "partition.yaml").write_text(
+        "name: interleaved\nagents:\n"
+        "  A: {joints: [panda_joint1, panda_joint3, gripper], observe: local,"
+        " observe_previous_actions: true, reward_terms: {reach_dist: 3.0, grasp: 0.5}}\n"
+        "  B: {joints: [panda_joint2, panda_joint4, panda_joint5, panda_joint6, panda_joint7]}\n")
+    path = tmp_path / "experiment.yaml"
+    path.write_text(f"name: interleaved\nenv: default\npartition: {tmp_path / 'partition.yaml'}\n"
+                    "train: {steps: 1000}\nevaluation: {every: 1000, episodes: 1}\nseed: 0\n")
+    return str(path)
+
+
+@pytest.mark.parametrize("step", STEPS)
+@pytest.mark.parametrize("experiment", ["three-sac", "per-joint-sac", "paper/two-sac", "interleaved"])
+def test_parallel_env_equals_the_plain_env_seen_through_each_view(experiment, step, tmp_path):
+    """Every agent's observation is its view (ObservationView, a separate implementation) of the
+    plain env's observation and of the previous joint action; rewards are the shared reward plus
+    the agent's weighted terms; the episode ends for all agents at once."""
+    if experiment == "interleaved":
+        experiment = _interleaved_experiment(tmp_path)
+    par = _parallel(experiment, step)
+    plain = make_env(par.env.spec_config)
+    spec = load_partition_spec(load_experiment_spec(experiment if experiment.endswith(".yaml")
+                                                    else str(SCENARIOS_DIR / "experiments" /
+                                                             f"{experiment}.yaml"))[0].partition)[0]
+    rng = np.random.default_rng(1)
+    observations, _ = par.reset(seed=3)
+    obs, _ = plain.reset(seed=3)
+    previous = np.zeros(8)
+    for t in range(plain.episode_steps):
+        for agent in par.possible_agents:
+            np.testing.assert_array_equal(observations[agent], par.views[agent](obs, previous))
+        action = rng.uniform(-1, 1, 8)
+        parts = {a: p.astype(np.float32) if t % 2 else p  # float32 actions too (policies' dtype)
+                 for a, p in par.partition.split(action).items()}
+        observations, rewards, terminations, truncations, infos = par.step(parts)
+        exact = par.partition.merge({a: np.asarray(p, dtype=np.float64) for a, p in parts.items()})
+        obs, reward, terminated, truncated, info = plain.step(exact)
+        previous = exact
+        for agent in par.possible_agents:
+            weights = spec.agents[agent].reward_terms
+            expected = reward + sum((w - 1.0) * info["reward_terms"][k]
+                                    for k, w in weights.items() if w != 1.0)
+            assert rewards[agent] == pytest.approx(expected, abs=1e-12)
+            assert (terminations[agent], truncations[agent]) == (terminated, truncated)
+            assert infos[agent]["reward_terms"] == info["reward_terms"]
+        if truncated:
+            break
+    assert truncated and par.agents == []
+
+
+@pytest.mark.skipif(not HAS_CC, reason="no C compiler")
+@pytest.mark.parametrize("experiment", ["three-sac", "interleaved"])
+def test_compiled_step_equals_python_step_bit_for_bit(experiment, tmp_path):
+    if experiment == "interleaved":
+        experiment = _interleaved_experiment(tmp_path)
+    compiled, python = _parallel(experiment, "compiled"), _parallel(experiment, "python")
+    rng = np.random.default_rng(2)
+    a, b = compiled.reset(seed=5)[0], python.reset(seed=5)[0]
+    for t in range(compiled.env.episode_steps):
+        for agent in compiled.possible_agents:
+            assert a[agent].tobytes() == b[agent].tobytes()
+        parts = compiled.partition.split(rng.uniform(-1, 1, 8))
+        if t % 3 == 1:  # lists and float32 go through NumPy's assignment or the direct copy
+            parts = {k: v.tolist() if k == compiled.possible_agents[0] else v.astype(np.float32)
+                     for k, v in parts.items()}
+        out_a, out_b = compiled.step(parts), python.step(parts)
+        a, b = out_a[0], out_b[0]
+        assert out_a[1] == out_b[1] and out_a[2:4] == out_b[2:4]  # rewards exactly equal
+        if not compiled.agents:
+            break
+    assert compiled.agents == python.agents == []
+
+
+@pytest.mark.parametrize("step", STEPS)
+def test_parallel_env_bad_actions_are_clear_errors(step):
+    par = _parallel("paper/two-sac", step)
+    par.reset(seed=0)
+    with pytest.raises(KeyError, match="B"):
+        par.step({"A": np.zeros(4)})
+    with pytest.raises(ValueError):
+        par.step({"A": np.zeros(3), "B": np.zeros(4)})
+    with pytest.raises(ValueError, match="NaN"):
+        par.step({"A": np.full(4, np.nan), "B": np.zeros(4)})

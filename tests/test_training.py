@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -260,3 +261,53 @@ def test_batched_actors_equal_each_agent_alone(experiment):
         action = system.joint_action(list(np.split(alone, np.cumsum(
             [len(s.action_indices) for s in system.slots])[:-1])))
         np.testing.assert_allclose(action[system._slot_action_indices], alone)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                    reason="no C compiler: modbot uses the NumPy actors here")
+@pytest.mark.parametrize("experiment", ["paper/two-sac", "three-sac", "per-joint-sac",
+                                        "paper/sac-ppo", "two-sac-joint-critic", "paper/split-sac",
+                                        "paper/centralized-sac", "paper/centralized-ppo"])
+def test_compiled_actors_equal_the_numpy_path(experiment):
+    """Normalizer + every actor + joint action in one compiled call = the NumPy path, also after
+    the weights and the normalizer's statistics change (its cache must follow them)."""
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.system import build_system
+
+    spec, _ = load_experiment_spec(experiment)
+    system = build_system(spec)
+    rng = np.random.default_rng(0)
+    n_obs = system.env.observation_space.shape[0]
+
+    def numpy_path(raw, previous):
+        norm = system.normalizer(raw)
+        parts = system.deterministic_parts([s.view(norm, previous) for s in system.slots])
+        return system.joint_action(parts)
+
+    for change in range(3):
+        with th.no_grad():  # distinct weights per agent, away from their initialization
+            for slot in system.slots:
+                for p in slot.learner.model.policy.parameters():
+                    p.add_(0.3 * th.randn_like(p))
+                slot.learner._fast = None
+        for _ in range(50):
+            system.normalizer.update(rng.normal(0.5, 2.0, n_obs))
+        compiled = system.compiled_actors()
+        assert compiled is not None
+        for _ in range(10):
+            raw = rng.normal(0.5, 12.0, n_obs)  # many values beyond the ±5 clip
+            previous = rng.uniform(-1, 1, len(system.partition.action_names))
+            expected = numpy_path(raw, previous)
+            system.previous_action = previous
+            action = system.act_deterministic(raw, 0)
+            assert action.dtype == np.float64 and action.shape == expected.shape
+            np.testing.assert_allclose(action, expected, atol=1e-4)  # float32 vs float64 layers
+            assert system.previous_action is action
+
+
+def test_meta_agent_is_not_compiled():
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.system import build_system
+
+    system = build_system(load_experiment_spec("paper/meta-ppo-two-sac")[0])
+    assert system.compiled_actors() is None

@@ -6,7 +6,8 @@
    episodes per second, and their ratio.
 2. Policy inference + env step against the env step alone: a trained run's deterministic
    policy (`--run`, else a two-SAC system on the grasp-and-lift default preset) acting in
-   seeded episodes, against the same episodes replayed from its recorded actions in the same env.
+   seeded episodes, against the same episodes replayed from its recorded actions in the same env;
+   with the compiled actors (modbot/train/compiled_actors.c) and with the NumPy ones.
 """
 
 from __future__ import annotations
@@ -79,9 +80,9 @@ def machine_parallel_ceiling(n: int = 15_000_000) -> float:
 
 
 def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> dict:
-    """Seeded episodes run twice in the same env, as an evaluation runs them: once with the
-    policy acting, once replaying its recorded actions (the same trajectory, the env alone),
-    in alternating order per episode and round; totals of each side."""
+    """Seeded episodes run in the same env, as an evaluation runs them: with the policy acting
+    (compiled actors, and NumPy actors), and replaying its recorded actions (the same
+    trajectory, the env alone), in rotating order per episode and round; totals of each side."""
     if run_dir:
         from modbot.train.runs import system_from_run
 
@@ -94,8 +95,10 @@ def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> 
         spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"))
         system = build_system(spec)
     env, clock = system.env, time.perf_counter
+    compiled = system.compiled_actors() is not None
 
-    def with_policy(seed: int, record: list | None = None) -> float:
+    def with_policy(seed: int, use_compiled: bool, record: list | None = None) -> float:
+        system.use_compiled_actors = use_compiled
         obs, _ = env.reset(seed=seed)
         system.reset_episode()
         elapsed = 0.0
@@ -120,21 +123,33 @@ def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> 
     recorded = []
     for ep in range(episodes):
         actions: list = []
-        with_policy(ep, actions)
+        with_policy(ep, compiled, actions)
         recorded.append(actions)
-    t_policy_env = t_env = 0.0
+    totals = {"compiled": 0.0, "numpy": 0.0, "env": 0.0}
     for r in range(rounds):
         for ep, actions in enumerate(recorded):
-            if (ep + r) % 2 == 0:
-                t_policy_env += with_policy(ep)
-                t_env += replay(ep, actions)
-            else:
-                t_env += replay(ep, actions)
-                t_policy_env += with_policy(ep)
+            sides = [("env", lambda: replay(ep, actions)),
+                     ("numpy", lambda: with_policy(ep, False))]
+            if compiled:
+                sides.append(("compiled", lambda: with_policy(ep, True)))
+            shift = (ep + r) % len(sides)  # rotate the order per episode and round
+            for name, run in sides[shift:] + sides[:shift]:
+                totals[name] += run()
+    system.use_compiled_actors = True
     steps = rounds * sum(len(a) for a in recorded)
-    return {"steps": steps, "policy_and_env_steps_per_s": steps / t_policy_env,
-            "env_steps_per_s": steps / t_env, "ratio": t_policy_env / t_env,
+    policy_env = totals["compiled"] if compiled else totals["numpy"]
+    return {"steps": steps, "compiled_actors": compiled,
+            "policy_and_env_steps_per_s": steps / policy_env,
+            "env_steps_per_s": steps / totals["env"], "ratio": policy_env / totals["env"],
+            "numpy_actors_ratio": totals["numpy"] / totals["env"],
             "policy": run_dir or "two-sac (untrained weights)"}
+
+
+def _format_inference(i: dict) -> str:
+    kind = "compiled actors" if i["compiled_actors"] else "NumPy actors (no compiler)"
+    return (f"policy inference + env step vs env step ({i['policy']}, {kind}): "
+            f"{i['policy_and_env_steps_per_s']:.0f} vs {i['env_steps_per_s']:.0f} steps/s, "
+            f"ratio {i['ratio']:.2f}; NumPy actors: ratio {i['numpy_actors_ratio']:.2f}")
 
 
 def main() -> None:
@@ -145,10 +160,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.inference_only:
         i = bench_inference(args.run)
-        print(json.dumps(i) if args.json else
-              f"policy inference + env step vs env step ({i['policy']}): "
-              f"{i['policy_and_env_steps_per_s']:.0f} vs {i['env_steps_per_s']:.0f} steps/s, "
-              f"ratio {i['ratio']:.2f}")
+        print(json.dumps(i) if args.json else _format_inference(i))
         return
     result = {"sweep_workers": bench_sweep_workers(), "machine_ceiling": machine_parallel_ceiling(),
               "inference": bench_inference(args.run)}
@@ -160,9 +172,7 @@ def main() -> None:
           f"2 workers {s['episodes_per_s_2_workers']:.2f} ep/s, speed-up {s['speedup']:.2f}×; "
           f"two independent 1-worker sweeps at once: {s['independent_pair_speedup']:.2f}×; "
           f"2 processes of pure Python: {result['machine_ceiling']:.2f}×")
-    print(f"policy inference + env step vs env step ({i['policy']}): "
-          f"{i['policy_and_env_steps_per_s']:.0f} vs {i['env_steps_per_s']:.0f} steps/s, "
-          f"ratio {i['ratio']:.2f}")
+    print(_format_inference(i))
 
 
 if __name__ == "__main__":

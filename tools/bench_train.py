@@ -4,7 +4,8 @@ wall time of 100 K steps of faithful SAC, each measured side by side in this one
     tools/venv.sh python tools/bench_train.py [--sac-steps 100000] [--partition-only] [--json]
 
 1. Env step of a 3-cluster partitioned env (modbot's PettingZoo view: split, merge, per-agent
-   observation views) against the plain env, on the same random actions, paired per step.
+   observation views, rewards) against the plain env, on the same random actions, interleaved
+   step by step; also the view's Python step (what runs without a C compiler).
 2. One SAC agent driven by modbot's runner against the same SB3 SAC trained alone with
    `model.learn` on the same env, same hyper-parameters (1 gradient step per env step, so the
    runner's per-step overhead shows), same number of steps: wall time per gradient step.
@@ -32,27 +33,46 @@ from modbot.train.trainer import Trainer
 EXPERIMENTS = SCENARIOS_DIR / "experiments"
 
 
-def bench_partitioned_env(steps: int = 3000) -> dict:
-    par = make_parallel_env(str(EXPERIMENTS / "three-sac.yaml"))
-    plain = make_env("default")
+def bench_partitioned_env(steps: int = 3000, rounds: int = 3) -> dict:
+    """The PettingZoo view's step as it runs (compiled where it builds) and its Python twin,
+    against the plain env, interleaved step by step on the same actions."""
+    envs = {"plain": make_env("default"),
+            "partitioned": make_parallel_env(str(EXPERIMENTS / "three-sac.yaml")),
+            "python": make_parallel_env(str(EXPERIMENTS / "three-sac.yaml"))}
+    envs["python"]._compiled = None
+    compiled = envs["partitioned"]._compiled is not None
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (steps, 8))
-    split = [par.partition.split(a) for a in actions]
-    t_plain = t_par = 0.0
-    plain.reset(seed=0)
-    par.reset(seed=0)
-    for a, parts in zip(actions, split):
-        start = time.perf_counter()
-        plain.step(a)
-        t_plain += time.perf_counter() - start
-        start = time.perf_counter()
-        par.step(parts)
-        t_par += time.perf_counter() - start
-        if not par.agents:  # episode over (both envs truncate at the same step)
-            plain.reset(seed=0)
-            par.reset(seed=0)
-    return {"steps": steps, "plain_env_steps_per_s": steps / t_plain,
-            "partitioned_env_steps_per_s": steps / t_par, "ratio": t_par / t_plain}
+    split = [envs["partitioned"].partition.split(a) for a in actions]
+    clock = time.perf_counter
+    seconds = dict.fromkeys(envs, 0.0)
+    for env in envs.values():
+        env.reset(seed=0)
+    for _ in range(rounds):
+        for a, parts in zip(actions, split):
+            for name, env in envs.items():
+                start = clock()
+                env.step(a if name == "plain" else parts)
+                seconds[name] += clock() - start
+            if not envs["partitioned"].agents:  # all three truncate at the same step
+                for env in envs.values():
+                    env.reset(seed=0)
+    n = steps * rounds
+    return {"steps": n, "compiled_step": compiled,
+            "plain_env_steps_per_s": n / seconds["plain"],
+            "partitioned_env_steps_per_s": n / seconds["partitioned"],
+            "ratio": seconds["partitioned"] / seconds["plain"],
+            "python_step_ratio": seconds["python"] / seconds["plain"],
+            "overhead_us": (seconds["partitioned"] - seconds["plain"]) / n * 1e6,
+            "python_step_overhead_us": (seconds["python"] - seconds["plain"]) / n * 1e6}
+
+
+def _format_partitioned(p: dict) -> str:
+    kind = "compiled step" if p["compiled_step"] else "Python step (no compiler)"
+    return (f"3-cluster partitioned env ({kind}) vs plain env: {p['partitioned_env_steps_per_s']:.0f}"
+            f" vs {p['plain_env_steps_per_s']:.0f} steps/s, ratio {p['ratio']:.3f} "
+            f"(+{p['overhead_us']:.1f} µs); its Python twin: ratio {p['python_step_ratio']:.3f} "
+            f"(+{p['python_step_overhead_us']:.1f} µs)")
 
 
 def bench_runner_vs_sb3(steps: int = 3000) -> dict:
@@ -105,9 +125,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.partition_only:
         p = bench_partitioned_env()
-        print(json.dumps(p) if args.json else
-              f"3-cluster partitioned env vs plain env: {p['partitioned_env_steps_per_s']:.0f} "
-              f"vs {p['plain_env_steps_per_s']:.0f} steps/s, ratio {p['ratio']:.3f}")
+        print(json.dumps(p) if args.json else _format_partitioned(p))
         return
     result = {"partitioned_env": bench_partitioned_env(),
               "runner_vs_sb3": bench_runner_vs_sb3(),
@@ -116,8 +134,7 @@ def main() -> None:
         print(json.dumps(result))
         return
     p, r, f = result["partitioned_env"], result["runner_vs_sb3"], result["faithful_sac"]
-    print(f"3-cluster partitioned env vs plain env: {p['partitioned_env_steps_per_s']:.0f} vs "
-          f"{p['plain_env_steps_per_s']:.0f} steps/s, ratio {p['ratio']:.3f}")
+    print(_format_partitioned(p))
     print(f"SAC inside modbot's runner vs SB3 learn(): {r['runner_ms_per_gradient_step']:.2f} vs "
           f"{r['sb3_ms_per_gradient_step']:.2f} ms per gradient step, ratio {r['ratio']:.3f}")
     print(f"faithful centralized SAC, {f['env_steps']} steps ({f['gradient_steps']} gradient "

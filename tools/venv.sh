@@ -37,13 +37,14 @@ if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
   "${pip[@]}" install -e "$root[test]"
   echo "$want" > "$stamp"
 fi
-# The controller's compiled torque law (modbot/control/native): built once per source version, so
-# the first env does not pay the minute it takes. Without a compiler modbot runs the Python law.
-native_src="$root/modbot/control/native/torque_law.cpp"
+# modbot's compiled parts (modbot/compiled.py: the controller's torque law, the PettingZoo step):
+# built once per source version, so the first env does not pay the minute the torque law takes.
+# Without a compiler modbot runs their Python twins, with the same results.
 native_stamp="$venv/.modbot-native"
-native_want="$(sha256sum "$native_src" | cut -d' ' -f1)"
+native_want="$(cat "$root/modbot/control/native/torque_law.cpp" "$root/modbot/agents/parallel_step.c" \
+  | sha256sum | cut -d' ' -f1)"
 if [[ "${MODBOT_NATIVE:-auto}" != "0" && "$(cat "$native_stamp" 2>/dev/null)" != "$native_want" ]]; then
-  if "$venv/bin/python" -m modbot.control.native build; then
+  if "$venv/bin/python" -c 'import sys; from modbot.compiled import main; sys.exit(main())'; then
     echo "$native_want" > "$native_stamp"
   fi
 fi

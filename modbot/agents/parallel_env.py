@@ -14,10 +14,19 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from modbot.agents.partition import build_partition, load_partition_spec
-from modbot.agents.views import ViewGather, build_views
+from modbot.agents.views import build_views, gather_layout
+from modbot.compiled import load_extension
 from modbot.envs import make_env
 from modbot.sim.indices import as_slice
 from modbot.spec.experiment import load_experiment_spec
+
+
+def _start_length(target) -> tuple[int, int]:
+    """(start, length) of a contiguous slice, else (-1, 0): the compiled step copies into the
+    former directly and leaves anything else to NumPy."""
+    if isinstance(target, slice) and target.step in (None, 1):
+        return target.start, target.stop - target.start
+    return -1, 0
 
 
 class ModbotParallelEnv(ParallelEnv):
@@ -33,19 +42,30 @@ class ModbotParallelEnv(ParallelEnv):
         self.partition = build_partition(partition_spec, action_names, source)
         self.views = build_views(partition_spec, self.partition, self.env.observation_slices,
                                  self.env.robot.arm_joints)
-        self._gather = ViewGather(self.views)
         self.reward_weights = {a: dict(partition_spec.agents[a].reward_terms)
                                for a in self.partition.agents}
-        self._weighted = [(a, [(k, wk - 1.0) for k, wk in w.items() if wk != 1.0])
-                          for a, w in self.reward_weights.items() if w]
+        self._weighted = tuple((a, tuple((k, float(wk) - 1.0) for k, wk in w.items() if wk != 1.0))
+                               for a, w in self.reward_weights.items() if w)
         self.possible_agents = list(self.partition.agents)
         self.agents: list[str] = []
-        self._previous = np.zeros(len(action_names))
+        # Hot path (tools/bench_train.py): the env observes into the head of `_buffer`, the
+        # agents' joint action is assembled in its tail (it is the previous action every view
+        # may observe), and one gather copies out every agent's view.
+        n_obs, n_act = self.env.observation_space.shape[0], len(action_names)
+        self._buffer = self.env.reserve_observation_tail(n_act)
+        self._joint_action = self._buffer[n_obs:]
+        self._index, self._agent_slices = gather_layout(self.views)
         # Contiguous clusters are written through slices (a fancy-index write costs 3× more).
-        self._targets = [(agent, as_slice(idx))
-                         for agent, idx in zip(self.partition.agents, self.partition.indices)]
-        self._in_order = np.array_equal(np.concatenate(self.partition.indices),
-                                        np.arange(len(action_names)))
+        self._targets = tuple((agent, as_slice(idx))
+                              for agent, idx in zip(self.partition.agents, self.partition.indices))
+        # The same step compiled (parallel_step.c), where it builds: a fifth of the overhead.
+        self._compiled = load_extension("modbot_parallel_step")
+        targets = tuple((agent, target, *_start_length(target)) for agent, target in self._targets)
+        views = tuple((agent, np.ascontiguousarray(self._index[s], dtype=np.intp))
+                      for agent, s in self._agent_slices)
+        self._plan = (targets, self._joint_action, self.env.step_in_place,
+                      tuple(self.possible_agents), self._buffer, views, self._weighted, self,
+                      "reward_terms", "agents")
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> gym.spaces.Box:
@@ -55,38 +75,39 @@ class ModbotParallelEnv(ParallelEnv):
     def action_space(self, agent: str) -> gym.spaces.Box:
         return gym.spaces.Box(-1.0, 1.0, (self.partition.size(agent),), np.float32)
 
-    def _observations(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        views = self._gather(obs, self._previous)
-        return {a: views[a].copy() for a in self.agents}
+    def _observations(self) -> dict[str, np.ndarray]:
+        if self._compiled is not None:
+            return self._compiled.observe(self._plan)
+        flat = self._buffer.take(self._index)  # one fresh array; each agent gets a view of it
+        return {agent: flat[s] for agent, s in self._agent_slices}
 
     def reset(self, seed=None, options=None):
-        obs, info = self.env.reset(seed=seed)
+        _, info = self.env.reset(seed=seed)
         self.agents = list(self.possible_agents)
-        self._previous = np.zeros(len(self.partition.action_names))
-        return self._observations(obs), {a: dict(info) for a in self.agents}
+        self._joint_action[:] = 0.0
+        return self._observations(), {a: dict(info) for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]):
-        # Hot path (tools/bench_train.py): one concatenation or slice writes for the joint action,
-        # one gather for all views, dict.fromkeys for the per-agent dicts, one shared info.
-        if self._in_order:  # clusters are consecutive action ranges: one concatenation
-            action = np.concatenate([actions[agent] for agent in self.possible_agents])
-        else:
-            action = np.empty(len(self._previous))
-            for agent, target in self._targets:
-                action[target] = actions[agent]
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self._previous = action
+        if self._compiled is not None and self.agents:
+            return self._compiled.step(self._plan, actions)
+        return self._step_python(actions)
+
+    def _step_python(self, actions: dict[str, np.ndarray]):
+        joint = self._joint_action
+        for agent, target in self._targets:
+            joint[target] = actions[agent]
+        reward, terminated, truncated, info = self.env.step_in_place(joint)
         agents = self.agents
-        observations = self._gather(obs, action)  # views of one fresh array
         rewards = dict.fromkeys(agents, reward)
         if self._weighted:  # reward + Σ (wₖ − 1)·termₖ over the agent's weighted terms
-            terms = info.get("reward_terms", {})
+            terms = info["reward_terms"]
             for agent, extra in self._weighted:
                 if agent in rewards:
                     r = reward
                     for term, dw in extra:
                         r += dw * terms.get(term, 0.0)
                     rewards[agent] = r
+        observations = self._observations()
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         infos = dict.fromkeys(agents, info)

@@ -38,30 +38,13 @@ class ObservationView:
         return np.concatenate([obs[self.indices], previous_action[self.previous_actions]])
 
 
-class ViewGather:
-    """Every agent's observation at once: one concatenation, one gather, then slices (views)
-    of the gathered array, the hot path of the multi-agent env."""
-
-    def __init__(self, views: dict[str, ObservationView]):
-        self.agents = list(views)
-        self.index = np.concatenate([v.buffer_indices for v in views.values()])
-        edges = np.cumsum([0] + [v.size for v in views.values()])
-        self.slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
-        self.uses_previous = any(len(v.previous_actions) for v in views.values())
-        self._agent_slices = list(zip(self.agents, self.slices))
-        self._source: np.ndarray | None = None
-
-    def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> dict[str, np.ndarray]:
-        if self.uses_previous:
-            n = len(obs)
-            if self._source is None or len(self._source) != n + len(previous_action):
-                self._source = np.zeros(n + len(previous_action))
-            source = self._source  # reused: only the gathered copy leaves this call
-            source[:n], source[n:] = obs, previous_action
-        else:
-            source = obs
-        flat = source.take(self.index)
-        return {agent: flat[s] for agent, s in self._agent_slices}
+def gather_layout(views: dict[str, ObservationView]) -> tuple[np.ndarray, list[tuple[str, slice]]]:
+    """One index into `concatenate([obs, previous_action])` for every agent's view at once, and
+    each agent's slice of the gathered array: the multi-agent env's hot path is one `take`."""
+    index = np.concatenate([v.buffer_indices for v in views.values()])
+    edges = np.cumsum([0] + [v.size for v in views.values()])
+    return index, [(agent, slice(int(a), int(b)))
+                   for agent, a, b in zip(views, edges[:-1], edges[1:])]
 
 
 def build_views(spec: PartitionSpec, partition: Partition, observation_slices,

@@ -179,9 +179,16 @@ class ManipulatorEnv(gym.Env):
         self._step_count = 0
         self._reset_task(rng)
         mujoco.mj_forward(m, d)
-        return self._observe(), self._reset_info()
+        self._observe()
+        return self._obs.copy(), self._reset_info()
 
     def step(self, action):
+        reward, terminated, truncated, info = self.step_in_place(action)
+        return self._obs.copy(), reward, terminated, truncated, info
+
+    def step_in_place(self, action) -> tuple[float, bool, bool, dict[str, Any]]:
+        """`step` without the copy of the observation, which stays in `self.observation_buffer`
+        (overwritten by the next step): for wrappers that gather from it (modbot.agents)."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action has shape {a.shape}, expected {self.action_space.shape}")
@@ -206,11 +213,27 @@ class ManipulatorEnv(gym.Env):
             # MuJoCo reset its state or produced NaN: end the episode, keep the last good obs.
             info = self._reset_info() | {"diverged": True, "reward_terms": dict.fromkeys(
                 self.reward_term_names, 0.0)}
-            return self._obs.copy(), 0.0, False, True, info
-        obs = self._observe()
+            return 0.0, False, True, info
+        self._observe()
         reward, info = self._task_reward(a)
         info["diverged"] = False
-        return obs, reward, False, truncated, info
+        return reward, False, truncated, info
+
+    @property
+    def observation_buffer(self) -> np.ndarray:
+        """The env's own observation array, which `step` and `reset` copy and fill in place."""
+        return self._obs
+
+    def reserve_observation_tail(self, size: int) -> np.ndarray:
+        """Move the observation to the head of a buffer `size` values longer and return that
+        buffer: a wrapper writes its own values (the agents' previous actions) into the tail and
+        gathers every agent's view from the one array, without copying the observation."""
+        n = len(self._obs)
+        buffer = np.zeros(n + size)
+        buffer[:n] = self._obs
+        self._obs = buffer[:n]
+        self._bind_observation()  # the views and the compiled observer point at the new array
+        return buffer
 
     def _set_gripper(self, a: np.ndarray) -> None:
         if self.robot.has_gripper:
@@ -301,7 +324,6 @@ class ManipulatorEnv(gym.Env):
         self._obj_pos[:], self._obj_quat[:] = obj_pos, obj_quat
         np.subtract(self._grip_site, obj_pos, out=self._grip_minus)
         self._observe_extras(o, self._slices)
-        return o.copy()
 
     @property
     def hand_twist(self) -> np.ndarray:

@@ -142,3 +142,51 @@ class BatchedActors:
         if self._equal_outputs:
             return x.reshape(-1)
         return np.concatenate([x[a, :k] for a, k in enumerate(self.out_sizes)])
+
+
+ACTIVATIONS = {"relu": 1, "tanh": 2, "clip": 3}
+
+
+class CompiledActors:
+    """Normalizer, every agent's actor and the joint action in one compiled call
+    (compiled_actors.c), the same numbers as the normalizer then `NumpyActor`/`BatchedActors`
+    to float32 rounding. `None` from `build` where it is not compiled or an actor has a layer it
+    does not know; callers then use those."""
+
+    def __init__(self, module, plan: tuple, n_action: int):
+        self._act, self.plan, self.n_action = module.act, plan, n_action
+
+    @staticmethod
+    def build(actors: list[NumpyActor], input_indices: list[np.ndarray],
+              output_indices: list[np.ndarray], normalizer, n_action: int) -> "CompiledActors | None":
+        from modbot.compiled import load_extension
+
+        module = load_extension("modbot_compiled_actors")
+        if module is None:
+            return None
+        agents = []
+        for actor, inputs, outputs in zip(actors, input_indices, output_indices):
+            layers: list[list] = []
+            for kind, params in actor.layers:
+                if kind == "linear":
+                    w, b = params
+                    layers.append([np.ascontiguousarray(w, dtype=np.float32),
+                                   np.ascontiguousarray(b, dtype=np.float32), 0])
+                elif not layers or layers[-1][2] != 0:  # an activation with no linear before it
+                    return None
+                else:
+                    layers[-1][2] = ACTIVATIONS[kind]
+            if actor.input_size is not None and actor.input_size != len(inputs):
+                return None
+            agents.append((np.ascontiguousarray(inputs, dtype=np.intp),
+                           np.ascontiguousarray(outputs, dtype=np.intp),
+                           tuple(tuple(layer) for layer in layers)))
+        if normalizer.enabled:
+            mean, std = normalizer.mean, normalizer.cached_std()
+        else:
+            mean = std = None
+        return CompiledActors(module, (mean, std, float(normalizer.clip), tuple(agents)), n_action)
+
+    def __call__(self, obs: np.ndarray, previous_action: np.ndarray) -> np.ndarray:
+        """The joint action (float64) from the raw observation and the previous joint action."""
+        return self._act(self.plan, obs, previous_action, self.n_action)

@@ -33,13 +33,18 @@ class ObservationNormalizer:
         var = self.m2 / self.count if self.count > 1 else np.ones_like(self.mean)
         return np.maximum(np.sqrt(var), self.std_floor)
 
+    def cached_std(self) -> np.ndarray:
+        """`std`, computed once per update: a new array after each update, the same one between
+        (compiled actors hold it; `mean` is updated in place)."""
+        if self._std is None:
+            self._std = self.std
+        return self._std
+
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if not self.enabled:
             return obs.astype(np.float32)
-        if self._std is None:
-            self._std = self.std
         x = np.subtract(obs, self.mean)
-        np.divide(x, self._std, out=x)
+        np.divide(x, self.cached_std(), out=x)
         np.minimum(np.maximum(x, -self.clip, out=x), self.clip, out=x)  # np.clip is slower
         return x.astype(np.float32)
 

@@ -22,7 +22,7 @@ from modbot.spec.base import deep_merge, resolve_scenario, read_yaml
 from modbot.spec.env import EnvSpec, env_spec_from_dict
 from modbot.spec.experiment import ExperimentSpec
 from modbot.train.algorithms import resolve_hyperparameters
-from modbot.train.inference import BatchedActors
+from modbot.train.inference import BatchedActors, CompiledActors
 from modbot.train.learners import LEARNERS, Learner, PpoLearner
 from modbot.train.normalizer import ObservationNormalizer
 
@@ -83,7 +83,9 @@ class LearningSystem:
         self.previous_action = np.zeros(len(action_names))
         self.meta_weights = np.ones(len(self.slots))
         self._slot_action_indices = np.concatenate([s.action_indices for s in self.slots])
-        self._batched: tuple[tuple[int, ...], BatchedActors | None] = ((), None)
+        self._batched: tuple[tuple, BatchedActors | None] = ((), None)
+        self._compiled: tuple[tuple, CompiledActors | None] = ((), None)
+        self.use_compiled_actors = True  # False: the NumPy path (tools/bench_faults.py compares)
 
     def _build_slots(self, source: str) -> list[Slot]:
         ps, part, seed = self.partition_spec, self.partition, self.spec.seed
@@ -139,20 +141,40 @@ class LearningSystem:
         return [s.learner.deterministic_action(self.with_actions(s, v, None))
                 for s, v in zip(self.slots, views)]
 
+    def _actors(self) -> tuple:
+        """The current weights' NumPy actors. The caches below hold these objects (not their
+        ids, which a rebuilt actor may reuse) and compare them by identity."""
+        return tuple(s.learner.numpy_actor() for s in self.slots)
+
     def batched_actors(self) -> BatchedActors | None:
         """All agents' actors as one batch (inference.BatchedActors), for the current weights;
         None for a single learner or actors of different shapes."""
         if len(self.slots) < 2:
             return None
-        actors = [s.learner.numpy_actor() for s in self.slots]
-        key = tuple(id(a) for a in actors)
-        if key != self._batched[0]:
+        actors = self._actors()
+        cached, batched = self._batched
+        if len(cached) != len(actors) or any(a is not b for a, b in zip(cached, actors)):
             try:
-                batched = BatchedActors(actors, [s.view.buffer_indices for s in self.slots])
+                batched = BatchedActors(list(actors), [s.view.buffer_indices for s in self.slots])
             except ValueError:  # different hidden sizes or activations: one actor at a time
                 batched = None
-            self._batched = (key, batched)
-        return self._batched[1]
+            self._batched = (actors, batched)
+        return batched
+
+    def compiled_actors(self) -> CompiledActors | None:
+        """Normalizer, actors and joint action in one compiled call (inference.CompiledActors),
+        for the current weights and statistics; None with a meta-agent, or where not compiled."""
+        if self.meta is not None or not self.use_compiled_actors:
+            return None
+        norm = self.normalizer
+        key = (*self._actors(), norm.mean, norm.cached_std() if norm.enabled else None)
+        cached, compiled = self._compiled
+        if len(cached) != len(key) or any(a is not b for a, b in zip(cached, key)):
+            compiled = CompiledActors.build(
+                list(key[:-2]), [s.view.buffer_indices for s in self.slots],
+                [s.action_indices for s in self.slots], norm, len(self.previous_action))
+            self._compiled = (key, compiled)
+        return compiled
 
     def joint_action(self, cluster_actions: list[np.ndarray] | np.ndarray) -> np.ndarray:
         """The env action from each slot's part (a list, or all parts concatenated)."""
@@ -173,6 +195,10 @@ class LearningSystem:
         return action
 
     def act_deterministic(self, raw_obs: np.ndarray, step_in_episode: int) -> np.ndarray:
+        compiled = self.compiled_actors()
+        if compiled is not None:
+            self.previous_action = action = compiled(raw_obs, self.previous_action)
+            return action
         norm = self.normalizer(raw_obs)
         if self.meta is not None and step_in_episode % self.meta_period == 0:
             meta_action = self.meta.deterministic_action(norm)

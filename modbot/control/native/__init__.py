@@ -6,25 +6,20 @@ Pinocchio's own RNEA templates and MuJoCo's mj_step2/mj_step1 through function p
 under 1 µs per substep.
 
 The library is built once per installation with the system C++ compiler against the installed
-Pinocchio headers (and the Eigen headers of the `cmeel-eigen` package), and cached under
-`<sys.prefix>/share/modbot/native/` (or `$MODBOT_NATIVE_CACHE`). `tools/venv.sh` builds it when it
-installs; otherwise the first env builds it (about 45 s, once). Without a compiler modbot uses the
-Python law, with the same results to rounding (tests/test_native.py).
-
-`MODBOT_NATIVE=0` forces the Python law; `MODBOT_NATIVE=1` makes a failed build an error.
+Pinocchio headers (and the Eigen headers of the `cmeel-eigen` package) and cached (modbot.compiled:
+where, and the MODBOT_NATIVE switch). `tools/venv.sh` builds it when it installs; otherwise the
+first env builds it (about 45 s, once). Without a compiler modbot uses the Python law, with the
+same results to rounding (tests/test_native.py).
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
 import sys
-import tempfile
 from functools import lru_cache
 from pathlib import Path
+
+from modbot.compiled import NativeUnavailable, build_cached, cached_path, compiler, mode
 
 SOURCE = Path(__file__).with_name("torque_law.cpp")
 ABI = 3
@@ -33,10 +28,6 @@ DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECT
            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
 FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden",
          "-fvisibility-inlines-hidden")
-
-
-class NativeUnavailable(RuntimeError):
-    """The compiled law cannot be built or loaded here (the reason is the message)."""
 
 
 def _include_dirs() -> list[Path]:
@@ -59,60 +50,20 @@ def _include_dirs() -> list[Path]:
     return dirs
 
 
-def _compiler() -> str:
-    cxx = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++") \
-        or shutil.which("clang++")
-    if not cxx:
-        raise NativeUnavailable("no C++ compiler (set CXX or install g++)")
-    return cxx
-
-
-def _cache_dir() -> Path:
-    if os.environ.get("MODBOT_NATIVE_CACHE"):
-        return Path(os.environ["MODBOT_NATIVE_CACHE"])
-    prefix = Path(sys.prefix) / "share" / "modbot" / "native"
-    try:
-        prefix.mkdir(parents=True, exist_ok=True)
-        if os.access(prefix, os.W_OK):
-            return prefix
-    except OSError:
-        pass
-    return Path.home() / ".cache" / "modbot" / "native"
-
-
 def library_path() -> tuple[Path, list[str]]:
     """Where the library for this source, compiler and Pinocchio lives, and the build command."""
     import pinocchio
 
-    cxx = _compiler()
     includes = [f"-I{d}" for d in _include_dirs()]
-    version = subprocess.run([cxx, "--version"], capture_output=True, text=True).stdout
-    key = hashlib.sha256("\0".join([SOURCE.read_text(), cxx, version, pinocchio.__version__,
-                                    *FLAGS, *DEFINES, *includes]).encode()).hexdigest()[:16]
-    path = _cache_dir() / f"modbot_torque_law_{key}.so"
-    return path, [cxx, *FLAGS, *DEFINES, *includes, str(SOURCE)]
+    command = [compiler("c++"), *FLAGS, *DEFINES, *includes, str(SOURCE)]
+    return cached_path(SOURCE, "modbot_torque_law", command, pinocchio.__version__), command
 
 
 def build(verbose: bool = True) -> Path:
-    """Compile the library if it is not cached yet; written to a temporary file and renamed."""
+    """Compile the library if it is not cached yet."""
     path, command = library_path()
-    if path.is_file():
-        return path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if verbose:
-        print("modbot: compiling the controller's torque law against Pinocchio "
-              "(once per installation, about a minute)...", file=sys.stderr, flush=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=path.parent)
-    os.close(fd)
-    try:
-        result = subprocess.run([*command, "-o", tmp], capture_output=True, text=True)
-        if result.returncode != 0:
-            raise NativeUnavailable("compiling torque_law.cpp failed:\n" + result.stderr[-2000:])
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return build_cached(SOURCE, path, command, "compiling the controller's torque law against "
+                        "Pinocchio (once per installation, about a minute)..." if verbose else None)
 
 
 def _mujoco_library() -> ctypes.CDLL:
@@ -165,13 +116,6 @@ def load() -> tuple[ctypes.CDLL, ctypes.CDLL]:
     return result
 
 
-def mode() -> str:
-    """'off', 'on' (required) or 'auto', from $MODBOT_NATIVE."""
-    value = os.environ.get("MODBOT_NATIVE", "auto").strip().lower()
-    return {"0": "off", "false": "off", "off": "off", "1": "on", "true": "on", "on": "on"}.get(
-        value, "auto")
-
-
 _warned = False
 
 
@@ -190,18 +134,3 @@ def try_load() -> tuple[ctypes.CDLL, ctypes.CDLL] | None:
                   "substeps; results are the same.", file=sys.stderr)
             _warned = True
         return None
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m modbot.control.native [build|path]`: build the library, or say where it is."""
-    args = sys.argv[1:] if argv is None else argv
-    try:
-        if args[:1] == ["path"]:
-            print(library_path()[0])
-        else:
-            print(f"modbot: compiled torque law ready: {build()}", file=sys.stderr)
-    except NativeUnavailable as err:
-        print(f"modbot: the compiled torque law is unavailable ({err}); modbot will use the "
-              "Python law.", file=sys.stderr)
-        return 1
-    return 0

@@ -1,0 +1,171 @@
+"""Compiled speed-ups: built once per installation with the system compiler, cached, optional.
+
+modbot has three, each with a pure-Python twin that gives the same results (tests compare them):
+
+* the controller's torque law and substep loop (modbot/control/native/torque_law.cpp, C++ against
+  Pinocchio's headers, loaded with ctypes);
+* the PettingZoo view's step (modbot/agents/parallel_step.c, a CPython extension: the per-agent
+  dicts and views are what its Python twin spends its time on);
+* the agents' deterministic actions (modbot/train/compiled_actors.c, a CPython extension: the
+  normalizer, every agent's MLP and the joint action in one call, for evaluation and sweeps).
+
+Each library is cached under `<sys.prefix>/share/modbot/native/` (or `$MODBOT_NATIVE_CACHE`) with
+a hash of its source, compiler and build command in its name, written to a temporary file and
+renamed. `tools/venv.sh` builds them when it installs (`modbot.compiled.main()`); otherwise the
+first use does. `MODBOT_NATIVE=0` turns both off, `MODBOT_NATIVE=1` makes a failed
+build an error.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+from types import ModuleType
+
+PACKAGE = Path(__file__).parent
+# CPython extensions: module name → source. No fused multiply-add, so that their sums are the
+# ones NumPy computes.
+EXTENSIONS = {"modbot_parallel_step": PACKAGE / "agents" / "parallel_step.c",
+              "modbot_compiled_actors": PACKAGE / "train" / "compiled_actors.c"}
+EXTENSION_FLAGS = ("-O3", "-shared", "-fPIC", "-ffp-contract=off", "-fno-math-errno")
+
+
+class NativeUnavailable(RuntimeError):
+    """A compiled part cannot be built or loaded here (the reason is the message)."""
+
+
+def mode() -> str:
+    """'off', 'on' (required) or 'auto', from $MODBOT_NATIVE."""
+    value = os.environ.get("MODBOT_NATIVE", "auto").strip().lower()
+    return {"0": "off", "false": "off", "off": "off", "1": "on", "true": "on", "on": "on"}.get(
+        value, "auto")
+
+
+def compiler(language: str = "c++") -> str:
+    names = (("CXX", "c++", "g++", "clang++") if language == "c++" else ("CC", "cc", "gcc", "clang"))
+    found = os.environ.get(names[0]) or next(filter(None, map(shutil.which, names[1:])), None)
+    if not found:
+        raise NativeUnavailable(f"no {language} compiler (set {names[0]} or install "
+                                f"{names[2]})")
+    return found
+
+
+def cache_dir() -> Path:
+    if os.environ.get("MODBOT_NATIVE_CACHE"):
+        return Path(os.environ["MODBOT_NATIVE_CACHE"])
+    prefix = Path(sys.prefix) / "share" / "modbot" / "native"
+    try:
+        prefix.mkdir(parents=True, exist_ok=True)
+        if os.access(prefix, os.W_OK):
+            return prefix
+    except OSError:
+        pass
+    return Path.home() / ".cache" / "modbot" / "native"
+
+
+def cached_path(source: Path, stem: str, command: list[str], *key_parts: str) -> Path:
+    """Where the build of `source` with `command` (and anything else in `key_parts`) lives."""
+    version = subprocess.run([command[0], "--version"], capture_output=True, text=True).stdout
+    key = hashlib.sha256("\0".join([source.read_text(), version, *command, *key_parts])
+                         .encode()).hexdigest()[:16]
+    return cache_dir() / f"{stem}_{key}.so"
+
+
+def build_cached(source: Path, path: Path, command: list[str], message: str | None) -> Path:
+    """Run `command -o TMP` unless `path` exists, then rename TMP to `path` (never half-written)."""
+    if path.is_file():
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if message:
+        print(f"modbot: {message}", file=sys.stderr, flush=True)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=path.parent)
+    os.close(fd)
+    try:
+        result = subprocess.run([*command, "-o", tmp], capture_output=True, text=True)
+        if result.returncode != 0:
+            raise NativeUnavailable(f"compiling {source.name} failed:\n" + result.stderr[-2000:])
+        os.replace(tmp, path)
+        if path.parent == Path(sys.prefix) / "share" / "modbot" / "native":
+            # This environment's own cache: builds of older sources are never loaded again.
+            stem = path.name.rsplit("_", 1)[0]
+            for stale in path.parent.glob(f"{stem}_*.so"):
+                if stale != path:
+                    stale.unlink(missing_ok=True)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def extension_path(module: str) -> tuple[Path, list[str]]:
+    """Where the build of one of `EXTENSIONS` lives for this Python and NumPy, and its command."""
+    import numpy
+
+    source = EXTENSIONS[module]
+    include = sysconfig.get_paths()["include"]
+    if not (Path(include) / "Python.h").is_file():
+        raise NativeUnavailable(f"no Python headers in {include}")
+    command = [compiler("c"), *EXTENSION_FLAGS, f"-I{include}", f"-I{numpy.get_include()}",
+               str(source)]
+    return cached_path(source, module, command, sys.version, numpy.__version__,
+                       sysconfig.get_config_var("EXT_SUFFIX") or ""), command
+
+
+def build_extension(module: str) -> Path:
+    path, command = extension_path(module)
+    return build_cached(EXTENSIONS[module], path, command, None)
+
+
+@lru_cache(maxsize=None)
+def _load_extension(module: str) -> ModuleType | NativeUnavailable:
+    try:
+        path = build_extension(module)
+        loader = importlib.machinery.ExtensionFileLoader(module, str(path))
+        spec = importlib.util.spec_from_file_location(module, path, loader=loader)
+        loaded = importlib.util.module_from_spec(spec)
+        loader.exec_module(loaded)
+        return loaded
+    except (NativeUnavailable, OSError, ImportError) as err:  # remembered, not retried
+        return err if isinstance(err, NativeUnavailable) else NativeUnavailable(str(err))
+
+
+def load_extension(module: str) -> ModuleType | None:
+    """One of `EXTENSIONS`, built if needed; None where MODBOT_NATIVE=0 or it cannot be built
+    (silently: its Python twin is only microseconds slower; MODBOT_NATIVE=1 makes it an error)."""
+    if mode() == "off":
+        return None
+    result = _load_extension(module)
+    if isinstance(result, NativeUnavailable):
+        if mode() == "on":
+            raise result
+        return None
+    return result
+
+
+def main() -> int:
+    """Build every compiled part; 1 if one cannot be built (tools/venv.sh calls this)."""
+    from modbot.control import native
+
+    parts = [("the controller's torque law", native.build, "Python law"),
+             ("the PettingZoo step", lambda: build_extension("modbot_parallel_step"),
+              "Python step"),
+             ("the agents' actors", lambda: build_extension("modbot_compiled_actors"),
+              "NumPy actors")]
+    failed = 0
+    for name, build, fallback in parts:
+        try:
+            print(f"modbot: {name}, compiled: {build()}", file=sys.stderr)
+        except NativeUnavailable as err:
+            print(f"modbot: {name} could not be compiled ({err}); modbot will use the "
+                  f"{fallback}.", file=sys.stderr)
+            failed = 1
+    return failed
