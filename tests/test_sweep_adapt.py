@@ -111,3 +111,53 @@ def test_adapt_all_trains_every_agent(two_agent_run, tmp_path):
 
     result = adapt(two_agent_run, "weak-elbow", 600, "all", tmp_path / "all", progress=False)
     assert result["trained"] == ["A", "B"] and result["frozen"] == []
+
+
+@pytest.fixture(scope="module")
+def two_seeds(tmp_path_factory):
+    """Two tiny runs of one experiment, seeds 1 and 2."""
+    runs = []
+    for seed in (1, 2):
+        out = tmp_path_factory.mktemp("seeds") / f"reach-two-sac-seed{seed}"
+        spec, _ = load_experiment_spec(
+            str(SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"),
+            {"seed": seed, "train": {"steps": 200, "checkpoint_every": 200},
+             "evaluation": {"every": 200, "episodes": 1}})
+        Trainer(spec, out, progress=False).train(200)
+        runs.append(out)
+    return runs
+
+
+def test_sweep_of_several_seeds_pools_them_per_experiment(two_seeds, tmp_path):
+    import csv
+    import shutil
+
+    out = tmp_path / "sweep"
+    r = subprocess.run(CLI + ["faults", "sweep", *map(str, two_seeds), "--sweep", "quick",
+                              "--out", str(out), "--json"], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["policies"] == ["reach-two-sac-seed1", "reach-two-sac-seed2"]
+    with (out / "results.csv").open() as f:
+        per_seed = list(csv.DictReader(f))
+    with (out / "results_by_experiment.csv").open() as f:
+        pooled = list(csv.DictReader(f))
+    assert len(per_seed) == 2 * 5 and len(pooled) == 5
+    for row in pooled:
+        seeds = [float(s["success_rate"]) for s in per_seed
+                 if (s["fault"], s["joints"], s["severity"]) ==
+                 (row["fault"], row["joints"], row["severity"])]
+        assert len(seeds) == 2 and row["seeds"] == "2" and row["experiment"] == "reach-two-sac"
+        assert float(row["success_rate"]) == pytest.approx(sum(seeds) / 2)
+        assert (float(row["success_min"]), float(row["success_max"])) == (min(seeds), max(seeds))
+    assert "Pooled over each experiment's seeds" in (out / "results.md").read_text()
+    assert (out / "heatmap.png").read_bytes()[:4] == b"\x89PNG"
+
+    # The same experiment and seed twice is a user error, not a silent overwrite of cells.
+    copy = tmp_path / "copy"
+    shutil.copytree(two_seeds[0], copy)
+    r = subprocess.run(CLI + ["faults", "sweep", str(two_seeds[0]), str(copy), "--sweep",
+                              "quick", "--out", str(tmp_path / "bad")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "same experiment and seed" in r.stderr and str(copy) in r.stderr

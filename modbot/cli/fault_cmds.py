@@ -40,9 +40,11 @@ def _faults_sweep(args: argparse.Namespace) -> dict[str, Any]:
     out = Path(args.out or f"runs/sweeps/{spec.name}")
     rows = run_sweep(spec, policies, out, args.workers, progress=not args.json,
                      trace_cells=tuple(args.trace or ()))
+    files = ["results.csv", "results.md", "degradation.png", "heatmap.png"]
+    if (out / "results_by_experiment.csv").is_file():  # several seeds of one experiment
+        files.insert(2, "results_by_experiment.csv")
     return {"out": str(out), "cells": len(rows), "policies": sorted({r["policy"] for r in rows}),
-            "files": [str(out / f) for f in ("results.csv", "results.md", "degradation.png",
-                                              "heatmap.png")]}
+            "files": [str(out / f) for f in files]}
 
 
 def _sweep_text(r: dict[str, Any]) -> str:

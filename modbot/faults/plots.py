@@ -22,6 +22,12 @@ def _save(fig, path: Path) -> None:
 
 
 def plot_sweep(rows: list[dict[str, Any]], out: Path) -> None:
+    """One panel per policy, or per experiment with its seeds pooled where several were swept."""
+    from modbot.faults.tables import has_several_seeds, pool_seeds
+
+    if has_several_seeds(rows):
+        rows = [{**r, "policy": f"{r['experiment']} ({r['seeds']} seeds)"}
+                for r in pool_seeds(rows)]
     policies = sorted({r["policy"] for r in rows})
     joints = sorted({j for r in rows for j in r["joints"]},
                     key=lambda j: (len(j), j))

@@ -23,6 +23,7 @@ import json
 import multiprocessing as mp
 import os
 import sys
+from collections import Counter
 from pathlib import Path
 from typing import Any, Literal
 
@@ -31,6 +32,7 @@ from tqdm import tqdm
 
 from modbot.errors import UserError, did_you_mean
 from modbot.faults.library import FAULTS
+from modbot.faults.tables import write_tables
 from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
 
 NOMINAL = "nominal"
@@ -129,7 +131,8 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
     if env is not policy.env:
         env.close()  # restore the robot for the next cell in this worker
     s = _summary(episodes)
-    return {"policy": job["policy_label"], "policy_path": job["policy"], "key": job["cell"]["key"],
+    return {"policy": job["policy_label"], "experiment": job["experiment"],
+            "policy_path": job["policy"], "key": job["cell"]["key"],
             "fault": job["cell"]["fault"], "joints": job["cell"]["joints"],
             "severity": job["cell"]["severity"], "episodes": job["episodes"],
             **{k: s[k] for k in ("success_rate", "success_ci95", "mean_return", "lift_height",
@@ -154,12 +157,28 @@ def _trace_cell(policy, job: dict[str, Any]) -> None:
         record(policy, out, faults=str(faults) if faults else None, episodes=1, seed=job["seed"])
 
 
-def policy_label(policy: str) -> str:
-    if policy == "scripted":
-        return "scripted"
+def policy_labels(policies: list[str]) -> dict[str, tuple[str, str]]:
+    """Each policy's label in the tables and its experiment: the experiment's name, or
+    `name-seedN` where several runs of one experiment are swept (the by-experiment table and the
+    plots then pool their seeds)."""
     from modbot.train.runs import read_run_config
 
-    return read_run_config(Path(policy))["experiment"]["name"]
+    named = {}
+    for p in policies:
+        if p == "scripted":
+            named[p] = ("scripted", None)
+        else:
+            experiment = read_run_config(Path(p))["experiment"]
+            named[p] = (experiment["name"], experiment.get("seed"))
+    count = Counter(name for name, _ in named.values())
+    labels = {p: (name if count[name] == 1 else f"{name}-seed{seed}", name)
+              for p, (name, seed) in named.items()}
+    clash = Counter(label for label, _ in labels.values())
+    same = [p for p, (label, _) in labels.items() if clash[label] > 1]
+    if same:
+        raise UserError(f"these runs are of the same experiment and seed: {', '.join(same)}; "
+                        "sweep runs of different experiments or seeds.")
+    return labels
 
 
 def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
@@ -169,9 +188,7 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
     out.mkdir(parents=True, exist_ok=True)
     arm_joints = make_env(spec.preset).robot.arm_joints
     cells = expand(spec, arm_joints)
-    labels = {p: policy_label(p) for p in policies}
-    if len(set(labels.values())) < len(labels):
-        raise UserError(f"two policies share a name: {labels}; give runs of different experiments.")
+    labels = policy_labels(policies)
     done_path = out / "cells.jsonl"
     done: dict[tuple[str, str], dict[str, Any]] = {}
     if done_path.exists():
@@ -184,10 +201,11 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
         if key not in keys:
             raise UserError(f"--trace: no cell '{key}' in sweep '{spec.name}'. "
                             f"{did_you_mean(key, keys)}")
-    jobs = [{"policy": p, "policy_label": labels[p], "preset": spec.preset, "cell": c,
+    jobs = [{"policy": p, "policy_label": labels[p][0], "experiment": labels[p][1],
+             "preset": spec.preset, "cell": c,
              "episodes": spec.episodes, "seed": spec.seed,
              "trace_dir": str(out / "traces") if c["key"] in trace_cells else None}
-            for p in policies for c in cells if (labels[p], c["key"]) not in done]
+            for p in policies for c in cells if (labels[p][0], c["key"]) not in done]
     bar = tqdm(total=len(policies) * len(cells), initial=len(policies) * len(cells) - len(jobs),
                unit="cell", desc=f"sweep {spec.name}",
                disable=not (progress and sys.stderr.isatty()))
@@ -217,30 +235,3 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
 
     plot_sweep(rows, out)
     return rows
-
-
-def write_tables(rows: list[dict[str, Any]], out: Path) -> None:
-    import csv
-
-    fields = ["policy", "fault", "joints", "severity", "episodes", "success_rate",
-              "success_ci_low", "success_ci_high", "mean_return", "lift_height", "grasp_rate",
-              "max_tracking_error"]
-    tmp = out / "results.csv.tmp"
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
-        for r in rows:
-            w.writerow({**{k: r.get(k) for k in fields}, "joints": "+".join(r["joints"]),
-                        "success_ci_low": r["success_ci95"][0],
-                        "success_ci_high": r["success_ci95"][1]})
-    os.replace(tmp, out / "results.csv")
-    lines = ["| policy | fault | joints | success | 95 % CI | return | lift [m] |",
-             "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lo, hi = r["success_ci95"]
-        lines.append(f"| {r['policy']} | {r['fault']} | {'+'.join(r['joints']) or '–'} | "
-                     f"{r['success_rate']:.0%} | {lo:.0%}–{hi:.0%} | {r['mean_return']:.0f} | "
-                     f"{r['lift_height']:.3f} |")
-    tmp = out / "results.md.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, out / "results.md")
