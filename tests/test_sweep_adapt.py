@@ -153,6 +153,17 @@ def test_sweep_of_several_seeds_pools_them_per_experiment(two_seeds, tmp_path):
     assert "Pooled over each experiment's seeds" in (out / "results.md").read_text()
     assert (out / "heatmap.png").read_bytes()[:4] == b"\x89PNG"
 
+    # Into the same folder again with one of them: its cells are reused, and the tables show
+    # only what this invocation asked for.
+    r = subprocess.run(CLI + ["faults", "sweep", str(two_seeds[0]), "--sweep", "quick",
+                              "--out", str(out), "--json"], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    with (out / "results.csv").open() as f:
+        again = list(csv.DictReader(f))
+    assert {row["policy"] for row in again} == {"reach-two-sac"} and len(again) == 5
+    assert len((out / "cells.jsonl").read_text().splitlines()) == 2 * 5 + 5
+
     # The same experiment and seed twice is a user error, not a silent overwrite of cells.
     copy = tmp_path / "copy"
     shutil.copytree(two_seeds[0], copy)

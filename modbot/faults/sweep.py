@@ -228,8 +228,9 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
                 for row in pool.imap_unordered(run_cell, jobs):
                     record(row)
     bar.close()
-    order = {c["key"]: i for i, c in enumerate(cells)}
-    rows = sorted(done.values(), key=lambda r: (r["policy"], order.get(r["key"], 1e9)))
+    # The tables are this grid and these policies; cells.jsonl may hold others from earlier
+    # invocations into the same folder (kept, for a later rerun that asks for them again).
+    rows = [done[(label, c["key"])] for label, _ in sorted(labels.values()) for c in cells]
     write_tables(rows, out)
     from modbot.faults.plots import plot_sweep
 
