@@ -14,7 +14,7 @@ P="tools/venv.sh python"
 FIRST=(runs/first-result/split-sac-seed0 runs/first-result/split-sac-seed1
        runs/first-result/centralized-sac-seed0 runs/first-result/centralized-sac-seed1)
 $M plot "${FIRST[@]}" --out "$R/first-result.png" \
-  --title "split-sac vs centralized-sac, identical hyper-parameters"
+  --title "split-sac vs centralized-sac, identical hyper-parameters (thin: each seed)"
 $P tools/report_runs.py "${FIRST[@]}" --episodes 20 > "$R/first-result.md"
 
 # 2. The reach learning check: two SAC agents vs one, 3 seeds each.

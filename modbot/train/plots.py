@@ -23,7 +23,8 @@ def _curve(rows, key):
 
 
 def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None) -> dict[str, int]:
-    """Eval return and success rate against env steps; one line per experiment, shaded ± std."""
+    """Eval return and success rate against env steps; one line per experiment (the mean over
+    its seeds where they all reach, shaded ± std), and each seed as a thin line of its own."""
     groups: dict[str, list[list[dict[str, str]]]] = defaultdict(list)
     for run in run_dirs:
         name = read_run_config(run)["experiment"]["name"]
@@ -45,6 +46,8 @@ def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None) -> dict
             if len(runs) > 1:
                 ax.fill_between(grid, (mean - std) * scale, (mean + std) * scale,
                                 color=line.get_color(), alpha=0.2)
+                for steps, v in curves:  # each seed thin, over its whole length
+                    ax.plot(steps, v * scale, color=line.get_color(), lw=0.6, alpha=0.45)
     ax_ret.set(xlabel="env steps", ylabel="mean return (deterministic eval)",
                title="Evaluation return")
     ax_succ.set(xlabel="env steps", ylabel="success rate [%]", title="Evaluation success rate",
