@@ -118,9 +118,7 @@ STEPS = [pytest.param("compiled", marks=pytest.mark.skipif(
 def _parallel(experiment: str, step: str):
     path = experiment if experiment.endswith(".yaml") else str(
         SCENARIOS_DIR / "experiments" / f"{experiment}.yaml")
-    env = modbot.make_parallel_env(path)
-    if step == "python":
-        env._compiled = None
+    env = modbot.make_parallel_env(path, compiled=step == "compiled")
     assert (env._compiled is not None) == (step == "compiled")
     return env
 

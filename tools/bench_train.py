@@ -38,8 +38,7 @@ def bench_partitioned_env(steps: int = 3000, rounds: int = 3) -> dict:
     against the plain env, interleaved step by step on the same actions."""
     envs = {"plain": make_env("default"),
             "partitioned": make_parallel_env(str(EXPERIMENTS / "three-sac.yaml")),
-            "python": make_parallel_env(str(EXPERIMENTS / "three-sac.yaml"))}
-    envs["python"]._compiled = None
+            "python": make_parallel_env(str(EXPERIMENTS / "three-sac.yaml"), compiled=False)}
     compiled = envs["partitioned"]._compiled is not None
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (steps, 8))

@@ -32,7 +32,7 @@ def _start_length(target) -> tuple[int, int]:
 class ModbotParallelEnv(ParallelEnv):
     metadata = {"name": "modbot_parallel_v0", "render_modes": []}
 
-    def __init__(self, experiment: str):
+    def __init__(self, experiment: str, compiled: bool = True):
         from modbot.train.system import load_env_for
 
         spec, _ = load_experiment_spec(experiment)
@@ -59,7 +59,8 @@ class ModbotParallelEnv(ParallelEnv):
         self._targets = tuple((agent, as_slice(idx))
                               for agent, idx in zip(self.partition.agents, self.partition.indices))
         # The same step compiled (parallel_step.c), where it builds: a fifth of the overhead.
-        self._compiled = load_extension("modbot_parallel_step")
+        # compiled=False runs the Python twin (tests and tools/bench_train.py compare them).
+        self._compiled = load_extension("modbot_parallel_step") if compiled else None
         targets = tuple((agent, target, *_start_length(target)) for agent, target in self._targets)
         views = tuple((agent, np.ascontiguousarray(self._index[s], dtype=np.intp))
                       for agent, s in self._agent_slices)
@@ -119,5 +120,5 @@ class ModbotParallelEnv(ParallelEnv):
         self.env.close()
 
 
-def make_parallel_env(experiment: str) -> ModbotParallelEnv:
-    return ModbotParallelEnv(experiment)
+def make_parallel_env(experiment: str, compiled: bool = True) -> ModbotParallelEnv:
+    return ModbotParallelEnv(experiment, compiled)
