@@ -61,6 +61,7 @@ def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "a
     out = Path(out) if out else Path(run_dir).parent / f"{Path(run_dir).name}-adapt-{scenario.name}-{agents}"
     spec = spec.model_copy(update={
         "name": name,
+        "demonstrations": None,  # the nominal expert's episodes would teach nominal behaviour
         "train": spec.train.model_copy(update={"steps": steps,
                                                "checkpoint_every": min(spec.train.checkpoint_every, steps)}),
         "evaluation": spec.evaluation.model_copy(update={"every": max(1, min(spec.evaluation.every, steps // 5 or 1))}),

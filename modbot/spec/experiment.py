@@ -11,6 +11,15 @@ from pydantic import Field
 from modbot.spec.base import StrictModel, deep_merge, read_yaml, resolve_scenario, validate
 
 
+class StopSpec(StrictModel):
+    """Stop training early once the evaluation success rate has been ≥ `success_rate` at
+    `consecutive` evaluations in a row (a saved budget, not a different result: the run's
+    metrics show that it held)."""
+
+    success_rate: float = Field(0.8, gt=0, le=1)
+    consecutive: int = Field(5, ge=1)
+
+
 class TrainSpec(StrictModel):
     steps: int = Field(2_000_000, ge=1)  # env steps (control steps)
     checkpoint_every: int = Field(60_000, ge=1)  # env steps between checkpoints
@@ -19,6 +28,7 @@ class TrainSpec(StrictModel):
     # Record one deterministic evaluation episode as a Rerun trace every N training episodes
     # (run_dir/traces/episode_<N>.rrd); None: no traces.
     trace_every_episodes: int | None = Field(None, ge=1)
+    stop_when: StopSpec | None = None  # None: train all `steps`
 
 
 class EvalSpec(StrictModel):
@@ -36,12 +46,36 @@ class NormalizationSpec(StrictModel):
     clip: float = Field(5.0, gt=0)
 
 
+class DemonstrationSpec(StrictModel):
+    """Scripted-expert episodes (modbot/expert) mixed into every SAC batch (docs/training.md).
+
+    Each agent's demonstration buffer holds its own observation view, its own cluster's slice
+    of the expert's action and its own reward, as if it had acted itself."""
+
+    episodes: int = Field(40, ge=1, le=10_000)
+    # Std of Gaussian noise added to the expert's actions before they are executed (action
+    # units; the result is clipped to [−1, 1]): demonstrations that also show recoveries.
+    action_noise: float = Field(0.0, ge=0, le=1)
+    batch_share: float = Field(0.5, gt=0, lt=1)  # share of each batch drawn from them
+    seed: int = Field(2_000_000, ge=0)  # demonstration episode i uses seed + 10 000·seed_exp + i
+
+
+class AllAgentsSpec(StrictModel):
+    """Settings applied to every agent of the partition, so that experiments that compare
+    partitions train each agent with identical hyper-parameters."""
+
+    preset: str | None = None  # replaces each agent's hyper-parameter preset
+    hyperparameters: dict[str, Any] = {}  # merged over each agent's own overrides
+
+
 class ExperimentSpec(StrictModel):
     name: str
     description: str = ""
     env: str = "default"  # task preset name or YAML path
     env_overrides: dict[str, Any] = {}  # deep-merged onto the preset
     partition: str  # partition name in scenarios/partitions/ or YAML path
+    all_agents: AllAgentsSpec = AllAgentsSpec()
+    demonstrations: DemonstrationSpec | None = None  # None: learn from own experience only
     train: TrainSpec = TrainSpec()
     evaluation: EvalSpec = EvalSpec()
     normalize_observations: NormalizationSpec = NormalizationSpec()

@@ -3,7 +3,8 @@
 `faithful` reproduces the original code's settings (paper-notes §3) with its defects fixed:
 PPO's entropy term has the right sign (coefficient 0), SAC's target Q is not clamped (the
 original clamp to ±100 saturates in the lift phase; `target_q_clamp: 100` reproduces it).
-`fast` is for cheap learning checks.
+`learn` is modbot's recommended SAC for the `learn` task preset (1 gradient step per env step,
+LayerNorm critics). `fast` is for cheap learning checks.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from modbot.errors import UserError, did_you_mean
 
 # Keys that modbot's runner reads itself (not SB3 constructor arguments).
-RUNNER_KEYS = ("net_arch", "target_q_clamp")
+RUNNER_KEYS = ("net_arch", "target_q_clamp", "critic_layer_norm")
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,14 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
             buffer_size=600_000, learning_starts=0, ent_coef="auto_1.0",
             target_entropy="auto",  # −|A| of the agent's own action
             target_q_clamp=None,  # the original clamped target Q to ±100: set 100 to reproduce
+        ),
+        # modbot's learnable grasp-and-lift (docs/training.md): the faithful settings with one
+        # gradient step per env step and LayerNorm in the critics.
+        "learn": dict(
+            net_arch=[64, 64], learning_rate=3e-4, gamma=0.99, tau=0.005, batch_size=256,
+            train_freq=1, gradient_steps=1, buffer_size=300_000, learning_starts=0,
+            ent_coef="auto_1.0", target_entropy="auto", target_q_clamp=None,
+            critic_layer_norm=True,
         ),
         "fast": dict(
             net_arch=[64, 64], learning_rate=1e-3, gamma=0.9, tau=0.01, batch_size=128,

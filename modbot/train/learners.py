@@ -19,6 +19,8 @@ from stable_baselines3.common.logger import Logger
 
 from modbot.train.algorithms import ALGORITHMS
 from modbot.train.inference import NumpyActor
+from modbot.train.replay import ModbotReplayBuffer, ViewNormalization
+from modbot.train.sac_policy import ModbotSACPolicy
 from modbot.train.split_policy import (JointActionCriticSACPolicy, SplitHeadActorCriticPolicy,
                                        SplitHeadSACPolicy)
 
@@ -45,6 +47,9 @@ class Learner:
     """Base: an SB3 model for one agent (or one split-head learner) over its action cluster."""
 
     algorithm: str
+    # True: the runner stores raw observation views and the learner normalizes its batches
+    # (SAC, modbot/train/replay.py); False: it stores what the policy acted on (PPO).
+    stores_raw_observations = False
 
     def __init__(self, name: str, obs_dim: int, act_dim: int, hp: dict[str, Any], seed: int,
                  head_sizes: list[int] | None = None, actor_obs_dim: int | None = None):
@@ -117,23 +122,35 @@ def _clamp_target_critic(model: SAC, bound: float) -> None:
 
 class SacLearner(Learner):
     algorithm = "sac"
+    stores_raw_observations = True
 
     def _make_model(self, env, hp, net_arch, seed, head_sizes):
         clamp = hp.pop("target_q_clamp", None)
         self.train_freq = int(hp.pop("train_freq", 1))
         self.gradient_steps = int(hp.pop("gradient_steps", 1))
         self.learning_starts = int(hp.get("learning_starts", 0))
-        policy = "MlpPolicy"
-        kwargs = {"net_arch": net_arch}
+        policy = ModbotSACPolicy
+        kwargs = {"net_arch": net_arch,
+                  "critic_layer_norm": bool(hp.pop("critic_layer_norm", False))}
         if head_sizes is not None:
             policy, kwargs["head_sizes"] = SplitHeadSACPolicy, head_sizes
         if self.actor_obs_dim is not None:
             policy, kwargs["actor_obs_dim"] = JointActionCriticSACPolicy, self.actor_obs_dim
         model = SAC(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0,
-                    train_freq=self.train_freq, gradient_steps=self.gradient_steps, **hp)
+                    train_freq=self.train_freq, gradient_steps=self.gradient_steps,
+                    replay_buffer_class=ModbotReplayBuffer, **hp)
         if clamp is not None:
             _clamp_target_critic(model, float(clamp))
         return model
+
+    def normalize_batches(self, normalization: ViewNormalization) -> None:
+        """Normalize sampled batches (of the raw views the runner stores) with `normalization`."""
+        self.model.replay_buffer.normalization = normalization
+
+    def set_demonstrations(self, buffer, share: float) -> None:
+        """Mix `buffer` (a filled ReplayBuffer of this learner's shapes) into every batch."""
+        self.model.replay_buffer.demonstrations = buffer
+        self.model.replay_buffer.demo_share = share
 
     def act(self, obs: np.ndarray, step: int) -> np.ndarray:
         if step < self.learning_starts:

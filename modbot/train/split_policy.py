@@ -16,8 +16,10 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.sac.policies import Actor, SACPolicy
+from stable_baselines3.sac.policies import Actor
 from torch import nn
+
+from modbot.train.sac_policy import ModbotSACPolicy
 
 
 class SplitLinear(nn.Module):
@@ -32,7 +34,7 @@ class SplitLinear(nn.Module):
         return th.cat([head(x) for head in self.heads], dim=-1)
 
 
-class SplitHeadSACPolicy(SACPolicy):
+class SplitHeadSACPolicy(ModbotSACPolicy):
     """SAC policy whose actor mean and log-std layers are split into per-cluster heads."""
 
     def __init__(self, *args, head_sizes: list[int], **kwargs):
@@ -83,7 +85,7 @@ class LeadingSlice(BaseFeaturesExtractor):
         return obs[..., : self.size]
 
 
-class JointActionCriticSACPolicy(SACPolicy):
+class JointActionCriticSACPolicy(ModbotSACPolicy):
     """SAC policy whose critic input is the observation followed by the other agents' actions,
     while the actor sees only the first `actor_obs_dim` values (a centralized critic)."""
 

@@ -15,16 +15,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from modbot.agents.partition import Partition, PartitionSpec, build_partition, load_partition_spec
+from modbot.errors import UserError
 from modbot.agents.views import ObservationView, build_views
 from modbot.envs import make_env
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.spec.base import deep_merge, resolve_scenario, read_yaml
 from modbot.spec.env import EnvSpec, env_spec_from_dict
-from modbot.spec.experiment import ExperimentSpec
+from modbot.spec.experiment import AllAgentsSpec, ExperimentSpec
 from modbot.train.algorithms import resolve_hyperparameters
+from modbot.train.demonstrations import Demonstrations, agent_buffer
 from modbot.train.inference import BatchedActors, CompiledActors
 from modbot.train.learners import LEARNERS, Learner, PpoLearner
 from modbot.train.normalizer import ObservationNormalizer
+from modbot.train.replay import ViewNormalization
 
 # PPO's faithful preset (600-step rollouts, minibatches of 256) leaves a short last minibatch;
 # SB3 warns about it, and that is how the original code ran.
@@ -48,6 +51,20 @@ class Slot:
     critic_extra: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
+def apply_all_agents(partition: PartitionSpec, settings: AllAgentsSpec) -> PartitionSpec:
+    """The partition with the experiment's `all_agents` preset and hyper-parameters applied to
+    every agent (idempotent: a run folder's recorded partition already has them)."""
+    if settings.preset is None and not settings.hyperparameters:
+        return partition
+    agents = {}
+    for name, agent in partition.agents.items():
+        update = {"hyperparameters": {**agent.hyperparameters, **settings.hyperparameters}}
+        if settings.preset is not None:
+            update["preset"] = settings.preset
+        agents[name] = agent.model_copy(update=update)
+    return partition.model_copy(update={"agents": agents})
+
+
 def load_env_for(spec: ExperimentSpec, preset: str | None = None) -> EnvSpec:
     path = resolve_scenario(preset or spec.env, "tasks")
     data = read_yaml(path)
@@ -61,6 +78,7 @@ class LearningSystem:
                  partition_source: str):
         self.spec = spec
         self.env = env
+        partition_spec = apply_all_agents(partition_spec, spec.all_agents)
         self.partition_spec = partition_spec
         action_names = tuple(s.name for s in env.action_slices)
         self.partition: Partition = build_partition(partition_spec, action_names,
@@ -71,6 +89,16 @@ class LearningSystem:
         self.normalizer = ObservationNormalizer(env.observation_space.shape[0], norm.std_floor,
                                                 norm.clip, norm.enabled)
         self.slots = self._build_slots(partition_source)
+        for slot in self.slots:
+            if slot.learner.stores_raw_observations:  # SAC: normalized when sampled
+                slot.learner.normalize_batches(ViewNormalization(lambda: self.normalizer,
+                                                                 slot.view.indices))
+        if spec.demonstrations is not None and (partition_spec.meta is not None or any(
+                not s.learner.stores_raw_observations for s in self.slots)):
+            raise UserError(f"experiment '{spec.name}': demonstrations are mixed into SAC "
+                            f"replay batches; {partition_source} has a PPO learner or a "
+                            "meta-agent, which learn on-policy. Remove `demonstrations:` or "
+                            "use SAC agents only.")
         self.meta: PpoLearner | None = None
         if partition_spec.meta is not None:
             meta = partition_spec.meta
@@ -136,6 +164,30 @@ class LearningSystem:
         """Each slot's actor input (its observation view)."""
         norm = self.normalizer(raw_obs)  # float32 already
         return [slot.view(norm, self.previous_action) for slot in self.slots]
+
+    def stored_views(self, raw_obs: np.ndarray, normalized: list[np.ndarray]) -> list[np.ndarray]:
+        """What each slot stores for this observation: the raw view for learners that normalize
+        their sampled batches (SAC), the normalized view it acted on otherwise (PPO)."""
+        raw = None
+        out = []
+        for slot, view in zip(self.slots, normalized):
+            if slot.learner.stores_raw_observations:
+                if raw is None:
+                    raw = raw_obs.astype(np.float32)
+                view = slot.view(raw, self.previous_action)
+            out.append(view)
+        return out
+
+    def load_demonstrations(self, demos: Demonstrations, share: float) -> None:
+        """Give each learner its own cut of the demonstrations (demonstrations.agent_buffer)."""
+        for slot in self.slots:
+            model = slot.learner.model
+            rewards = (demos.rewards if not slot.reward_weights else
+                       sum(v * slot.reward_weights.get(k, 1.0) for k, v in demos.terms.items()))
+            buffer = agent_buffer(demos, slot.view.buffer_indices, slot.action_indices,
+                                  slot.critic_extra, rewards, model.observation_space,
+                                  model.action_space)
+            slot.learner.set_demonstrations(buffer, share)
 
     def deterministic_parts(self, views: list[np.ndarray]) -> list[np.ndarray]:
         return [s.learner.deterministic_action(self.with_actions(s, v, None))

@@ -17,6 +17,7 @@ import shutil
 import signal
 import sys
 import threading
+import time
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.envs import make_env
 from modbot.spec.experiment import ExperimentSpec
+from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.system import LearningSystem, build_system, load_env_for
@@ -88,6 +90,9 @@ class Trainer:
         self.episode = 0
         self.metrics_path = self.run_dir / "metrics.csv"
         self.first_success_step: int | None = None
+        self._wall_before = 0.0  # wall time of the parts of the run before a --resume [s]
+        self.stopped_early = False  # train.stop_when held
+        self._recent_success: list[float] = []
         self._prepare_folder(resume)
         self._tb = None
 
@@ -130,7 +135,8 @@ class Trainer:
             learner.save(tmp, with_buffer)
         self.system.normalizer.save(tmp / "normalizer.npz")
         state = {"step": self.step, "episode": self.episode,
-                 "first_success_step": self.first_success_step}
+                 "first_success_step": self.first_success_step, "wall_s": self.wall_s,
+                 "stopped_early": self.stopped_early}
         (tmp / "state.json").write_text(json.dumps(state))
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
@@ -153,6 +159,8 @@ class Trainer:
         self.system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz")
         self.step, self.episode = state["step"], state["episode"]
         self.first_success_step = state.get("first_success_step")
+        self._wall_before = float(state.get("wall_s", 0.0))
+        self.stopped_early = bool(state.get("stopped_early", False))
         self._truncate_metrics(self.step)
 
     def _truncate_metrics(self, step: int) -> None:
@@ -164,6 +172,7 @@ class Trainer:
         keep = [r for r in rows if int(r["step"]) <= step]
         if rows:
             self._write_rows(list(rows[0].keys()), keep)
+        self._recent_success = [float(r["success_rate"]) for r in keep]
 
     def _write_rows(self, fields: list[str], rows: list[dict[str, Any]]) -> None:
         tmp = self.metrics_path.with_name("metrics.csv.tmp")
@@ -173,10 +182,35 @@ class Trainer:
             writer.writerows(rows)
         os.replace(tmp, self.metrics_path)
 
+    # ------------------------------------------------------------------------- demonstrations
+    def load_demonstrations(self, update_normalizer: bool) -> None:
+        """Record the scripted expert's episodes (deterministic: a resumed run records the same
+        ones) and give each learner its cut; a fresh run also feeds their observations to the
+        normalizer, so that the first batches are normalized with statistics that include them."""
+        demo_spec = self.spec.demonstrations
+        demos = collect_demonstrations(self.system.env, demo_spec, self.spec.seed)
+        if update_normalizer:
+            for obs in demos.observations:
+                self.system.normalizer.update(obs)
+            write_atomic(self.run_dir / "demonstrations.json",
+                         json.dumps({**demos.summary(), **demo_spec.model_dump()}, indent=2))
+        self.system.load_demonstrations(demos, demo_spec.batch_share)
+        if self.progress:
+            print(f"{self.spec.name}: {demos.episodes} demonstration episodes of the scripted "
+                  f"expert ({demos.successes} successful, mean return {demos.mean_return:.1f}), "
+                  f"{demo_spec.batch_share:.0%} of every batch", file=sys.stderr, flush=True)
+
     # ------------------------------------------------------------------------- evaluation
+    @property
+    def wall_s(self) -> float:
+        """Wall time of the training loop so far [s], over every resumed part of the run."""
+        started = getattr(self, "_started", None)
+        return self._wall_before if started is None else time.monotonic() - started
+
     def evaluate(self) -> dict[str, Any]:
         ev = self.spec.evaluation
         result = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
+        self._recent_success.append(result["success_rate"])
         if result["success_rate"] > 0 and self.first_success_step is None:
             self.first_success_step = self.step
         row: dict[str, Any] = {
@@ -188,6 +222,7 @@ class Trainer:
             "train_return": np.mean(self._train_returns[-10:]) if self._train_returns else "",
             # The paper's Table 1 statistic: the best single training episode so far.
             "max_train_episode_return": max(self._train_returns) if self._train_returns else "",
+            "wall_s": round(self.wall_s, 1),
         }
         for k, v in sorted(result["reward_terms"].items()):
             row[f"term_{k}"] = v
@@ -201,6 +236,12 @@ class Trainer:
                 tb.add_scalar(k if "/" in k else f"eval/{k}", float(v), self.step)
         tb.flush()
         return result
+
+    def _stop_reached(self) -> bool:
+        rule = self.spec.train.stop_when
+        if rule is None or len(self._recent_success) < rule.consecutive:
+            return False
+        return min(self._recent_success[-rule.consecutive:]) >= rule.success_rate
 
     def trace_episode(self) -> Path:
         """One deterministic evaluation episode as a Rerun trace (traces/episode_<N>.rrd)."""
@@ -245,7 +286,10 @@ class Trainer:
                disable=not (self.progress and sys.stderr.isatty()),
                    desc=spec.name, dynamic_ncols=True, file=sys.stderr)
         last_eval: dict[str, Any] | None = None
+        self._started = time.monotonic() - self._wall_before
         try:
+            if spec.demonstrations is not None and not frozen:
+                self.load_demonstrations(update_normalizer=self.step == 0)
             if self.step == 0:
                 last_eval = self.evaluate()
             if frozen:
@@ -254,7 +298,7 @@ class Trainer:
             system.reset_episode()
             episode_return, episode_step = 0.0, 0
             meta_obs = meta_reward = None
-            while self.step < total_steps:
+            while self.step < total_steps and not self.stopped_early:
                 if interrupted["flag"]:
                     raise KeyboardInterrupt
                 system.normalizer.update(obs)
@@ -271,6 +315,7 @@ class Trainer:
                           else lambda x, _s=s: _s.learner.act(x, self.step))(
                     system.with_actions(s, v, None)) for s, v in zip(system.slots, views)]
                 action = system.joint_action(parts)
+                stored = system.stored_views(obs, views)
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 system.previous_action = action
                 self.step += 1
@@ -278,12 +323,13 @@ class Trainer:
                 episode_return += reward
                 done = terminated or truncated
                 next_views = system.observe(next_obs)
+                next_stored = system.stored_views(next_obs, next_views)
                 # A joint-action critic bootstraps on the others' current deterministic actions
                 # at the next state (MADDPG's target, with the policies of collection time).
                 next_action = (system.joint_action(system.deterministic_parts(next_views))
                                if system.has_joint_critic else None)
                 terms = info.get("reward_terms", {})
-                for slot, v, nv in zip(system.slots, views, next_views):
+                for slot, v, nv in zip(system.slots, stored, next_stored):
                     if slot.learner.name in frozen:
                         continue
                     executed = action[slot.action_indices]
@@ -321,7 +367,9 @@ class Trainer:
                         print(f"{spec.name}: step {self.step:,}/{total_steps:,}: success "
                               f"{last_eval['success_rate']:.0%}, return "
                               f"{last_eval['mean_return']:.1f}", file=sys.stderr, flush=True)
-                if self.step % spec.train.checkpoint_every == 0 or self.step == total_steps:
+                    self.stopped_early = self._stop_reached()
+                if (self.step % spec.train.checkpoint_every == 0 or self.step == total_steps
+                        or self.stopped_early):
                     self.save_checkpoint()
         except KeyboardInterrupt:
             self.save_checkpoint()
@@ -332,7 +380,13 @@ class Trainer:
                 signal.signal(s, handler)
             if self._tb is not None:
                 self._tb.close()
+        if self.stopped_early and self.progress:
+            rule = spec.train.stop_when
+            print(f"{spec.name}: stopped at step {self.step:,}: success ≥ "
+                  f"{rule.success_rate:.0%} at {rule.consecutive} evaluations in a row "
+                  "(train.stop_when)", file=sys.stderr, flush=True)
         return {"run_dir": str(self.run_dir), "steps": self.step, "episodes": self.episode,
+                "stopped_early": self.stopped_early,
                 "final_evaluation": {k: last_eval[k] for k in
                                      ("success_rate", "success_ci95", "mean_return")}
                 if last_eval else None}

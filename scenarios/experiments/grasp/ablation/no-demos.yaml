@@ -1,0 +1,14 @@
+# Ablation of grasp/two-sac (docs/results.md): without demonstrations.
+name: grasp-two-sac-no-demos
+description: grasp/two-sac without demonstrations.
+env: learn
+partition: two-sac
+all_agents:
+  preset: learn
+train:
+  steps: 100000
+  checkpoint_every: 10000
+evaluation:
+  every: 5000
+  episodes: 50
+seed: 0

@@ -1,0 +1,23 @@
+# modbot's learnable grasp-and-lift (issue: learned grasp-and-lift; docs/training.md): the paper's
+# reward and 10 cm success at 25 Hz control (task preset 'learn'), SAC with one gradient step per
+# env step and LayerNorm critics (SAC preset 'learn'), and 40 scripted-expert episodes making up
+# half of every batch. Identical settings for grasp/two-sac, grasp/centralized-sac, grasp/three-sac.
+name: grasp-two-sac
+description: Two independent SAC agents (the paper's A = joints 1-4 | B = joints 5-7 + gripper), learnable grasp-and-lift.
+env: learn
+partition: two-sac
+all_agents:
+  preset: learn
+demonstrations:
+  episodes: 40
+  action_noise: 0.1
+  batch_share: 0.5
+train:
+  steps: 150000
+  checkpoint_every: 10000
+  # Stop once 5 evaluations in a row (25 K steps) reach 80 %: the goal, shown to hold.
+  stop_when: {success_rate: 0.8, consecutive: 5}
+evaluation:
+  every: 5000
+  episodes: 50
+seed: 0

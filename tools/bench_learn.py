@@ -1,0 +1,193 @@
+"""Learning benchmark: train N seeds of a list of experiments (one process per core, `nice`d),
+then print per seed: steps to first success, steps to 80 % success (the first of two consecutive
+evaluations at ≥ 80 %), whether it held ≥ 80 % at every later evaluation, the final success
+rate with its 95 % Wilson interval, and wall time; and the median over seeds.
+
+    tools/venv.sh python tools/bench_learn.py grasp/two-sac grasp/centralized-sac --seeds 0 1 2
+    tools/venv.sh python tools/bench_learn.py grasp/two-sac --seeds 0 --steps 50000 --workers 1
+    tools/venv.sh python tools/bench_learn.py --report runs/bench_learn/grasp-two-sac/seed*
+
+Runs go to `--out/<experiment name>/seed<S>` (log in train.log); a finished run is reported,
+not retrained; an interrupted one resumes from its checkpoint. The experiments' own evaluation
+schedule is used (the grasp/ experiments: every 5 K steps, 50 seeded episodes). The table is
+also written as summary.md and summary.json, and the curves as curves.png, in `--out`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from modbot.errors import UserError
+from modbot.spec.experiment import load_experiment_spec
+from modbot.train.plots import plot_runs
+from modbot.train.runs import latest_checkpoint, read_metrics, read_run_config
+
+GOAL = 0.8
+
+
+def train_one(experiment: str, seed: int, steps: int | None, run_dir: Path) -> tuple[Path, int]:
+    """`modbot train` in a child process (one torch thread, lower priority); returns its code."""
+    cmd = [sys.executable, "-m", "modbot.cli.main", "train", experiment, "--seed", str(seed),
+           "--out", str(run_dir)]
+    if steps is not None:
+        cmd += ["--steps", str(steps)]
+    if (run_dir / "checkpoints" / "latest").is_file():
+        cmd.append("--resume")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    with (run_dir / "train.log").open("a") as log:
+        log.write(f"$ {' '.join(cmd)}\n")
+        log.flush()
+        code = subprocess.call(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT,
+                               env=env)
+    return run_dir, code
+
+
+def finished(run_dir: Path, steps: int) -> bool:
+    """All `steps` trained, or stopped early by the experiment's `train.stop_when`."""
+    try:
+        rows = read_metrics(run_dir)
+        state = json.loads((latest_checkpoint(run_dir) / "state.json").read_text())
+    except (UserError, OSError, ValueError):
+        return False
+    return bool(rows) and (int(rows[-1]["step"]) >= steps or bool(state.get("stopped_early")))
+
+
+def summarize(run_dir: Path) -> dict:
+    """The benchmark's figures for one run folder, from its metrics.csv."""
+    rows = read_metrics(run_dir)
+    config = read_run_config(run_dir)
+    steps = [int(r["step"]) for r in rows]
+    success = [float(r["success_rate"]) for r in rows]
+    wall = [float(r["wall_s"]) if r.get("wall_s") else None for r in rows]
+    first = next((s for s, p in zip(steps, success) if p > 0), None)
+    at_goal = next((i for i in range(len(rows) - 1)
+                    if success[i] >= GOAL and success[i + 1] >= GOAL), None)
+    last = rows[-1]
+    return {
+        "run": str(run_dir), "experiment": config["experiment"]["name"],
+        "seed": config["experiment"]["seed"], "steps": steps[-1],
+        "eval_episodes": config["experiment"]["evaluation"]["episodes"],
+        "first_success_step": first,
+        "steps_to_80": steps[at_goal] if at_goal is not None else None,
+        "wall_s_to_80": wall[at_goal] if at_goal is not None else None,
+        # Held: every evaluation from the first ≥ 80 % pair on is ≥ 80 %.
+        "held_80": (min(success[at_goal:]) >= GOAL) if at_goal is not None else None,
+        "min_after_80": min(success[at_goal:]) if at_goal is not None else None,
+        "final_success": success[-1],
+        "final_ci95": [float(last["success_ci_low"]), float(last["success_ci_high"])],
+        "best_success": max(success),
+        "stopped_early": bool(json.loads((latest_checkpoint(run_dir) / "state.json")
+                                         .read_text()).get("stopped_early")),
+        "wall_s": wall[-1],
+    }
+
+
+def _k(steps):
+    return "–" if steps is None else f"{steps / 1000:.1f} K"
+
+
+def _min(seconds):
+    return "–" if seconds is None else f"{seconds / 60:.1f} min"
+
+
+def _median(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
+
+
+def table(results: list[dict]) -> str:
+    lines = ["| experiment | seed | steps | first success | 80 % (2 evals) | held ≥ 80 % after "
+             "| final success (95 % CI) | best | wall to 80 % | wall total |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    by_exp: dict[str, list[dict]] = {}
+    for r in results:
+        by_exp.setdefault(r["experiment"], []).append(r)
+    for name, runs in by_exp.items():
+        for r in sorted(runs, key=lambda r: r["seed"]):
+            held = "–" if r["held_80"] is None else (
+                "yes" if r["held_80"] else f"no (min {r['min_after_80']:.0%})")
+            lo, hi = r["final_ci95"]
+            lines.append(f"| {name} | {r['seed']} | {_k(r['steps'])} | {_k(r['first_success_step'])} "
+                         f"| {_k(r['steps_to_80'])} | {held} | {r['final_success']:.0%} "
+                         f"({lo:.0%}–{hi:.0%}) | {r['best_success']:.0%} "
+                         f"| {_min(r['wall_s_to_80'])} | {_min(r['wall_s'])} |")
+        reached = sum(r["steps_to_80"] is not None for r in runs)
+        # Median steps to 80 %: over the seeds that reached it (how many is stated).
+        lines.append(
+            f"| **{name} median** | {reached}/{len(runs)} reached 80 % | "
+            f"{_k(_median([r['steps'] for r in runs]))} "
+            f"| {_k(_median([r['first_success_step'] for r in runs]))} "
+            f"| {_k(_median([r['steps_to_80'] for r in runs]))} "
+            f"| {sum(bool(r['held_80']) for r in runs)}/{len(runs)} held "
+            f"| {_median([r['final_success'] for r in runs]):.0%} | "
+            f"{_median([r['best_success'] for r in runs]):.0%} "
+            f"| {_min(_median([r['wall_s_to_80'] for r in runs]))} "
+            f"| {_min(_median([r['wall_s'] for r in runs]))} |")
+    return "\n".join(lines)
+
+
+def report(run_dirs: list[Path], out: Path | None) -> list[dict]:
+    results = [summarize(r) for r in run_dirs]
+    text = table(results)
+    print(text)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        command = "tools/venv.sh python " + " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]])
+        (out / "summary.md").write_text(f"{text}\n\nMade by: `{command}`\n")
+        (out / "summary.json").write_text(json.dumps(results, indent=2))
+        plot_runs(run_dirs, out / "curves.png", title="learning curves (thin: each seed)")
+        print(f"\nwritten: {out / 'summary.md'}, {out / 'summary.json'}, {out / 'curves.png'}")
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("experiments", nargs="*", help="experiment names or YAML paths")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--steps", type=int, default=None, help="env steps (default: the experiment's)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="training processes at once (default: one per core)")
+    ap.add_argument("--out", type=Path, default=Path("runs/bench_learn"))
+    ap.add_argument("--report", type=Path, nargs="+", metavar="RUN_DIR",
+                    help="only report these run folders (no training)")
+    args = ap.parse_args(argv)
+    try:
+        if args.report:
+            report(args.report, None if args.out == Path("runs/bench_learn") else args.out)
+            return 0
+        if not args.experiments:
+            ap.error("give experiments to train, or --report RUN_DIR...")
+        jobs = []
+        for experiment in args.experiments:
+            spec, _ = load_experiment_spec(experiment)
+            steps = args.steps or spec.train.steps
+            for seed in args.seeds:
+                run_dir = args.out / spec.name / f"seed{seed}"
+                jobs.append((experiment, seed, steps, run_dir))
+        todo = [j for j in jobs if not finished(j[3], j[2])]
+        print(f"bench_learn: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), "
+              f"{args.workers} at once", file=sys.stderr, flush=True)
+        started = time.monotonic()
+        with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
+            for run_dir, code in pool.map(lambda j: train_one(j[0], j[1], j[2], j[3]), todo):
+                state = "done" if code == 0 else f"FAILED (exit {code}, see {run_dir}/train.log)"
+                print(f"bench_learn: {run_dir}: {state} after "
+                      f"{(time.monotonic() - started) / 60:.1f} min", file=sys.stderr, flush=True)
+        report([j[3] for j in jobs if finished(j[3], j[2])], args.out)
+    except UserError as exc:
+        print(f"bench_learn: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
