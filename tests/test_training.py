@@ -35,7 +35,10 @@ def _train(path, out, overrides=TINY, steps=None):
 @pytest.mark.parametrize("path", EXPERIMENTS, ids=lambda p: str(p.relative_to(SCENARIOS_DIR)))
 def test_every_experiment_trains_and_round_trips(path, tmp_path):
     th.manual_seed(0)
-    trainer, result = _train(path, tmp_path / "run")
+    overrides = TINY
+    if "demonstrations:" in path.read_text():  # a test-sized set of them
+        overrides = {**TINY, "demonstrations": {"episodes": 2}}
+    trainer, result = _train(path, tmp_path / "run", overrides)
     assert result["steps"] == 600
     run = tmp_path / "run"
     for name in ("config.yaml", "versions.json", "metrics.csv", "seed.txt"):

@@ -4,7 +4,7 @@ schedule + seed (`scenarios/experiments/**/*.yaml`)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import Field
 
@@ -29,6 +29,10 @@ class TrainSpec(StrictModel):
     # (run_dir/traces/episode_<N>.rrd); None: no traces.
     trace_every_episodes: int | None = Field(None, ge=1)
     stop_when: StopSpec | None = None  # None: train all `steps`
+    # How independent SAC agents take their gradient steps: `separate` (each its own SB3
+    # `train()`, the reference) or `stacked` (all agents in one batched update, the same
+    # computation: modbot/train/stacked_sac.py, tests/test_stacked_sac.py).
+    sac_updates: Literal["separate", "stacked"] = "separate"
 
 
 class EvalSpec(StrictModel):

@@ -164,11 +164,20 @@ class SacLearner(Learner):
             obs[None], next_obs[None], action[None].astype(np.float32), np.array([reward]),
             np.array([done]), [{"TimeLimit.truncated": truncated and not terminated}])
 
-    def after_step(self, step: int, next_obs: np.ndarray, done: bool) -> bool:
-        """Train on SAC's schedule; True when gradient steps were taken."""
+    def ready(self, step: int) -> bool:
+        """True when SAC's schedule takes gradient steps after env step `step`."""
         if step % self.train_freq or step <= self.learning_starts:
             return False
-        if self.model.replay_buffer.size() < self.model.batch_size:
+        return self.model.replay_buffer.size() >= self.model.batch_size
+
+    def set_losses(self, losses: dict[str, float]) -> None:
+        """Losses of an update made outside SB3's `train()` (the stacked update)."""
+        self._fast = None  # the weights changed
+        self.losses = losses
+
+    def after_step(self, step: int, next_obs: np.ndarray, done: bool) -> bool:
+        """Train on SAC's schedule; True when gradient steps were taken."""
+        if not self.ready(step):
             return False
         self.model.train(gradient_steps=self.gradient_steps, batch_size=self.model.batch_size)
         self._collect_losses()

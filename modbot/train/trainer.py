@@ -33,9 +33,11 @@ from modbot.spec.experiment import ExperimentSpec
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
+from modbot.train.stacked_sac import NotStackable, StackedSAC
 from modbot.train.system import LearningSystem, build_system, load_env_for
 
 CHECKPOINTS = "checkpoints"
+STACKED_STATE = "stacked_sac_optimizers.pt"
 PACKAGES = ("modbot", "mujoco", "pin", "torch", "stable-baselines3", "gymnasium", "numpy",
             "example-robot-data", "pydantic")
 
@@ -93,7 +95,10 @@ class Trainer:
         self._wall_before = 0.0  # wall time of the parts of the run before a --resume [s]
         self.stopped_early = False  # train.stop_when held
         self._recent_success: list[float] = []
+        self._resumed_from: Path | None = None
+        self._stacked: StackedSAC | None = None
         self._prepare_folder(resume)
+        self._stacked = self._make_stacked()  # after a resume's load: it copies the weights in
         self._tb = None
 
     # ------------------------------------------------------------------------- run folder
@@ -134,6 +139,8 @@ class Trainer:
         for learner in self.system.learners:
             learner.save(tmp, with_buffer)
         self.system.normalizer.save(tmp / "normalizer.npz")
+        if self._stacked is not None:  # the stacked update's Adam moments (SB3's are unused)
+            th.save(self._stacked.optimizer_state(), tmp / STACKED_STATE)
         state = {"step": self.step, "episode": self.episode,
                  "first_success_step": self.first_success_step, "wall_s": self.wall_s,
                  "stopped_early": self.stopped_early}
@@ -157,6 +164,7 @@ class Trainer:
                                 "(was it made by another experiment?).")
             learner.load(folder, with_buffer)
         self.system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz")
+        self._resumed_from = folder
         self.step, self.episode = state["step"], state["episode"]
         self.first_success_step = state.get("first_success_step")
         self._wall_before = float(state.get("wall_s", 0.0))
@@ -181,6 +189,39 @@ class Trainer:
             writer.writeheader()
             writer.writerows(rows)
         os.replace(tmp, self.metrics_path)
+
+    # ------------------------------------------------------------------------- stacked updates
+    def _make_stacked(self) -> StackedSAC | None:
+        """One stacked update for every agent (train.sac_updates: stacked), after any load."""
+        if self.spec.train.sac_updates != "stacked" or self.frozen:
+            return None  # adaptation trains some agents only: separate updates
+        slots = self.system.slots
+        learners = [s.learner for s in slots]
+        why = None
+        if self.system.meta is not None or any(l.algorithm != "sac" for l in learners):
+            why = "every learner must be SAC (no PPO, no meta-agent)"
+        elif len({(l.train_freq, l.gradient_steps, l.learning_starts) for l in learners}) > 1:
+            why = "every agent needs the same train_freq, gradient_steps and learning_starts"
+        else:
+            try:
+                stacked = StackedSAC([l.model for l in learners])
+            except NotStackable as exc:
+                why = str(exc)
+        if why:
+            raise UserError(f"experiment '{self.spec.name}': train.sac_updates: stacked: {why}. "
+                            "Use sac_updates: separate.")
+        if self._resumed_from is not None and (self._resumed_from / STACKED_STATE).is_file():
+            stacked.load_optimizer_state(th.load(self._resumed_from / STACKED_STATE,
+                                                 weights_only=True))
+        return stacked
+
+    def _stacked_update(self) -> None:
+        lead = self.system.slots[0].learner
+        if not lead.ready(self.step):
+            return
+        losses = self._stacked.train(lead.gradient_steps)
+        for i, slot in enumerate(self.system.slots):
+            slot.learner.set_losses({k: float(v[i]) for k, v in losses.items()})
 
     # ------------------------------------------------------------------------- demonstrations
     def load_demonstrations(self, update_normalizer: bool) -> None:
@@ -337,7 +378,10 @@ class Trainer:
                     nx = system.with_actions(slot, nv, next_action)
                     slot.learner.store(x, executed, system.agent_reward(slot, reward, terms),
                                        nx, terminated, truncated)
-                    slot.learner.after_step(self.step, nx, done)
+                    if self._stacked is None:
+                        slot.learner.after_step(self.step, nx, done)
+                if self._stacked is not None:
+                    self._stacked_update()
                 if system.meta is not None and "meta" not in frozen:
                     meta_reward += reward
                     if done or episode_step % system.meta_period == 0:

@@ -15,6 +15,7 @@ demonstrations:
 train:
   steps: 150000
   checkpoint_every: 10000
+  sac_updates: stacked  # all agents' gradient steps as one batched update (same computation)
   # Stop once 5 evaluations in a row (25 K steps) reach 80 %: the goal, shown to hold.
   stop_when: {success_rate: 0.8, consecutive: 5}
 evaluation:

@@ -6,8 +6,9 @@ partition: two-sac
 all_agents:
   preset: learn
 train:
-  steps: 100000
+  steps: 50000
   checkpoint_every: 10000
+  sac_updates: stacked  # all agents' gradient steps as one batched update (same computation)
 evaluation:
   every: 5000
   episodes: 50

@@ -8,8 +8,9 @@ all_agents:
   hyperparameters: {critic_layer_norm: false}
 demonstrations: {episodes: 40, action_noise: 0.1, batch_share: 0.5}
 train:
-  steps: 100000
+  steps: 50000
   checkpoint_every: 10000
+  sac_updates: stacked  # all agents' gradient steps as one batched update (same computation)
 evaluation:
   every: 5000
   episodes: 50

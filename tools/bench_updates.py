@@ -1,0 +1,64 @@
+"""Gradient-step benchmark: N agents' SAC updates as N separate SB3 `train()` calls against one
+stacked update (modbot/train/stacked_sac.py), side by side in one process, same batch size and
+networks (2×64, batch 256, one torch thread).
+
+    tools/venv.sh python tools/bench_updates.py [--agents 1 2 3] [--steps 300] [--rounds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch as th
+
+from modbot.train.learners import SacLearner
+from modbot.train.stacked_sac import StackedSAC
+
+SHAPES = {1: [(46, 8)], 2: [(46, 4), (46, 4)], 3: [(27, 2), (27, 2), (35, 4)]}
+
+
+def learners(n: int, layer_norm: bool) -> list[SacLearner]:
+    hp = {"buffer_size": 5000, "batch_size": 256, "critic_layer_norm": layer_norm}
+    out = [SacLearner(f"a{i}", o, a, hp, i) for i, (o, a) in enumerate(SHAPES[n])]
+    rng = np.random.default_rng(0)
+    for l in out:
+        buf = l.model.replay_buffer
+        buf.observations[:] = rng.normal(size=buf.observations.shape)
+        buf.next_observations[:] = rng.normal(size=buf.next_observations.shape)
+        buf.actions[:] = rng.uniform(-1, 1, buf.actions.shape)
+        buf.rewards[:] = rng.normal(size=buf.rewards.shape)
+        buf.full = True
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], choices=[1, 2, 3])
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--layer-norm", action="store_true", help="LayerNorm critics (preset learn)")
+    args = ap.parse_args()
+    th.set_num_threads(1)
+    print(f"{'agents':>6} {'SB3 ms/step':>12} {'stacked ms/step':>16} {'ratio':>7}  (per gradient "
+          f"step of all agents; {args.steps} steps, best of {args.rounds} rounds)")
+    for n in args.agents:
+        sep, stk = learners(n, args.layer_norm), learners(n, args.layer_norm)
+        stacked = StackedSAC([l.model for l in stk])
+        best_sep = best_stk = float("inf")
+        for _ in range(args.rounds):  # alternate, so that load changes hit both
+            t0 = time.perf_counter()
+            for _ in range(args.steps):
+                for l in sep:
+                    l.model.train(gradient_steps=1, batch_size=256)
+            best_sep = min(best_sep, (time.perf_counter() - t0) / args.steps)
+            t0 = time.perf_counter()
+            for _ in range(args.steps):
+                stacked.train(1)
+            best_stk = min(best_stk, (time.perf_counter() - t0) / args.steps)
+        print(f"{n:>6} {best_sep * 1e3:>12.2f} {best_stk * 1e3:>16.2f} {best_stk / best_sep:>7.2f}")
+
+
+if __name__ == "__main__":
+    main()
