@@ -75,7 +75,9 @@ def cache_dir() -> Path:
 def cached_path(source: Path, stem: str, command: list[str], *key_parts: str) -> Path:
     """Where the build of `source` with `command` (and anything else in `key_parts`) lives."""
     version = subprocess.run([command[0], "--version"], capture_output=True, text=True).stdout
-    key = hashlib.sha256("\0".join([source.read_text(), version, *command, *key_parts])
+    # Keyed by the source's text, not its path: checkouts of the same code share one build.
+    portable = [source.name if part == str(source) else part for part in command]
+    key = hashlib.sha256("\0".join([source.read_text(), version, *portable, *key_parts])
                          .encode()).hexdigest()[:16]
     return cache_dir() / f"{stem}_{key}.so"
 
@@ -93,13 +95,9 @@ def build_cached(source: Path, path: Path, command: list[str], message: str | No
         result = subprocess.run([*command, "-o", tmp], capture_output=True, text=True)
         if result.returncode != 0:
             raise NativeUnavailable(f"compiling {source.name} failed:\n" + result.stderr[-2000:])
+        # Builds of other sources stay: another checkout sharing this environment may load
+        # them (they are small, and a fresh venv starts empty).
         os.replace(tmp, path)
-        if path.parent == Path(sys.prefix) / "share" / "modbot" / "native":
-            # This environment's own cache: builds of older sources are never loaded again.
-            stem = path.name.rsplit("_", 1)[0]
-            for stale in path.parent.glob(f"{stem}_*.so"):
-                if stale != path:
-                    stale.unlink(missing_ok=True)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

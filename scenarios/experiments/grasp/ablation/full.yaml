@@ -1,6 +1,6 @@
 # Ablation of grasp/two-sac (docs/results.md): with every switch (the reference of the ablation).
 name: grasp-two-sac-full
-description: grasp/two-sac with every switch (the reference of the ablation).
+description: "grasp/two-sac with every switch (the reference of the ablation)."
 env: learn
 partition: two-sac
 all_agents:

@@ -1,6 +1,6 @@
 # Ablation of grasp/two-sac (docs/results.md): without demonstrations.
 name: grasp-two-sac-no-demos
-description: grasp/two-sac without demonstrations.
+description: "grasp/two-sac without demonstrations."
 env: learn
 partition: two-sac
 all_agents:

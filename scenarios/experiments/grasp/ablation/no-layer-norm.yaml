@@ -1,6 +1,6 @@
 # Ablation of grasp/two-sac (docs/results.md): without LayerNorm in the critics.
 name: grasp-two-sac-no-layer-norm
-description: grasp/two-sac without LayerNorm in the critics.
+description: "grasp/two-sac without LayerNorm in the critics."
 env: learn
 partition: two-sac
 all_agents:

@@ -1,6 +1,6 @@
 # Ablation of grasp/two-sac (docs/results.md): at the original code's 250 Hz (task preset 'default': 2 substeps, 600-step episodes of 2.4 s).
 name: grasp-two-sac-paper-timing
-description: grasp/two-sac at the original code's 250 Hz (task preset 'default': 2 substeps, 600-step episodes of 2.4 s).
+description: "grasp/two-sac at the original code's 250 Hz (task preset 'default': 2 substeps, 600-step episodes of 2.4 s)."
 env: default
 partition: two-sac
 all_agents:

@@ -1,6 +1,6 @@
 # Ablation of grasp/two-sac (docs/results.md): with the paper's update ratio: 8 gradient steps after each 100-step episode (1/12.5, the code ran 50 per 600).
 name: grasp-two-sac-paper-updates
-description: grasp/two-sac with the paper's update ratio: 8 gradient steps after each 100-step episode (1/12.5, the code ran 50 per 600).
+description: "grasp/two-sac with the paper's update ratio: 8 gradient steps after each 100-step episode (1/12.5, the code ran 50 per 600)."
 env: learn
 partition: two-sac
 all_agents:
