@@ -67,13 +67,17 @@ def test_same_seed_same_metrics(tmp_path):
     path = SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"
     overrides = {"train": {"steps": 1200, "checkpoint_every": 1200},
                  "evaluation": {"every": 600, "episodes": 1}}
+    def results(run):  # every column but the wall time
+        with (run / "metrics.csv").open() as f:
+            return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
     rows = []
     for i in range(2):
         _train(path, tmp_path / f"run{i}", overrides)
-        rows.append((tmp_path / f"run{i}" / "metrics.csv").read_text())
+        rows.append(results(tmp_path / f"run{i}"))
     assert rows[0] == rows[1]
     _train(path, tmp_path / "other", {**overrides, "seed": 1})
-    assert (tmp_path / "other" / "metrics.csv").read_text() != rows[0]
+    assert results(tmp_path / "other") != rows[0]
 
 
 def test_resume_continues_the_step_counter_and_the_curve(tmp_path):

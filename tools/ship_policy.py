@@ -37,7 +37,8 @@ def main() -> None:
     ckpt = latest_checkpoint(args.run_dir)
     (tmp / "checkpoints" / ckpt.name).mkdir(parents=True)
     for f in ckpt.iterdir():
-        if not f.name.endswith(".replay.npz"):
+        # Replay buffers and the stacked update's Adam moments serve only a resumed training.
+        if not f.name.endswith(".replay.npz") and f.name != "stacked_sac_optimizers.pt":
             shutil.copy2(f, tmp / "checkpoints" / ckpt.name / f.name)
     (tmp / "checkpoints" / "latest").write_text(ckpt.name + "\n")
     plot_runs([tmp], tmp / "curve.png", title=f"{args.name}: training curve")
