@@ -192,3 +192,37 @@ def test_stop_when_ends_training_after_consecutive_successes(tmp_path):
     # A resumed run that already stopped does not train on.
     resumed = Trainer(spec, tmp_path / "run", resume=True, progress=False).train(5000)
     assert resumed["steps"] == 200
+
+
+def test_demonstrations_make_two_sac_grasp_within_a_test_budget(tmp_path):
+    """A real learning signal that can fail: two SAC agents on the learn preset, 8 K steps, the
+    same seed with and without demonstrations (two `modbot train` processes side by side). With
+    them the deterministic policy already closes on the cube in evaluation (both fingertip pads
+    on it: the grasp reward term); without them it never reaches the lift phase."""
+    import subprocess
+    import sys
+
+    runs = {}
+    for name, demos in (("with", "demonstrations: {episodes: 40, action_noise: 0.1, "
+                                  "batch_share: 0.5}\n"), ("without", "")):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(f"name: {name}\nenv: learn\npartition: two-sac\n"
+                        "all_agents: {preset: learn}\n"
+                        "train: {steps: 8000, checkpoint_every: 8000, sac_updates: stacked}\n"
+                        f"evaluation: {{every: 8000, episodes: 10}}\n{demos}")
+        runs[name] = subprocess.Popen(
+            [sys.executable, "-m", "modbot.cli.main", "train", str(path), "--out",
+             str(tmp_path / name), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True)
+    final = {}
+    for name, proc in runs.items():
+        out, err = proc.communicate(timeout=900)
+        assert proc.returncode == 0, err
+        with (tmp_path / name / "metrics.csv").open() as f:
+            final[name] = list(csv.DictReader(f))[-1]
+    assert int(final["with"]["step"]) == 8000
+    with_grasp = float(final["with"]["term_grasp"])
+    without_grasp = float(final["without"]["term_grasp"])
+    assert with_grasp > 0.5 and with_grasp > without_grasp, (with_grasp, without_grasp)
+    lift = lambda row: sum(float(row[f"term_{t}"]) for t in ("lift_dist", "lift_vel"))  # noqa: E731
+    assert lift(final["with"]) > lift(final["without"])
