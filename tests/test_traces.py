@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -78,11 +79,18 @@ def test_demo_end_to_end(tmp_path):
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
     conditions = {(row["policy"].split(" (")[0], row["condition"]) for row in r["rows"]}
-    assert ("decentralized policy", "nominal") in conditions
-    assert len(r["rows"]) == 6
-    for key in ("trace", "expert_trace", "plot"):
-        assert (tmp_path / r[key].split("/")[-1]).stat().st_size > 0
-    assert (tmp_path / "demo.png").read_bytes()[:4] == b"\x89PNG"
+    policies = ("decentralized", "centralized", "scripted expert")
+    faults = ("nominal", "weak-joint3", "locked-wrist-early", "swapped-wrist")
+    assert conditions == {(p, c) for p in policies for c in faults}
+    assert {row["preset"] for row in r["rows"]} == {"learn"}  # all on the same task
+    for trace in r["traces"].values():
+        assert Path(trace).stat().st_size > 0
+    assert set(r["traces"]) == {"decentralized", "centralized", "expert"}
+    assert Path(r["plot"]).read_bytes()[:4] == b"\x89PNG"
+    # The shipped learned policies do lift the cube nominally (the seeded episodes are fixed).
+    nominal = {row["policy"].split(" (")[0]: row["success_rate"] for row in r["rows"]
+               if row["condition"] == "nominal"}
+    assert nominal["decentralized"] > 0 and nominal["scripted expert"] == 1.0
 
 
 def test_traces_from_training_and_from_sweep_cells(tmp_path):
