@@ -96,9 +96,10 @@ class Trainer:
         self.stopped_early = False  # train.stop_when held
         self._recent_success: list[float] = []
         self._resumed_from: Path | None = None
-        self._stacked: StackedSAC | None = None
+        self._started: float | None = None  # time.monotonic() when the loop (re)started
         self._prepare_folder(resume)
-        self._stacked = self._make_stacked()  # after a resume's load: it copies the weights in
+        # After a resume's load: the stacked update copies the loaded weights in.
+        self._stacked: StackedSAC | None = self._make_stacked()
         self._tb = None
 
     # ------------------------------------------------------------------------- run folder
@@ -245,8 +246,7 @@ class Trainer:
     @property
     def wall_s(self) -> float:
         """Wall time of the training loop so far [s], over every resumed part of the run."""
-        started = getattr(self, "_started", None)
-        return self._wall_before if started is None else time.monotonic() - started
+        return self._wall_before if self._started is None else time.monotonic() - self._started
 
     def evaluate(self) -> dict[str, Any]:
         ev = self.spec.evaluation
