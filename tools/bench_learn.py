@@ -6,6 +6,7 @@ rate with its 95 % Wilson interval, and wall time; and the median over seeds.
     tools/venv.sh python tools/bench_learn.py grasp/two-sac grasp/centralized-sac --seeds 0 1 2
     tools/venv.sh python tools/bench_learn.py grasp/two-sac --seeds 0 --steps 50000 --workers 1
     tools/venv.sh python tools/bench_learn.py --report runs/bench_learn/grasp-two-sac/seed*
+    tools/venv.sh python tools/bench_learn.py --report RUN_DIR... --at 50000 --out DIR
 
 Runs go to `--out/<experiment name>/seed<S>` (log in train.log); a finished run is reported,
 not retrained; an interrupted one resumes from its checkpoint. The experiments' own evaluation
@@ -61,9 +62,10 @@ def finished(run_dir: Path, steps: int) -> bool:
     return bool(rows) and (int(rows[-1]["step"]) >= steps or bool(state.get("stopped_early")))
 
 
-def summarize(run_dir: Path) -> dict:
-    """The benchmark's figures for one run folder, from its metrics.csv."""
-    rows = read_metrics(run_dir)
+def summarize(run_dir: Path, at: int | None = None) -> dict:
+    """The benchmark's figures for one run folder, from its metrics.csv (its evaluations up to
+    step `at` only, when given: a comparison at a fixed budget)."""
+    rows = [r for r in read_metrics(run_dir) if at is None or int(r["step"]) <= at]
     config = read_run_config(run_dir)
     steps = [int(r["step"]) for r in rows]
     success = [float(r["success_rate"]) for r in rows]
@@ -135,8 +137,8 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def report(run_dirs: list[Path], out: Path | None) -> list[dict]:
-    results = [summarize(r) for r in run_dirs]
+def report(run_dirs: list[Path], out: Path | None, at: int | None = None) -> list[dict]:
+    results = [summarize(r, at) for r in run_dirs]
     text = table(results)
     print(text)
     if out is not None:
@@ -159,10 +161,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("runs/bench_learn"))
     ap.add_argument("--report", type=Path, nargs="+", metavar="RUN_DIR",
                     help="only report these run folders (no training)")
+    ap.add_argument("--at", type=int, default=None, metavar="STEPS",
+                    help="report the evaluations up to this step only (a fixed budget)")
     args = ap.parse_args(argv)
     try:
         if args.report:
-            report(args.report, None if args.out == Path("runs/bench_learn") else args.out)
+            report(args.report, None if args.out == Path("runs/bench_learn") else args.out,
+                   args.at)
             return 0
         if not args.experiments:
             ap.error("give experiments to train, or --report RUN_DIR...")
