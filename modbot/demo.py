@@ -47,9 +47,9 @@ def _plot(rows: list[dict[str, Any]], out: Path) -> None:
                [100 * (v["success_ci95"][1] - v["success_rate"]) for v in vals]]
         ax.bar(x, rates, width, yerr=err, capsize=3, label=policy)
     ax.set_xticks(np.arange(len(conditions)) + 0.4 - width / 2, conditions)
-    ax.set(ylabel="success rate [%] (95 % CI)", ylim=(0, 105),
+    ax.set(ylabel="success rate [%] (95 % CI)", ylim=(0, 119),
            title="modbot demo: grasp and lift, nominal and under faults")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, ncol=len(policies), loc="upper center")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     tmp = out.with_name(out.stem + ".tmp.png")

@@ -158,9 +158,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_train_commands(sub, _emit)
     add_fault_commands(sub, _emit)
 
-    demo = sub.add_parser("demo", help="modbot's main job: a shipped decentralized policy, "
-                                       "nominal and under faults, with a trace and a plot")
-    demo.add_argument("--episodes", type=int, default=10, help="per condition")
+    demo = sub.add_parser("demo", help="modbot's main job: the shipped grasp-and-lift policies "
+                                       "(decentralized, centralized) and the scripted expert, "
+                                       "nominal and under faults, with traces and a plot")
+    demo.add_argument("--episodes", type=int, default=20, help="per condition")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="runs/demo", help="folder for the trace and the plot")
     demo.add_argument("--json", action="store_true", help="print one JSON object")
