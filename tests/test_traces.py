@@ -114,3 +114,24 @@ def test_traces_from_training_and_from_sweep_cells(tmp_path):
               trace_cells=("locked_joint @ panda_joint6",))
     trace = tmp_path / "sweep" / "traces" / "scripted__locked_joint___panda_joint6.rrd"
     assert (0, "fault locked_joint: onset at step 0") in read_text_log(trace)
+
+
+def test_trace_layout_gives_each_quantity_its_own_panel_per_agent(tmp_path):
+    """No panel mixes units: per agent, angles, velocity reference against velocity, commanded
+    against applied torque, actions and the fault window are separate time series views."""
+    from modbot.viz.rerun_trace import TraceRecorder
+
+    policy = run_policy(str(PACKAGE_EXAMPLES / "grasp-two-sac"))
+    recorder = TraceRecorder(policy.env, {"A": [0, 1, 2, 3], "B": [4, 5, 6, 7]},
+                             tmp_path / "t.rrd")
+    columns = recorder.blueprint().root_container.contents[1:]
+    assert len(columns) == 2
+    for agent, column in zip("AB", columns):
+        views = {view.name: list(view.contents) for view in column.contents}
+        assert views[f"{agent}: joint angles [rad]"] == [f"agents/{agent}/q"]
+        assert views[f"{agent}: velocity reference vs velocity [rad/s]"] == [
+            f"agents/{agent}/qd_ref", f"agents/{agent}/qd"]
+        assert views[f"{agent}: torque commanded vs applied [N·m]"] == [
+            f"agents/{agent}/tau_cmd", f"agents/{agent}/tau_applied"]
+        assert f"{agent}: fault active" in views
+    recorder.close()

@@ -84,16 +84,34 @@ class TraceRecorder:
                                           half_sizes=[m.geom_size[table]],
                                           colors=[[140, 107, 77]], fill_mode="solid"), static=True)
 
+    # Per agent, one panel per physical quantity, so that no panel mixes units: the angles
+    # [rad], the velocity reference against the velocity [rad/s], the commanded against the
+    # applied torque [N·m], the actions, and the fault window (1 while a fault is active) on
+    # the same time axis below them. Legends are off (they covered the lines); hovering a line
+    # names it.
+    _PANELS = (("joint angles [rad]", ("q",)),
+               ("velocity reference vs velocity [rad/s]", ("qd_ref", "qd")),
+               ("torque commanded vs applied [N·m]", ("tau_cmd", "tau_applied")),
+               ("actions [-1, 1]", ("action",)))
+
     def blueprint(self) -> rrb.Blueprint:
-        plots = [rrb.TimeSeriesView(origin=f"agents/{agent}", name=f"agent {agent}")
-                 for agent in self.groups]  # angles, velocities, torques, actions
+        hidden = rrb.PlotLegend(visible=False)
+        columns = []
+        for agent in self.groups:
+            panels = [rrb.TimeSeriesView(origin=f"agents/{agent}", name=f"{agent}: {title}",
+                                         contents=[f"agents/{agent}/{q}" for q in quantities],
+                                         plot_legend=hidden)
+                      for title, quantities in self._PANELS]
+            panels.append(rrb.TimeSeriesView(origin="faults/active", name=f"{agent}: fault active",
+                                             plot_legend=hidden))
+            columns.append(rrb.Vertical(*panels, row_shares=[3, 3, 3, 2, 1]))
         return rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(rrb.Spatial3DView(origin="world", name="scene"),
+                             rrb.TimeSeriesView(origin="task", name="reward and phase"),
                              rrb.TextLogView(origin="faults", name="fault log"),
-                             row_shares=[3, 1]),
-                rrb.Vertical(*plots, rrb.TimeSeriesView(origin="task", name="reward and phase")),
-                column_shares=[1, 1]),
+                             row_shares=[3, 2, 1]),
+                *columns, column_shares=[2] + [1] * len(columns)),
             collapse_panels=True)
 
     # ----------------------------------------------------------------------------- steps
