@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import SAC
@@ -172,3 +173,29 @@ def test_sweep_of_several_seeds_pools_them_per_experiment(two_seeds, tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "same experiment and seed" in r.stderr and str(copy) in r.stderr
+
+
+def test_paired_comparison_of_two_experiments():
+    """Hand-made cells with known answers: A always succeeds where B never does (difference 1,
+    an interval at 1), identical outcomes (difference 0, an interval around 0)."""
+    from modbot.faults.compare import compare
+
+    def cell(experiment, seed, key, outcomes):
+        return {"policy": f"{experiment}-seed{seed}", "experiment": experiment, "key": key,
+                "fault": "nominal" if key == "nominal" else "locked_joint",
+                "joints": [] if key == "nominal" else ["panda_joint1"],
+                "episode_success": outcomes}
+
+    rng = np.random.default_rng(0)
+    mixed = [list(rng.random(20) < 0.5) for _ in range(3)]
+    rows = []
+    for seed in range(3):
+        rows += [cell("A", seed, "nominal", mixed[seed]), cell("B", seed, "nominal", mixed[seed]),
+                 cell("A", seed, "locked", [True] * 20), cell("B", seed, "locked", [False] * 20)]
+    cells, overall = compare(rows, "A", "B", draws=2000)
+    by = {c.key: c for c in cells}
+    assert by["locked"].difference == 1.0 and by["locked"].ci95 == (1.0, 1.0)
+    assert by["locked"].excludes_zero
+    assert by["nominal"].difference == 0.0 and by["nominal"].ci95[0] <= 0 <= by["nominal"].ci95[1]
+    assert not by["nominal"].excludes_zero
+    assert overall.difference == 1.0  # the faulted cells only

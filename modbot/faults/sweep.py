@@ -136,7 +136,10 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
             "fault": job["cell"]["fault"], "joints": job["cell"]["joints"],
             "severity": job["cell"]["severity"], "episodes": job["episodes"],
             **{k: s[k] for k in ("success_rate", "success_ci95", "mean_return", "lift_height",
-                                 "grasp_rate", "max_tracking_error")}}
+                                 "grasp_rate", "max_tracking_error", "recovery_time",
+                                 "recovered_fraction")},
+            # Per episode (seed `seed + i`, the same in every cell and policy): paired comparisons.
+            "episode_success": [bool(e["success"]) for e in episodes]}
 
 
 def _trace_cell(policy, job: dict[str, Any]) -> None:

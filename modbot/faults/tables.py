@@ -14,7 +14,7 @@ import numpy as np
 
 FIELDS = ["policy", "experiment", "fault", "joints", "severity", "episodes", "success_rate",
           "success_ci_low", "success_ci_high", "mean_return", "lift_height", "grasp_rate",
-          "max_tracking_error"]
+          "max_tracking_error", "recovery_time", "recovered_fraction"]
 POOLED_FIELDS = ["experiment", "seeds", "fault", "joints", "severity", "episodes",
                  "success_rate", "success_min", "success_max", "mean_return"]
 
