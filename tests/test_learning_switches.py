@@ -56,7 +56,8 @@ def _nearest(rows: np.ndarray, expected: np.ndarray) -> np.ndarray:
     return d.min(axis=1)
 
 
-@pytest.mark.parametrize("partition", ["two-sac", "three-sac"])
+@pytest.mark.parametrize("partition",
+                         ["two-sac", "three-sac", "split-sac", "two-sac-joint-critic"])
 def test_sac_buffers_store_raw_views_and_normalize_when_sampled(tmp_path, partition):
     """Fails on the old behaviour (views normalized with the statistics of the moment they were
     stored): a stored row must be the raw view, and a sampled batch must be that raw view
