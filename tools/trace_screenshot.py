@@ -13,7 +13,9 @@ import argparse
 import asyncio
 import base64
 import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -69,15 +71,18 @@ def main() -> int:
         print("trace_screenshot: needs Chromium (apt-get install chromium)", file=sys.stderr)
         return 2
     rerun = Path(sys.executable).with_name("rerun")
+    # Own process groups: `rerun` is a launcher whose viewer process must end with it.
     viewer = subprocess.Popen([str(rerun), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port",
                                str(WEB), "--port", str(GRPC), str(args.trace)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
     profile = tempfile.mkdtemp()
     browser = subprocess.Popen([chromium, "--headless=new", "--no-sandbox", "--use-angle=swiftshader",
                                 "--enable-unsafe-swiftshader", f"--user-data-dir={profile}",
                                 f"--remote-debugging-port={DEVTOOLS}",
                                 "--remote-debugging-address=127.0.0.1", "about:blank"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               start_new_session=True)
     try:
         _wait_for(f"http://127.0.0.1:{WEB}", 30)
         targets = json.loads(_wait_for(f"http://127.0.0.1:{DEVTOOLS}/json", 30))
@@ -88,8 +93,12 @@ def main() -> int:
         asyncio.run(_capture(ws_url, page, args.wait, tmp, tuple(args.size)))
         tmp.replace(args.out)
     finally:
-        browser.terminate()
-        viewer.terminate()
+        for proc in (browser, viewer):
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            proc.wait(timeout=10)
         shutil.rmtree(profile, ignore_errors=True)
     print(f"wrote {args.out}")
     return 0
