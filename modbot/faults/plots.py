@@ -26,8 +26,8 @@ def plot_sweep(rows: list[dict[str, Any]], out: Path) -> None:
     from modbot.faults.tables import has_several_seeds, pool_seeds
 
     if has_several_seeds(rows):
-        rows = [{**r, "policy": f"{r['experiment']} ({r['seeds']} seeds)"}
-                for r in pool_seeds(rows)]
+        rows = [{**r, "policy": f"{r['experiment']} ({r['seeds']} "
+                 f"seed{'s' if int(r['seeds']) != 1 else ''})"} for r in pool_seeds(rows)]
     policies = sorted({r["policy"] for r in rows})
     joints = sorted({j for r in rows for j in r["joints"]},
                     key=lambda j: (len(j), j))
