@@ -56,10 +56,13 @@ fi
 $P tools/bench_learn.py --report runs/bench1/grasp-two-sac/seed{0,1,2} runs/bench2/*/seed* \
   --at 50000 --out "$R/grasp-ablation"
 
-# 7. Faults on the learned grasp-and-lift policies, 3 seeds each, paired comparison per cell.
-GRASP=(runs/bench1/grasp-two-sac/seed{0,1,2} runs/bench1/grasp-centralized-sac/seed{0,1,2})
+# 7. Faults on the learned grasp-and-lift policies, 3 seeds each, paired comparisons per cell.
+GRASP=(runs/bench1/grasp-two-sac/seed{0,1,2} runs/bench1/grasp-centralized-sac/seed{0,1,2}
+       runs/bench3/grasp-three-sac/seed{0,1,2})
 $M faults sweep "${GRASP[@]}" --policy scripted --sweep grasp --workers 2 --out "$R/sweep-grasp-learn"
 $M faults sweep "${GRASP[@]}" --policy scripted --sweep grasp-onset --workers 2 --out "$R/sweep-grasp-onset"
 for s in sweep-grasp-learn sweep-grasp-onset; do
   $P tools/compare_sweep.py "$R/$s" --a grasp-two-sac --b grasp-centralized-sac --out "$R/$s/paired.md"
+  $P tools/compare_sweep.py "$R/$s" --a grasp-three-sac --b grasp-centralized-sac \
+    --out "$R/$s/paired-three-sac.md"
 done
