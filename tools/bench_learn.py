@@ -56,10 +56,17 @@ def finished(run_dir: Path, steps: int) -> bool:
     """All `steps` trained, or stopped early by the experiment's `train.stop_when`."""
     try:
         rows = read_metrics(run_dir)
+    except UserError:
+        return False
+    return bool(rows) and (int(rows[-1]["step"]) >= steps or _stopped_early(run_dir))
+
+
+def _stopped_early(run_dir: Path) -> bool:
+    try:  # a run still in its first checkpoint interval has no state yet
         state = json.loads((latest_checkpoint(run_dir) / "state.json").read_text())
     except (UserError, OSError, ValueError):
         return False
-    return bool(rows) and (int(rows[-1]["step"]) >= steps or bool(state.get("stopped_early")))
+    return bool(state.get("stopped_early"))
 
 
 def summarize(run_dir: Path, at: int | None = None) -> dict:
@@ -87,8 +94,7 @@ def summarize(run_dir: Path, at: int | None = None) -> dict:
         "final_success": success[-1],
         "final_ci95": [float(last["success_ci_low"]), float(last["success_ci_high"])],
         "best_success": max(success),
-        "stopped_early": bool(json.loads((latest_checkpoint(run_dir) / "state.json")
-                                         .read_text()).get("stopped_early")),
+        "stopped_early": _stopped_early(run_dir),
         "wall_s": wall[-1],
     }
 
