@@ -55,10 +55,13 @@ def _sweep_text(r: dict[str, Any]) -> str:
 def _adapt(args: argparse.Namespace) -> dict[str, Any]:
     from modbot.faults.adapt import adapt
 
-    if args.steps < 1:
-        raise UserError(f"--steps must be at least 1, got {args.steps}.")
+    for flag in ("steps", "evaluate_every", "eval_episodes"):
+        value = getattr(args, flag)
+        if value is not None and value < 1:
+            raise UserError(f"--{flag.replace('_', '-')} must be at least 1, got {value}.")
     return adapt(Path(args.run_dir), args.faults, args.steps, args.agents,
-                 Path(args.out) if args.out else None, progress=not args.json)
+                 Path(args.out) if args.out else None, progress=not args.json,
+                 evaluate_every=args.evaluate_every, eval_episodes=args.eval_episodes)
 
 
 def _adapt_text(r: dict[str, Any]) -> str:
@@ -109,6 +112,10 @@ def add_fault_commands(sub, emit) -> None:
     ad.add_argument("--steps", type=int, required=True)
     ad.add_argument("--agents", choices=("affected", "all"), default="affected",
                     help="train only the agents whose cluster holds a faulty DoF, or all")
+    ad.add_argument("--evaluate-every", type=int, metavar="STEPS",
+                    help="steps between evaluations under the fault (default: the run's, ≥ 5 points)")
+    ad.add_argument("--eval-episodes", type=int, metavar="N",
+                    help="episodes per evaluation (default: the run's)")
     ad.add_argument("--out", help="run folder (default beside RUN_DIR)")
     ad.add_argument("--json", action="store_true", help="print one JSON object")
     ad.set_defaults(func=lambda a: emit(_adapt(a), a.json, _adapt_text))

@@ -44,7 +44,12 @@ def affected_agents(system: LearningSystem, scenario: FaultScenario) -> set[str]
 
 
 def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "all"] = "affected",
-          out: Path | None = None, progress: bool = True) -> dict[str, Any]:
+          out: Path | None = None, progress: bool = True, evaluate_every: int | None = None,
+          eval_episodes: int | None = None) -> dict[str, Any]:
+    """Fine-tune `run_dir`'s policy under `faults` for `steps` env steps. Evaluation under the
+    fault every `evaluate_every` steps (default: the parent's schedule, at least 5 points) with
+    `eval_episodes` episodes (default: the parent's); no early stop, so that runs of different
+    modes give curves over the same steps."""
     from modbot.train.trainer import Trainer
 
     system, spec = system_from_run(run_dir)
@@ -62,9 +67,11 @@ def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "a
     spec = spec.model_copy(update={
         "name": name,
         "demonstrations": None,  # the nominal expert's episodes would teach nominal behaviour
-        "train": spec.train.model_copy(update={"steps": steps,
+        "train": spec.train.model_copy(update={"steps": steps, "stop_when": None,
                                                "checkpoint_every": min(spec.train.checkpoint_every, steps)}),
-        "evaluation": spec.evaluation.model_copy(update={"every": max(1, min(spec.evaluation.every, steps // 5 or 1))}),
+        "evaluation": spec.evaluation.model_copy(update={
+            "every": evaluate_every or max(1, min(spec.evaluation.every, steps // 5 or 1)),
+            "episodes": eval_episodes or spec.evaluation.episodes}),
     })
     train_env = FaultInjector(system.env, scenario, seed=spec.seed)
     from modbot.envs import make_env
