@@ -11,7 +11,7 @@ modbot has three, each with a pure-Python twin that gives the same results (test
 
 Each library is cached under `<sys.prefix>/share/modbot/native/` (or `$MODBOT_NATIVE_CACHE`) with
 a hash of its source, compiler and build command in its name, written to a temporary file and
-renamed. `tools/venv.sh` builds them when it installs (`modbot.compiled.main()`); otherwise the
+renamed. `tools/venv.sh` builds them when it installs (`python -m modbot.build`); otherwise the
 first use does. `MODBOT_NATIVE=0` turns both off, `MODBOT_NATIVE=1` makes a failed
 build an error.
 """
@@ -147,23 +147,3 @@ def load_extension(module: str) -> ModuleType | None:
             raise result
         return None
     return result
-
-
-def main() -> int:
-    """Build every compiled part; 1 if one cannot be built (tools/venv.sh calls this)."""
-    from modbot.control import native
-
-    parts = [("the controller's torque law", native.build, "Python law"),
-             ("the PettingZoo step", lambda: build_extension("modbot_parallel_step"),
-              "Python step"),
-             ("the agents' actors", lambda: build_extension("modbot_compiled_actors"),
-              "NumPy actors")]
-    failed = 0
-    for name, build, fallback in parts:
-        try:
-            print(f"modbot: {name}, compiled: {build()}", file=sys.stderr)
-        except NativeUnavailable as err:
-            print(f"modbot: {name} could not be compiled ({err}); modbot will use the "
-                  f"{fallback}.", file=sys.stderr)
-            failed = 1
-    return failed

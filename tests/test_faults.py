@@ -3,6 +3,8 @@ while inactive and has its documented effect while active; bad scenarios give cl
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from modbot.expert.scripted import ScriptedExpert
 from modbot.faults.library import FAULTS
 from modbot.faults.scenario import FaultInjector, FaultScenario, check_scenario, load_scenario
 from modbot.spec.base import SCENARIOS_DIR
+from modbot.spec.env import load_env_spec
 
 PARAMS = {  # the parameters each fault needs in these tests
     "locked_joint": {"joint": "panda_joint4"}, "free_joint": {"joint": "panda_joint2"},
@@ -32,8 +35,13 @@ def test_every_fault_has_test_parameters():
     assert set(PARAMS) == set(FAULTS)
 
 
-def injected(fault: str, onset: int = 0, params: dict | None = None, preset: str = "paper"):
-    env = make_env(preset)
+def _env(preset: str, backend: str = "auto"):
+    return make_env(load_env_spec(preset, {"controller": {"backend": backend}}))
+
+
+def injected(fault: str, onset: int = 0, params: dict | None = None, preset: str = "paper",
+             backend: str = "auto"):
+    env = _env(preset, backend)
     scenario = FaultScenario.model_validate({"name": "t", "faults": [
         {"type": fault, "params": params or PARAMS[fault], "onset_step": onset}]})
     check_scenario(scenario, env, "test")
@@ -57,11 +65,17 @@ def rollout(env, steps: int, seed: int = 0):
     return np.array(states), np.array(observations), np.array(actions)
 
 
+BACKENDS = ["python"] + (["native"] if shutil.which("c++") or shutil.which("g++") else [])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("fault", sorted(FAULTS))
-def test_inactive_fault_is_bit_identical(fault):
-    env, _ = injected(fault, onset=400)
+def test_inactive_fault_is_bit_identical(fault, backend):
+    # on both backends: a faulted episode runs the same control step as a nominal one
+    env, base = injected(fault, onset=400, backend=backend)
+    assert base.controller.compiled == (backend == "native")
     with_fault = rollout(env, 120)
-    plain = rollout(make_env("paper"), 120)
+    plain = rollout(_env("paper", backend), 120)
     for a, b in zip(with_fault, plain):
         np.testing.assert_array_equal(a, b)
 
@@ -307,3 +321,17 @@ def test_cli_faults_list_and_evaluate_under_faults():
     bad = subprocess.run(cmd + ["evaluate", "--policy", "scripted", "--faults", "lockd-wrist"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "locked-wrist" in bad.stderr
+
+
+def test_faults_declare_the_dofs_they_affect():
+    names = {s.name for s in make_env("paper").action_slices}
+    expected = {"action_delay": None, "observation_delay": None, "payload": None,
+                "agent_dropout": set(PARAMS["agent_dropout"]["dofs"]),
+                "gripper_failure": {"gripper"}}
+    for fault, params in PARAMS.items():
+        declared = FAULTS[fault].affected_dofs(params)
+        assert declared == expected.get(fault, {params.get("joint")}), fault
+        assert declared is None or declared <= names
+    # a randomized joint: every joint it may pick
+    assert FAULTS["weak_motor"].affected_dofs({"joint": ["panda_joint1", "panda_joint5"]}) == {
+        "panda_joint1", "panda_joint5"}

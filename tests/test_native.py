@@ -73,6 +73,41 @@ def test_compiled_substep_loop_equals_the_python_loop(substeps):
     np.testing.assert_allclose(envs[1].data.ctrl, envs[0].data.ctrl, rtol=0, atol=1e-8)
 
 
+MOTOR_FAULTS = {  # every fault that acts through the motor map, active from step 0
+    "weak_motor": {"joint": "panda_joint4", "scale": 0.25},
+    "free_joint": {"joint": "panda_joint2"},
+    "torque_limit": {"joint": "panda_joint2", "limit": 5.0},
+    "intermittent_motor": {"joint": "panda_joint6", "duty": 0.5, "period_steps": 4},
+    "swapped_module": {"joint": "panda_joint6", "gear_scale": 0.6, "mass_scale": 2.0},
+}
+
+
+@pytest.mark.parametrize("fault", sorted(MOTOR_FAULTS))
+def test_motor_faults_run_the_compiled_step_and_match_the_python_one(fault):
+    from modbot.faults.scenario import FaultInjector, FaultScenario
+
+    scenario = FaultScenario.model_validate({"name": "t", "faults": [
+        {"type": fault, "params": MOTOR_FAULTS[fault]}]})
+    envs = [FaultInjector(e, scenario) for e in _pair("default", {"timing": {"episode_steps": 20}})]
+    for env in envs:
+        env.reset(seed=4)
+    assert not envs[1].unwrapped.motors.nominal or fault == "intermittent_motor"
+
+    def python_loop(action):
+        raise AssertionError("a motor fault sent the compiled env to the Python loop")
+
+    envs[1].unwrapped._simulate = python_loop
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        action = rng.uniform(-1.0, 1.0, 8)
+        obs = [env.step(action)[0] for env in envs]
+        np.testing.assert_allclose(obs[1], obs[0], rtol=0, atol=1e-8)
+    base = [env.unwrapped for env in envs]
+    np.testing.assert_allclose(base[1].last_commanded_torque, base[0].last_commanded_torque,
+                               rtol=0, atol=1e-6)
+    np.testing.assert_allclose(base[1].applied_torque, base[0].applied_torque, rtol=0, atol=1e-6)
+
+
 def test_compiled_law_follows_a_swapped_module_the_controller_knows(tmp_path):
     path = tmp_path / "knows.yaml"
     path.write_text("name: knows\ndescription: heavier forearm, known to the controller\n"

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import torch as th
+import yaml
 from stable_baselines3 import SAC
 
 from modbot.faults.sweep import expand, load_sweep
@@ -199,3 +200,53 @@ def test_paired_comparison_of_two_experiments():
     assert by["nominal"].difference == 0.0 and by["nominal"].ci95[0] <= 0 <= by["nominal"].ci95[1]
     assert not by["nominal"].excludes_zero
     assert overall.difference == 1.0  # the faulted cells only
+
+
+@pytest.fixture(scope="module")
+def grasp_run(tmp_path_factory):
+    """A tiny grasp-and-lift run with demonstrations and replay buffers in its checkpoint."""
+    out = tmp_path_factory.mktemp("adapt-grasp") / "grasp-two-sac"
+    spec, _ = load_experiment_spec(
+        str(SCENARIOS_DIR / "experiments" / "grasp" / "two-sac.yaml"),
+        {"train": {"steps": 300, "checkpoint_every": 300, "stop_when": None},
+         "evaluation": {"every": 300, "episodes": 1},
+         "demonstrations": {"episodes": 2}})
+    Trainer(spec, out, progress=False).train(300)
+    return out
+
+
+def _buffer_size(checkpoint, agent):
+    with np.load(checkpoint / f"{agent}.replay.npz") as z:
+        assert not bool(z["full"])
+        return int(z["pos"])  # transitions stored
+
+
+def test_adapt_keeps_the_parent_buffer_and_records_demonstrations_under_the_fault(grasp_run,
+                                                                                  tmp_path):
+    from modbot.faults.adapt import adapt
+
+    parent = grasp_run / "checkpoints" / (grasp_run / "checkpoints" / "latest").read_text().strip()
+    summaries = {}
+    for demos in ("nominal", "faulted"):
+        out = tmp_path / demos
+        result = adapt(grasp_run, "weak-elbow", 200, "affected", out, progress=False,
+                       evaluate_every=200, eval_episodes=1, replay="keep", demonstrations=demos)
+        assert result["trained"] == ["A"]
+        child = out / "checkpoints" / (out / "checkpoints" / "latest").read_text().strip()
+        # the parent's 300 transitions, then the fault's 200 (A trains; B, frozen, stores none)
+        assert _buffer_size(child, "A") == _buffer_size(parent, "A") + 200 == 500
+        assert _buffer_size(child, "B") == _buffer_size(parent, "B") == 300
+        summaries[demos] = json.loads((out / "demonstrations.json").read_text())
+        adaptation = yaml.safe_load((out / "config.yaml").read_text())["adaptation"]
+        assert adaptation["demonstrations"] == demos and adaptation["replay"] == "keep"
+    # the same seeded expert episodes, with the elbow weak in one of them only
+    assert summaries["nominal"]["episodes"] == summaries["faulted"]["episodes"] == 2
+    assert summaries["nominal"]["mean_return"] != summaries["faulted"]["mean_return"]
+
+
+def test_adapt_refuses_options_the_run_cannot_give(two_agent_run, tmp_path):
+    r = subprocess.run(CLI + ["adapt", str(two_agent_run), "--faults", "weak-elbow", "--steps",
+                              "10", "--demonstrations", "nominal", "--out", str(tmp_path / "x")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode != 0 and "Traceback" not in r.stderr
+    assert "trained without `demonstrations:`" in r.stderr and "none" in r.stderr

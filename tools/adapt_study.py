@@ -4,8 +4,13 @@ success under the fault against adaptation steps, pooled over the parents' seeds
 min–max), with `none` (the unadapted policy, step 0) beside them.
 
     tools/venv.sh python tools/adapt_study.py run  --parents RUN... --faults NAME... \\
-        --steps 10000 --evaluate-every 1000 --eval-episodes 50 --workers 2 --out runs/adapt-grasp
+        --steps 15000 --evaluate-every 1500 --eval-episodes 50 --replay keep \\
+        --demonstrations nominal --workers 2 --out runs/adapt-grasp
     tools/venv.sh python tools/adapt_study.py report runs/adapt-grasp --out docs/results/adapt-grasp
+
+Each adaptation run continues its parent's training recipe under the fault by default: the
+parent's replay buffers (`--replay keep`) and its scripted-expert demonstrations recorded in the
+nominal env (`--demonstrations nominal`); see `modbot adapt --help`.
 
 `run` is resumable: a finished adaptation run (its metrics reach --steps) is skipped, an
 unfinished one is started again from its parent. A parent with one agent (centralized) has
@@ -79,7 +84,8 @@ def run_study(args: argparse.Namespace) -> None:
         cmd = ["nice", "-n", "10", sys.executable, "-m", "modbot.cli.main", "adapt", str(parent),
                "--faults", fault, "--steps", str(args.steps), "--agents", mode, "--out", str(run),
                "--evaluate-every", str(args.evaluate_every), "--eval-episodes",
-               str(args.eval_episodes), "--json"]
+               str(args.eval_episodes), "--replay", args.replay, "--demonstrations",
+               args.demonstrations, "--json"]
         t0 = time.perf_counter()
         with open(run.parent / f"{run.name}.log", "w") as log:
             rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
@@ -95,6 +101,7 @@ def run_study(args: argparse.Namespace) -> None:
     meta = {"command": " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]]),
             "steps": args.steps, "evaluate_every": args.evaluate_every,
             "eval_episodes": args.eval_episodes, "faults": args.faults,
+            "replay": args.replay, "demonstrations": args.demonstrations,
             "parents": [str(p) for p in args.parents]}
     (out / "study.json").write_text(json.dumps(meta, indent=2) + "\n")
     if any(codes):
@@ -193,9 +200,11 @@ def main() -> None:
     r = sub.add_parser("run", help="run (or resume) the adaptation runs")
     r.add_argument("--parents", nargs="+", required=True, help="trained run folders")
     r.add_argument("--faults", nargs="+", required=True, help="fault scenario names or YAML paths")
-    r.add_argument("--steps", type=int, default=10_000)
-    r.add_argument("--evaluate-every", type=int, default=1_000)
+    r.add_argument("--steps", type=int, default=15_000)
+    r.add_argument("--evaluate-every", type=int, default=1_500)
     r.add_argument("--eval-episodes", type=int, default=50)
+    r.add_argument("--replay", choices=("fresh", "keep"), default="keep")
+    r.add_argument("--demonstrations", choices=("none", "nominal", "faulted"), default="nominal")
     r.add_argument("--workers", type=int, default=1)
     r.add_argument("--out", required=True)
     r.set_defaults(func=run_study)

@@ -8,6 +8,8 @@
    policy (`--run`, else a two-SAC system on the grasp-and-lift default preset) acting in
    seeded episodes, against the same episodes replayed from its recorded actions in the same env;
    with the compiled actors (modbot/train/compiled_actors.c) and with the NumPy ones.
+3. With `--faults SCENARIO...` (only this): a trained run (`--run`, default the shipped
+   grasp-two-sac) evaluated under each fault scenario against the plain env step.
 """
 
 from __future__ import annotations
@@ -145,6 +147,75 @@ def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> 
             "policy": run_dir or "two-sac (untrained weights)"}
 
 
+def bench_fault_evaluation(run_dir: str, faults: list[str], episodes: int = 5,
+                           rounds: int = 3) -> dict:
+    """Evaluation under each fault scenario, as a sweep cell runs it (the policy acting in the
+    fault-injected env), against the plain env step: the same actions replayed in the env
+    without faults. Also the faulted env alone (the same actions replayed under the fault), so
+    the fault's own cost and inference's can be told apart. Rotating order, totals per side."""
+    from modbot.faults.scenario import FaultInjector, load_scenario
+    from modbot.train.runs import system_from_run
+
+    system, _ = system_from_run(Path(run_dir))
+    plain, clock = system.env, time.perf_counter
+    out = {}
+    for name in faults:
+        faulted = FaultInjector(make_env(plain.spec_config), load_scenario(name, plain), seed=0)
+
+        def with_policy(seed: int, record: list | None = None) -> float:
+            obs, _ = faulted.reset(seed=seed)
+            system.reset_episode()
+            elapsed = 0.0
+            for k in range(plain.episode_steps):
+                start = clock()
+                action = system.act_deterministic(obs, k)
+                obs, _, terminated, truncated, _ = faulted.step(action)
+                elapsed += clock() - start
+                if record is not None:
+                    record.append(action)
+                if terminated or truncated:
+                    break
+            return elapsed
+
+        def replay(env, seed: int, actions: list) -> float:
+            env.reset(seed=seed)
+            elapsed = 0.0
+            for action in actions:
+                start = clock()
+                env.step(action)
+                elapsed += clock() - start
+            return elapsed
+
+        recorded = []
+        for ep in range(episodes):
+            actions: list = []
+            with_policy(ep, actions)
+            recorded.append(actions)
+        totals = {"policy_faulted": 0.0, "env_faulted": 0.0, "env_plain": 0.0}
+        for r in range(rounds):
+            for ep, actions in enumerate(recorded):
+                sides = [("env_plain", lambda: replay(plain, ep, actions)),
+                         ("env_faulted", lambda: replay(faulted, ep, actions)),
+                         ("policy_faulted", lambda: with_policy(ep))]
+                shift = (ep + r) % len(sides)
+                for side, run in sides[shift:] + sides[:shift]:
+                    totals[side] += run()
+        steps = rounds * sum(len(a) for a in recorded)
+        out[name] = {"steps": steps, "compiled_env": bool(plain.controller.compiled),
+                     "ratio": totals["policy_faulted"] / totals["env_plain"],
+                     "fault_only_ratio": totals["env_faulted"] / totals["env_plain"],
+                     "plain_env_us_per_step": 1e6 * totals["env_plain"] / steps}
+    return {"policy": run_dir, "faults": out}
+
+
+def _format_fault_evaluation(r: dict) -> str:
+    lines = [f"evaluation under faults vs the plain env step ({r['policy']}):"]
+    for name, f in r["faults"].items():
+        lines.append(f"  {name}: policy + faulted env {f['ratio']:.2f}×, faulted env alone "
+                     f"{f['fault_only_ratio']:.2f}× (plain env step {f['plain_env_us_per_step']:.0f} µs)")
+    return "\n".join(lines)
+
+
 def _format_inference(i: dict) -> str:
     kind = "compiled actors" if i["compiled_actors"] else "NumPy actors (no compiler)"
     return (f"policy inference + env step vs env step ({i['policy']}, {kind}): "
@@ -157,7 +228,14 @@ def main() -> None:
     parser.add_argument("--run", help="a trained run for the inference benchmark")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--inference-only", action="store_true", help="skip the sweep timings")
+    parser.add_argument("--faults", nargs="+", metavar="SCENARIO",
+                        help="only: evaluation of --run under these fault scenarios against the "
+                             "plain env step (the issue's ≤ 1.5× goal)")
     args = parser.parse_args()
+    if args.faults:
+        r = bench_fault_evaluation(args.run or "modbot/examples/grasp-two-sac", args.faults)
+        print(json.dumps(r) if args.json else _format_fault_evaluation(r))
+        return
     if args.inference_only:
         i = bench_inference(args.run)
         print(json.dumps(i) if args.json else _format_inference(i))

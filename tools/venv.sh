@@ -44,7 +44,7 @@ native_stamp="$venv/.modbot-native"
 native_want="$(cat "$root/modbot/control/native/torque_law.cpp" "$root/modbot/agents/parallel_step.c" \
   | sha256sum | cut -d' ' -f1)"
 if [[ "${MODBOT_NATIVE:-auto}" != "0" && "$(cat "$native_stamp" 2>/dev/null)" != "$native_want" ]]; then
-  if "$venv/bin/python" -c 'import sys; from modbot.compiled import main; sys.exit(main())'; then
+  if "$venv/bin/python" -c 'import sys; from modbot.build import main; sys.exit(main())'; then
     echo "$native_want" > "$native_stamp"
   fi
 fi

@@ -61,7 +61,8 @@ def _adapt(args: argparse.Namespace) -> dict[str, Any]:
             raise UserError(f"--{flag.replace('_', '-')} must be at least 1, got {value}.")
     return adapt(Path(args.run_dir), args.faults, args.steps, args.agents,
                  Path(args.out) if args.out else None, progress=not args.json,
-                 evaluate_every=args.evaluate_every, eval_episodes=args.eval_episodes)
+                 evaluate_every=args.evaluate_every, eval_episodes=args.eval_episodes,
+                 replay=args.replay, demonstrations=args.demonstrations)
 
 
 def _adapt_text(r: dict[str, Any]) -> str:
@@ -116,6 +117,12 @@ def add_fault_commands(sub, emit) -> None:
                     help="steps between evaluations under the fault (default: the run's, ≥ 5 points)")
     ad.add_argument("--eval-episodes", type=int, metavar="N",
                     help="episodes per evaluation (default: the run's)")
+    ad.add_argument("--replay", choices=("fresh", "keep"), default="fresh",
+                    help="start from empty replay buffers, or keep the run's (its latest "
+                         "checkpoint's) and add the fault's transitions to them")
+    ad.add_argument("--demonstrations", choices=("none", "nominal", "faulted"), default="none",
+                    help="the run's scripted-expert demonstrations: none, recorded in the "
+                         "nominal env, or recorded under the fault")
     ad.add_argument("--out", help="run folder (default beside RUN_DIR)")
     ad.add_argument("--json", action="store_true", help="print one JSON object")
     ad.set_defaults(func=lambda a: emit(_adapt(a), a.json, _adapt_text))

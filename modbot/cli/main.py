@@ -24,7 +24,7 @@ def _emit(result: dict[str, Any], as_json: bool, text: Callable[[dict[str, Any]]
 
 # ----------------------------------------------------------------------------- robot show
 def _robot_show(args: argparse.Namespace) -> None:
-    from modbot.robot.report import robot_report
+    from modbot.sim.report import robot_report
     from modbot.spec.robot import RobotSpec, load_robot_spec
 
     if args.urdf:

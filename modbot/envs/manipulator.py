@@ -14,6 +14,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from modbot.control.motors import MotorMap
 from modbot.control.torque import TorqueController
 from modbot.envs.layout import action_layout, observation_layout
 from modbot.robot.chain import Robot, build_robot
@@ -106,10 +107,13 @@ class ManipulatorEnv(gym.Env):
         self._arm_actuator = as_slice(self.index.arm_actuator)
         if self.robot.has_gripper:
             self.gripper_open, self.gripper_closed = self.robot.gripper_range()
-        # Motor faults set this to a function of the controller's torques [N·m] → applied ones;
-        # while set, the controller's torques before it are kept in last_commanded_torque.
-        self.torque_filter = None
-        self.last_commanded_torque = np.zeros(n)
+        # Commanded torques → applied ones, each substep, on either backend: the hook of motor
+        # faults (modbot.control.motors; nominal: the identity).
+        self.motors = MotorMap(n)
+        self._applied = np.zeros(n)  # the Python backend's mapped torques [N·m]
+        self._commanded = np.zeros(n)  # the Python backend's last commanded torques [N·m]
+        if self.controller.compiled:
+            self.controller.native.bind_motors(self.motors.scale, self.motors.limit)
         self._pairs: set[tuple[int, int]] | None = None
         self._step_count = 0
         self.nominal_cube_pos = self._nominal_cube_position()
@@ -196,17 +200,17 @@ class ManipulatorEnv(gym.Env):
             raise ValueError(f"action contains NaN or inf: {a}")
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip costs 3 µs on 8 numbers
         self.last_action = a  # the action the robot received (after any fault hooks)
-        if self.torque_filter is None and self.controller.compiled:
+        d = self.data
+        if self.controller.compiled:
             # The whole control step in one compiled call; it counts MuJoCo's bad-state warnings.
             self._set_gripper(a)
             np.multiply(a[:self.n_arm], self.velocity_scale, out=self._cmd)
-            diverged = self.controller.native.step(self._cmd_address) != 0
+            warned = self.controller.native.step(self._cmd_address) != 0
         else:
             warnings_before = self._bad_state_warnings()
             self._simulate(a)
-            d = self.data
-            diverged = self._bad_state_warnings() != warnings_before or not np.isfinite(
-                d.qpos @ d.qpos + d.qvel @ d.qvel)
+            warned = self._bad_state_warnings() != warnings_before
+        diverged = warned or not np.isfinite(d.qpos @ d.qpos + d.qvel @ d.qvel)
         self._step_count += 1
         truncated = self._step_count >= self.episode_steps
         if diverged:
@@ -248,7 +252,7 @@ class ManipulatorEnv(gym.Env):
         cmd = a[:self.n_arm] * self.velocity_scale
         self._set_gripper(a)
         refs = self._prev_ref + self._ramp[:, None] * (cmd - self._prev_ref)  # (substeps, n)
-        controller, torque_filter = self.controller, self.torque_filter
+        controller, motors, applied = self.controller, self.motors, self._applied
         np.multiply(refs, controller.kv, out=controller.kv_refs)
         arm_act, torque, ctrl = self._arm_actuator, controller.substep_torque, d.ctrl
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
@@ -256,14 +260,21 @@ class ManipulatorEnv(gym.Env):
         # positions, velocities and contacts consistent with the new qpos for the observation.
         for row in range(self.substeps):
             tau = torque(row)  # the compiled law's torque where it runs, else pin.rnea
-            if torque_filter is not None:  # motor faults (modbot.faults), None otherwise
-                self.last_commanded_torque = tau.copy()
-                tau = torque_filter(tau)
-            ctrl[arm_act] = tau
+            if motors.nominal:  # the identity map: skip its two NumPy calls
+                ctrl[arm_act] = tau
+            else:
+                motors.apply(tau, applied)
+                ctrl[arm_act] = applied
             step2(m, d)
             step1(m, d)
+        self._commanded[:] = tau
         self.last_ref[:] = refs[-1]
         self._prev_ref[:] = cmd
+
+    @property
+    def last_commanded_torque(self) -> np.ndarray:
+        """The controller's arm torques at the last substep, before the motor map [N·m]."""
+        return self.controller.native.tau if self.controller.compiled else self._commanded
 
     @property
     def applied_torque(self) -> np.ndarray:

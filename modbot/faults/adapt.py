@@ -3,8 +3,9 @@ agents whose cluster holds a faulty DoF (the others frozen: deterministic, no up
 unchanged byte for byte) or all of them. Writes a run folder like `modbot train`, whose
 metrics.csv is the success rate under the fault against adaptation steps (step 0: unadapted).
 
-Affected DoFs: a fault's `joint` (and, for `agent_dropout`, its `dofs`; for `gripper_failure`,
-`gripper`). Faults without a joint (delays, payload) affect every agent.
+Affected DoFs: what each fault type declares (`Fault.affected_dofs`: its `joint`, an
+`agent_dropout`'s `dofs`, a `gripper_failure`'s gripper); faults on the whole robot (delays,
+payload) affect every agent.
 """
 
 from __future__ import annotations
@@ -13,25 +14,25 @@ from pathlib import Path
 from typing import Any, Literal
 
 from modbot.errors import UserError
+from modbot.faults.library import FAULTS
 from modbot.faults.scenario import FaultInjector, FaultScenario, load_scenario
-from modbot.train.runs import system_from_run
+from modbot.train.runs import latest_checkpoint, system_from_run
 from modbot.train.system import LearningSystem
 
 
 def affected_agents(system: LearningSystem, scenario: FaultScenario) -> set[str]:
+    """The learners whose cluster holds a DoF that one of the scenario's faults declares it
+    affects (Fault.affected_dofs); a fault on the whole robot affects every learner."""
     dofs: set[str] = set()
     everything = False
     for entry in scenario.faults:
-        p = entry.params
-        joints = list(entry.randomize.get("joint", [])) + ([p["joint"]] if "joint" in p else [])
-        if joints:
-            dofs.update(joints)
-        elif entry.type == "agent_dropout":
-            dofs.update(p.get("dofs", []))
-        elif entry.type == "gripper_failure":
-            dofs.add("gripper")
-        else:
+        declared = FAULTS[entry.type].affected_dofs(
+            {**entry.params, **({"joint": entry.randomize["joint"]} if "joint" in entry.randomize
+                                else {})})
+        if declared is None:
             everything = True
+        else:
+            dofs |= declared
     names = system.partition.action_names
     out = set()
     for slot in system.slots:
@@ -43,17 +44,39 @@ def affected_agents(system: LearningSystem, scenario: FaultScenario) -> set[str]
     return out
 
 
+Replay = Literal["fresh", "keep"]
+Demonstrations = Literal["none", "nominal", "faulted"]
+
+
 def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "all"] = "affected",
           out: Path | None = None, progress: bool = True, evaluate_every: int | None = None,
-          eval_episodes: int | None = None) -> dict[str, Any]:
+          eval_episodes: int | None = None, replay: Replay = "fresh",
+          demonstrations: Demonstrations = "none") -> dict[str, Any]:
     """Fine-tune `run_dir`'s policy under `faults` for `steps` env steps. Evaluation under the
     fault every `evaluate_every` steps (default: the parent's schedule, at least 5 points) with
     `eval_episodes` episodes (default: the parent's); no early stop, so that runs of different
-    modes give curves over the same steps."""
+    modes give curves over the same steps.
+
+    replay: `fresh` (empty buffers: only experience under the fault) or `keep` (the parent's
+    replay buffers from its latest checkpoint, the fault's transitions added to them).
+    demonstrations: the parent's `demonstrations:` settings, recorded with the scripted expert
+    in the nominal env (`nominal`), under the same fault (`faulted`), or none (`none`)."""
     from modbot.train.trainer import Trainer
 
     system, spec = system_from_run(run_dir)
     scenario = load_scenario(faults, system.env)
+    if demonstrations != "none" and spec.demonstrations is None:
+        raise UserError(f"--demonstrations {demonstrations}: {run_dir} was trained without "
+                        "`demonstrations:`, so there are no settings to reuse. Valid choice "
+                        "here: none.")
+    if replay == "keep":
+        folder = latest_checkpoint(run_dir)
+        for learner in system.learners:
+            if not (folder / f"{learner.name}.replay.npz").is_file():
+                raise UserError(f"--replay keep: checkpoint {folder} has no replay buffer for "
+                                f"agent '{learner.name}' (saved without buffers, e.g. a shipped "
+                                "example). Valid choices: fresh, keep.")
+            learner.load(folder, with_buffer=True)
     learner_names = {l.name for l in system.learners}
     trained = learner_names if agents == "all" else affected_agents(system, scenario)
     if not trained:
@@ -66,7 +89,7 @@ def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "a
     out = Path(out) if out else Path(run_dir).parent / f"{Path(run_dir).name}-adapt-{scenario.name}-{agents}"
     spec = spec.model_copy(update={
         "name": name,
-        "demonstrations": None,  # the nominal expert's episodes would teach nominal behaviour
+        "demonstrations": None if demonstrations == "none" else spec.demonstrations,
         "train": spec.train.model_copy(update={"steps": steps, "stop_when": None,
                                                "checkpoint_every": min(spec.train.checkpoint_every, steps)}),
         "evaluation": spec.evaluation.model_copy(update={
@@ -77,11 +100,15 @@ def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "a
     from modbot.envs import make_env
 
     eval_env = FaultInjector(make_env(system.env.spec_config), scenario, seed=spec.evaluation.seed)
+    demo_env = (FaultInjector(make_env(system.env.spec_config), scenario, seed=spec.seed + 1)
+                if demonstrations == "faulted" else make_env(system.env.spec_config))
     trainer = Trainer(spec, out, system=system, train_env=train_env, eval_env=eval_env,
-                      frozen=frozen, progress=progress,
+                      frozen=frozen, progress=progress, demonstration_env=demo_env, adapting=True,
                       extra_config={"adaptation": {"parent_run": str(run_dir), "faults": faults,
                                                    "scenario": scenario.model_dump(mode="json"),
                                                    "agents": agents, "trained": sorted(trained),
+                                                   "replay": replay,
+                                                   "demonstrations": demonstrations,
                                                    "frozen": sorted(frozen)}})
     result = trainer.train(steps)
     return {**result, "trained": sorted(trained), "frozen": sorted(frozen), "faults": faults}

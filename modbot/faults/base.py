@@ -2,7 +2,7 @@
 
 A fault is active from `onset_step` (a control step of the episode) for `duration_steps`
 (None: to the end). While active it may change the policy's action (`action`), the motor torques
-at every physics substep (`torque`), the observation the policy receives (`observation`), or the
+at every physics substep (`motor`, through the env's motor map), the observation the policy receives (`observation`), or the
 simulated robot itself (`start` / `stop`, e.g. lock a joint, swap a module). An inactive fault
 touches nothing, so the trajectory is bit-identical to the fault-free one.
 """
@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import Field
 
+from modbot.control.motors import MotorMap
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError, did_you_mean
 from modbot.spec.base import StrictModel
@@ -46,6 +47,16 @@ class Fault:
                             f"{did_you_mean(joint, names)}")
         return names.index(joint)
 
+    @classmethod
+    def affected_dofs(cls, params: dict[str, Any]) -> set[str] | None:
+        """The DoFs (action names) this fault acts on, from its (unvalidated) parameters, a
+        randomized joint's choices included; None: the whole robot (a delay, a payload).
+        Adaptation retrains the agents whose cluster holds one of them."""
+        joints = params.get("joint")
+        if joints is None:
+            return None
+        return set(joints) if isinstance(joints, list) else {joints}
+
     # ---- hooks (defaults do nothing)
     def start(self) -> None:
         """At onset."""
@@ -53,9 +64,10 @@ class Fault:
     def stop(self) -> None:
         """At the end of the window, and at reset if still active (restore the robot)."""
 
-    def torque(self, tau: np.ndarray) -> np.ndarray:
-        """Arm torques [N·m] at each physics substep while active."""
-        return tau
+    def motor(self, motors: MotorMap) -> None:
+        """At each control step while active (after `action`): compose this fault's per-joint
+        (scale, limit) into the env's motor map, which both backends apply to the controller's
+        torques at every substep (modbot.control.motors)."""
 
     def action(self, action: np.ndarray, step: int) -> np.ndarray:
         """The policy's action, before the env, at each control step while active."""
@@ -65,7 +77,7 @@ class Fault:
         """The observation handed to the policy, at each control step while active."""
         return obs
 
-    uses_torque: ClassVar[bool] = False
+    uses_motor: ClassVar[bool] = False
     uses_action: ClassVar[bool] = False
     uses_observation: ClassVar[bool] = False
 

@@ -45,20 +45,19 @@ class FreeJoint(Fault):
     name = "free_joint"
     description = "The joint's motor gives no torque: the joint swings freely."
     Params = JointParams
-    uses_torque = True
+    uses_motor = True
 
     def start(self):
         self.j = self.joint_index(self.params.joint)
 
-    def torque(self, tau):
-        tau[self.j] = 0.0
-        return tau
+    def motor(self, motors):
+        motors.compose(self.j, scale=0.0)
 
 
 class WeakMotor(Fault):
     name = "weak_motor"
     description = "The joint's torque is scaled by k (k = 0: no torque, k = 1: nominal)."
-    uses_torque = True
+    uses_motor = True
 
     class Params(JointParams):
         scale: float = Field(0.5, ge=0.0, le=1.0)  # k
@@ -66,15 +65,14 @@ class WeakMotor(Fault):
     def start(self):
         self.j = self.joint_index(self.params.joint)
 
-    def torque(self, tau):
-        tau[self.j] *= self.params.scale
-        return tau
+    def motor(self, motors):
+        motors.compose(self.j, scale=self.params.scale)
 
 
 class TorqueLimit(Fault):
     name = "torque_limit"
     description = "The joint's torque limit drops to `limit` N·m."
-    uses_torque = True
+    uses_motor = True
 
     class Params(JointParams):
         limit: float = Field(ge=0.0)  # [N·m]
@@ -82,16 +80,15 @@ class TorqueLimit(Fault):
     def start(self):
         self.j = self.joint_index(self.params.joint)
 
-    def torque(self, tau):
-        tau[self.j] = min(max(tau[self.j], -self.params.limit), self.params.limit)
-        return tau
+    def motor(self, motors):
+        motors.compose(self.j, limit=self.params.limit)
 
 
 class IntermittentMotor(Fault):
     name = "intermittent_motor"
     description = ("The joint's motor cuts out: on for `duty` of every `period_steps` control "
                    "steps (mode duty), or off with `probability` at each step (mode random).")
-    uses_torque = uses_action = True
+    uses_motor = uses_action = True
 
     class Params(JointParams):
         mode: Literal["duty", "random"] = "duty"
@@ -111,10 +108,9 @@ class IntermittentMotor(Fault):
             self.on = self.rng.random() >= p.probability
         return action
 
-    def torque(self, tau):
+    def motor(self, motors):
         if not self.on:
-            tau[self.j] = 0.0
-        return tau
+            motors.compose(self.j, scale=0.0)
 
 
 # ----------------------------------------------------------------------------- encoders
@@ -236,6 +232,10 @@ class AgentDropout(Fault):
         dofs: list[str] = Field(min_length=1)  # e.g. [panda_joint5, panda_joint6, panda_joint7, gripper]
         mode: Literal["zeros", "repeat"] = "zeros"
 
+    @classmethod
+    def affected_dofs(cls, params):
+        return set(params.get("dofs", []))
+
     def start(self):
         names = [s.name for s in self.env.action_slices]
         for d in self.params.dofs:
@@ -262,6 +262,10 @@ class GripperFailure(Fault):
     class Params(FaultParams):
         mode: Literal["stuck_open", "stuck_closed", "weak"] = "stuck_open"
         scale: float = Field(0.2, ge=0.0, le=1.0)  # weak: fraction of the force limit
+
+    @classmethod
+    def affected_dofs(cls, params):
+        return {"gripper"}
 
     def start(self):
         env = self.env
@@ -291,7 +295,7 @@ class SwappedModule(Fault):
                    "the offset to the next joint scaled, the joint's damping and motor gear "
                    "scaled. The controller's Pinocchio model keeps the old module unless "
                    "controller_knows.")
-    uses_torque = True
+    uses_motor = True
 
     class Params(JointParams):
         mass_scale: float = Field(1.0, gt=0.0)
@@ -356,14 +360,11 @@ class SwappedModule(Fault):
                 model.jointPlacements[k] = placement
             env.controller.sync_model()
 
-    def torque(self, tau):
+    def motor(self, motors):
         # A different gear: the same command gives gear_scale times the torque; a controller
         # that knows divides it back out.
-        scale = self.params.gear_scale
-        if self.params.controller_knows:
-            return tau
-        tau[self.j] *= scale
-        return tau
+        if not self.params.controller_knows:
+            motors.compose(self.j, scale=self.params.gear_scale)
 
 
 class Payload(Fault):

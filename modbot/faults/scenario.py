@@ -129,7 +129,7 @@ class FaultInjector(gym.Wrapper):
         for fault in self.active:
             fault.stop()
         self.active = []
-        self.base.torque_filter = None
+        self.base.motors.reset()
 
     def _update(self, step: int) -> list[dict[str, Any]]:
         events = []
@@ -143,16 +143,16 @@ class FaultInjector(gym.Wrapper):
                 fault.stop()
                 self.active.remove(fault)
                 events.append({"fault": name, "event": "end", "step": step})
-        motors = [f for f in self.active if f.uses_torque]
-        if motors:
-            def torque_filter(tau, motors=motors):
-                for f in motors:
-                    tau = f.torque(tau)
-                return tau
-            self.base.torque_filter = torque_filter
-        else:
-            self.base.torque_filter = None
+        self._set_motors()  # also for code that steps the base env directly
         return events
+
+    def _set_motors(self) -> None:
+        """The motor map of this control step: the active motor faults composed in order."""
+        motors = self.base.motors
+        motors.reset()
+        for f in self.active:
+            if f.uses_motor:
+                f.motor(motors)
 
     def _observe(self, obs: np.ndarray) -> np.ndarray:
         for f in self.active:
@@ -177,6 +177,7 @@ class FaultInjector(gym.Wrapper):
         for f in self.active:
             if f.uses_action:
                 action = f.action(action, self.step_index)
+        self._set_motors()
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.step_index += 1
         events = self._update(self.step_index) if not (terminated or truncated) else []

@@ -21,6 +21,8 @@ from modbot.train.algorithms import ALGORITHMS
 from modbot.train.inference import NumpyActor
 from modbot.train.replay import ModbotReplayBuffer, ViewNormalization
 from modbot.train.sac_policy import ModbotSACPolicy
+from modbot.train.sb3_private import (clamp_target_critic, set_progress, set_update_count,
+                                      update_count)
 from modbot.train.split_policy import (JointActionCriticSACPolicy, SplitHeadActorCriticPolicy,
                                        SplitHeadSACPolicy)
 
@@ -71,8 +73,7 @@ class Learner:
 
     def set_progress(self, step: int, total: int) -> None:
         self.total_steps = total
-        self.model.num_timesteps = step
-        self.model._update_current_progress_remaining(step, max(total, 1))
+        set_progress(self.model, step, total)
 
     def _collect_losses(self) -> None:
         self._fast = None  # the weights changed
@@ -88,7 +89,7 @@ class Learner:
         cls = type(self.model)
         loaded = cls.load(folder / f"{self.name}.zip", device="cpu")
         self.model.set_parameters(loaded.get_parameters(), exact_match=True)
-        self.model._n_updates = loaded._n_updates
+        set_update_count(self.model, update_count(loaded))
         if hasattr(loaded, "log_ent_coef"):
             with th.no_grad():
                 self.model.log_ent_coef.copy_(loaded.log_ent_coef)
@@ -103,21 +104,6 @@ class Learner:
     def deterministic_action(self, obs: np.ndarray) -> np.ndarray:
         """The policy's deterministic action, computed with NumPy."""
         return self.numpy_actor()(obs)
-
-
-def _clamp_target_critic(model: SAC, bound: float) -> None:
-    """Reproduce the original code's defect: bootstrapped Q estimates clamped to ±bound.
-
-    SB3's SAC computes its target from `critic_target(next_obs, next_action)`; clamping those
-    outputs bounds the target at r + γ·bound, as the original's clamp did.
-    """
-    critic_target = model.critic_target
-    forward = critic_target.forward
-
-    def clamped(obs, actions):
-        return tuple(th.clamp(q, -bound, bound) for q in forward(obs, actions))
-
-    critic_target.forward = clamped
 
 
 class SacLearner(Learner):
@@ -140,7 +126,7 @@ class SacLearner(Learner):
                     train_freq=self.train_freq, gradient_steps=self.gradient_steps,
                     replay_buffer_class=ModbotReplayBuffer, **hp)
         if clamp is not None:
-            _clamp_target_critic(model, float(clamp))
+            clamp_target_critic(model, float(clamp))
         return model
 
     def normalize_batches(self, normalization: ViewNormalization) -> None:

@@ -23,6 +23,8 @@ import torch as th
 import torch.nn.functional as F
 from torch import nn
 
+from modbot.train.sb3_private import set_update_count, update_count
+
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's Actor clamps log-std to this range
 SQUASH_EPS = 1e-6  # SB3's SquashedDiagGaussianDistribution epsilon
 HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
@@ -300,5 +302,5 @@ class StackedSAC:
                 losses[key].append(value.detach().numpy().copy())
         self.copy_out()
         for m in self.models:
-            m._n_updates += gradient_steps
+            set_update_count(m, update_count(m) + gradient_steps)
         return {k: np.mean(v, axis=0) for k, v in losses.items()}

@@ -79,7 +79,8 @@ class Trainer:
     def __init__(self, spec: ExperimentSpec, run_dir: Path, resume: bool = False,
                  progress: bool = True, system: LearningSystem | None = None,
                  train_env=None, eval_env=None, frozen: frozenset[str] = frozenset(),
-                 extra_config: dict[str, Any] | None = None):
+                 extra_config: dict[str, Any] | None = None, demonstration_env=None,
+                 adapting: bool = False):
         self.spec, self.run_dir, self.progress = spec, Path(run_dir), progress
         th.set_num_threads(1)  # one torch thread per training process: faster here
         th.manual_seed(spec.seed)
@@ -88,6 +89,11 @@ class Trainer:
         self.eval_env = eval_env or make_env(load_env_for(spec, spec.evaluation.preset))
         self.frozen = frozen
         self.extra_config = extra_config or {}
+        # Where the scripted expert's demonstrations are recorded (default: the training env's
+        # nominal base env); when adapting, the normalizer is the parent's and demonstrations
+        # do not update it.
+        self.demonstration_env = demonstration_env
+        self.adapting = adapting
         self.step = 0
         self.episode = 0
         self.metrics_path = self.run_dir / "metrics.csv"
@@ -225,15 +231,17 @@ class Trainer:
             slot.learner.set_losses({k: float(v[i]) for k, v in losses.items()})
 
     # ------------------------------------------------------------------------- demonstrations
-    def load_demonstrations(self, update_normalizer: bool) -> None:
+    def load_demonstrations(self, update_normalizer: bool, record: bool = True) -> None:
         """Record the scripted expert's episodes (deterministic: a resumed run records the same
         ones) and give each learner its cut; a fresh run also feeds their observations to the
         normalizer, so that the first batches are normalized with statistics that include them."""
         demo_spec = self.spec.demonstrations
-        demos = collect_demonstrations(self.system.env, demo_spec, self.spec.seed)
+        demos = collect_demonstrations(self.demonstration_env or self.system.env, demo_spec,
+                                       self.spec.seed)
         if update_normalizer:
             for obs in demos.observations:
                 self.system.normalizer.update(obs)
+        if record:
             write_atomic(self.run_dir / "demonstrations.json",
                          json.dumps({**demos.summary(), **demo_spec.model_dump()}, indent=2))
         self.system.load_demonstrations(demos, demo_spec.batch_share)
@@ -329,8 +337,9 @@ class Trainer:
         last_eval: dict[str, Any] | None = None
         self._started = time.monotonic() - self._wall_before
         try:
-            if spec.demonstrations is not None and not frozen:
-                self.load_demonstrations(update_normalizer=self.step == 0)
+            if spec.demonstrations is not None:  # frozen learners get theirs but never sample
+                self.load_demonstrations(update_normalizer=self.step == 0 and not self.adapting,
+                                         record=self.step == 0)
             if self.step == 0:
                 last_eval = self.evaluate()
             if frozen:

@@ -166,8 +166,7 @@ class TraceRecorder:
         row[:k] = d.qpos[self._qpos]
         row[k:2 * k] = env.last_ref
         row[2 * k:3 * k] = d.qvel[self._qvel]
-        row[3 * k:4 * k] = (env.last_commanded_torque if env.torque_filter is not None
-                            else d.ctrl[self._act])
+        row[3 * k:4 * k] = env.last_commanded_torque
         row[4 * k:5 * k] = d.actuator_force[self._act]
         row[5 * k:] = action
         self.n_rows += 1

@@ -22,7 +22,7 @@ from pathlib import Path
 from modbot.compiled import NativeUnavailable, build_cached, cached_path, compiler, mode
 
 SOURCE = Path(__file__).with_name("torque_law.cpp")
-ABI = 3
+ABI = 4
 # Pinocchio's joint variant has 25 types: boost.MPL needs the limits Pinocchio's CMake exports.
 DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
@@ -88,6 +88,7 @@ def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
         "modbot_controller_torque": ([vp, vp, vp], None),
         "modbot_controller_bind_step": ([vp, i, vp, vp, vp, vp, vp, vp, vp, vp], None),
         "modbot_controller_step": ([vp, vp], i),
+        "modbot_controller_bind_motors": ([vp, vp, vp], None),
         "modbot_observer_bind": ([vp, vp, i, i, i, vp, vp, vp, vp, vp, vp, vp, vp], None),
         "modbot_observe": ([vp], None),
     }

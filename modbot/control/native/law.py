@@ -105,6 +105,13 @@ class NativeLaw:
         self.lib.modbot_controller_bind_step(self.ctx, len(ramp), *map(_address, arrays),
                                              self._tau_address, *counters)
 
+    def bind_motors(self, scale: np.ndarray, limit: np.ndarray) -> None:
+        """The motor map every substep applies to the torques (modbot.control.motors)."""
+        for a in (scale, limit):
+            assert a.dtype == np.float64 and a.flags.c_contiguous and len(a) == len(self.tau)
+        self._motor_arrays = (scale, limit)
+        self.lib.modbot_controller_bind_motors(self.ctx, _address(scale), _address(limit))
+
     def step(self, cmd_address: int) -> int:
         """A whole control step for the arm command at `cmd_address` [rad/s]; returns how many
         bad-state warnings MuJoCo raised (0: a sound step)."""

@@ -47,6 +47,9 @@ struct Controller {
   int substeps = 0;
   const double *ramp = nullptr;
   double *prev_ref = nullptr, *last_ref = nullptr, *kv_refs = nullptr, *tau = nullptr;
+  // The motor map (modbot.control.motors): applied τ_j = clamp(scale_j·τ_j, ±limit_j), the
+  // hook through which motor faults act on both backends; nominal: scale 1, limit +inf.
+  const double *motor_scale = nullptr, *motor_limit = nullptr;
   const int *warning_count[3] = {nullptr, nullptr, nullptr};
   // The robot part of the observation (modbot_observe), written into the env's buffer.
   ObjectVelocityFn object_velocity = nullptr;
@@ -119,8 +122,15 @@ inline void substep_torque(Controller *c, const double *kv_ref, double *tau) {
 void run_substeps(Controller *c, const double *kv_refs, int substeps, double *tau) {
   const int n = c->n_arm;
   for (int s = 0; s < substeps; ++s) {
-    substep_torque(c, kv_refs + s * n, tau);
-    for (int j = 0; j < n; ++j) c->ctrl[c->arm_ctrl[j]] = tau[j];
+    substep_torque(c, kv_refs + s * n, tau);  // tau: the controller's (commanded) torques
+    if (c->motor_scale != nullptr) {
+      for (int j = 0; j < n; ++j) {
+        const double t = tau[j] * c->motor_scale[j], limit = c->motor_limit[j];
+        c->ctrl[c->arm_ctrl[j]] = t > limit ? limit : (t < -limit ? -limit : t);
+      }
+    } else {
+      for (int j = 0; j < n; ++j) c->ctrl[c->arm_ctrl[j]] = tau[j];
+    }
     c->step2(c->mj_model, c->mj_data);
     c->step1(c->mj_model, c->mj_data);
   }
@@ -132,7 +142,7 @@ void run_substeps(Controller *c, const double *kv_refs, int substeps, double *ta
 
 extern "C" {
 
-MODBOT_API int modbot_native_abi() { return 3; }
+MODBOT_API int modbot_native_abi() { return 4; }
 
 MODBOT_API void *modbot_controller_new(int njoints, const int *parents, const int *types,
                                        const double *axes, const double *placements,
@@ -220,6 +230,13 @@ MODBOT_API void modbot_controller_bind_step(void *ctx, int substeps, const doubl
 }
 
 // The observation layout (offsets into obs; at_finger < 0: no gripper) and its sources.
+MODBOT_API void modbot_controller_bind_motors(void *ctx, const double *scale,
+                                              const double *limit) {
+  auto *c = static_cast<Controller *>(ctx);
+  c->motor_scale = scale;
+  c->motor_limit = limit;
+}
+
 MODBOT_API void modbot_observer_bind(void *ctx, void *object_velocity, int xbody_type,
                                      int tip_body, int n_fingers, const int64_t *arm_qpos_adr,
                                      const int64_t *arm_qvel_adr, const int64_t *finger_qpos_adr,
