@@ -32,10 +32,21 @@ from pathlib import Path
 from types import ModuleType
 
 PACKAGE = Path(__file__).parent
+# The one table of modbot's compiled parts: name → (source, what it is, its Python twin). The
+# build (modbot.build), the setup script's rebuild check (tools/venv.sh runs
+# `python -m modbot.build --fingerprint`) and the wheel's package-data (checked by
+# tests/test_packaging.py) all read it.
+PARTS = {
+    "modbot_torque_law": (PACKAGE / "control" / "native" / "torque_law.cpp",
+                          "the controller's torque law", "Python law"),
+    "modbot_parallel_step": (PACKAGE / "agents" / "parallel_step.c", "the PettingZoo step",
+                             "Python step"),
+    "modbot_compiled_actors": (PACKAGE / "train" / "compiled_actors.c", "the agents' actors",
+                               "NumPy actors"),
+}
 # CPython extensions: module name → source. No fused multiply-add, so that their sums are the
 # ones NumPy computes.
-EXTENSIONS = {"modbot_parallel_step": PACKAGE / "agents" / "parallel_step.c",
-              "modbot_compiled_actors": PACKAGE / "train" / "compiled_actors.c"}
+EXTENSIONS = {name: part[0] for name, part in PARTS.items() if part[0].suffix == ".c"}
 EXTENSION_FLAGS = ("-O3", "-shared", "-fPIC", "-ffp-contract=off", "-fno-math-errno")
 
 

@@ -59,8 +59,9 @@ def _plot(rows: list[dict[str, Any]], out: Path) -> None:
 
 
 def run_demo(out_dir: Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]:
-    from modbot.faults.evaluate import evaluate, run_policy, scripted_policy
-    from modbot.viz.record import record
+    from modbot.eval.rollout import scripted_policy
+    from modbot.faults.evaluate import evaluate, record_under_faults
+    from modbot.train.policy import policy_from_run as run_policy
 
     if episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {episodes}.")
@@ -80,7 +81,7 @@ def run_demo(out_dir: Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]
                          "preset": policy.env.spec_config.preset,
                          **{k: r[k] for k in ("success_rate", "success_ci95", "mean_return")}})
         trace = out_dir / f"demo_{short}.rrd"
-        record(policy, trace, faults=TRACED, episodes=1, seed=seed)
+        record_under_faults(policy, trace, faults=TRACED, episodes=1, seed=seed)
         traces[short] = str(trace)
     plot = out_dir / "demo.png"
     _plot(rows, plot)

@@ -11,7 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modbot.faults.evaluate import run_policy, scripted_policy
+from modbot.eval.rollout import scripted_policy
+from modbot.faults.evaluate import record_under_faults
+from modbot.train.policy import policy_from_run as run_policy
 from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.viz.record import record
 from modbot.viz.rerun_trace import read_series, read_text_log
@@ -23,7 +25,7 @@ def _reference(policy, faults, seed):
 
     env = FaultInjector(policy.env, load_scenario(faults, policy.env), seed=seed)
     obs, _ = env.reset(seed=seed)
-    policy.reset()
+    policy.reset(seed)
     q = []
     for step in range(policy.env.episode_steps):
         obs, *_ = env.step(policy.act(obs, step))
@@ -35,7 +37,7 @@ def _reference(policy, faults, seed):
 def test_joint_angles_and_fault_onset_are_in_the_trace(tmp_path):
     policy = scripted_policy("default")
     out = tmp_path / "trace.rrd"
-    result = record(policy, out, faults="locked-wrist-early", episodes=1, seed=3)
+    result = record_under_faults(policy, out, faults="locked-wrist-early", episodes=1, seed=3)
     assert out.is_file() and result["episodes"][0]["steps"] == 600
     steps, q = read_series(out, "agents/scripted/q")  # one column per joint
     assert steps == list(range(1, 601))

@@ -15,7 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from modbot.faults.evaluate import _episode, run_policy, scripted_policy
+from modbot.eval.rollout import run_episode, scripted_policy
+from modbot.train.policy import policy_from_run
 from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.viz.record import record
 
@@ -28,7 +29,7 @@ def bench(policy, episodes: int, rounds: int = 5) -> dict:
         for r in range(rounds):
             start = time.perf_counter()
             for i in range(episodes):
-                _episode(policy.env, policy, seed=i)
+                run_episode(policy.env, policy, seed=i)
             evals.append(time.perf_counter() - start)
             start = time.perf_counter()
             record(policy, Path(tmp) / f"r{r}.rrd", episodes=episodes, seed=0)
@@ -44,7 +45,7 @@ if __name__ == "__main__":
     args = parser.parse_args()
     for label, policy in (("scripted expert, grasp and lift (600 steps)", scripted_policy()),
                           ("shipped reach-two-sac (40 steps)",
-                           run_policy(str(PACKAGE_EXAMPLES / "reach-two-sac")))):
+                           policy_from_run(PACKAGE_EXAMPLES / "reach-two-sac"))):
         r = bench(policy, args.episodes)
         print(f"{label}: evaluation {r['eval_s'] / r['episodes'] * 1e3:.0f} ms/episode, "
               f"with recording {r['record_s'] / r['episodes'] * 1e3:.0f} ms/episode: "

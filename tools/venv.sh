@@ -37,14 +37,13 @@ if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
   "${pip[@]}" install -e "$root[test]"
   echo "$want" > "$stamp"
 fi
-# modbot's compiled parts (modbot/compiled.py: the controller's torque law, the PettingZoo step):
-# built once per source version, so the first env does not pay the minute the torque law takes.
-# Without a compiler modbot runs their Python twins, with the same results.
+# modbot's compiled parts (the table PARTS in modbot/compiled.py): built once per source
+# version, so the first env does not pay the minute the torque law takes. Without a compiler
+# modbot runs their Python twins, with the same results.
 native_stamp="$venv/.modbot-native"
-native_want="$(cat "$root/modbot/control/native/torque_law.cpp" "$root/modbot/agents/parallel_step.c" \
-  | sha256sum | cut -d' ' -f1)"
+native_want="$("$venv/bin/python" -m modbot.build --fingerprint)"
 if [[ "${MODBOT_NATIVE:-auto}" != "0" && "$(cat "$native_stamp" 2>/dev/null)" != "$native_want" ]]; then
-  if "$venv/bin/python" -c 'import sys; from modbot.build import main; sys.exit(main())'; then
+  if "$venv/bin/python" -m modbot.build; then
     echo "$native_want" > "$native_stamp"
   fi
 fi

@@ -18,7 +18,7 @@ from modbot.agents.views import build_views, gather_layout
 from modbot.compiled import load_extension
 from modbot.envs import make_env
 from modbot.sim.indices import as_slice
-from modbot.spec.experiment import load_experiment_spec
+from modbot.spec.experiment import load_env_for, load_experiment_spec
 
 
 def _start_length(target) -> tuple[int, int]:
@@ -33,8 +33,6 @@ class ModbotParallelEnv(ParallelEnv):
     metadata = {"name": "modbot_parallel_v0", "render_modes": []}
 
     def __init__(self, experiment: str, compiled: bool = True):
-        from modbot.train.system import load_env_for
-
         spec, _ = load_experiment_spec(experiment)
         self.env = make_env(load_env_for(spec))
         partition_spec, source = load_partition_spec(spec.partition)

@@ -74,11 +74,10 @@ def _adapt_text(r: dict[str, Any]) -> str:
 
 
 def _record(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.faults.evaluate import policy_from_cli
-    from modbot.viz.record import record
+    from modbot.faults.evaluate import policy_from_cli, record_under_faults
 
     policy = policy_from_cli(args.run_dir, args.policy, args.config, "record")
-    result = record(policy, Path(args.out), args.faults, args.episodes, args.seed)
+    result = record_under_faults(policy, Path(args.out), args.faults, args.episodes, args.seed)
     if args.open:
         import subprocess
 

@@ -1,93 +1,182 @@
-"""Evaluation stage: run a policy for N seeded episodes and summarize returns and successes."""
+"""Evaluation stage: the one episode loop of modbot, and the one Policy it runs.
+
+Every evaluation runs through `run_episode`: `modbot evaluate` and `modbot simulate`, the
+evaluations during training, fault sweeps, adaptation curves, `modbot record` (its trace
+recorder is an observer of the loop) and the demo. A policy is anything with
+`reset(seed)` and `act(obs, step)`: the scripted expert, random or zero actions
+(`make_policy`), or a trained run (modbot.train.policy.system_policy).
+"""
 
 from __future__ import annotations
 
+import math
 import sys
-
 from typing import Any, Callable
 
 import numpy as np
 from tqdm import tqdm
 
+from modbot.envs import make_env
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
 
-Policy = Callable[[np.ndarray], np.ndarray]
 POLICIES = ("scripted", "random", "zero")
 
 
-class _RandomPolicy:
-    def __init__(self, env: ManipulatorEnv):
-        self.space = env.action_space
+class Policy:
+    """`reset(seed)` at each episode start, then `act(obs, step)` → action in [-1, 1].
 
-    def reset(self, seed: int) -> None:
-        self.space.seed(seed)
+    env: the env it was built for (its robot and task); label: how tables name it;
+    groups: agent → its action indices (per-agent figures and trace panels; one group for a
+    policy that is not partitioned); system: the learning system of a trained run, else None.
+    """
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.space.sample()
-
-
-class _ZeroPolicy:
-    def __init__(self, env: ManipulatorEnv):
-        self.dim = env.action_space.shape[0]
-
-    def reset(self, seed: int) -> None:
-        pass
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.zeros(self.dim)
+    def __init__(self, act: Callable[[np.ndarray, int], np.ndarray],
+                 reset: Callable[[int], None], env: ManipulatorEnv, label: str,
+                 groups: dict[str, list[int]] | None = None, system=None):
+        self.act, self.reset, self.env, self.label, self.system = act, reset, env, label, system
+        self.groups = groups or {label: list(range(env.action_space.shape[0]))}
 
 
-class _ExpertPolicy:
-    def __init__(self, env: ManipulatorEnv):
-        from modbot.expert.scripted import ScriptedExpert
+def scripted_policy(env: ManipulatorEnv | str | None = None) -> Policy:
+    """The scripted expert (modbot/expert) in `env`, or in a new env of that task preset."""
+    from modbot.expert.scripted import ScriptedExpert
 
-        try:
-            self.expert = ScriptedExpert(env)
-        except ValueError as exc:
-            raise UserError(f"--policy scripted: {exc}; this robot has no gripper.") from None
-
-    def reset(self, seed: int) -> None:
-        self.expert.reset()
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.expert.act(obs)
+    env = env if isinstance(env, ManipulatorEnv) else make_env(env or "default")
+    try:
+        expert = ScriptedExpert(env)
+    except ValueError as exc:
+        raise UserError(f"--policy scripted: {exc}.") from None
+    return Policy(lambda obs, step: expert.act(obs), lambda seed: expert.reset(), env, "scripted")
 
 
-def make_policy(name: str, env: ManipulatorEnv):
-    table = {"scripted": _ExpertPolicy, "random": _RandomPolicy, "zero": _ZeroPolicy}
+def random_policy(env: ManipulatorEnv) -> Policy:
+    space = env.action_space
+    return Policy(lambda obs, step: space.sample(), space.seed, env, "random")
+
+
+def zero_policy(env: ManipulatorEnv) -> Policy:
+    zeros = np.zeros(env.action_space.shape[0])
+    return Policy(lambda obs, step: zeros, lambda seed: None, env, "zero")
+
+
+def make_policy(name: str, env: ManipulatorEnv) -> Policy:
+    table = {"scripted": scripted_policy, "random": random_policy, "zero": zero_policy}
     if name not in table:
         raise UserError(f"unknown policy '{name}'; valid choices: {', '.join(POLICIES)}.")
     return table[name](env)
 
 
-def run_episode(env: ManipulatorEnv, policy, seed: int) -> dict[str, Any]:
-    obs, _ = env.reset(seed=seed)
+Observer = Callable[[np.ndarray, float, dict[str, Any]], None]  # (action, reward, info)
+
+
+def run_episode(env, policy: Policy, seed: int, on_reset: Callable[[dict], None] | None = None,
+                on_step: Observer | None = None) -> dict[str, Any]:
+    """One seeded episode of `policy` in `env` (a modbot env, fault-injected or not): the
+    episode's record. `on_reset(info)` after the reset, `on_step(action, reward, info)` after
+    every step (a trace recorder)."""
+    base: ManipulatorEnv = env.unwrapped
+    qvel = base.index.arm_qvel
+    obs, info = env.reset(seed=seed)
     policy.reset(seed)
-    total, steps, success, ever_success, diverged = 0.0, 0, False, False, False
+    if on_reset is not None:
+        on_reset(info)
+    onset = next((e["step"] for e in info.get("fault_events", []) if e["event"] == "onset"), None)
+    total, step, max_lift, max_err = 0.0, 0, 0.0, 0.0
+    first_grasp = first_success = recovery = None
+    reached_success = False
+    terms: dict[str, float] = {}
+    abs_action = dict.fromkeys(policy.groups, 0.0)  # sum over steps of the group's mean |a|
     while True:
-        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+        action = policy.act(obs, step)
+        for group, idx in policy.groups.items():
+            abs_action[group] += float(np.abs(action[idx]).mean())
+        obs, reward, terminated, truncated, info = env.step(action)
+        if on_step is not None:
+            on_step(action, reward, info)
         total += reward
-        steps += 1
-        ever_success |= bool(info.get("success", False))
+        for k, v in info.get("reward_terms", {}).items():
+            terms[k] = terms.get(k, 0.0) + v
+        if info.get("success"):
+            reached_success = True
+            if first_success is None:
+                first_success = step  # 0-based index of the first successful step
+        step += 1
+        max_lift = max(max_lift, float(info.get("lift", 0.0)))
+        max_err = max(max_err, float(np.abs(base.last_ref - base.data.qvel[qvel]).max()))
+        if info.get("grasp") and first_grasp is None:
+            first_grasp = step
+        for event in info.get("fault_events", []):
+            if event["event"] == "onset" and onset is None:
+                onset = event["step"]
+        if onset is not None and onset > 0 and recovery is None and step >= onset and (
+                info.get("success") or info.get("grasp")):
+            recovery = step - onset
         if terminated or truncated:
-            success = bool(info.get("success", False))
-            diverged = bool(info.get("diverged", False))
             break
     # An episode succeeds when the success condition holds at its end (the cube is still up).
-    return {"seed": seed, "return": total, "success": success, "steps": steps,
-            "reached_success": ever_success, "diverged": diverged}
+    return {"seed": seed, "return": total, "success": bool(info.get("success")), "steps": step,
+            "reached_success": reached_success, "diverged": bool(info.get("diverged", False)),
+            "first_success_step": first_success, "lift_height": max_lift,
+            "time_to_grasp": first_grasp, "fault_onset": onset, "recovery_time": recovery,
+            "max_tracking_error": max_err, "reward_terms": terms,
+            "abs_action_sum": abs_action,
+            "mean_abs_action": {g: v / step for g, v in abs_action.items()}}
+
+
+def run_episodes(env, policy: Policy, episodes: int, seed: int, progress: bool = False,
+                 desc: str | None = None) -> list[dict[str, Any]]:
+    """Episodes with seeds seed, seed + 1, ...: the same episodes for every policy and fault."""
+    if episodes < 1:
+        raise UserError(f"--episodes must be at least 1, got {episodes}.")
+    return [run_episode(env, policy, seed + i)
+            for i in tqdm(range(episodes), desc=desc or f"{policy.label} episodes", unit="ep",
+                          disable=not (progress and sys.stderr.isatty()), leave=False)]
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Success rate with its 95 % Wilson interval, returns, reward terms, grasp and fault
+    figures, and each group's mean |action| over all steps."""
+    n = len(episodes)
+    successes = sum(e["success"] for e in episodes)
+    low, high = wilson_interval(successes, n)
+    returns = np.array([e["return"] for e in episodes])
+    grasp = [e["time_to_grasp"] for e in episodes if e["time_to_grasp"] is not None]
+    rec = [e["recovery_time"] for e in episodes if e["recovery_time"] is not None]
+    mid = [e for e in episodes if e["fault_onset"]]
+    term_names = sorted({k for e in episodes for k in e["reward_terms"]})
+    steps = sum(e["steps"] for e in episodes)
+    groups = episodes[0]["abs_action_sum"] if episodes else {}
+    return {"success_rate": successes / n, "success_ci95": [low, high],
+            "mean_return": float(returns.mean()), "std_return": float(returns.std()),
+            "reward_terms": {k: float(np.mean([e["reward_terms"].get(k, 0.0) for e in episodes]))
+                             for k in term_names},
+            "lift_height": float(np.mean([e["lift_height"] for e in episodes])),
+            "time_to_grasp": float(np.mean(grasp)) if grasp else None,
+            "grasp_rate": len(grasp) / n,
+            "recovery_time": float(np.mean(rec)) if rec else None,
+            "recovered_fraction": len(rec) / len(mid) if mid else None,
+            "max_tracking_error": float(np.max([e["max_tracking_error"] for e in episodes])),
+            "mean_abs_action": {g: sum(e["abs_action_sum"][g] for e in episodes) / max(steps, 1)
+                                for g in groups}}
 
 
 def simulate(env: ManipulatorEnv, policy_name: str, episodes: int, seed: int = 0,
              progress: bool = True) -> dict[str, Any]:
-    if episodes < 1:
-        raise UserError(f"--episodes must be at least 1, got {episodes}.")
+    """`modbot simulate`: a reference policy (scripted, random, zero) for N seeded episodes."""
     policy = make_policy(policy_name, env)
-    results = [run_episode(env, policy, seed + i)
-               for i in tqdm(range(episodes), desc=f"{policy_name} episodes", unit="ep",
-                             disable=not (progress and sys.stderr.isatty()), leave=False)]
-    returns = np.array([r["return"] for r in results])
+    results = run_episodes(env, policy, episodes, seed, progress)
+    s = summarize(results)
     return {"policy": policy_name, "preset": env.spec_config.preset, "episodes": results,
-            "success_rate": float(np.mean([r["success"] for r in results])),
-            "mean_return": float(returns.mean()), "std_return": float(returns.std())}
+            **{k: s[k] for k in ("success_rate", "success_ci95", "mean_return", "std_return")}}

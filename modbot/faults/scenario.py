@@ -20,28 +20,14 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from pydantic import Field, ValidationError
+from pydantic import ValidationError
 
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError, did_you_mean
 from modbot.faults.base import Fault, FaultWindow
 from modbot.faults.library import FAULTS
-from modbot.spec.base import StrictModel, format_validation_error, read_yaml, resolve_scenario, validate
-
-
-class FaultEntry(StrictModel):
-    type: str
-    params: dict[str, Any] = {}
-    onset_step: int = Field(0, ge=0)
-    duration_steps: int | None = Field(None, ge=1)
-    # key → [low, high] (two numbers: uniform per episode) or a list of choices (one per episode).
-    randomize: dict[str, list[Any]] = {}
-
-
-class FaultScenario(StrictModel):
-    name: str
-    description: str = ""
-    faults: list[FaultEntry] = Field(min_length=1)
+from modbot.spec.base import format_validation_error, read_yaml, resolve_scenario, validate
+from modbot.spec.faults import FaultEntry, FaultScenario  # noqa: F401  (the scenario schema)
 
 
 def _sample(choices: list[Any], rng: np.random.Generator, integer: bool) -> Any:

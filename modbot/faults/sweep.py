@@ -25,36 +25,17 @@ import os
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-from pydantic import Field
 from tqdm import tqdm
 
 from modbot.errors import UserError, did_you_mean
 from modbot.faults.library import FAULTS
 from modbot.faults.tables import write_tables
-from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
+from modbot.spec.base import read_yaml, resolve_scenario, validate
+from modbot.spec.faults import CellSpec, SweepSpec  # noqa: F401  (the sweep schema)
 
 NOMINAL = "nominal"
-
-
-class CellSpec(StrictModel):
-    type: str
-    joints: Literal["all"] | list[str] = "all"
-    param: str | None = None  # the severity parameter swept (e.g. scale)
-    values: list[float] = []
-    params: dict[str, Any] = {}  # fixed parameters
-    pairs: bool = False  # every two-joint combination of `joints`, faulted together
-
-
-class SweepSpec(StrictModel):
-    name: str
-    description: str = ""
-    preset: str = "default"
-    episodes: int = Field(10, ge=1)
-    seed: int = 0
-    onset_step: int = Field(0, ge=0)
-    cells: list[CellSpec] = Field(min_length=1)
 
 
 def load_sweep(name_or_path: str) -> tuple[SweepSpec, str]:
@@ -104,10 +85,12 @@ _POLICIES: dict[str, Any] = {}
 
 
 def _policy(policy: str, preset: str):
-    from modbot.faults.evaluate import run_policy, scripted_policy
+    from modbot.eval.rollout import scripted_policy
+    from modbot.train.policy import policy_from_run
 
     if policy not in _POLICIES:
-        _POLICIES[policy] = scripted_policy(preset) if policy == "scripted" else run_policy(policy)
+        _POLICIES[policy] = (scripted_policy(preset) if policy == "scripted"
+                             else policy_from_run(policy))
     return _POLICIES[policy]
 
 
@@ -116,7 +99,8 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
     import torch as th
 
     th.set_num_threads(1)
-    from modbot.faults.evaluate import _episode, _summary
+    from modbot.eval.rollout import run_episode
+    from modbot.faults.evaluate import fault_summary
     from modbot.faults.scenario import FaultInjector, FaultScenario, check_scenario
 
     policy = _policy(job["policy"], job["preset"])
@@ -125,12 +109,12 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
         scenario = FaultScenario.model_validate(job["cell"]["scenario"])
         check_scenario(scenario, env, job["cell"]["key"])
         env = FaultInjector(env, scenario, seed=job["seed"])
-    episodes = [_episode(env, policy, job["seed"] + i) for i in range(job["episodes"])]
+    episodes = [run_episode(env, policy, job["seed"] + i) for i in range(job["episodes"])]
     if job.get("trace_dir"):  # a selected cell: its first episode as a Rerun trace
-        _trace_cell(policy, job)
+        _trace_cell(policy, env, job)
     if env is not policy.env:
         env.close()  # restore the robot for the next cell in this worker
-    s = _summary(episodes)
+    s = fault_summary(episodes)
     return {"policy": job["policy_label"], "experiment": job["experiment"],
             "policy_path": job["policy"], "key": job["cell"]["key"],
             "fault": job["cell"]["fault"], "joints": job["cell"]["joints"],
@@ -142,22 +126,14 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
             "episode_success": [bool(e["success"]) for e in episodes]}
 
 
-def _trace_cell(policy, job: dict[str, Any]) -> None:
-    """Record the cell's first episode to traces/<policy>__<cell>.rrd."""
-    import tempfile
-
-    import yaml
-
+def _trace_cell(policy, env, job: dict[str, Any]) -> None:
+    """Record the cell's first episode (in its fault-injected `env`) to
+    traces/<policy>__<cell>.rrd."""
     from modbot.viz.record import record
 
     safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in job["cell"]["key"])
     out = Path(job["trace_dir"]) / f"{job['policy_label']}__{safe}.rrd"
-    with tempfile.TemporaryDirectory() as tmp:
-        faults = None
-        if job["cell"]["scenario"] is not None:
-            faults = Path(tmp) / "cell.yaml"
-            faults.write_text(yaml.safe_dump(job["cell"]["scenario"]))
-        record(policy, out, faults=str(faults) if faults else None, episodes=1, seed=job["seed"])
+    record(policy, out, env, episodes=1, seed=job["seed"], faults=job["cell"]["key"])
 
 
 def policy_labels(policies: list[str]) -> dict[str, tuple[str, str]]:

@@ -16,9 +16,20 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from modbot.errors import UserError, did_you_mean
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-SCENARIOS_DIR = REPO_ROOT / "scenarios"
-PACKAGE_EXAMPLES = Path(__file__).resolve().parents[1] / "examples"  # shipped policies
+PACKAGE = Path(__file__).resolve().parents[1]
+# The shipped scenarios are package data (modbot/scenarios/, which the repository's top-level
+# scenarios/ links to), so an installed wheel finds them as a checkout does.
+SCENARIOS_DIR = PACKAGE / "scenarios"
+PACKAGE_EXAMPLES = PACKAGE / "examples"  # shipped policies
+# Folders searched before the shipped scenarios when a scenario is named (not a path):
+# $MODBOT_SCENARIOS, separated by os.pathsep, each laid out like scenarios/ (tasks/, faults/...).
+SCENARIOS_ENV = "MODBOT_SCENARIOS"
+
+
+def scenario_roots() -> list[Path]:
+    """Where named scenarios are looked up, first match wins: the user's folders, then modbot's."""
+    user = [Path(p).expanduser() for p in os.environ.get(SCENARIOS_ENV, "").split(os.pathsep) if p]
+    return [*user, SCENARIOS_DIR]
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -87,17 +98,21 @@ def read_yaml(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def resolve_scenario(name_or_path: str | os.PathLike, folder: str) -> Path:
-    """A scenario by path, or by name inside `scenarios/<folder>/` (without `.yaml`)."""
+    """A scenario by path, or by name (without `.yaml`) inside `<root>/<folder>/` for each of
+    `scenario_roots()`."""
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.is_file():
             raise UserError(f"Config file not found: {path}")
         return path
-    candidate = SCENARIOS_DIR / folder / f"{name_or_path}.yaml"
-    if candidate.is_file():
-        return candidate
-    names = sorted(p.stem for p in (SCENARIOS_DIR / folder).glob("*.yaml"))
-    raise UserError(f"No {folder} scenario '{name_or_path}' (looked for {candidate}). "
+    roots = scenario_roots()
+    for root in roots:
+        candidate = root / folder / f"{name_or_path}.yaml"
+        if candidate.is_file():
+            return candidate
+    names = sorted({p.stem for root in roots for p in (root / folder).glob("*.yaml")})
+    where = ", ".join(str(root / folder) for root in roots)
+    raise UserError(f"No {folder} scenario '{name_or_path}' (looked in {where}). "
                     f"{did_you_mean(str(name_or_path), names)}")
 
 

@@ -9,6 +9,7 @@ from typing import Any, Literal
 from pydantic import Field
 
 from modbot.spec.base import StrictModel, deep_merge, read_yaml, resolve_scenario, validate
+from modbot.spec.env import EnvSpec, env_spec_from_dict
 
 
 class StopSpec(StrictModel):
@@ -97,3 +98,12 @@ def load_experiment_spec(path: str, overrides: dict[str, Any] | None = None
 
 def experiment_dir(path: str | Path) -> Path:
     return Path(path).parent
+
+
+def load_env_for(spec: ExperimentSpec, preset: str | None = None) -> EnvSpec:
+    """The experiment's env spec: its task preset (or `preset`) with its env overrides."""
+    path = resolve_scenario(preset or spec.env, "tasks")
+    data = read_yaml(path)
+    if spec.env_overrides:
+        data = deep_merge(data, spec.env_overrides)
+    return env_spec_from_dict(data, str(path))

@@ -17,6 +17,7 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from modbot.errors import UserError, did_you_mean
+from modbot.spec.partition import ALGORITHM_NAMES
 
 # Keys that modbot's runner reads itself (not SB3 constructor arguments).
 RUNNER_KEYS = ("net_arch", "target_q_clamp", "critic_layer_norm")
@@ -71,6 +72,7 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
         ),
     }),
 }
+assert set(ALGORITHMS) == set(ALGORITHM_NAMES), "modbot.spec.partition.ALGORITHM_NAMES"
 
 
 def resolve_hyperparameters(algorithm: str, preset: str, overrides: dict[str, Any],

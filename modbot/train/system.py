@@ -19,9 +19,8 @@ from modbot.errors import UserError
 from modbot.agents.views import ObservationView, build_views
 from modbot.envs import make_env
 from modbot.envs.manipulator import ManipulatorEnv
-from modbot.spec.base import deep_merge, resolve_scenario, read_yaml
-from modbot.spec.env import EnvSpec, env_spec_from_dict
-from modbot.spec.experiment import AllAgentsSpec, ExperimentSpec
+from modbot.spec.env import EnvSpec
+from modbot.spec.experiment import AllAgentsSpec, ExperimentSpec, load_env_for
 from modbot.train.algorithms import resolve_hyperparameters
 from modbot.train.demonstrations import Demonstrations, agent_buffer
 from modbot.train.inference import BatchedActors, CompiledActors
@@ -63,14 +62,6 @@ def apply_all_agents(partition: PartitionSpec, settings: AllAgentsSpec) -> Parti
             update["preset"] = settings.preset
         agents[name] = agent.model_copy(update=update)
     return partition.model_copy(update={"agents": agents})
-
-
-def load_env_for(spec: ExperimentSpec, preset: str | None = None) -> EnvSpec:
-    path = resolve_scenario(preset or spec.env, "tasks")
-    data = read_yaml(path)
-    if spec.env_overrides:
-        data = deep_merge(data, spec.env_overrides)
-    return env_spec_from_dict(data, str(path))
 
 
 class LearningSystem:

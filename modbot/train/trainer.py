@@ -33,8 +33,11 @@ from modbot.spec.experiment import ExperimentSpec
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
+from modbot.train.policy import system_policy
 from modbot.train.stacked_sac import NotStackable, StackedSAC
-from modbot.train.system import LearningSystem, build_system, load_env_for
+from modbot.spec.experiment import load_env_for
+from modbot.train.system import LearningSystem, build_system
+from modbot.viz.record import record
 
 CHECKPOINTS = "checkpoints"
 STACKED_STATE = "stacked_sac_optimizers.pt"
@@ -294,13 +297,9 @@ class Trainer:
 
     def trace_episode(self) -> Path:
         """One deterministic evaluation episode as a Rerun trace (traces/episode_<N>.rrd)."""
-        from modbot.faults.evaluate import PolicyAdapter
-        from modbot.viz.record import record
-
-        policy = PolicyAdapter(self.system.act_deterministic, self.system.reset_episode,
-                               self.eval_env.unwrapped, self.spec.name, self.system)
         out = self.run_dir / "traces" / f"episode_{self.episode:07d}.rrd"
-        record(policy, out, episodes=1, seed=self.spec.evaluation.seed)
+        record(system_policy(self.system), out, self.eval_env, episodes=1,
+               seed=self.spec.evaluation.seed)
         return out
 
     def _append_metrics(self, row: dict[str, Any]) -> None:

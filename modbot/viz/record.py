@@ -1,5 +1,6 @@
-"""Traces stage: run a policy (a trained run or the scripted expert), optionally under faults,
-and record its episodes to a Rerun .rrd file (see rerun_trace.py for the layout)."""
+"""Traces stage: record a policy's episodes (the one episode loop, modbot.eval.rollout, with a
+trace recorder observing it) to a Rerun .rrd file (see rerun_trace.py for the layout). Faulted
+episodes: pass the fault-injected env (modbot.faults.evaluate.record_under_faults does)."""
 
 from __future__ import annotations
 
@@ -8,51 +9,41 @@ from pathlib import Path
 from typing import Any
 
 from modbot.errors import UserError
-from modbot.faults.evaluate import PolicyAdapter
-from modbot.faults.scenario import FaultInjector, load_scenario
+from modbot.eval.rollout import Policy, run_episode
 from modbot.viz.rerun_trace import TraceRecorder
 
 
-def record(policy: PolicyAdapter, out: Path, faults: str | None = None, episodes: int = 1,
-           seed: int = 0) -> dict[str, Any]:
+def record(policy: Policy, out: Path, env=None, episodes: int = 1, seed: int = 0,
+           faults: str | None = None) -> dict[str, Any]:
+    """Episodes seed, seed + 1, ... of `policy` in `env` (default: its own) to `out`; `faults`
+    names the scenario `env` injects, for the result."""
     if episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {episodes}.")
     out = Path(out)
     if out.suffix != ".rrd":
         raise UserError(f"--out must be a .rrd file, got {out}.")
     out.parent.mkdir(parents=True, exist_ok=True)
-    base = policy.env
-    env = FaultInjector(base, load_scenario(faults, base), seed=seed) if faults else base
+    env = env if env is not None else policy.env
     system = policy.system
-    if system is not None:
-        groups = {a: [int(i) for i in system.partition.cluster(a)] for a in system.partition.agents}
-    else:
-        groups = {policy.label: list(range(base.action_space.shape[0]))}
     tmp = out.with_name(out.stem + ".tmp.rrd")
-    recorder = TraceRecorder(base, groups, tmp, application_id=f"modbot_{policy.label}")
+    recorder = TraceRecorder(env.unwrapped, policy.groups, tmp,
+                             application_id=f"modbot_{policy.label}")
+
+    def on_step(action, reward, info):
+        meta = system.meta_weights if system is not None and system.meta else None
+        recorder.record_step(action, reward, info, meta)
+
     results = []
     try:
         for i in range(episodes):
-            obs, info = env.reset(seed=seed + i)
-            policy.reset()
-            recorder.begin_episode(i, seed + i)
-            recorder.fault_events(info)
-            total, step = 0.0, 0
-            while True:
-                action = policy.act(obs, step)
-                obs, reward, terminated, truncated, info = env.step(action)
-                meta = system.meta_weights if system is not None and system.meta else None
-                recorder.record_step(action, reward, info, meta)
-                total += reward
-                step += 1
-                if terminated or truncated:
-                    break
+            def on_reset(info, i=i):  # after the reset: the pose the episode starts from
+                recorder.begin_episode(i, seed + i)
+                recorder.fault_events(info)
+
+            e = run_episode(env, policy, seed + i, on_reset=on_reset, on_step=on_step)
             recorder.end_episode()
-            results.append({"seed": seed + i, "return": total,
-                            "success": bool(info.get("success")), "steps": step})
+            results.append({k: e[k] for k in ("seed", "return", "success", "steps")})
     finally:
         recorder.close()
-        if isinstance(env, FaultInjector):
-            env.close()
     os.replace(tmp, out)
     return {"out": str(out), "policy": policy.label, "faults": faults, "episodes": results}

@@ -19,9 +19,10 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
-from modbot.compiled import NativeUnavailable, build_cached, cached_path, compiler, mode
+from modbot.compiled import (PARTS, NativeUnavailable, build_cached, cached_path, compiler,
+                             mode)
 
-SOURCE = Path(__file__).with_name("torque_law.cpp")
+SOURCE = PARTS["modbot_torque_law"][0]
 ABI = 4
 # Pinocchio's joint variant has 25 types: boost.MPL needs the limits Pinocchio's CMake exports.
 DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
