@@ -7,12 +7,20 @@ __version__ = "0.1.0"
 register_envs()
 
 
-def make_parallel_env(experiment: str, compiled: bool = True):
+def make_parallel_env(experiment: str, compiled: bool = True, faults: str | None = None,
+                      fault_seed: int = 0):
     """A PettingZoo ParallelEnv of an experiment (one agent per cluster); `compiled=False` runs
-    its step in Python (the same values, a few µs slower)."""
+    its step in Python (the same values, a few µs slower); `faults`: a fault scenario (name or
+    YAML path) injected into every episode, as `modbot evaluate --faults` does."""
     from modbot.agents.parallel_env import make_parallel_env as make
 
-    return make(experiment, compiled)
+    wrap = None
+    if faults is not None:
+        from modbot.faults.scenario import FaultInjector, load_scenario
+
+        def wrap(env):
+            return FaultInjector(env, load_scenario(faults, env), seed=fault_seed)
+    return make(experiment, compiled, wrap)
 
 
 __all__ = ["__version__", "make_env", "make_parallel_env", "register_envs"]

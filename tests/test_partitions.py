@@ -214,3 +214,36 @@ def test_parallel_env_bad_actions_are_clear_errors(step):
         par.step({"A": np.zeros(3), "B": np.zeros(4)})
     with pytest.raises(ValueError, match="NaN"):
         par.step({"A": np.full(4, np.nan), "B": np.zeros(4)})
+
+
+@pytest.mark.parametrize("step", STEPS)
+@pytest.mark.parametrize("faults", ["weak-joint3", "encoder-bias-shoulder", "delays",
+                                    "agent-b-dropout"])
+def test_parallel_env_runs_under_a_fault_scenario(faults, step):
+    """Under faults (motor, sensor, delay, agent dropout) every agent sees its view of what the
+    fault-injected gym env observes, and the trajectory is that env's."""
+    from modbot.faults.scenario import FaultInjector, load_scenario
+
+    path = str(SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml")
+    par = modbot.make_parallel_env(path, compiled=step == "compiled", faults=faults, fault_seed=4)
+    plain_env = make_env(par.env.spec_config)
+    plain = FaultInjector(plain_env, load_scenario(faults, plain_env), seed=4)
+    rng = np.random.default_rng(7)
+    observations, _ = par.reset(seed=2)
+    obs, _ = plain.reset(seed=2)
+    previous = np.zeros(8)
+    for t in range(200):  # agent B drops out at step 150
+        for agent in par.possible_agents:
+            np.testing.assert_array_equal(observations[agent], par.views[agent](obs, previous))
+        action = rng.uniform(-1, 1, 8)
+        observations, rewards, *_ = par.step(par.partition.split(action))
+        obs, reward, *_ = plain.step(action)
+        previous = action
+        assert rewards["A"] == reward
+    np.testing.assert_array_equal(par.env.data.qpos, plain_env.data.qpos)
+    # and the fault did act: without it, the same actions give other observations
+    clean = make_env(par.env.spec_config)
+    clean.reset(seed=2)
+    for action in np.random.default_rng(7).uniform(-1, 1, (200, 8)):
+        clean_obs, *_ = clean.step(action)
+    assert not np.array_equal(clean_obs, obs)

@@ -32,9 +32,13 @@ def _start_length(target) -> tuple[int, int]:
 class ModbotParallelEnv(ParallelEnv):
     metadata = {"name": "modbot_parallel_v0", "render_modes": []}
 
-    def __init__(self, experiment: str, compiled: bool = True):
+    def __init__(self, experiment: str, compiled: bool = True, wrap=None):
+        """`wrap`: a function of the env → a gymnasium wrapper of it that every step and reset
+        go through (e.g. modbot.faults' FaultInjector, which `modbot.make_parallel_env(...,
+        faults=...)` passes); its observations are what the agents' views gather from."""
         spec, _ = load_experiment_spec(experiment)
         self.env = make_env(load_env_for(spec))
+        self.wrapped = wrap(self.env) if wrap is not None else None
         partition_spec, source = load_partition_spec(spec.partition)
         action_names = tuple(s.name for s in self.env.action_slices)
         self.partition = build_partition(partition_spec, action_names, source)
@@ -62,7 +66,9 @@ class ModbotParallelEnv(ParallelEnv):
         targets = tuple((agent, target, *_start_length(target)) for agent, target in self._targets)
         views = tuple((agent, np.ascontiguousarray(self._index[s], dtype=np.intp))
                       for agent, s in self._agent_slices)
-        self._plan = (targets, self._joint_action, self.env.step_in_place,
+        self._n_obs = n_obs
+        step_in_place = self.env.step_in_place if self.wrapped is None else self._wrapped_step
+        self._plan = (targets, self._joint_action, step_in_place,
                       tuple(self.possible_agents), self._buffer, views, self._weighted, self,
                       "reward_terms", "agents")
 
@@ -80,8 +86,18 @@ class ModbotParallelEnv(ParallelEnv):
         flat = self._buffer.take(self._index)  # one fresh array; each agent gets a view of it
         return {agent: flat[s] for agent, s in self._agent_slices}
 
+    def _wrapped_step(self, joint: np.ndarray):
+        """`step_in_place` through the wrapper: its observation into the buffer's head."""
+        obs, reward, terminated, truncated, info = self.wrapped.step(joint)
+        self._buffer[:self._n_obs] = obs
+        return reward, terminated, truncated, info
+
     def reset(self, seed=None, options=None):
-        _, info = self.env.reset(seed=seed)
+        if self.wrapped is not None:
+            obs, info = self.wrapped.reset(seed=seed)
+            self._buffer[:self._n_obs] = obs
+        else:
+            _, info = self.env.reset(seed=seed)
         self.agents = list(self.possible_agents)
         self._joint_action[:] = 0.0
         return self._observations(), {a: dict(info) for a in self.agents}
@@ -95,7 +111,7 @@ class ModbotParallelEnv(ParallelEnv):
         joint = self._joint_action
         for agent, target in self._targets:
             joint[target] = actions[agent]
-        reward, terminated, truncated, info = self.env.step_in_place(joint)
+        reward, terminated, truncated, info = self._plan[2](joint)
         agents = self.agents
         rewards = dict.fromkeys(agents, reward)
         if self._weighted:  # reward + Σ (wₖ − 1)·termₖ over the agent's weighted terms
@@ -115,8 +131,8 @@ class ModbotParallelEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def close(self):
-        self.env.close()
+        (self.wrapped or self.env).close()
 
 
-def make_parallel_env(experiment: str, compiled: bool = True) -> ModbotParallelEnv:
-    return ModbotParallelEnv(experiment, compiled)
+def make_parallel_env(experiment: str, compiled: bool = True, wrap=None) -> ModbotParallelEnv:
+    return ModbotParallelEnv(experiment, compiled, wrap)
