@@ -93,10 +93,10 @@ def test_motor_faults_run_the_compiled_step_and_match_the_python_one(fault):
         env.reset(seed=4)
     assert not envs[1].unwrapped.motors.nominal or fault == "intermittent_motor"
 
-    def python_loop(action):
+    def python_loop():
         raise AssertionError("a motor fault sent the compiled env to the Python loop")
 
-    envs[1].unwrapped._simulate = python_loop
+    envs[1].unwrapped.control_step._python_step = python_loop
     rng = np.random.default_rng(5)
     for _ in range(20):
         action = rng.uniform(-1.0, 1.0, 8)

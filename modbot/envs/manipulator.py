@@ -14,7 +14,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from modbot.control.motors import MotorMap
+from modbot.control.step import ControlStep
 from modbot.control.torque import TorqueController
 from modbot.envs.layout import action_layout, observation_layout
 from modbot.robot.chain import Robot, build_robot
@@ -22,12 +22,6 @@ from modbot.robot.dynamics import PinocchioRobot, build_pinocchio
 from modbot.sim.indices import WorldIndex, as_slice
 from modbot.sim.world import build_world
 from modbot.spec.env import EnvSpec
-
-# MuJoCo resets the state and counts one of these when qpos, qvel or qacc is NaN or huge.
-_BAD_QPOS, _BAD_QVEL, _BAD_QACC = (int(mujoco.mjtWarning.mjWARN_BADQPOS),
-                                   int(mujoco.mjtWarning.mjWARN_BADQVEL),
-                                   int(mujoco.mjtWarning.mjWARN_BADQACC))
-
 
 @dataclass
 class Assembly:
@@ -71,7 +65,6 @@ class ManipulatorEnv(gym.Env):
         self.robot, self.model = self.assembly.robot, self.assembly.model
         self.index = self.assembly.index
         self.data = mujoco.MjData(self.model)
-        self._warning_count = self.data.warning.number
         self.controller = TorqueController(spec.controller, self.robot, self.assembly.pin_robot,
                                            self.index)
         self.controller.bind(self.model, self.data, spec.timing.substeps)
@@ -82,9 +75,13 @@ class ManipulatorEnv(gym.Env):
         self.substeps = spec.timing.substeps
         self.episode_steps = spec.timing.episode_steps
         self.velocity_scale = spec.controller.velocity_scale
-        # Fraction of the way from the last reference to the new one at each substep.
-        self._ramp = (np.arange(1, self.substeps + 1) / self.substeps if spec.controller.ramp
-                      else np.ones(self.substeps))
+        # The one owner of the loop between two actions (reference ramp, torque law, motor map,
+        # MuJoCo), compiled or Python behind one `step`.
+        self.control_step = ControlStep(self.controller, self.model, self.data,
+                                        self.index.arm_actuator, self.substeps,
+                                        spec.controller.ramp)
+        self.motors = self.control_step.motors  # motor faults compose into it
+        self.last_ref = self.control_step.last_ref  # reference at the last substep [rad/s]
         self.observation_slices = observation_layout(self.robot, self.object_name,
                                                      tuple(spec.observation.extras))
         self.action_slices = action_layout(self.robot)
@@ -95,25 +92,9 @@ class ManipulatorEnv(gym.Env):
         self._slices = {s.name: s.as_slice() for s in self.observation_slices}
         self._twist = np.zeros(6)
         self._bind_observation()
-        self._prev_ref = np.zeros(n)  # last arm velocity reference [rad/s]
-        self.last_ref = np.zeros(n)  # reference at the last substep [rad/s]
         self.last_action = np.zeros(len(self.action_slices))
-        self._cmd = np.zeros(n)  # arm velocity command of this step [rad/s]
-        self._cmd_address = self._cmd.__array_interface__["data"][0]
-        if self.controller.compiled:
-            self.controller.native.bind_step(self._ramp, self._prev_ref, self.last_ref,
-                                             self.controller.kv_refs, self._warning_count,
-                                             (_BAD_QPOS, _BAD_QVEL, _BAD_QACC))
-        self._arm_actuator = as_slice(self.index.arm_actuator)
         if self.robot.has_gripper:
             self.gripper_open, self.gripper_closed = self.robot.gripper_range()
-        # Commanded torques → applied ones, each substep, on either backend: the hook of motor
-        # faults (modbot.control.motors; nominal: the identity).
-        self.motors = MotorMap(n)
-        self._applied = np.zeros(n)  # the Python backend's mapped torques [N·m]
-        self._commanded = np.zeros(n)  # the Python backend's last commanded torques [N·m]
-        if self.controller.compiled:
-            self.controller.native.bind_motors(self.motors.scale, self.motors.limit)
         self._pairs: set[tuple[int, int]] | None = None
         self._step_count = 0
         self.nominal_cube_pos = self._nominal_cube_position()
@@ -177,8 +158,7 @@ class ManipulatorEnv(gym.Env):
         yaw = rng.uniform(-noise.cube_yaw, noise.cube_yaw)
         d.qpos[idx.cube_qpos] = np.concatenate([cube, [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]])
         self.cube_start = cube
-        self._prev_ref[:] = 0.0
-        self.last_ref[:] = 0.0
+        self.control_step.reset()
         self.last_action = np.zeros(self.action_space.shape)
         self._step_count = 0
         self._reset_task(rng)
@@ -201,15 +181,9 @@ class ManipulatorEnv(gym.Env):
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip costs 3 µs on 8 numbers
         self.last_action = a  # the action the robot received (after any fault hooks)
         d = self.data
-        if self.controller.compiled:
-            # The whole control step in one compiled call; it counts MuJoCo's bad-state warnings.
-            self._set_gripper(a)
-            np.multiply(a[:self.n_arm], self.velocity_scale, out=self._cmd)
-            warned = self.controller.native.step(self._cmd_address) != 0
-        else:
-            warnings_before = self._bad_state_warnings()
-            self._simulate(a)
-            warned = self._bad_state_warnings() != warnings_before
+        self._set_gripper(a)
+        np.multiply(a[:self.n_arm], self.velocity_scale, out=self.control_step.cmd)
+        warned = self.control_step.step()
         diverged = warned or not np.isfinite(d.qpos @ d.qpos + d.qvel @ d.qvel)
         self._step_count += 1
         truncated = self._step_count >= self.episode_steps
@@ -245,45 +219,15 @@ class ManipulatorEnv(gym.Env):
             self.data.ctrl[self.index.gripper_actuator] = self.gripper_open + g * (
                 self.gripper_closed - self.gripper_open)
 
-    def _simulate(self, a: np.ndarray) -> None:
-        """One control step from Python: ramped reference, torque law and MuJoCo per substep.
-        (`step` runs the compiled equivalent, modbot_controller_step, where it can.)"""
-        m, d = self.model, self.data
-        cmd = a[:self.n_arm] * self.velocity_scale
-        self._set_gripper(a)
-        refs = self._prev_ref + self._ramp[:, None] * (cmd - self._prev_ref)  # (substeps, n)
-        controller, motors, applied = self.controller, self.motors, self._applied
-        np.multiply(refs, controller.kv, out=controller.kv_refs)
-        arm_act, torque, ctrl = self._arm_actuator, controller.substep_torque, d.ctrl
-        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-        # mj_step2 then mj_step1 (dm_control's order) does the work of one mj_step but leaves
-        # positions, velocities and contacts consistent with the new qpos for the observation.
-        for row in range(self.substeps):
-            tau = torque(row)  # the compiled law's torque where it runs, else pin.rnea
-            if motors.nominal:  # the identity map: skip its two NumPy calls
-                ctrl[arm_act] = tau
-            else:
-                motors.apply(tau, applied)
-                ctrl[arm_act] = applied
-            step2(m, d)
-            step1(m, d)
-        self._commanded[:] = tau
-        self.last_ref[:] = refs[-1]
-        self._prev_ref[:] = cmd
-
     @property
     def last_commanded_torque(self) -> np.ndarray:
         """The controller's arm torques at the last substep, before the motor map [N·m]."""
-        return self.controller.native.tau if self.controller.compiled else self._commanded
+        return self.control_step.last_commanded_torque
 
     @property
     def applied_torque(self) -> np.ndarray:
         """Arm motor torques MuJoCo applied at the last substep, after its clamps [N·m]."""
         return self.data.actuator_force[self.index.arm_actuator]
-
-    def _bad_state_warnings(self) -> int:
-        w = self._warning_count  # a view of MjData's warning counters
-        return int(w[_BAD_QPOS] + w[_BAD_QVEL] + w[_BAD_QACC])
 
     def _bind_observation(self) -> None:
         """Views of MjData and of the observation buffer, so `_observe` neither looks up nor
