@@ -335,3 +335,46 @@ def test_faults_declare_the_dofs_they_affect():
     # a randomized joint: every joint it may pick
     assert FAULTS["weak_motor"].affected_dofs({"joint": ["panda_joint1", "panda_joint5"]}) == {
         "panda_joint1", "panda_joint5"}
+
+
+def _model_arrays(env):
+    m = env.model
+    out = {}
+    for name in dir(m):
+        if name.startswith("_"):
+            continue
+        value = getattr(m, name)
+        if isinstance(value, np.ndarray):
+            out[name] = value.copy()
+    pin_model = env.assembly.pin_robot.model
+    out["pin_inertias"] = np.array([i.toDynamicParameters() for i in pin_model.inertias])
+    out["pin_placements"] = np.array([p.homogeneous for p in pin_model.jointPlacements])
+    out["viscous"] = env.controller.viscous.copy()
+    out["motor_scale"], out["motor_limit"] = env.motors.scale.copy(), env.motors.limit.copy()
+    return out
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_a_fault_leaves_the_robot_exactly_as_it_found_it(fault):
+    """Structural faults (locks, swapped modules, payloads, weak grippers, motor maps) change
+    the model while active and restore every MuJoCo, Pinocchio and controller array bit for bit
+    at the reset after: the next episode runs on the robot it started with."""
+    params = dict(PARAMS[fault])
+    if fault == "swapped_module":
+        params.update(controller_knows=True, gear_scale=0.5, damping_scale=2.0)
+    if fault == "gripper_failure":
+        params.update(mode="weak")
+    env, base = injected(fault, params=params)
+    before = _model_arrays(base)
+    env.reset(seed=0)
+    _steps(env, 5, np.full(8, 0.3))
+    during = _model_arrays(base)
+    changed = [k for k in before if not np.array_equal(before[k], during[k], equal_nan=True)]
+    env.reset(seed=1)
+    env.close()
+    after = _model_arrays(base)
+    for k in before:
+        np.testing.assert_array_equal(after[k], before[k], err_msg=k)
+    structural = {"locked_joint", "swapped_module", "payload", "gripper_failure", "weak_motor",
+                  "free_joint", "torque_limit"}
+    assert (len(changed) > 0) == (fault in structural), (fault, changed)

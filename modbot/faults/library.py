@@ -34,11 +34,13 @@ class LockedJoint(Fault):
         j = self.joint_index(p.joint)
         self.eq = env.model.equality(f"lock_{p.joint}").id
         angle = env.data.qpos[env.index.arm_qpos[j]] if p.angle is None else p.angle
+        self.saved = env.model.eq_data[self.eq].copy()  # restored exactly at stop
         env.model.eq_data[self.eq][:5] = [angle, 0.0, 0.0, 0.0, 0.0]
         env.data.eq_active[self.eq] = 1
 
     def stop(self):
         self.env.data.eq_active[self.eq] = 0
+        self.env.model.eq_data[self.eq] = self.saved
 
 
 class FreeJoint(Fault):
