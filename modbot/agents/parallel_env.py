@@ -8,6 +8,7 @@ observation view and action cluster; rewards are shared, or weighted by the agen
 from __future__ import annotations
 
 import functools
+from collections import namedtuple
 
 import gymnasium as gym
 import numpy as np
@@ -27,6 +28,10 @@ def _start_length(target) -> tuple[int, int]:
     if isinstance(target, slice) and target.step in (None, 1):
         return target.start, target.stop - target.start
     return -1, 0
+
+
+StepPlan = namedtuple("StepPlan", "targets joint step agents buffer views weighted owner "
+                                   "terms_key agents_attr")
 
 
 class ModbotParallelEnv(ParallelEnv):
@@ -68,9 +73,14 @@ class ModbotParallelEnv(ParallelEnv):
                       for agent, s in self._agent_slices)
         self._n_obs = n_obs
         step_in_place = self.env.step_in_place if self.wrapped is None else self._wrapped_step
-        self._plan = (targets, self._joint_action, step_in_place,
-                      tuple(self.possible_agents), self._buffer, views, self._weighted, self,
-                      "reward_terms", "agents")
+        # Named fields, in the order the compiled step reads them (its PLAN_FIELDS).
+        self._plan = StepPlan(targets=targets, joint=self._joint_action, step=step_in_place,
+                              agents=tuple(self.possible_agents), buffer=self._buffer,
+                              views=views, weighted=self._weighted, owner=self,
+                              terms_key="reward_terms", agents_attr="agents")
+        if self._compiled is not None and tuple(self._compiled.PLAN_FIELDS) != StepPlan._fields:
+            raise RuntimeError(f"parallel_step.c reads {self._compiled.PLAN_FIELDS}, the plan "
+                               f"has {StepPlan._fields}")
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> gym.spaces.Box:
@@ -111,7 +121,7 @@ class ModbotParallelEnv(ParallelEnv):
         joint = self._joint_action
         for agent, target in self._targets:
             joint[target] = actions[agent]
-        reward, terminated, truncated, info = self._plan[2](joint)
+        reward, terminated, truncated, info = self._plan.step(joint)
         agents = self.agents
         rewards = dict.fromkeys(agents, reward)
         if self._weighted:  # reward + Σ (wₖ − 1)·termₖ over the agent's weighted terms

@@ -12,7 +12,7 @@
  *   terminations, truncations, infos: the same value for every agent
  *   owner.agents = [] when the episode ended
  *
- * `plan` is the tuple ModbotParallelEnv._plan builds once.
+ * `plan` is the named tuple ModbotParallelEnv._plan builds once, with the fields PLAN_FIELDS.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -24,6 +24,10 @@
  * weighted: ((agent, ((term, w - 1), ...)), ...), owner: the ModbotParallelEnv. */
 enum { P_TARGETS, P_JOINT, P_STEP, P_AGENTS, P_BUFFER, P_VIEWS, P_WEIGHTED, P_OWNER,
        P_TERMS_KEY, P_AGENTS_ATTR, P_SIZE };
+/* The field names in that order: the module exports them as PLAN_FIELDS, and the Python side
+ * builds its plan (a named tuple) from them, so the two cannot drift apart. */
+static const char *plan_fields[] = {"targets", "joint", "step", "agents", "buffer", "views",
+                                    "weighted", "owner", "terms_key", "agents_attr"};
 
 /* joint[start:start + length] = action where the action is a 1-D float64 or float32 array of that
  * length (a plain copy or exact widening, as NumPy's assignment does); anything else through
@@ -198,5 +202,24 @@ static struct PyModuleDef module_def = {
 
 PyMODINIT_FUNC PyInit_modbot_parallel_step(void) {
     import_array();
-    return PyModule_Create(&module_def);
+    PyObject *module = PyModule_Create(&module_def);
+    if (!module) return NULL;
+    PyObject *fields = PyTuple_New(P_SIZE);
+    if (!fields) goto fail;
+    for (Py_ssize_t i = 0; i < P_SIZE; i++) {
+        PyObject *name = PyUnicode_FromString(plan_fields[i]);
+        if (!name) {
+            Py_DECREF(fields);
+            goto fail;
+        }
+        PyTuple_SET_ITEM(fields, i, name);
+    }
+    if (PyModule_AddObject(module, "PLAN_FIELDS", fields) < 0) {
+        Py_DECREF(fields);
+        goto fail;
+    }
+    return module;
+fail:
+    Py_DECREF(module);
+    return NULL;
 }

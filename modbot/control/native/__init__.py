@@ -23,7 +23,6 @@ from modbot.compiled import (PARTS, NativeUnavailable, build_cached, cached_path
                              mode)
 
 SOURCE = PARTS["modbot_torque_law"][0]
-ABI = 4
 # Pinocchio's joint variant has 25 types: boost.MPL needs the limits Pinocchio's CMake exports.
 DEFINES = ("-DNDEBUG", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
@@ -80,7 +79,7 @@ def _mujoco_library() -> ctypes.CDLL:
 def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
     vp, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
     signatures = {
-        "modbot_native_abi": ([], i),
+        "modbot_joint_types": ([], ctypes.c_char_p),
         "modbot_controller_new": ([i, vp, vp, vp, vp, vp, vp, vp], vp),
         "modbot_controller_free": ([vp], None),
         "modbot_controller_set_bodies": ([vp, vp, vp], None),
@@ -102,9 +101,9 @@ def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
 @lru_cache(maxsize=1)
 def _load_once() -> tuple[ctypes.CDLL, ctypes.CDLL] | NativeUnavailable:
     try:
+        # The cache is keyed by the source text (modbot.compiled), so the library loaded is
+        # always this source's build: no version number to keep in step.
         lib = _declare(ctypes.CDLL(str(build())))
-        if lib.modbot_native_abi() != ABI:
-            raise NativeUnavailable("stale native library (ABI mismatch)")
         return lib, _mujoco_library()
     except (NativeUnavailable, OSError, AttributeError) as err:  # remembered, not retried
         return err if isinstance(err, NativeUnavailable) else NativeUnavailable(str(err))

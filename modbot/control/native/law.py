@@ -10,10 +10,11 @@ import pinocchio as pin
 
 from modbot.control.native import NativeUnavailable, try_load
 
-# Pinocchio joint model → the type code of torque_law.cpp.
-JOINT_TYPES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
-               "JointModelRevoluteUnaligned": 3, "JointModelPX": 4, "JointModelPY": 5,
-               "JointModelPZ": 6, "JointModelPrismaticUnaligned": 7}
+
+
+def joint_types(lib: ctypes.CDLL) -> dict[str, int]:
+    """Pinocchio joint model name → the type code of torque_law.cpp, read from the library."""
+    return {name: code for code, name in enumerate(lib.modbot_joint_types().decode().split(","))}
 
 
 def _address(array: np.ndarray) -> int:
@@ -41,15 +42,17 @@ class NativeLaw:
 
     def __init__(self, lib: ctypes.CDLL, mujoco_lib: ctypes.CDLL, model: pin.Model):
         self.lib, self.model = lib, model
+        codes = joint_types(lib)
+        unaligned = (codes["JointModelRevoluteUnaligned"], codes["JointModelPrismaticUnaligned"])
         types, axes = [], []
         for i in range(1, model.njoints):
             joint = model.joints[i]
-            code = JOINT_TYPES.get(joint.shortname())
+            code = codes.get(joint.shortname())
             if code is None:
                 raise NativeUnavailable(f"joint type {joint.shortname()} is not compiled in")
             types.append(code)
             axis = getattr(joint.extract(), "axis", None)  # the unaligned joints have one
-            if code in (3, 7) and axis is None:
+            if code in unaligned and axis is None:
                 raise NativeUnavailable(f"no axis for joint {model.names[i]}")
             axes.append(np.zeros(3) if axis is None else np.asarray(axis, dtype=float))
         self._keep = [np.array(model.parents[1:], dtype=np.int32), np.array(types, np.int32),

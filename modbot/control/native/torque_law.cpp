@@ -23,6 +23,11 @@ using ObjectVelocityFn = void (*)(const void *, const void *, int, int, double *
 
 // Joint type codes, shared with __init__.py.
 enum JointType { RX = 0, RY = 1, RZ = 2, R_AXIS = 3, PX = 4, PY = 5, PZ = 6, P_AXIS = 7 };
+// Pinocchio's names of those joint models, in the enum's order: Python reads them
+// (modbot_joint_types) to code a model's joints, so the table exists only here.
+const char *const JOINT_TYPE_NAMES =
+    "JointModelRX,JointModelRY,JointModelRZ,JointModelRevoluteUnaligned,JointModelPX,"
+    "JointModelPY,JointModelPZ,JointModelPrismaticUnaligned";
 
 struct Controller {
   Model model;
@@ -142,7 +147,7 @@ void run_substeps(Controller *c, const double *kv_refs, int substeps, double *ta
 
 extern "C" {
 
-MODBOT_API int modbot_native_abi() { return 4; }
+MODBOT_API const char *modbot_joint_types() { return JOINT_TYPE_NAMES; }
 
 MODBOT_API void *modbot_controller_new(int njoints, const int *parents, const int *types,
                                        const double *axes, const double *placements,
