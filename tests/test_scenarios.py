@@ -30,3 +30,32 @@ def test_task_preset_runs(path):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert np.isfinite(reward) and not info["diverged"]
     assert reward == pytest.approx(sum(info["reward_terms"].values()))
+
+
+@pytest.mark.parametrize("name", ["../../escape", "/tmp/abs", "a/b", ".hidden", "x" * 101, ""])
+@pytest.mark.parametrize("kind", ["experiment", "partition", "agent", "faults", "sweep"])
+def test_names_that_become_paths_must_be_safe(tmp_path, kind, name):
+    """Experiment, partition, agent, scenario and sweep names name files and folders: a name
+    that could write outside its folder is a clear error naming the file and the key."""
+    import yaml as _yaml
+
+    from modbot.errors import UserError
+    from modbot.spec.base import validate
+    from modbot.spec.experiment import ExperimentSpec
+    from modbot.spec.faults import FaultScenario, SweepSpec
+    from modbot.spec.partition import PartitionSpec
+
+    data = {
+        "experiment": (ExperimentSpec, {"name": name, "env": "default", "partition": "two-sac"}),
+        "partition": (PartitionSpec, {"name": name, "agents": {"A": {"joints": ["gripper"]}}}),
+        "agent": (PartitionSpec, {"name": "p", "agents": {name: {"joints": ["gripper"]}}}),
+        "faults": (FaultScenario, {"name": name, "faults": [{"type": "payload"}]}),
+        "sweep": (SweepSpec, {"name": name, "cells": [{"type": "locked_joint"}]}),
+    }
+    model, content = data[kind]
+    path = tmp_path / "file.yaml"
+    path.write_text(_yaml.safe_dump(content))
+    with pytest.raises(UserError) as err:
+        validate(model, content, str(path))
+    message = str(err.value)
+    assert str(path) in message and "safe name" in message and "no path separators" in message

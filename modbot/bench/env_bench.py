@@ -31,7 +31,7 @@ def _record_episode(env, seed: int) -> tuple[np.ndarray, list[tuple[np.ndarray, 
     for _ in range(env.episode_steps):
         a = expert.act(obs)
         states.append((d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(),
-                       d.qacc_warmstart.copy(), env._prev_ref.copy()))
+                       d.qacc_warmstart.copy(), env.control_step.prev_ref.copy()))
         obs, *_ = env.step(a)
         actions.append(a)
     return np.array(actions), states
@@ -41,7 +41,7 @@ def _restore(env, state) -> None:
     d = env.data
     qpos, qvel, act, ctrl, warmstart, prev_ref = state
     d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:], d.qacc_warmstart[:] = qpos, qvel, act, ctrl, warmstart
-    env._prev_ref[:] = prev_ref
+    env.control_step.prev_ref[:] = prev_ref
     mujoco.mj_forward(env.model, d)
 
 

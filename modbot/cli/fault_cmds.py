@@ -73,6 +73,11 @@ def _adapt_text(r: dict[str, Any]) -> str:
             f"(95 % CI {ci_text(ev)})")
 
 
+def viewer_command(rrd: str) -> list[str]:
+    """The local Rerun viewer on `rrd`, its server listening on 127.0.0.1 only."""
+    return [sys.executable, "-m", "rerun", "--bind", "127.0.0.1", rrd]
+
+
 def _record(args: argparse.Namespace) -> dict[str, Any]:
     from modbot.faults.evaluate import policy_from_cli, record_under_faults
 
@@ -81,8 +86,8 @@ def _record(args: argparse.Namespace) -> dict[str, Any]:
     if args.open:
         import subprocess
 
-        # The native viewer reads the file locally: nothing is served on the network.
-        subprocess.Popen([sys.executable, "-m", "rerun", args.out])
+        # The viewer also starts a gRPC server (0.0.0.0 by default): bind it to this machine.
+        subprocess.Popen(viewer_command(args.out))
     return result
 
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, StringConstraints, ValidationError
 
 from modbot.errors import UserError, did_you_mean
 
@@ -32,6 +32,12 @@ def scenario_roots() -> list[Path]:
     return [*user, SCENARIOS_DIR]
 
 M = TypeVar("M", bound=BaseModel)
+
+# A name that modbot turns into a file or folder name (run folders, checkpoints, traces): letters,
+# digits and _ . + -, not starting with a dot, at most 100 characters. No separators, so that
+# a name like `../..` or `/tmp/x` cannot write outside the folder it belongs in.
+SAFE_NAME_PATTERN = r"^[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,99}$"
+SafeName = Annotated[str, StringConstraints(pattern=SAFE_NAME_PATTERN)]
 
 
 class StrictModel(BaseModel):
@@ -69,6 +75,11 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel], source
             owner = _model_at(model, loc)
             valid = list(owner.model_fields) if owner else []
             lines.append(f"unknown key '{key}'. {did_you_mean(str(loc[-1]), valid)}")
+        elif err["type"] == "string_pattern_mismatch" and err.get("ctx", {}).get(
+                "pattern") == SAFE_NAME_PATTERN:
+            lines.append(f"key '{key}': {err.get('input')!r} is not a safe name (modbot makes "
+                         "files of it): use letters, digits and _ . + -, not starting with a "
+                         "dot, no path separators, at most 100 characters")
         else:
             lines.append(f"key '{key}': {err['msg']} (got {err.get('input')!r})")
     return f"{source}: " + "; ".join(lines)

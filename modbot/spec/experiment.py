@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 from pydantic import Field
 
-from modbot.spec.base import StrictModel, deep_merge, read_yaml, resolve_scenario, validate
+from modbot.spec.base import SafeName, StrictModel, deep_merge, read_yaml, resolve_scenario, validate
 from modbot.spec.env import EnvSpec, env_spec_from_dict
 
 
@@ -74,7 +74,7 @@ class AllAgentsSpec(StrictModel):
 
 
 class ExperimentSpec(StrictModel):
-    name: str
+    name: SafeName
     description: str = ""
     env: str = "default"  # task preset name or YAML path
     env_overrides: dict[str, Any] = {}  # deep-merged onto the preset

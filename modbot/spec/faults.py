@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 from pydantic import Field
 
-from modbot.spec.base import StrictModel
+from modbot.spec.base import SafeName, StrictModel
 
 
 class FaultEntry(StrictModel):
@@ -22,7 +22,7 @@ class FaultEntry(StrictModel):
 
 
 class FaultScenario(StrictModel):
-    name: str
+    name: SafeName
     description: str = ""
     faults: list[FaultEntry] = Field(min_length=1)
 
@@ -39,7 +39,7 @@ class CellSpec(StrictModel):
 
 
 class SweepSpec(StrictModel):
-    name: str
+    name: SafeName
     description: str = ""
     preset: str = "default"  # task preset for the scripted expert (runs use their own)
     episodes: int = Field(10, ge=1)  # per cell: seeds seed .. seed + episodes − 1

@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 from pydantic import Field
 
-from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
+from modbot.spec.base import SafeName, StrictModel, read_yaml, resolve_scenario, validate
 
 ALGORITHM_NAMES = ("sac", "ppo")
 
@@ -39,13 +39,13 @@ class MetaSpec(StrictModel):
 
 
 class PartitionSpec(StrictModel):
-    name: str
+    name: SafeName
     description: str = ""
     # independent: one learner per agent (the paper's multi-agent runs);
     # split_head: one learner whose policy has one output head per agent (the paper's
     # "decentralized single agent"; all agents then share one algorithm and its settings).
     learners: Literal["independent", "split_head"] = "independent"
-    agents: dict[str, AgentSpec] = Field(min_length=1)
+    agents: dict[SafeName, AgentSpec] = Field(min_length=1)  # agent names name files
     meta: MetaSpec | None = None
 
 
