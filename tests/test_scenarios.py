@@ -33,23 +33,22 @@ def test_task_preset_runs(path):
 
 
 @pytest.mark.parametrize("name", ["../../escape", "/tmp/abs", "a/b", ".hidden", "x" * 101, ""])
-@pytest.mark.parametrize("kind", ["experiment", "partition", "agent", "faults", "sweep"])
+@pytest.mark.parametrize("kind", ["experiment", "partition", "agent", "sweep"])
 def test_names_that_become_paths_must_be_safe(tmp_path, kind, name):
-    """Experiment, partition, agent, scenario and sweep names name files and folders: a name
+    """Experiment, partition, agent and sweep names name files and folders: a name
     that could write outside its folder is a clear error naming the file and the key."""
     import yaml as _yaml
 
     from modbot.errors import UserError
     from modbot.spec.base import validate
     from modbot.spec.experiment import ExperimentSpec
-    from modbot.spec.faults import FaultScenario, SweepSpec
+    from modbot.spec.faults import SweepSpec
     from modbot.spec.partition import PartitionSpec
 
     data = {
         "experiment": (ExperimentSpec, {"name": name, "env": "default", "partition": "two-sac"}),
         "partition": (PartitionSpec, {"name": name, "agents": {"A": {"joints": ["gripper"]}}}),
         "agent": (PartitionSpec, {"name": "p", "agents": {name: {"joints": ["gripper"]}}}),
-        "faults": (FaultScenario, {"name": name, "faults": [{"type": "payload"}]}),
         "sweep": (SweepSpec, {"name": name, "cells": [{"type": "locked_joint"}]}),
     }
     model, content = data[kind]
@@ -59,3 +58,14 @@ def test_names_that_become_paths_must_be_safe(tmp_path, kind, name):
         validate(model, content, str(path))
     message = str(err.value)
     assert str(path) in message and "safe name" in message and "no path separators" in message
+
+
+def test_scenario_names_become_safe_file_names():
+    from modbot.spec.base import SAFE_NAME_PATTERN, safe_file_name
+
+    import re
+    for text in ["../../x", "/abs/path", "weak_motor scale=0.5 @ panda_joint4", ".hidden", "",
+                 "é" * 200]:
+        name = safe_file_name(text)
+        assert re.fullmatch(SAFE_NAME_PATTERN, name), (text, name)
+        assert "/" not in name and not name.startswith(".")

@@ -250,3 +250,32 @@ def test_adapt_refuses_options_the_run_cannot_give(two_agent_run, tmp_path):
                        capture_output=True, text=True, timeout=600)
     assert r.returncode != 0 and "Traceback" not in r.stderr
     assert "trained without `demonstrations:`" in r.stderr and "none" in r.stderr
+
+
+def test_sweep_journal_drops_a_torn_last_line_and_refuses_other_settings(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", "quick", "--out", str(out),
+                 "--json"]
+    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    log = out / "cells.jsonl"
+    lines = log.read_text().splitlines()
+    log.write_text("\n".join(lines[:-1]) + "\n" + lines[-1][: len(lines[-1]) // 2])  # torn
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert "dropping its unfinished last line" in again.stderr
+    redone = log.read_text().splitlines()
+    assert redone[:-1] == lines[:-1] and json.loads(redone[-1])["key"] == json.loads(lines[-1])["key"]
+    # the same folder with other settings: refused, nothing mixed
+    other = tmp_path / "other.yaml"
+    other.write_text((SCENARIOS_DIR / "sweeps" / "quick.yaml").read_text().replace(
+        "episodes: 2", "episodes: 3"))
+    mixed = subprocess.run(CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", str(other),
+                                  "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert mixed.returncode != 0 and "Traceback" not in mixed.stderr
+    assert "episodes: 2 there, 3 now" in mixed.stderr and "another --out" in mixed.stderr
+    assert log.read_text().splitlines() == redone
+    # a bad line before the last one names the line
+    log.write_text("not json\n" + "\n".join(redone) + "\n")
+    bad = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "line 1 is not a cell record" in bad.stderr
+    assert "Traceback" not in bad.stderr

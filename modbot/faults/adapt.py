@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from modbot.errors import UserError
+from modbot.spec.base import safe_file_name
 from modbot.faults.library import FAULTS
 from modbot.faults.scenario import FaultInjector, FaultScenario, load_scenario
 from modbot.train.runs import latest_checkpoint, system_from_run
@@ -86,7 +87,8 @@ def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "a
         if hasattr(learner, "learning_starts"):
             learner.learning_starts = 0
     name = f"{spec.name}-adapt-{agents}"
-    out = Path(out) if out else Path(run_dir).parent / f"{Path(run_dir).name}-adapt-{scenario.name}-{agents}"
+    out = Path(out) if out else Path(run_dir).parent / safe_file_name(
+        f"{Path(run_dir).name}-adapt-{scenario.name}-{agents}")
     spec = spec.model_copy(update={
         "name": name,
         "demonstrations": None if demonstrations == "none" else spec.demonstrations,

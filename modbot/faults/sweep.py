@@ -32,7 +32,7 @@ from tqdm import tqdm
 from modbot.errors import UserError, did_you_mean
 from modbot.faults.library import FAULTS
 from modbot.faults.tables import write_tables
-from modbot.spec.base import read_yaml, resolve_scenario, validate
+from modbot.spec.base import read_yaml, resolve_scenario, safe_file_name, validate
 from modbot.spec.faults import CellSpec, SweepSpec  # noqa: F401  (the sweep schema)
 
 NOMINAL = "nominal"
@@ -131,8 +131,7 @@ def _trace_cell(policy, env, job: dict[str, Any]) -> None:
     traces/<policy>__<cell>.rrd."""
     from modbot.viz.record import record
 
-    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in job["cell"]["key"])
-    out = Path(job["trace_dir"]) / f"{job['policy_label']}__{safe}.rrd"
+    out = Path(job["trace_dir"]) / safe_file_name(f"{job['policy_label']}__{job['cell']['key']}.rrd")
     record(policy, out, env, episodes=1, seed=job["seed"], faults=job["cell"]["key"])
 
 
@@ -160,6 +159,62 @@ def policy_labels(policies: list[str]) -> dict[str, tuple[str, str]]:
     return labels
 
 
+# What every cell of a sweep folder must share: a rerun into the folder with other values would
+# mix cells of different episodes or seeds in one table.
+SETTINGS = ("preset", "episodes", "seed", "onset_step")
+
+
+def _check_settings(spec: SweepSpec, out: Path) -> None:
+    path = out / "sweep.json"
+    mine = {k: getattr(spec, k) for k in SETTINGS}
+    if path.exists():
+        try:
+            theirs = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise UserError(f"{path}: not a sweep settings file ({exc}).") from None
+        differ = {k: (theirs.get(k), v) for k, v in mine.items() if theirs.get(k) != v}
+        if differ:
+            text = ", ".join(f"{k}: {a!r} there, {b!r} now" for k, (a, b) in differ.items())
+            raise UserError(f"{out} holds cells of a sweep with other settings ({text}); its "
+                            "finished cells would be mixed with new ones. Use another --out, "
+                            "or the same settings.")
+    else:
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(mine, indent=2) + "\n")
+        os.replace(tmp, path)
+
+
+def read_journal(path: Path) -> list[dict[str, Any]]:
+    """The finished cells in `path` (cells.jsonl). A torn last line (an interrupted write) is
+    dropped from the file, with a note; a bad line before it is an error naming the line."""
+    if not path.exists():
+        return []
+    try:
+        lines = path.read_text().splitlines()
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a sweep journal ({exc}).") from None
+    rows = []
+    for number, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            if not isinstance(row, dict) or "policy" not in row or "key" not in row:
+                raise ValueError("not a cell record")
+        except ValueError as exc:
+            if number == len(lines):  # torn by an interruption: redo that cell
+                print(f"modbot: {path}: dropping its unfinished last line ({exc}); that cell "
+                      "is run again.", file=sys.stderr)
+                tmp = path.with_suffix(".jsonl.tmp")
+                tmp.write_text("".join(l + "\n" for l in lines[:number - 1]))
+                os.replace(tmp, path)
+                break
+            raise UserError(f"{path}: line {number} is not a cell record ({exc}); remove the "
+                            "line or the file to redo those cells.") from None
+        rows.append(row)
+    return rows
+
+
 def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
               progress: bool = True, trace_cells: tuple[str, ...] = ()) -> list[dict[str, Any]]:
     from modbot.envs import make_env
@@ -169,12 +224,9 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
     cells = expand(spec, arm_joints)
     labels = policy_labels(policies)
     done_path = out / "cells.jsonl"
-    done: dict[tuple[str, str], dict[str, Any]] = {}
-    if done_path.exists():
-        for line in done_path.read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                done[(row["policy"], row["key"])] = row
+    _check_settings(spec, out)
+    done: dict[tuple[str, str], dict[str, Any]] = {
+        (row["policy"], row["key"]): row for row in read_journal(done_path)}
     keys = [c["key"] for c in cells]
     for key in trace_cells:
         if key not in keys:

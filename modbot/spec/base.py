@@ -40,6 +40,12 @@ SAFE_NAME_PATTERN = r"^[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,99}$"
 SafeName = Annotated[str, StringConstraints(pattern=SAFE_NAME_PATTERN)]
 
 
+def safe_file_name(text: str) -> str:
+    """`text` as a file name: every character outside SafeName's set becomes `_`."""
+    name = "".join(ch if ch.isascii() and (ch.isalnum() or ch in "_.+-") else "_" for ch in text)
+    return ("_" + name if name.startswith(".") or not name else name)[:100]
+
+
 class StrictModel(BaseModel):
     """Base of every config object: unknown keys are errors, values are immutable."""
 

@@ -22,7 +22,9 @@ class FaultEntry(StrictModel):
 
 
 class FaultScenario(StrictModel):
-    name: SafeName
+    # Free text (a sweep names its cells "weak_motor scale=0.5 @ panda_joint4"); where a
+    # scenario's name becomes a file name, it is made safe there (safe_file_name).
+    name: str
     description: str = ""
     faults: list[FaultEntry] = Field(min_length=1)
 
