@@ -176,3 +176,11 @@ def test_bad_experiment_file(tmp_path):
 
 def test_evaluate_a_folder_that_is_not_a_run(tmp_path):
     _assert_user_error(run("evaluate", str(tmp_path), check=False), "not a modbot run folder")
+
+
+@pytest.mark.parametrize("seed", ["-1", "4294967296", "x"])
+def test_seed_flags_outside_0_to_2_32_are_usage_errors(seed):
+    for command in (["simulate", "--policy", "zero"], ["demo"]):
+        proc = run(*command, "--seed", seed, check=False)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        assert "--seed" in proc.stderr

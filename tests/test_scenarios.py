@@ -69,3 +69,27 @@ def test_scenario_names_become_safe_file_names():
         name = safe_file_name(text)
         assert re.fullmatch(SAFE_NAME_PATTERN, name), (text, name)
         assert "/" not in name and not name.startswith(".")
+
+
+@pytest.mark.parametrize("overrides, key", [
+    ({"reward": {"grasp": float("nan")}}, "reward.grasp"),
+    ({"reward": {"success": float("inf")}}, "reward.success"),
+])
+def test_no_nan_or_infinity_in_any_number(overrides, key):
+    from modbot.errors import UserError
+    from modbot.spec.env import load_env_spec
+
+    with pytest.raises(UserError, match=key.replace(".", r"\.")):
+        load_env_spec("default", overrides)
+
+
+@pytest.mark.parametrize("seed", [-1, 2**32, 10**20])
+def test_seeds_outside_what_numpy_and_torch_take_are_errors(tmp_path, seed):
+    from modbot.errors import UserError
+    from modbot.spec.experiment import load_experiment_spec
+
+    path = tmp_path / "e.yaml"
+    path.write_text(f"name: e\nenv: default\npartition: two-sac\nseed: {seed}\n")
+    with pytest.raises(UserError, match=rf"{path}.*key 'seed'"):
+        load_experiment_spec(str(path))
+    assert load_experiment_spec(str(path), {"seed": 2**32 - 1})[0].seed == 2**32 - 1

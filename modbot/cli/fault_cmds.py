@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from modbot.cli.train_cmds import ci_text
+from modbot.cli import seed_arg
 from modbot.errors import UserError
 
 
@@ -105,7 +106,7 @@ def add_fault_commands(sub, emit) -> None:
     rec.add_argument("--config", default=None, help="task preset for --policy scripted")
     rec.add_argument("--faults", help="fault scenario name or YAML path")
     rec.add_argument("--episodes", type=int, default=1)
-    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--seed", type=seed_arg, default=0)
     rec.add_argument("--out", required=True, help="the .rrd file to write")
     rec.add_argument("--open", action="store_true", help="open the local Rerun viewer on it")
     rec.add_argument("--json", action="store_true", help="print one JSON object")

@@ -11,6 +11,7 @@ import json
 import sys
 from typing import Any, Callable
 
+from modbot.cli import seed_arg
 from modbot.errors import UserError
 
 
@@ -140,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--config", default="default", help="task preset or YAML path")
     sim.add_argument("--policy", required=True, choices=("scripted", "random", "zero"))
     sim.add_argument("--episodes", type=int, default=10)
-    sim.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
+    sim.add_argument("--seed", type=seed_arg, default=0, help="episode i uses seed + i")
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.set_defaults(func=_simulate)
 
@@ -162,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "(decentralized, centralized) and the scripted expert, "
                                        "nominal and under faults, with traces and a plot")
     demo.add_argument("--episodes", type=int, default=20, help="per condition")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--seed", type=seed_arg, default=0)
     demo.add_argument("--out", default="runs/demo", help="folder for the trace and the plot")
     demo.add_argument("--json", action="store_true", help="print one JSON object")
     demo.set_defaults(func=_demo)

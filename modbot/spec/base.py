@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, StringConstraints, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError
 
 from modbot.errors import UserError, did_you_mean
 
@@ -38,6 +38,8 @@ M = TypeVar("M", bound=BaseModel)
 # a name like `../..` or `/tmp/x` cannot write outside the folder it belongs in.
 SAFE_NAME_PATTERN = r"^[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,99}$"
 SafeName = Annotated[str, StringConstraints(pattern=SAFE_NAME_PATTERN)]
+# A seed NumPy and torch both take: [0, 2^32).
+Seed = Annotated[int, Field(ge=0, lt=2**32)]
 
 
 def safe_file_name(text: str) -> str:
@@ -49,7 +51,8 @@ def safe_file_name(text: str) -> str:
 class StrictModel(BaseModel):
     """Base of every config object: unknown keys are errors, values are immutable."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # No NaN or infinity in any number: a NaN weight would make every return NaN.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] | None:

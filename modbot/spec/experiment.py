@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 from pydantic import Field
 
-from modbot.spec.base import SafeName, StrictModel, deep_merge, read_yaml, resolve_scenario, validate
+from modbot.spec.base import SafeName, Seed, StrictModel, deep_merge, read_yaml, resolve_scenario, validate
 from modbot.spec.env import EnvSpec, env_spec_from_dict
 
 
@@ -39,7 +39,7 @@ class TrainSpec(StrictModel):
 class EvalSpec(StrictModel):
     every: int = Field(30_000, ge=1)  # env steps between evaluations
     episodes: int = Field(20, ge=1)  # deterministic policy, start noise of `preset`
-    seed: int = 1_000_000  # evaluation episode i uses seed + i: the same episodes every time
+    seed: Seed = 1_000_000  # evaluation episode i uses seed + i: the same episodes every time
     preset: str | None = None  # task preset for evaluation; None → the training preset
 
 
@@ -62,7 +62,7 @@ class DemonstrationSpec(StrictModel):
     # units; the result is clipped to [−1, 1]): demonstrations that also show recoveries.
     action_noise: float = Field(0.0, ge=0, le=1)
     batch_share: float = Field(0.5, gt=0, lt=1)  # share of each batch drawn from them
-    seed: int = Field(2_000_000, ge=0)  # demonstration episode i uses seed + 10 000·seed_exp + i
+    seed: Seed = 2_000_000  # demonstration episode i uses seed + 10 000·seed_exp + i
 
 
 class AllAgentsSpec(StrictModel):
@@ -84,7 +84,7 @@ class ExperimentSpec(StrictModel):
     train: TrainSpec = TrainSpec()
     evaluation: EvalSpec = EvalSpec()
     normalize_observations: NormalizationSpec = NormalizationSpec()
-    seed: int = 0
+    seed: Seed = 0
 
 
 def load_experiment_spec(path: str, overrides: dict[str, Any] | None = None

@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 from pydantic import Field
 
-from modbot.spec.base import SafeName, StrictModel
+from modbot.spec.base import SafeName, Seed, StrictModel
 
 
 class FaultEntry(StrictModel):
@@ -45,6 +45,6 @@ class SweepSpec(StrictModel):
     description: str = ""
     preset: str = "default"  # task preset for the scripted expert (runs use their own)
     episodes: int = Field(10, ge=1)  # per cell: seeds seed .. seed + episodes − 1
-    seed: int = 0
+    seed: Seed = 0
     onset_step: int = Field(0, ge=0)
     cells: list[CellSpec] = Field(min_length=1)
