@@ -147,6 +147,11 @@ def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> 
             "policy": run_dir or "two-sac (untrained weights)"}
 
 
+# The default cases of --faults: motor faults of each agent's cluster, a swapped module (its
+# heavier, longer link changes the physics' own cost), and the motor path with nominal physics.
+FAULT_CASES = ("weak-joint3", "weak-joint5", "swapped-wrist", "bench-identity-motor")
+
+
 def bench_fault_evaluation(run_dir: str, faults: list[str], episodes: int = 5,
                            rounds: int = 3) -> dict:
     """Evaluation under each fault scenario, as a sweep cell runs it (the policy acting in the
@@ -228,12 +233,14 @@ def main() -> None:
     parser.add_argument("--run", help="a trained run for the inference benchmark")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--inference-only", action="store_true", help="skip the sweep timings")
-    parser.add_argument("--faults", nargs="+", metavar="SCENARIO",
+    parser.add_argument("--faults", nargs="*", metavar="SCENARIO",
                         help="only: evaluation of --run under these fault scenarios against the "
-                             "plain env step (the issue's ≤ 1.5× goal)")
+                             "plain env step (the issue's ≤ 1.5× goal); without names: "
+                             + ", ".join(FAULT_CASES))
     args = parser.parse_args()
-    if args.faults:
-        r = bench_fault_evaluation(args.run or "modbot/examples/grasp-two-sac", args.faults)
+    if args.faults is not None:
+        r = bench_fault_evaluation(args.run or "modbot/examples/grasp-two-sac",
+                                   args.faults or list(FAULT_CASES))
         print(json.dumps(r) if args.json else _format_fault_evaluation(r))
         return
     if args.inference_only:
