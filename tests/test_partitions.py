@@ -247,3 +247,28 @@ def test_parallel_env_runs_under_a_fault_scenario(faults, step):
     for action in np.random.default_rng(7).uniform(-1, 1, (200, 8)):
         clean_obs, *_ = clean.step(action)
     assert not np.array_equal(clean_obs, obs)
+
+
+def test_experiment_references_name_both_files_and_resolve_beside_the_experiment(tmp_path,
+                                                                                monkeypatch):
+    from modbot.train.system import build_system
+
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "mine.yaml").write_text(
+        (SCENARIOS_DIR / "partitions" / "two-sac.yaml").read_text().replace("name: two-sac",
+                                                                           "name: mine"))
+    path = folder / "exp.yaml"
+    path.write_text("name: x\nenv: default\npartition: mine.yaml\n")
+    monkeypatch.chdir(tmp_path)  # not the experiment's folder: the path is relative to its file
+    system = build_system(load_experiment_spec(str(path))[0])
+    assert system.partition_spec.name == "mine"
+    # a broken reference names the experiment file, its key, and the file it refers to
+    (folder / "mine.yaml").write_text("name: mine\nagents: {A: {joints: [nope]}, B: 3}\n")
+    with pytest.raises(UserError) as err:
+        build_system(load_experiment_spec(str(path))[0])
+    message = str(err.value)
+    assert f"{path}: key 'partition' ('mine.yaml')" in message and "mine.yaml" in message
+    path.write_text("name: x\nenv: no-such-task\npartition: two-sac\n")
+    with pytest.raises(UserError, match=rf"{path}: key 'env' \('no-such-task'\): No tasks scenario"):
+        build_system(load_experiment_spec(str(path))[0])

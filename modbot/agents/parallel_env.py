@@ -14,12 +14,12 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from modbot.agents.partition import build_partition, load_partition_spec
+from modbot.agents.partition import build_partition
 from modbot.agents.views import build_views, gather_layout
 from modbot.compiled import load_extension
 from modbot.envs import make_env
 from modbot.sim.indices import as_slice
-from modbot.spec.experiment import load_env_for, load_experiment_spec
+from modbot.spec.experiment import load_env_for, load_experiment_partition, load_experiment_spec
 
 
 def _start_length(target) -> tuple[int, int]:
@@ -44,7 +44,7 @@ class ModbotParallelEnv(ParallelEnv):
         spec, _ = load_experiment_spec(experiment)
         self.env = make_env(load_env_for(spec))
         self.wrapped = wrap(self.env) if wrap is not None else None
-        partition_spec, source = load_partition_spec(spec.partition)
+        partition_spec, source = load_experiment_partition(spec)
         action_names = tuple(s.name for s in self.env.action_slices)
         self.partition = build_partition(partition_spec, action_names, source)
         self.views = build_views(partition_spec, self.partition, self.env.observation_slices,

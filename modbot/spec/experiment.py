@@ -6,8 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import Field, PrivateAttr
 
+from modbot.errors import UserError
 from modbot.spec.base import SafeName, Seed, StrictModel, deep_merge, read_yaml, resolve_scenario, validate
 from modbot.spec.env import EnvSpec, env_spec_from_dict
 
@@ -85,6 +86,25 @@ class ExperimentSpec(StrictModel):
     evaluation: EvalSpec = EvalSpec()
     normalize_observations: NormalizationSpec = NormalizationSpec()
     seed: Seed = 0
+    _source: str | None = PrivateAttr(None)  # the file it was read from, for errors and paths
+
+    def reference(self, key: str, value: str) -> str:
+        """A name or path this experiment's `key` refers to: a relative YAML path is taken
+        relative to the experiment file's folder where the file is there (else as given)."""
+        path = Path(value)
+        if self._source and not path.is_absolute() and path.suffix in (".yaml", ".yml"):
+            beside = Path(self._source).parent / path
+            if beside.is_file():
+                return str(beside)
+        return value
+
+    def load_referenced(self, key: str, value: str, load):
+        """`load(reference)`, with an error that names this file and `key` as well."""
+        try:
+            return load(self.reference(key, value))
+        except UserError as err:
+            raise UserError(f"{self._source or f'experiment {self.name!r}'}: key '{key}' "
+                            f"({value!r}): {err}") from None
 
 
 def load_experiment_spec(path: str, overrides: dict[str, Any] | None = None
@@ -93,7 +113,9 @@ def load_experiment_spec(path: str, overrides: dict[str, Any] | None = None
     data = read_yaml(resolved)
     if overrides:
         data = deep_merge(data, overrides)
-    return validate(ExperimentSpec, data, str(resolved)), str(resolved)
+    spec = validate(ExperimentSpec, data, str(resolved))
+    spec._source = str(resolved)
+    return spec, str(resolved)
 
 
 def experiment_dir(path: str | Path) -> Path:
@@ -101,9 +123,21 @@ def experiment_dir(path: str | Path) -> Path:
 
 
 def load_env_for(spec: ExperimentSpec, preset: str | None = None) -> EnvSpec:
-    """The experiment's env spec: its task preset (or `preset`) with its env overrides."""
-    path = resolve_scenario(preset or spec.env, "tasks")
-    data = read_yaml(path)
-    if spec.env_overrides:
-        data = deep_merge(data, spec.env_overrides)
-    return env_spec_from_dict(data, str(path))
+    """The experiment's env spec: its task preset (or `preset`, its evaluation preset) with its
+    env overrides; errors name the experiment file and its key as well."""
+    def load(reference: str) -> EnvSpec:
+        path = resolve_scenario(reference, "tasks")
+        data = read_yaml(path)
+        if spec.env_overrides:
+            data = deep_merge(data, spec.env_overrides)
+        return env_spec_from_dict(data, str(path))
+
+    key = "env" if preset is None else "evaluation.preset"
+    return spec.load_referenced(key, preset or spec.env, load)
+
+
+def load_experiment_partition(spec: ExperimentSpec):
+    """(PartitionSpec, its source) of the experiment; errors name the experiment file too."""
+    from modbot.spec.partition import load_partition_spec
+
+    return spec.load_referenced("partition", spec.partition, load_partition_spec)

@@ -14,13 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from modbot.agents.partition import Partition, PartitionSpec, build_partition, load_partition_spec
+from modbot.agents.partition import Partition, PartitionSpec, build_partition
 from modbot.errors import UserError
 from modbot.agents.views import ObservationView, build_views
 from modbot.envs import make_env
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.spec.env import EnvSpec
-from modbot.spec.experiment import AllAgentsSpec, ExperimentSpec, load_env_for
+from modbot.spec.experiment import (AllAgentsSpec, ExperimentSpec, load_env_for,
+                                    load_experiment_partition)
 from modbot.train.algorithms import resolve_hyperparameters
 from modbot.train.demonstrations import Demonstrations, agent_buffer
 from modbot.train.inference import BatchedActors, CompiledActors
@@ -269,5 +270,5 @@ class LearningSystem:
 def build_system(spec: ExperimentSpec, env_spec: EnvSpec | None = None) -> LearningSystem:
     env_spec = env_spec or load_env_for(spec)
     env = make_env(env_spec)
-    partition_spec, source = load_partition_spec(spec.partition)
+    partition_spec, source = load_experiment_partition(spec)
     return LearningSystem(spec, env, partition_spec, source)
