@@ -318,3 +318,26 @@ def test_meta_agent_is_not_compiled():
 
     system = build_system(load_experiment_spec("paper/meta-ppo-two-sac")[0])
     assert system.compiled_actors() is None
+
+
+def test_resume_continues_the_recorded_run_even_if_its_scenario_files_changed(tmp_path):
+    """--resume rebuilds the run from its config.yaml, not from the files as they read now."""
+    partition = tmp_path / "mine.yaml"
+    partition.write_text((SCENARIOS_DIR / "partitions" / "two-sac.yaml").read_text())
+    exp = tmp_path / "exp.yaml"
+    exp.write_text(f"name: resumable\nenv: reach\npartition: {partition}\n"
+                   "train: {steps: 300, checkpoint_every: 300}\n"
+                   "evaluation: {every: 300, episodes: 1}\nseed: 0\n")
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "modbot.cli.main", "train", str(exp), "--out", str(out), "--json"]
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    partition.write_text("name: broken\nagents: {A: {joints: [no_such_joint]}}\n")
+    again = subprocess.run(cmd + ["--steps", "600", "--resume"], capture_output=True, text=True,
+                           timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["steps"] == 600
+    fresh = subprocess.run(cmd + ["--out", str(tmp_path / "other")], capture_output=True,
+                           text=True, timeout=300)
+    assert fresh.returncode != 0 and "no_such_joint" in fresh.stderr  # a new run reads the file
+    assert f"{exp}: key 'partition'" in fresh.stderr

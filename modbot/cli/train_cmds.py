@@ -22,18 +22,18 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
         overrides.setdefault("train", {})["steps"] = args.steps
     spec, _ = load_experiment_spec(args.experiment, overrides)
     out = Path(args.out) if args.out else Path("runs") / spec.name / f"seed{spec.seed}"
+    system = None
     if args.resume:
-        from modbot.spec.base import validate
-        from modbot.spec.experiment import ExperimentSpec
-        from modbot.train.runs import read_run_config
+        # Continue the run as it was recorded (experiment, env, partition), not as the
+        # scenario files read now; only the step budget may grow.
+        from modbot.train.runs import system_from_config
 
-        stored = validate(ExperimentSpec, read_run_config(out)["experiment"],
-                          str(out / "config.yaml"))
+        system, stored = system_from_config(out)
         if stored.name != spec.name:
             raise UserError(f"--resume: {out} holds a run of '{stored.name}', not '{spec.name}'.")
         spec = stored.model_copy(update={"train": stored.train.model_copy(
             update={"steps": spec.train.steps})})
-    trainer = Trainer(spec, out, resume=args.resume, progress=not args.json)
+    trainer = Trainer(spec, out, resume=args.resume, progress=not args.json, system=system)
     try:
         return trainer.train(spec.train.steps)
     except TrainingInterrupted as exc:

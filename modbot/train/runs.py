@@ -35,16 +35,26 @@ def latest_checkpoint(run_dir: Path) -> Path:
     return folder
 
 
+def system_from_config(run_dir: Path) -> tuple[LearningSystem, ExperimentSpec]:
+    """The learning system a run folder's config.yaml records (its experiment, env and
+    partition as they were resolved when it started), with fresh weights: what `--resume`
+    continues, whatever `scenarios/` holds now."""
+    config = read_run_config(run_dir)
+    source = str(Path(run_dir) / "config.yaml")
+    for key in ("experiment", "env", "partition"):
+        if not isinstance(config, dict) or not isinstance(config.get(key), dict):
+            raise UserError(f"{source}: no '{key}' section; is it a modbot run folder?")
+    spec = validate(ExperimentSpec, config["experiment"], f"{source} (experiment)")
+    env_spec = validate(EnvSpec, config["env"], f"{source} (env)")
+    partition = validate(PartitionSpec, config["partition"], f"{source} (partition)")
+    return LearningSystem(spec, make_env(env_spec), partition, source), spec
+
+
 def system_from_run(run_dir: Path) -> tuple[LearningSystem, ExperimentSpec]:
     """The learning system of a run, with the weights and normalizer of its latest checkpoint."""
     from modbot.train.normalizer import ObservationNormalizer
 
-    config = read_run_config(run_dir)
-    source = str(Path(run_dir) / "config.yaml")
-    spec = validate(ExperimentSpec, config["experiment"], f"{source} (experiment)")
-    env_spec = validate(EnvSpec, config["env"], f"{source} (env)")
-    partition = validate(PartitionSpec, config["partition"], f"{source} (partition)")
-    system = LearningSystem(spec, make_env(env_spec), partition, source)
+    system, spec = system_from_config(run_dir)
     folder = latest_checkpoint(run_dir)
     for learner in system.learners:
         if not (folder / f"{learner.name}.zip").is_file():

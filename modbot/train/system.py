@@ -271,4 +271,10 @@ def build_system(spec: ExperimentSpec, env_spec: EnvSpec | None = None) -> Learn
     env_spec = env_spec or load_env_for(spec)
     env = make_env(env_spec)
     partition_spec, source = load_experiment_partition(spec)
-    return LearningSystem(spec, env, partition_spec, source)
+    try:
+        return LearningSystem(spec, env, partition_spec, source)
+    except UserError as err:  # the partition does not fit this robot: name the experiment too
+        if str(err).startswith(source):
+            raise UserError(f"{spec._source or f'experiment {spec.name!r}'}: key 'partition' "
+                            f"({spec.partition!r}): {err}") from None
+        raise

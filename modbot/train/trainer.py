@@ -89,7 +89,11 @@ class Trainer:
         th.manual_seed(spec.seed)
         self.system = system or build_system(spec)
         self.train_env = train_env or self.system.env
-        self.eval_env = eval_env or make_env(load_env_for(spec, spec.evaluation.preset))
+        # The evaluation env: the run's own env spec (as recorded, on --resume too) unless
+        # the experiment names another evaluation preset.
+        self.eval_env = eval_env or make_env(
+            self.system.env.spec_config if spec.evaluation.preset is None
+            else load_env_for(spec, spec.evaluation.preset))
         self.frozen = frozen
         self.extra_config = extra_config or {}
         # Where the scripted expert's demonstrations are recorded (default: the training env's
