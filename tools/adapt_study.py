@@ -108,8 +108,9 @@ def run_study(args: argparse.Namespace) -> None:
         sys.exit(f"{sum(1 for c in codes if c)} adaptation runs failed")
 
 
-def collect(out: Path) -> dict[str, dict[str, list[dict[int, float]]]]:
-    """fault → curve label ('grasp-two-sac, affected (trains B)') → one {step: success} per seed."""
+def collect(out: Path, steps: int | None = None) -> dict[str, dict[str, list[dict[int, float]]]]:
+    """fault → curve label ('grasp-two-sac, affected (trains B)') → one {step: success} per seed;
+    runs that have not reached `steps` yet are left out (with a note)."""
     curves: dict[str, dict[str, list[dict[int, float]]]] = defaultdict(lambda: defaultdict(list))
     for fault_dir in sorted(p for p in out.iterdir() if p.is_dir()):
         unadapted: dict[tuple[str, int], dict[int, float]] = {}  # (experiment, seed) → curve
@@ -119,6 +120,10 @@ def collect(out: Path) -> dict[str, dict[str, list[dict[int, float]]]]:
             experiment = cfg["experiment"]["name"].removesuffix(f"-adapt-{ad['agents']}")
             label = f"{experiment}, {ad['agents']} (trains {', '.join(ad['trained'])})"
             table = {int(r["step"]): float(r["success_rate"]) for r in read_metrics(run)}
+            if steps is not None and max(table) < steps:
+                print(f"note: {run} is unfinished (step {max(table):,} of {steps:,}); left out",
+                      file=sys.stderr)
+                continue
             curves[fault_dir.name][label].append(table)
             unadapted[experiment, cfg["experiment"]["seed"]] = {s: table[0] for s in table}
         for (experiment, _), table in sorted(unadapted.items()):
@@ -141,7 +146,7 @@ def report(args: argparse.Namespace) -> None:
     src, dst = Path(args.study), Path(args.out)
     dst.mkdir(parents=True, exist_ok=True)
     meta = json.loads((src / "study.json").read_text()) if (src / "study.json").exists() else {}
-    curves = collect(src)
+    curves = collect(src, meta.get("steps"))
     summary = {}
     lines = []
     for fault, by_label in curves.items():
@@ -155,6 +160,19 @@ def report(args: argparse.Namespace) -> None:
             cells = [_cell([t[s] for t in by_label[l] if s in t]) if any(s in t for t in by_label[l])
                      else "–" for l in labels]
             lines.append(f"| {s:,} | " + " | ".join(cells) + " |")
+        lines.append("")
+        # The end of adaptation, less noisy than one evaluation: each seed's mean over the last
+        # three evaluation points, and the first step at which each seed reached 80 %.
+        last = steps[-3:]
+        lines += [f"End of adaptation (mean of the evaluations at {', '.join(f'{s:,}' for s in last)} "
+                  "steps, per parent seed) and the first evaluation at ≥ 80 %:", "",
+                  "| curve | per seed | mean | first ≥ 80 % (per seed) |", "|---|---|---|---|"]
+        for l in labels:
+            ends = [float(np.mean([t[s] for s in last if s in t])) for t in by_label[l]]
+            first = [next((f"{s:,}" for s in steps if t.get(s, 0) >= 0.8), "never")
+                     for t in by_label[l]]
+            lines.append(f"| {l} | {', '.join(f'{e:.0%}' for e in ends)} | {np.mean(ends):.0%} "
+                         f"| {', '.join(first)} |")
         lines.append("")
         summary[fault] = {l: {str(s): [t[s] for t in by_label[l] if s in t] for s in steps}
                           for l in labels}

@@ -66,3 +66,14 @@ for s in sweep-grasp-learn sweep-grasp-onset; do
   $P tools/compare_sweep.py "$R/$s" --a grasp-three-sac --b grasp-centralized-sac \
     --out "$R/$s/paired-three-sac.md"
 done
+
+# 8. Re-adaptation on the learned grasp-and-lift policies (parents: the runs of §5), 3 faults ×
+#    3 seeds × (two-sac affected-only, two-sac all, centralized fine-tuned), 15 K steps each,
+#    continuing each parent's recipe (its replay buffers and its nominal demonstrations):
+#      tools/venv.sh python tools/adapt_study.py run --parents runs/bench1/grasp-two-sac/seed{0,1,2} \
+#        runs/bench1/grasp-centralized-sac/seed{0,1,2} --faults weak-joint3 weak-joint5 swapped-wrist \
+#        --steps 15000 --evaluate-every 1500 --eval-episodes 50 --replay keep \
+#        --demonstrations nominal --workers 2 --out runs/adapt-grasp-keep
+if [[ -d runs/adapt-grasp-keep ]]; then
+  $P tools/adapt_study.py report runs/adapt-grasp-keep --out "$R/adapt-grasp"
+fi
