@@ -17,12 +17,13 @@ import torch as th
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.logger import Logger
 
+from modbot.errors import UserError
 from modbot.train.algorithms import ALGORITHMS
+from modbot.train.checkpoint_files import read_model_file
 from modbot.train.inference import NumpyActor
 from modbot.train.replay import ModbotReplayBuffer, ViewNormalization
 from modbot.train.sac_policy import ModbotSACPolicy
-from modbot.train.sb3_private import (clamp_target_critic, set_progress, set_update_count,
-                                      update_count)
+from modbot.train.sb3_private import clamp_target_critic, set_progress, set_update_count
 from modbot.train.split_policy import (JointActionCriticSACPolicy, SplitHeadActorCriticPolicy,
                                        SplitHeadSACPolicy)
 
@@ -86,13 +87,24 @@ class Learner:
         self.model.save(folder / f"{self.name}.zip")
 
     def load(self, folder: Path, with_buffer: bool) -> None:
-        cls = type(self.model)
-        loaded = cls.load(folder / f"{self.name}.zip", device="cpu")
-        self.model.set_parameters(loaded.get_parameters(), exact_match=True)
-        set_update_count(self.model, update_count(loaded))
-        if hasattr(loaded, "log_ent_coef"):
+        """The weights, optimizer states, temperature and update count of a checkpoint, read
+        without unpickling anything (modbot/train/checkpoint_files.py)."""
+        path = folder / f"{self.name}.zip"
+        params, variables, data = read_model_file(path)
+        expected = set(self.model.get_parameters())
+        if set(params) != expected:
+            raise UserError(f"{path}: holds {sorted(params)}, but agent '{self.name}' of this "
+                            f"run's config needs {sorted(expected)} (a checkpoint of another "
+                            "experiment?).")
+        try:
+            self.model.set_parameters(params, exact_match=True)
+        except (RuntimeError, ValueError) as exc:  # shapes that do not fit the config
+            raise UserError(f"{path}: its weights do not fit agent '{self.name}' as this run's "
+                            f"config builds it ({str(exc).splitlines()[0][:300]}).") from None
+        set_update_count(self.model, int(data.get("_n_updates", 0)))
+        if hasattr(self.model, "log_ent_coef") and "log_ent_coef" in variables:
             with th.no_grad():
-                self.model.log_ent_coef.copy_(loaded.log_ent_coef)
+                self.model.log_ent_coef.copy_(variables["log_ent_coef"])
         self._fast = None
 
     def numpy_actor(self) -> NumpyActor:

@@ -1,0 +1,94 @@
+"""A run folder is data, not code: evaluating a downloaded run never executes anything from its
+checkpoints (SB3 zips whose `data` entry and `.pth` entries can carry pickles), and a damaged
+checkpoint is a clear error."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import pickle
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+import torch as th
+
+from modbot.spec.base import PACKAGE_EXAMPLES
+
+CLI = [sys.executable, "-m", "modbot.cli.main"]
+
+
+class Payload:
+    """Unpickling this runs `open(marker, "w")`: proof that code from the file ran."""
+
+    def __init__(self, marker: Path):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _run_copy(tmp_path) -> tuple[Path, Path]:
+    run = tmp_path / "run"
+    shutil.copytree(PACKAGE_EXAMPLES / "grasp-two-sac", run)
+    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+    return run, latest / "A.zip"
+
+
+def _rewrite(zip_path: Path, name: str, content: bytes) -> None:
+    with zipfile.ZipFile(zip_path) as z:
+        entries = {n: z.read(n) for n in z.namelist()}
+    entries[name] = content
+    with zipfile.ZipFile(zip_path, "w") as z:
+        for n, c in entries.items():
+            z.writestr(n, c)
+
+
+def _evaluate(run: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(CLI + ["evaluate", str(run), "--episodes", "1", "--json"],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_a_pickle_in_the_data_entry_is_never_decoded(tmp_path):
+    run, model = _run_copy(tmp_path)
+    marker = tmp_path / "pwned"
+    with zipfile.ZipFile(model) as z:
+        data = json.loads(z.read("data"))
+    evil = base64.b64encode(pickle.dumps(Payload(marker))).decode()
+    data["observation_space"] = {":type:": "<class 'object'>", ":serialized:": evil}
+    _rewrite(model, "data", json.dumps(data).encode())
+    # the payload works where a file is unpickled (what SB3's own load would do) ...
+    pickle.loads(base64.b64decode(evil))
+    assert marker.exists()
+    marker.unlink()
+    # ... and modbot evaluates the run without decoding it
+    result = _evaluate(run)
+    assert result.returncode == 0, result.stderr
+    assert not marker.exists()
+
+
+def test_a_pickle_in_the_weights_is_refused_without_running(tmp_path):
+    run, model = _run_copy(tmp_path)
+    marker = tmp_path / "pwned"
+    buffer = io.BytesIO()
+    th.save({"payload": Payload(marker)}, buffer)
+    _rewrite(model, "policy.pth", buffer.getvalue())
+    result = _evaluate(run)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "not plain tensors" in result.stderr and "A.zip" in result.stderr
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "not a zip"])
+def test_a_damaged_checkpoint_is_a_clear_error(tmp_path, damage):
+    run, model = _run_copy(tmp_path)
+    content = model.read_bytes()
+    model.write_bytes({"truncated": content[: len(content) // 3], "empty": b"",
+                       "not a zip": b"hello"}[damage])
+    result = _evaluate(run)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "A.zip" in result.stderr and "damaged" in result.stderr
