@@ -93,3 +93,20 @@ def test_seeds_outside_what_numpy_and_torch_take_are_errors(tmp_path, seed):
     with pytest.raises(UserError, match=rf"{path}.*key 'seed'"):
         load_experiment_spec(str(path))
     assert load_experiment_spec(str(path), {"seed": 2**32 - 1})[0].seed == 2**32 - 1
+
+
+@pytest.mark.parametrize("content, fragment", [
+    ("name: p\nagents:\n  A: {joints: [gripper]}\n  A: {joints: [panda_joint1]}\n", "appears twice"),
+    (b"name: \xff\xfe\x00bad\n", "not a UTF-8 text file"),
+    ("- a\n- b\n", "top level must be a mapping"),
+    ("name: [unclosed\n", "not valid YAML"),
+])
+def test_files_that_are_not_what_they_claim(tmp_path, content, fragment):
+    from modbot.errors import UserError
+    from modbot.spec.partition import load_partition_spec
+
+    path = tmp_path / "p.yaml"
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(UserError, match=fragment) as err:
+        load_partition_spec(str(path))
+    assert str(path) in str(err.value)

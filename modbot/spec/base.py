@@ -102,12 +102,31 @@ def validate(model: type[M], data: Any, source: str) -> M:
         raise UserError(format_validation_error(exc, model, source)) from None
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses a key given twice in one mapping (plain YAML keeps the last
+    silently: two agents named A would become one)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} appears twice in one mapping", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def read_yaml(path: str | os.PathLike) -> dict[str, Any]:
+    """A YAML file's top-level mapping; any decoding, syntax or shape problem is a UserError
+    naming the file."""
     path = Path(path)
     if not path.is_file():
         raise UserError(f"Config file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start}).") from None
     except yaml.YAMLError as exc:
         raise UserError(f"{path}: not valid YAML ({exc}).") from None
     if data is None:

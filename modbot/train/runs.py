@@ -7,12 +7,11 @@ import csv
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from modbot.agents.partition import PartitionSpec
 from modbot.envs import make_env
 from modbot.errors import UserError
-from modbot.spec.base import validate
+from modbot.spec.base import read_yaml, validate
 from modbot.spec.env import EnvSpec
 from modbot.spec.experiment import ExperimentSpec
 from modbot.train.system import LearningSystem
@@ -22,7 +21,7 @@ def read_run_config(run_dir: Path) -> dict[str, Any]:
     path = Path(run_dir) / "config.yaml"
     if not path.is_file():
         raise UserError(f"{run_dir} is not a modbot run folder (no config.yaml).")
-    return yaml.safe_load(path.read_text())
+    return read_yaml(path)  # decoding, syntax and shape errors name the file
 
 
 def latest_checkpoint(run_dir: Path) -> Path:
