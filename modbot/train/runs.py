@@ -7,7 +7,6 @@ import csv
 from pathlib import Path
 from typing import Any
 
-
 from modbot.agents.partition import PartitionSpec
 from modbot.envs import make_env
 from modbot.errors import UserError
