@@ -272,3 +272,16 @@ def test_experiment_references_name_both_files_and_resolve_beside_the_experiment
     path.write_text("name: x\nenv: no-such-task\npartition: two-sac\n")
     with pytest.raises(UserError, match=rf"{path}: key 'env' \('no-such-task'\): No tasks scenario"):
         build_system(load_experiment_spec(str(path))[0])
+
+
+def test_a_reward_weight_on_a_term_the_env_does_not_pay_is_an_error(tmp_path):
+    from modbot.train.system import build_system
+
+    (tmp_path / "p.yaml").write_text(
+        "name: p\nagents:\n  A: {joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4],"
+        " reward_terms: {reach_distance: 2.0}}\n"
+        "  B: {joints: [panda_joint5, panda_joint6, panda_joint7, gripper]}\n")
+    path = tmp_path / "e.yaml"
+    path.write_text(f"name: e\nenv: default\npartition: {tmp_path / 'p.yaml'}\n")
+    with pytest.raises(UserError, match=r"agents\.A\.reward_terms\.reach_distance.*reach_dist"):
+        build_system(load_experiment_spec(str(path))[0])

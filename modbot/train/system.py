@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from modbot.agents.partition import Partition, PartitionSpec, build_partition
-from modbot.errors import UserError
+from modbot.errors import UserError, did_you_mean
 from modbot.agents.views import ObservationView, build_views
 from modbot.envs import make_env
 from modbot.envs.manipulator import ManipulatorEnv
@@ -77,6 +77,13 @@ class LearningSystem:
                                                     partition_source)
         self.views = build_views(partition_spec, self.partition, env.observation_slices,
                                  env.robot.arm_joints)
+        terms = tuple(env.reward_term_names)
+        for agent, agent_spec in partition_spec.agents.items():
+            for term in agent_spec.reward_terms:
+                if term not in terms:  # a weight on a term the env never pays would do nothing
+                    raise UserError(f"{partition_source}: agents.{agent}.reward_terms.{term}: "
+                                    f"this env ({env.spec_config.task}) has no reward term "
+                                    f"'{term}'. {did_you_mean(term, list(terms))}")
         norm = spec.normalize_observations
         self.normalizer = ObservationNormalizer(env.observation_space.shape[0], norm.std_floor,
                                                 norm.clip, norm.enabled)
