@@ -184,3 +184,15 @@ def test_seed_flags_outside_0_to_2_32_are_usage_errors(seed):
         proc = run(*command, "--seed", seed, check=False)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr
         assert "--seed" in proc.stderr
+
+
+@pytest.mark.parametrize("args", [
+    ["robot", "show", "--states", "0"], ["bench", "env", "--rounds", "0"],
+    ["simulate", "--policy", "zero", "--episodes", "-2"], ["demo", "--episodes", "0"],
+    ["faults", "sweep", "--policy", "scripted", "--workers", "0", "--out", "x"],
+    ["simulate", "--policy", "zero", "--episodes", "1000000000000"],
+])
+def test_count_flags_take_1_to_a_billion(args):
+    proc = run(*args, check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "must be from 1 to" in proc.stderr

@@ -14,3 +14,19 @@ def seed_arg(text: str) -> int:
     if not 0 <= value < 2**32:
         raise argparse.ArgumentTypeError(f"{value} is outside [0, 2^32)")
     return value
+
+
+# The most any count flag may ask for: beyond it a run would not finish or not fit in memory.
+COUNT_LIMIT = 10**9
+
+
+def count_arg(text: str) -> int:
+    """An argparse type: a count of things to do (episodes, steps, states, rounds, workers):
+    an integer from 1 to COUNT_LIMIT."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 1 <= value <= COUNT_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {COUNT_LIMIT:,}, got {value}")
+    return value

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from modbot.cli.train_cmds import ci_text
-from modbot.cli import seed_arg
+from modbot.cli import count_arg, seed_arg
 from modbot.errors import UserError
 
 
@@ -105,7 +105,7 @@ def add_fault_commands(sub, emit) -> None:
     rec.add_argument("--policy", choices=("scripted",), help="record the scripted expert")
     rec.add_argument("--config", default=None, help="task preset for --policy scripted")
     rec.add_argument("--faults", help="fault scenario name or YAML path")
-    rec.add_argument("--episodes", type=int, default=1)
+    rec.add_argument("--episodes", type=count_arg, default=1)
     rec.add_argument("--seed", type=seed_arg, default=0)
     rec.add_argument("--out", required=True, help="the .rrd file to write")
     rec.add_argument("--open", action="store_true", help="open the local Rerun viewer on it")
@@ -115,12 +115,12 @@ def add_fault_commands(sub, emit) -> None:
     ad = sub.add_parser("adapt", help="fine-tune a trained run under a fault scenario")
     ad.add_argument("run_dir")
     ad.add_argument("--faults", required=True, help="fault scenario name or YAML path")
-    ad.add_argument("--steps", type=int, required=True)
+    ad.add_argument("--steps", type=count_arg, required=True)
     ad.add_argument("--agents", choices=("affected", "all"), default="affected",
                     help="train only the agents whose cluster holds a faulty DoF, or all")
-    ad.add_argument("--evaluate-every", type=int, metavar="STEPS",
+    ad.add_argument("--evaluate-every", type=count_arg, metavar="STEPS",
                     help="steps between evaluations under the fault (default: the run's, ≥ 5 points)")
-    ad.add_argument("--eval-episodes", type=int, metavar="N",
+    ad.add_argument("--eval-episodes", type=count_arg, metavar="N",
                     help="episodes per evaluation (default: the run's)")
     ad.add_argument("--replay", choices=("fresh", "keep"), default="fresh",
                     help="start from empty replay buffers, or keep the run's (its latest "
@@ -141,7 +141,7 @@ def add_fault_commands(sub, emit) -> None:
     sweep.add_argument("run_dirs", nargs="*", help="run folders of modbot train")
     sweep.add_argument("--policy", choices=("scripted",), help="also sweep the scripted expert")
     sweep.add_argument("--sweep", default="default", help="sweep (scenarios/sweeps/) or YAML path")
-    sweep.add_argument("--workers", type=int, default=1, help="parallel processes")
+    sweep.add_argument("--workers", type=count_arg, default=1, help="parallel processes")
     sweep.add_argument("--out", help="output folder (default runs/sweeps/<name>); rerun the "
                                      "same command to resume")
     sweep.add_argument("--trace", action="append", metavar="CELL",

@@ -11,7 +11,7 @@ import json
 import sys
 from typing import Any, Callable
 
-from modbot.cli import seed_arg
+from modbot.cli import count_arg, seed_arg
 from modbot.errors import UserError
 
 
@@ -125,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--urdf", help="a URDF file (default: the robot spec --robot)")
     show.add_argument("--robot", default="panda",
                       help="robot spec name in scenarios/robots/ or a YAML path (default: panda)")
-    show.add_argument("--states", type=int, default=100, help="random states for the check")
+    show.add_argument("--states", type=count_arg, default=100, help="random states for the check")
     show.add_argument("--json", action="store_true", help="print one JSON object")
     show.set_defaults(func=_robot_show)
 
@@ -140,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="run a non-learning policy for a few episodes")
     sim.add_argument("--config", default="default", help="task preset or YAML path")
     sim.add_argument("--policy", required=True, choices=("scripted", "random", "zero"))
-    sim.add_argument("--episodes", type=int, default=10)
+    sim.add_argument("--episodes", type=count_arg, default=10)
     sim.add_argument("--seed", type=seed_arg, default=0, help="episode i uses seed + i")
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.set_defaults(func=_simulate)
@@ -149,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
         dest="action", required=True, metavar="ACTION")
     benv = bench.add_parser("env", help="env step vs raw mj_step, reset time")
     benv.add_argument("--config", default="default", help="task preset or YAML path")
-    benv.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds")
+    benv.add_argument("--rounds", type=count_arg, default=5, help="interleaved timing rounds")
     benv.add_argument("--json", action="store_true", help="print one JSON object")
     benv.set_defaults(func=_bench_env)
 
@@ -162,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="modbot's main job: the shipped grasp-and-lift policies "
                                        "(decentralized, centralized) and the scripted expert, "
                                        "nominal and under faults, with traces and a plot")
-    demo.add_argument("--episodes", type=int, default=20, help="per condition")
+    demo.add_argument("--episodes", type=count_arg, default=20, help="per condition")
     demo.add_argument("--seed", type=seed_arg, default=0)
     demo.add_argument("--out", default="runs/demo", help="folder for the trace and the plot")
     demo.add_argument("--json", action="store_true", help="print one JSON object")

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from modbot.cli import seed_arg
+from modbot.cli import count_arg, seed_arg
 from modbot.errors import UserError
 
 
@@ -117,7 +117,7 @@ def _plot_text(r: dict[str, Any]) -> str:
 def add_train_commands(sub, emit) -> None:
     train = sub.add_parser("train", help="train the agents of an experiment")
     train.add_argument("experiment", help="experiment YAML (scenarios/experiments/...) or name")
-    train.add_argument("--steps", type=int, help="env steps (overrides train.steps)")
+    train.add_argument("--steps", type=count_arg, help="env steps (overrides train.steps)")
     train.add_argument("--seed", type=seed_arg, help="overrides the experiment's seed")
     train.add_argument("--out", help="run folder (default runs/<name>/seed<seed>)")
     train.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
@@ -130,7 +130,7 @@ def add_train_commands(sub, emit) -> None:
     ev.add_argument("--policy", choices=("scripted",), help="evaluate the scripted expert instead")
     ev.add_argument("--config", default=None, help="task preset for --policy scripted")
     ev.add_argument("--faults", help="fault scenario (scenarios/faults/) name or YAML path")
-    ev.add_argument("--episodes", type=int, default=20)
+    ev.add_argument("--episodes", type=count_arg, default=20)
     ev.add_argument("--seed", type=seed_arg, default=1_000_000, help="episode i uses seed + i")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=lambda a: emit(_evaluate(a), a.json, _evaluate_text))
