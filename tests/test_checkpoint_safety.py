@@ -92,3 +92,44 @@ def test_a_damaged_checkpoint_is_a_clear_error(tmp_path, damage):
     result = _evaluate(run)
     assert result.returncode != 0 and "Traceback" not in result.stderr
     assert "A.zip" in result.stderr and "damaged" in result.stderr
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from modbot.spec.base import SCENARIOS_DIR
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.trainer import Trainer
+
+    out = tmp_path_factory.mktemp("manifest") / "run"
+    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"),
+                                   {"train": {"steps": 200, "checkpoint_every": 200},
+                                    "evaluation": {"every": 200, "episodes": 1}})
+    Trainer(spec, out, progress=False).train(200)
+    return out
+
+
+@pytest.mark.parametrize("damage, fragment", [
+    ("flip a byte", "content changed since it was saved"),
+    ("truncate", "bytes, but"),
+    ("delete", "is missing"),
+])
+def test_checkpoints_check_themselves_against_their_manifest(tiny_run, tmp_path, damage,
+                                                             fragment):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+    manifest = json.loads((latest / "manifest.json").read_text())["files"]
+    assert {"A.zip", "B.zip", "normalizer.npz", "state.json"} <= set(manifest)
+    assert _evaluate(run).returncode == 0  # intact: loads
+    target = latest / "normalizer.npz"
+    content = bytearray(target.read_bytes())
+    if damage == "flip a byte":
+        content[len(content) // 2] ^= 0xFF
+        target.write_bytes(bytes(content))
+    elif damage == "truncate":
+        target.write_bytes(bytes(content[:-10]))
+    else:
+        target.unlink()
+    result = _evaluate(run)
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert fragment in result.stderr and "normalizer.npz" in result.stderr

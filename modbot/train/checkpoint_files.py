@@ -52,3 +52,45 @@ def read_model_file(path: Path) -> tuple[dict[str, Any], dict[str, th.Tensor], d
         raise UserError(f"{path}: cannot be read ({exc}).") from None
     plain = {k: v for k, v in data.items() if isinstance(v, (int, float, str, bool))}
     return params, variables, plain
+
+
+MANIFEST = "manifest.json"
+
+
+def write_manifest(folder: Path) -> None:
+    """Size and SHA-256 of every file of a checkpoint folder, into manifest.json (written last,
+    in the not-yet-renamed folder: a checkpoint with a manifest is complete)."""
+    import hashlib
+
+    files = {}
+    for path in sorted(p for p in Path(folder).iterdir() if p.is_file() and p.name != MANIFEST):
+        files[path.name] = {"bytes": path.stat().st_size,
+                            "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    (Path(folder) / MANIFEST).write_text(json.dumps({"files": files}, indent=1) + "\n")
+
+
+def verify_manifest(folder: Path) -> None:
+    """Check a checkpoint folder against its manifest (where it has one: shipped examples and
+    checkpoints of older versions have none); a missing, resized or altered file is an error
+    that says which."""
+    import hashlib
+
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        return
+    try:
+        files = json.loads(path.read_text())["files"]
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+        raise UserError(f"{path}: not a checkpoint manifest ({exc}).") from None
+    for name, expected in files.items():
+        file = Path(folder) / name
+        if not file.is_file():
+            raise UserError(f"{folder}: {name} is missing (listed in {MANIFEST}); the "
+                            "checkpoint is incomplete.")
+        size = file.stat().st_size
+        if size != expected["bytes"]:
+            raise UserError(f"{file}: {size} bytes, but {expected['bytes']} when it was saved; "
+                            "the checkpoint is damaged.")
+        if hashlib.sha256(file.read_bytes()).hexdigest() != expected["sha256"]:
+            raise UserError(f"{file}: its content changed since it was saved (SHA-256 differs "
+                            f"from {MANIFEST}); the checkpoint is damaged or was edited.")

@@ -13,6 +13,7 @@ from modbot.errors import UserError
 from modbot.spec.base import read_yaml, validate
 from modbot.spec.env import EnvSpec
 from modbot.spec.experiment import ExperimentSpec
+from modbot.train.checkpoint_files import verify_manifest
 from modbot.train.system import LearningSystem
 
 
@@ -54,6 +55,7 @@ def system_from_run(run_dir: Path) -> tuple[LearningSystem, ExperimentSpec]:
 
     system, spec = system_from_config(run_dir)
     folder = latest_checkpoint(run_dir)
+    verify_manifest(folder)
     for learner in system.learners:
         if not (folder / f"{learner.name}.zip").is_file():
             raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}'.")

@@ -30,6 +30,7 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.envs import make_env
 from modbot.spec.experiment import ExperimentSpec
+from modbot.train.checkpoint_files import verify_manifest, write_manifest
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
@@ -159,6 +160,7 @@ class Trainer:
                  "first_success_step": self.first_success_step, "wall_s": self.wall_s,
                  "stopped_early": self.stopped_early}
         (tmp / "state.json").write_text(json.dumps(state))
+        write_manifest(tmp)  # last: sizes and hashes of everything above
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
         write_atomic(root / "latest", final.name + "\n")
@@ -170,7 +172,11 @@ class Trainer:
     def _load_checkpoint(self, folder: Path) -> None:
         if not (folder / "state.json").is_file():
             raise UserError(f"checkpoint {folder} is incomplete (no state.json).")
-        state = json.loads((folder / "state.json").read_text())
+        verify_manifest(folder)
+        try:
+            state = json.loads((folder / "state.json").read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise UserError(f"{folder / 'state.json'}: not a checkpoint state ({exc}).") from None
         with_buffer = self.spec.train.save_replay_buffers
         for learner in self.system.learners:
             if not (folder / f"{learner.name}.zip").is_file():
