@@ -41,6 +41,20 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(130) from None
 
 
+def _export(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.train.onnx_export import export_onnx
+    from modbot.train.runs import system_from_run
+
+    system, spec = system_from_run(Path(args.run_dir))
+    out = Path(args.out) if args.out else Path(args.run_dir) / "export"
+    return export_onnx(system, out, spec.name)
+
+
+def _export_text(r: dict[str, Any]) -> str:
+    return (f"exported {r['policy']} as ONNX (inputs: observation [{r['observation']}], "
+            f"previous_action [{len(r['actions'])}]):\n  " + "\n  ".join(r["files"]))
+
+
 def ci_text(figures: dict[str, Any]) -> str:
     """`success_ci95` as "low–high" percentages."""
     low, high = figures["success_ci95"]
@@ -134,6 +148,14 @@ def add_train_commands(sub, emit) -> None:
     ev.add_argument("--seed", type=seed_arg, default=1_000_000, help="episode i uses seed + i")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=lambda a: emit(_evaluate(a), a.json, _evaluate_text))
+
+    export = sub.add_parser("export", help="a trained run's policy as ONNX (normalizer folded in)")
+    export.add_argument("run_dir")
+    export.add_argument("--format", choices=("onnx",), default="onnx")
+    export.add_argument("--out", help="folder for <agent>.onnx and policy.onnx "
+                                      "(default RUN_DIR/export)")
+    export.add_argument("--json", action="store_true", help="print one JSON object")
+    export.set_defaults(func=lambda a: emit(_export(a), a.json, _export_text))
 
     plot = sub.add_parser("plot", help="learning curves of run folders (mean ± std over seeds)")
     plot.add_argument("run_dirs", nargs="+")
