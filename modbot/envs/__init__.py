@@ -7,6 +7,8 @@ import gymnasium as gym
 from modbot.envs.grasp_lift import GraspLiftEnv
 from modbot.envs.manipulator import Assembly, ManipulatorEnv
 from modbot.envs.reach import ReachEnv
+from modbot.errors import UserError
+from modbot.spec.base import resolve_scenario
 from modbot.spec.env import EnvSpec, load_env_spec
 
 TASK_ENVS: dict[str, type[ManipulatorEnv]] = {"grasp_lift": GraspLiftEnv, "reach": ReachEnv}
@@ -14,8 +16,14 @@ TASK_ENVS: dict[str, type[ManipulatorEnv]] = {"grasp_lift": GraspLiftEnv, "reach
 
 def make_env(config: str | EnvSpec | None = None, **kwargs) -> ManipulatorEnv:
     """An env from a preset name (`default`, `paper`, `paper_code`, `reach`), a YAML path or spec."""
-    spec = config if isinstance(config, EnvSpec) else load_env_spec(config)
-    return TASK_ENVS[spec.task](spec, **kwargs)
+    if isinstance(config, EnvSpec):
+        return TASK_ENVS[config.task](config, **kwargs)
+    spec = load_env_spec(config)
+    try:
+        return TASK_ENVS[spec.task](spec, **kwargs)
+    except UserError as err:  # e.g. a task its robot cannot do: name the preset file too
+        source = resolve_scenario(config or "default", "tasks")
+        raise UserError(f"{source}: {err}") from None
 
 
 def _registered_entry(config: str | None = None, **kwargs) -> ManipulatorEnv:

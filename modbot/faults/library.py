@@ -8,6 +8,7 @@ with `controller_knows: true`, the controller's Pinocchio model too).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import Literal
 
@@ -139,8 +140,8 @@ class EncoderNoise(_EncoderFault):
     description = "Gaussian noise on the joint's observed angle and velocity."
 
     class Params(JointParams):
-        angle_std: float = Field(0.02, ge=0.0)  # [rad]
-        velocity_std: float = Field(0.1, ge=0.0)  # [rad/s]
+        angle_std: float = Field(0.02, ge=0.0, le=math.pi)  # [rad]
+        velocity_std: float = Field(0.1, ge=0.0, le=100.0)  # [rad/s]
 
     def observation(self, obs, step):
         q, qd = self.read(obs)
@@ -153,7 +154,7 @@ class EncoderBias(_EncoderFault):
     description = "A constant offset on the joint's observed angle."
 
     class Params(JointParams):
-        bias: float = 0.05  # [rad]
+        bias: float = Field(0.05, ge=-2 * math.pi, le=2 * math.pi)  # [rad]
 
     def observation(self, obs, step):
         q, qd = self.read(obs)
@@ -195,7 +196,7 @@ class ActionDelay(Fault):
     uses_action = True
 
     class Params(FaultParams):
-        steps: int = Field(1, ge=1)
+        steps: int = Field(1, ge=1, le=10_000)  # control steps (a delay buffer of that many)
 
     def start(self):
         n = self.env.action_space.shape[0]
@@ -212,7 +213,7 @@ class ObservationDelay(Fault):
     uses_observation = True
 
     class Params(FaultParams):
-        steps: int = Field(1, ge=1)
+        steps: int = Field(1, ge=1, le=10_000)  # control steps (a delay buffer of that many)
 
     def start(self):
         self.queue: deque | None = None
@@ -300,10 +301,11 @@ class SwappedModule(Fault):
     uses_motor = True
 
     class Params(JointParams):
-        mass_scale: float = Field(1.0, gt=0.0)
-        length_scale: float = Field(1.0, gt=0.0)  # offset from this link to the next joint
-        damping_scale: float = Field(1.0, ge=0.0)
-        gear_scale: float = Field(1.0, gt=0.0)
+        # Bounded to modules a simulation can take (100× or 1/100 of the original).
+        mass_scale: float = Field(1.0, ge=0.01, le=100.0)
+        length_scale: float = Field(1.0, ge=0.01, le=100.0)  # offset from this link to the next joint
+        damping_scale: float = Field(1.0, ge=0.0, le=100.0)
+        gear_scale: float = Field(1.0, ge=0.01, le=100.0)
         controller_knows: bool = False
 
     def start(self):
@@ -374,7 +376,7 @@ class Payload(Fault):
     description = "A point mass is attached at the grip point (the controller does not know)."
 
     class Params(FaultParams):
-        mass: float = Field(0.5, ge=0.0)  # [kg]
+        mass: float = Field(0.5, ge=0.0, le=1000.0)  # [kg]
 
     def start(self):
         m = self.env.model

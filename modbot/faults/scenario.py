@@ -50,10 +50,22 @@ def check_scenario(scenario: FaultScenario, env: ManipulatorEnv, source: str) ->
             raise UserError(f"{where}.type: unknown fault '{entry.type}'. "
                             f"{did_you_mean(entry.type, list(FAULTS))}")
         cls = FAULTS[entry.type]
-        for key in entry.randomize:
+        for key, choices in entry.randomize.items():
             if key not in ("onset_step", "duration_steps") and key not in cls.Params.model_fields:
                 valid = ["onset_step", "duration_steps", *cls.Params.model_fields]
                 raise UserError(f"{where}.randomize: unknown key '{key}'. {did_you_mean(key, valid)}")
+            if not choices:
+                raise UserError(f"{where}.randomize.{key}: no values to choose from.")
+            numeric = len(choices) == 2 and all(isinstance(c, (int, float)) and
+                                                not isinstance(c, bool) for c in choices)
+            if numeric and choices[0] > choices[1]:
+                raise UserError(f"{where}.randomize.{key}: the range [{choices[0]}, "
+                                f"{choices[1]}] is empty (two numbers are [low, high]).")
+            if key in ("onset_step", "duration_steps") and not all(
+                    isinstance(c, int) and not isinstance(c, bool) and c >= (key == "duration_steps")
+                    for c in choices):
+                raise UserError(f"{where}.randomize.{key}: {choices!r}: control steps are "
+                                f"whole numbers ≥ {int(key == 'duration_steps')}.")
         onsets = [entry.onset_step] + [v for v in entry.randomize.get("onset_step", [])
                                        if isinstance(v, (int, float))]
         if max(onsets) >= env.episode_steps:

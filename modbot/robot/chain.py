@@ -150,7 +150,17 @@ def _detect_chain(urdf: UrdfRobot) -> tuple[list[str], list[str], str]:
 
 
 def build_robot(spec: RobotSpec) -> Robot:
-    """Load the URDF of `spec`, find the arm chain and the gripper, and check everything."""
+    """Load the URDF of `spec`, find the arm chain and the gripper, and check everything; an
+    error names the robot file too where the spec came from one."""
+    try:
+        return _build_robot(spec)
+    except UserError as err:
+        if spec._source:
+            raise UserError(f"{spec._source}: {err}") from None
+        raise
+
+
+def _build_robot(spec: RobotSpec) -> Robot:
     urdf = load_urdf(resolve_urdf(spec.urdf))
     unsupported = [j.name for j in urdf.joints.values() if j.type in ("continuous", "floating",
                                                                       "planar")]

@@ -6,10 +6,12 @@ defaults. Every key is documented in docs/environment.md.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
+from modbot.errors import UserError
 from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
 from modbot.spec.robot import RobotSpec, load_robot_spec
 from modbot.spec.scene import SceneSpec
@@ -47,8 +49,10 @@ class ControllerSpec(StrictModel):
 
 class TimingSpec(StrictModel):
     physics_dt: float = Field(0.002, gt=0, le=0.05)  # [s]
-    substeps: int = Field(2, ge=1)  # physics steps per control step
-    episode_steps: int = Field(600, ge=1)  # control steps; the episode is truncated, never terminated
+    # Bounded by what a run can finish and hold in memory (a control period of at most
+    # 1000 physics steps; episodes of at most a million control steps).
+    substeps: int = Field(2, ge=1, le=1000)  # physics steps per control step
+    episode_steps: int = Field(600, ge=1, le=1_000_000)  # control steps; truncated, never terminated
 
 
 class RewardSpec(StrictModel):
@@ -118,7 +122,14 @@ def env_spec_from_dict(data: dict[str, Any], source: str) -> EnvSpec:
     data = dict(data)
     robot = data.get("robot")
     if isinstance(robot, str):  # a robot by name (scenarios/robots/) or path
-        data["robot"] = load_robot_spec(robot).model_dump()
+        reference = robot
+        if reference.endswith((".yaml", ".yml")) and not Path(reference).is_absolute():
+            beside = Path(source).parent / reference  # relative to the task file first
+            reference = str(beside) if beside.is_file() else reference
+        try:
+            data["robot"] = load_robot_spec(reference).model_dump()
+        except UserError as err:  # name the task file and its key too
+            raise UserError(f"{source}: key 'robot' ({robot!r}): {err}") from None
     return validate(EnvSpec, data, source)
 
 

@@ -18,7 +18,7 @@ class FaultEntry(StrictModel):
     onset_step: int = Field(0, ge=0)  # control step of the episode
     duration_steps: int | None = Field(None, ge=1)  # None: to the end of the episode
     # key → [low, high] (two numbers: uniform per episode) or a list of choices (one per episode).
-    randomize: dict[str, list[Any]] = {}
+    randomize: dict[str, list[bool | int | float | str]] = Field({}, max_length=16)
 
 
 class FaultScenario(StrictModel):

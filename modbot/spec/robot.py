@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pydantic import Field
+from pydantic import Field, PrivateAttr
 
 from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
 
@@ -23,7 +23,8 @@ class RobotSpec(StrictModel):
 
     name: str = "panda"
     # `example-robot-data:<path inside its robots/ folder>` or a file path.
-    urdf: str = "example-robot-data:panda_description/urdf/panda.urdf"
+    urdf: str = Field("example-robot-data:panda_description/urdf/panda.urdf", min_length=1)
+    _source: str | None = PrivateAttr(None)  # the robot file it was read from, for errors
     # Overrides of the automatic chain detection (root → tip order for the arm).
     arm_joints: list[str] | None = None
     gripper_joints: list[str] | None = None
@@ -41,4 +42,6 @@ class RobotSpec(StrictModel):
 
 def load_robot_spec(name_or_path: str) -> RobotSpec:
     path = resolve_scenario(name_or_path, "robots")
-    return validate(RobotSpec, read_yaml(path), str(path))
+    spec = validate(RobotSpec, read_yaml(path), str(path))
+    spec._source = str(path)
+    return spec
