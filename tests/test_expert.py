@@ -20,3 +20,15 @@ def test_baseline_policies_do_not_succeed():
     for policy in ("zero", "random"):
         result = simulate(make_env("default"), policy, episodes=3, seed=0, progress=False)
         assert result["success_rate"] == 0.0
+
+
+def test_the_expert_on_a_task_it_cannot_do_is_a_clear_refusal():
+    import subprocess
+    import sys
+
+    for command in (["simulate", "--policy", "scripted", "--config", "reach"],
+                    ["evaluate", "--policy", "scripted", "--config", "reach", "--episodes", "1"]):
+        proc = subprocess.run([sys.executable, "-m", "modbot.cli.main", *command],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode != 0 and "Traceback" not in proc.stderr
+        assert "solves the grasp_lift task, not 'reach'" in proc.stderr

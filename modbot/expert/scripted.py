@@ -56,6 +56,10 @@ class ScriptedExpert:
 
     def __init__(self, env: ManipulatorEnv, gains: ExpertGains | None = None):
         base = env.unwrapped
+        if base.spec_config.task != "grasp_lift":
+            raise ValueError(f"the scripted expert solves the grasp_lift task, not "
+                             f"'{base.spec_config.task}' (preset '{base.spec_config.preset}'); "
+                             "use a grasp_lift preset (default, paper, paper_code, learn)")
         if not base.robot.has_gripper:
             raise ValueError("the scripted expert solves grasp_lift and needs a gripper")
         self.gains = gains or ExpertGains()
