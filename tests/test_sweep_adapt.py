@@ -279,3 +279,28 @@ def test_sweep_journal_drops_a_torn_last_line_and_refuses_other_settings(tmp_pat
     bad = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "line 1 is not a cell record" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize("cell, fragment", [
+    ("{type: weak_motor, joints: [panda_joint1], param: scale, values: []}", "values: empty"),
+    ("{type: weak_motor, joints: [panda_joint1], values: [0.5]}", "without `param`"),
+    ("{type: locked_joint, joints: [panda_joint1], pairs: true}", "at least two joints"),
+])
+def test_sweep_cells_that_mean_nothing_are_errors(tmp_path, cell, fragment):
+    from modbot.errors import UserError
+
+    path = tmp_path / "s.yaml"
+    path.write_text(f"name: s\ncells:\n  - {cell}\n")
+    with pytest.raises(UserError, match=fragment) as err:
+        load_sweep(str(path))
+    assert str(path) in str(err.value)
+
+
+def test_a_weak_motor_cell_at_a_fixed_scale_runs_and_plots(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("name: s\nepisodes: 1\ncells:\n  - {type: weak_motor, joints: [panda_joint1]}\n")
+    r = subprocess.run(CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", str(path),
+                              "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "degradation.png").is_file()

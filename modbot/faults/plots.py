@@ -41,8 +41,8 @@ def plot_sweep(rows: list[dict[str, Any]], out: Path) -> None:
             for r in rows:
                 if r["policy"] != policy or r["joints"] != [joint]:
                     continue
-                if r["fault"].startswith("weak_motor"):
-                    points[float(r["severity"])] = r["success_rate"]
+                if r["fault"].startswith("weak_motor") and r["severity"] is not None:
+                    points[float(r["severity"])] = r["success_rate"]  # (a fixed scale: no k)
                 elif r["fault"] == "free_joint":
                     points[0.0] = r["success_rate"]
             ks = sorted(k for k, v in points.items() if v is not None)

@@ -49,6 +49,15 @@ def load_sweep(name_or_path: str) -> tuple[SweepSpec, str]:
         if cell.param is not None and cell.param not in fields:
             raise UserError(f"{path}: cells[{i}].param: '{cell.type}' has no parameter "
                             f"'{cell.param}'. {did_you_mean(cell.param, list(fields))}")
+        if cell.param is not None and not cell.values:
+            raise UserError(f"{path}: cells[{i}].values: empty; give the values of "
+                            f"'{cell.param}' to sweep.")
+        if cell.values and cell.param is None:
+            raise UserError(f"{path}: cells[{i}].values: given without `param` (which "
+                            f"parameter of '{cell.type}' they are). Valid: {', '.join(fields)}.")
+        if cell.pairs and cell.joints != "all" and len(set(cell.joints)) < 2:
+            raise UserError(f"{path}: cells[{i}].pairs: needs at least two joints, got "
+                            f"{cell.joints}.")
     return spec, str(path)
 
 
