@@ -188,7 +188,7 @@ def report(args: argparse.Namespace) -> None:
                      "affected": dict(ls="-", marker="o", ms=3)}[mode]
             (line,) = ax.plot(xs, 100 * ys.mean(0), label=l, color=colours[l.split(", ")[0]],
                               **style)
-            if len(ys) > 1:
+            if len(ys) > 1 and mode != "none":  # the unadapted level: its line only
                 ax.fill_between(xs, 100 * ys.min(0), 100 * ys.max(0), alpha=0.12,
                                 color=line.get_color())
         ax.set(xlabel="adaptation steps (env steps under the fault)", ylabel="success [%]",

@@ -28,6 +28,9 @@ if __name__ == "__main__":
         faults.add(adaptation["faults"])
         episodes.add(cfg["experiment"]["evaluation"]["episodes"])
         label = f"{adaptation['agents']} (trains {', '.join(adaptation['trained'])})"
+        # (runs made before --replay / --demonstrations existed ran with their defaults)
+        label += (f", replay {adaptation.get('replay', 'fresh')}, demonstrations "
+                  f"{adaptation.get('demonstrations', 'none')}")
         modes[label].append({int(r["step"]): (float(r["success_rate"]), float(r["eval_return"]))
                              for r in read_metrics(run)})
     if len(faults) != 1:
