@@ -93,8 +93,16 @@ def test_resume_continues_the_step_counter_and_the_curve(tmp_path):
     assert buffer.size() == 1200  # the replay buffer came back with the checkpoint
     trainer.train(1800)
     with (tmp_path / "run" / "metrics.csv").open() as f:
-        steps = [int(r["step"]) for r in csv.DictReader(f)]
+        rows = list(csv.DictReader(f))
+    steps = [int(r["step"]) for r in rows]
     assert steps == [0, 600, 1200, 1800]
+    # every episode of every evaluation, on the same seeds, agreeing with metrics.csv
+    log = [json.loads(l) for l in (tmp_path / "run" / "evaluations.jsonl").read_text().splitlines()]
+    assert [e["step"] for e in log] == steps
+    assert all(e["seeds"] == [spec.evaluation.seed] for e in log)
+    for e, row in zip(log, rows):
+        assert np.mean(e["success"]) == pytest.approx(float(row["success_rate"]))
+        assert np.mean(e["return"]) == pytest.approx(float(row["eval_return"]), abs=1e-3)
 
 
 def test_ctrl_c_saves_and_resume_finishes(tmp_path):

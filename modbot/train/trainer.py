@@ -40,6 +40,7 @@ from modbot.spec.experiment import load_env_for
 from modbot.train.system import LearningSystem, build_system
 from modbot.viz.record import record
 
+EVALUATIONS = "evaluations.jsonl"  # one line per evaluation: each episode's seed, success, return
 CHECKPOINTS = "checkpoints"
 STACKED_STATE = "stacked_sac_optimizers.pt"
 PACKAGES = ("modbot", "mujoco", "pin", "torch", "stable-baselines3", "gymnasium", "numpy",
@@ -201,6 +202,17 @@ class Trainer:
         if rows:
             self._write_rows(list(rows[0].keys()), keep)
         self._recent_success = [float(r["success_rate"]) for r in keep]
+        episodes = self.run_dir / EVALUATIONS
+        if episodes.exists():  # the per-episode log, cut at the same step
+            lines = [l for l in episodes.read_text().splitlines() if l.strip()]
+            kept = []
+            for line in lines:
+                try:
+                    if json.loads(line)["step"] <= step:
+                        kept.append(line)
+                except (json.JSONDecodeError, KeyError, TypeError):
+                    break  # a torn last line of an interrupted write
+            write_atomic(episodes, "".join(l + "\n" for l in kept))
 
     def _write_rows(self, fields: list[str], rows: list[dict[str, Any]]) -> None:
         tmp = self.metrics_path.with_name("metrics.csv.tmp")
@@ -272,6 +284,13 @@ class Trainer:
     def evaluate(self) -> dict[str, Any]:
         ev = self.spec.evaluation
         result = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
+        # Every episode's outcome (the same seeds at every evaluation and in every run of the
+        # same evaluation settings): what paired comparisons between runs need.
+        with (self.run_dir / EVALUATIONS).open("a") as f:
+            f.write(json.dumps({"step": self.step, "seeds": [e["seed"] for e in result["episodes"]],
+                                "success": [bool(e["success"]) for e in result["episodes"]],
+                                "return": [round(float(e["return"]), 4)
+                                           for e in result["episodes"]]}) + "\n")
         self._recent_success.append(result["success_rate"])
         if result["success_rate"] > 0 and self.first_success_step is None:
             self.first_success_step = self.step
