@@ -285,3 +285,17 @@ def test_a_reward_weight_on_a_term_the_env_does_not_pay_is_an_error(tmp_path):
     path.write_text(f"name: e\nenv: default\npartition: {tmp_path / 'p.yaml'}\n")
     with pytest.raises(UserError, match=r"agents\.A\.reward_terms\.reach_distance.*reach_dist"):
         build_system(load_experiment_spec(str(path))[0])
+
+
+@pytest.mark.parametrize("key, value, fragment", [
+    ("learning_rate", "3e-4", "a number"), ("learning_rate", -1e-3, "≥ 0"),
+    ("gamma", float("nan"), "finite"), ("batch_size", 256.5, "whole number"),
+    ("net_arch", [64, 0], "layer sizes"), ("net_arch", "64,64", "layer sizes"),
+])
+def test_hyperparameter_values_of_the_wrong_kind_are_errors(key, value, fragment):
+    from modbot.train.algorithms import resolve_hyperparameters
+
+    with pytest.raises(UserError, match=rf"agents\.A: hyper-parameter {key}:.*{fragment}"):
+        resolve_hyperparameters("sac", "faithful", {key: value}, "agents.A")
+    assert resolve_hyperparameters("sac", "faithful", {"learning_rate": 1e-3},
+                                   "agents.A")["learning_rate"] == 1e-3

@@ -10,6 +10,7 @@ LayerNorm critics). `fast` is for cheap learning checks.
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -86,8 +87,31 @@ def resolve_hyperparameters(algorithm: str, preset: str, overrides: dict[str, An
         raise UserError(f"{where}: unknown {algorithm} preset '{preset}'. "
                         f"{did_you_mean(preset, list(entry.presets))}")
     valid = entry.valid_keys()
-    for key in overrides:
+    defaults = entry.presets[preset]
+    for key, value in overrides.items():
         if key not in valid:
             raise UserError(f"{where}: unknown {algorithm} hyper-parameter '{key}'. "
                             f"{did_you_mean(key, valid)}")
-    return {**entry.presets[preset], **overrides}
+        _check_value(key, value, defaults.get(key), where)
+    return {**defaults, **overrides}
+
+
+def _check_value(key: str, value: Any, default: Any, where: str) -> None:
+    """A value of the kind the preset's own value is: a number for a number (finite; not
+    negative, since no SB3 rate, size, coefficient or count here is), a list of positive
+    whole numbers for a layer list. Values of keys the preset leaves out are SB3's to check."""
+    bad = None
+    number = isinstance(default, (int, float)) and not isinstance(default, bool)
+    if number:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            bad = f"a number, like the preset's {default!r}"
+        elif not math.isfinite(value) or value < 0:
+            bad = "a finite number ≥ 0"
+        elif isinstance(default, int) and not isinstance(value, int):
+            bad = f"a whole number, like the preset's {default!r}"
+    elif isinstance(default, list) and key == "net_arch":
+        if not (isinstance(value, list) and value and all(
+                isinstance(v, int) and not isinstance(v, bool) and 0 < v <= 100_000 for v in value)):
+            bad = "a list of layer sizes, whole numbers ≥ 1"
+    if bad:
+        raise UserError(f"{where}: hyper-parameter {key}: {value!r} should be {bad}.")
