@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3 import SAC
 
 from modbot.spec.base import SCENARIOS_DIR
 from modbot.spec.experiment import load_experiment_spec
@@ -349,3 +350,29 @@ def test_resume_continues_the_recorded_run_even_if_its_scenario_files_changed(tm
                            text=True, timeout=300)
     assert fresh.returncode != 0 and "no_such_joint" in fresh.stderr  # a new run reads the file
     assert f"{exp}: key 'partition'" in fresh.stderr
+
+
+def test_an_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
+    """Weights, optimizer states, replay buffers and random-number generators all come back, so
+    that stopping at a checkpoint and resuming changes nothing (the checkpoint falls on an
+    episode boundary: 200 steps of 40-step episodes)."""
+    path = SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"
+    overrides = {"train": {"steps": 400, "checkpoint_every": 200},
+                 "evaluation": {"every": 100, "episodes": 2}}
+    spec, _ = load_experiment_spec(str(path), overrides)
+    Trainer(spec, tmp_path / "straight", progress=False).train(400)
+    first, _ = load_experiment_spec(str(path), {**overrides, "train": {"steps": 200,
+                                                                        "checkpoint_every": 200}})
+    Trainer(first, tmp_path / "resumed", progress=False).train(200)
+    Trainer(spec, tmp_path / "resumed", resume=True, progress=False).train(400)
+
+    def rows(run):
+        with (run / "metrics.csv").open() as f:
+            return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+    assert rows(tmp_path / "straight") == rows(tmp_path / "resumed")
+    for agent in ("A", "B"):
+        a = SAC.load(tmp_path / "straight" / "checkpoints" / "step_0000000400" / f"{agent}.zip")
+        b = SAC.load(tmp_path / "resumed" / "checkpoints" / "step_0000000400" / f"{agent}.zip")
+        for (k, va), vb in zip(a.policy.state_dict().items(), b.policy.state_dict().values()):
+            assert th.equal(va, vb), (agent, k)

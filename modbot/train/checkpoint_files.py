@@ -94,3 +94,36 @@ def verify_manifest(folder: Path) -> None:
         if hashlib.sha256(file.read_bytes()).hexdigest() != expected["sha256"]:
             raise UserError(f"{file}: its content changed since it was saved (SHA-256 differs "
                             f"from {MANIFEST}); the checkpoint is damaged or was edited.")
+
+
+RANDOM_STATE = "random_state.npz"
+
+
+def save_random_state(path: Path, system) -> None:
+    """The generators training draws from: torch's (SAC's action sampling), NumPy's global one
+    (SB3's replay sampling), and each learner's own (warm-up actions), as plain arrays."""
+    import numpy as np
+
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    learners = {l.name: l.rng.bit_generator.state for l in system.learners if hasattr(l, "rng")}
+    np.savez(path, torch=th.get_rng_state().numpy(), numpy_keys=keys,
+             numpy_rest=np.array([pos, has_gauss], dtype=np.int64),
+             numpy_gauss=np.array(gauss, dtype=np.float64), numpy_kind=np.array(kind),
+             learners=np.array(json.dumps(learners)))
+
+
+def load_random_state(path: Path, system) -> None:
+    import numpy as np
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            th.set_rng_state(th.from_numpy(z["torch"].copy()))
+            pos, has_gauss = (int(v) for v in z["numpy_rest"])
+            np.random.set_state((str(z["numpy_kind"]), z["numpy_keys"], pos, has_gauss,
+                                 float(z["numpy_gauss"])))
+            learners = json.loads(str(z["learners"]))
+    except (OSError, ValueError, KeyError, RuntimeError) as exc:
+        raise UserError(f"{path}: not a random-number state ({exc}).") from None
+    for learner in system.learners:
+        if learner.name in learners and hasattr(learner, "rng"):
+            learner.rng.bit_generator.state = learners[learner.name]

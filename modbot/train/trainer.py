@@ -30,7 +30,8 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.envs import make_env
 from modbot.spec.experiment import ExperimentSpec
-from modbot.train.checkpoint_files import verify_manifest, write_manifest
+from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, save_random_state,
+                                           verify_manifest, write_manifest)
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
@@ -111,6 +112,7 @@ class Trainer:
         self.stopped_early = False  # train.stop_when held
         self._recent_success: list[float] = []
         self._resumed_from: Path | None = None
+        self._random_state: Path | None = None  # set by a resume's checkpoint load
         self._started: float | None = None  # time.monotonic() when the loop (re)started
         self._prepare_folder(resume)
         # After a resume's load: the stacked update copies the loaded weights in.
@@ -157,9 +159,14 @@ class Trainer:
         self.system.normalizer.save(tmp / "normalizer.npz")
         if self._stacked is not None:  # the stacked update's Adam moments (SB3's are unused)
             th.save(self._stacked.optimizer_state(), tmp / STACKED_STATE)
+        save_random_state(tmp / RANDOM_STATE, self.system)
+        returns = getattr(self, "_train_returns", [])
         state = {"step": self.step, "episode": self.episode,
                  "first_success_step": self.first_success_step, "wall_s": self.wall_s,
-                 "stopped_early": self.stopped_early}
+                 "stopped_early": self.stopped_early,
+                 # what metrics.csv's training-return columns need after a resume
+                 "recent_train_returns": [float(r) for r in returns[-10:]],
+                 "max_train_return": float(max(returns)) if returns else None}
         (tmp / "state.json").write_text(json.dumps(state))
         write_manifest(tmp)  # last: sizes and hashes of everything above
         shutil.rmtree(final, ignore_errors=True)
@@ -190,6 +197,9 @@ class Trainer:
         self.first_success_step = state.get("first_success_step")
         self._wall_before = float(state.get("wall_s", 0.0))
         self.stopped_early = bool(state.get("stopped_early", False))
+        self._returns_before = (state.get("recent_train_returns", []), state.get("max_train_return"))
+        # Applied when the loop starts (building the stacked update would consume some first).
+        self._random_state = folder / RANDOM_STATE if (folder / RANDOM_STATE).is_file() else None
         self._truncate_metrics(self.step)
 
     def _truncate_metrics(self, step: int) -> None:
@@ -348,6 +358,10 @@ class Trainer:
         spec = self.spec
         frozen = self.frozen
         self._train_returns: list[float] = []
+        recent, best = getattr(self, "_returns_before", ([], None))
+        if best is not None:  # resumed: the best return, then the last ten, so that both
+            # metrics columns (max over all episodes, mean of the last ten) continue exactly
+            self._train_returns = ([best] if best not in recent else []) + list(recent)
         interrupted = {"flag": False}
 
         def on_signal(signum, frame):
@@ -376,6 +390,9 @@ class Trainer:
             system.reset_episode()
             episode_return, episode_step = 0.0, 0
             meta_obs = meta_reward = None
+            if self._random_state is not None:  # resumed: the generators where they were
+                load_random_state(self._random_state, self.system)
+                self._random_state = None
             while self.step < total_steps and not self.stopped_early:
                 if interrupted["flag"]:
                     raise KeyboardInterrupt
