@@ -8,12 +8,12 @@ training seeds and episodes, and which cells' intervals exclude 0.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from modbot.errors import UserError
 from modbot.faults.compare import compare, comparison_table
+from modbot.faults.sweep import read_journal
 
 
 def main() -> int:
@@ -28,7 +28,7 @@ def main() -> int:
         path = args.sweep / "cells.jsonl"
         if not path.is_file():
             raise UserError(f"{args.sweep} has no cells.jsonl (is it a sweep's output folder?)")
-        rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        rows = read_journal(path, repair=False)  # decoding errors name the file and line
         cells, overall = compare(rows, args.a, args.b, args.draws)
     except UserError as exc:
         print(f"compare_sweep: {exc}", file=sys.stderr)

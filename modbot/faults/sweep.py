@@ -193,9 +193,10 @@ def _check_settings(spec: SweepSpec, out: Path) -> None:
         os.replace(tmp, path)
 
 
-def read_journal(path: Path) -> list[dict[str, Any]]:
+def read_journal(path: Path, repair: bool = True) -> list[dict[str, Any]]:
     """The finished cells in `path` (cells.jsonl). A torn last line (an interrupted write) is
-    dropped from the file, with a note; a bad line before it is an error naming the line."""
+    left out with a note, and dropped from the file where `repair` (a sweep about to redo that
+    cell); a bad line before it is an error naming the line."""
     if not path.exists():
         return []
     try:
@@ -211,7 +212,11 @@ def read_journal(path: Path) -> list[dict[str, Any]]:
             if not isinstance(row, dict) or "policy" not in row or "key" not in row:
                 raise ValueError("not a cell record")
         except ValueError as exc:
-            if number == len(lines):  # torn by an interruption: redo that cell
+            if number == len(lines):  # torn by an interruption
+                if not repair:
+                    print(f"modbot: {path}: leaving out its unfinished last line ({exc}).",
+                          file=sys.stderr)
+                    break
                 print(f"modbot: {path}: dropping its unfinished last line ({exc}); that cell "
                       "is run again.", file=sys.stderr)
                 tmp = path.with_suffix(".jsonl.tmp")
