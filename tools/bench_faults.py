@@ -81,6 +81,49 @@ def machine_parallel_ceiling(n: int = 15_000_000) -> float:
     return serial / parallel
 
 
+def _policy_episode(env, system, seed: int, record: list | None = None) -> float:
+    """Seconds spent in policy + env steps over one seeded episode (actions into `record`)."""
+    clock = time.perf_counter
+    obs, _ = env.reset(seed=seed)
+    system.reset_episode()
+    elapsed = 0.0
+    for k in range(env.unwrapped.episode_steps):
+        start = clock()
+        action = system.act_deterministic(obs, k)
+        obs, _, terminated, truncated, _ = env.step(action)
+        elapsed += clock() - start
+        if record is not None:
+            record.append(action)
+        if terminated or truncated:
+            break
+    return elapsed
+
+
+def _replay(env, seed: int, actions: list) -> float:
+    """Seconds spent in env steps replaying `actions` from the seeded reset."""
+    clock = time.perf_counter
+    env.reset(seed=seed)
+    elapsed = 0.0
+    for action in actions:
+        start = clock()
+        env.step(action)
+        elapsed += clock() - start
+    return elapsed
+
+
+def _rotating_totals(recorded: list[list], rounds: int, sides) -> dict[str, float]:
+    """Total seconds of each side over every recorded episode and round, the order of the sides
+    rotated per episode and round. `sides(ep, actions)` → [(name, run), ...]."""
+    totals: dict[str, float] = {}
+    for r in range(rounds):
+        for ep, actions in enumerate(recorded):
+            runs = sides(ep, actions)
+            shift = (ep + r) % len(runs)
+            for name, run in runs[shift:] + runs[:shift]:
+                totals[name] = totals.get(name, 0.0) + run()
+    return totals
+
+
 def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> dict:
     """Seeded episodes run in the same env, as an evaluation runs them: with the policy acting
     (compiled actors, and NumPy actors), and replaying its recorded actions (the same
@@ -96,47 +139,22 @@ def bench_inference(run_dir: str | None, episodes: int = 5, rounds: int = 3) -> 
 
         spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"))
         system = build_system(spec)
-    env, clock = system.env, time.perf_counter
+    env = system.env
     compiled = system.compiled_actors() is not None
 
     def with_policy(seed: int, use_compiled: bool, record: list | None = None) -> float:
         system.use_compiled_actors = use_compiled
-        obs, _ = env.reset(seed=seed)
-        system.reset_episode()
-        elapsed = 0.0
-        for k in range(env.episode_steps):
-            start = clock()
-            action = system.act_deterministic(obs, k)
-            obs, *_ = env.step(action)
-            elapsed += clock() - start
-            if record is not None:
-                record.append(action)
-        return elapsed
-
-    def replay(seed: int, actions: list) -> float:
-        env.reset(seed=seed)
-        elapsed = 0.0
-        for action in actions:
-            start = clock()
-            env.step(action)
-            elapsed += clock() - start
-        return elapsed
+        return _policy_episode(env, system, seed, record)
 
     recorded = []
     for ep in range(episodes):
         actions: list = []
         with_policy(ep, compiled, actions)
         recorded.append(actions)
-    totals = {"compiled": 0.0, "numpy": 0.0, "env": 0.0}
-    for r in range(rounds):
-        for ep, actions in enumerate(recorded):
-            sides = [("env", lambda: replay(ep, actions)),
-                     ("numpy", lambda: with_policy(ep, False))]
-            if compiled:
-                sides.append(("compiled", lambda: with_policy(ep, True)))
-            shift = (ep + r) % len(sides)  # rotate the order per episode and round
-            for name, run in sides[shift:] + sides[:shift]:
-                totals[name] += run()
+    totals = _rotating_totals(recorded, rounds, lambda ep, actions: [
+        ("env", lambda: _replay(env, ep, actions)),
+        ("numpy", lambda: with_policy(ep, False)),
+        *([("compiled", lambda: with_policy(ep, True))] if compiled else [])])
     system.use_compiled_actors = True
     steps = rounds * sum(len(a) for a in recorded)
     policy_env = totals["compiled"] if compiled else totals["numpy"]
@@ -162,49 +180,19 @@ def bench_fault_evaluation(run_dir: str, faults: list[str], episodes: int = 5,
     from modbot.train.runs import system_from_run
 
     system, _ = system_from_run(Path(run_dir))
-    plain, clock = system.env, time.perf_counter
+    plain = system.env
     out = {}
     for name in faults:
         faulted = FaultInjector(make_env(plain.spec_config), load_scenario(name, plain), seed=0)
-
-        def with_policy(seed: int, record: list | None = None) -> float:
-            obs, _ = faulted.reset(seed=seed)
-            system.reset_episode()
-            elapsed = 0.0
-            for k in range(plain.episode_steps):
-                start = clock()
-                action = system.act_deterministic(obs, k)
-                obs, _, terminated, truncated, _ = faulted.step(action)
-                elapsed += clock() - start
-                if record is not None:
-                    record.append(action)
-                if terminated or truncated:
-                    break
-            return elapsed
-
-        def replay(env, seed: int, actions: list) -> float:
-            env.reset(seed=seed)
-            elapsed = 0.0
-            for action in actions:
-                start = clock()
-                env.step(action)
-                elapsed += clock() - start
-            return elapsed
-
         recorded = []
         for ep in range(episodes):
             actions: list = []
-            with_policy(ep, actions)
+            _policy_episode(faulted, system, ep, actions)
             recorded.append(actions)
-        totals = {"policy_faulted": 0.0, "env_faulted": 0.0, "env_plain": 0.0}
-        for r in range(rounds):
-            for ep, actions in enumerate(recorded):
-                sides = [("env_plain", lambda: replay(plain, ep, actions)),
-                         ("env_faulted", lambda: replay(faulted, ep, actions)),
-                         ("policy_faulted", lambda: with_policy(ep))]
-                shift = (ep + r) % len(sides)
-                for side, run in sides[shift:] + sides[:shift]:
-                    totals[side] += run()
+        totals = _rotating_totals(recorded, rounds, lambda ep, actions: [
+            ("env_plain", lambda: _replay(plain, ep, actions)),
+            ("env_faulted", lambda: _replay(faulted, ep, actions)),
+            ("policy_faulted", lambda: _policy_episode(faulted, system, ep))])
         steps = rounds * sum(len(a) for a in recorded)
         out[name] = {"steps": steps, "compiled_env": bool(plain.controller.compiled),
                      "ratio": totals["policy_faulted"] / totals["env_plain"],
