@@ -102,8 +102,11 @@ def adapt(run_dir: Path, faults: str, steps: int, agents: Literal["affected", "a
     from modbot.envs import make_env
 
     eval_env = FaultInjector(make_env(system.env.spec_config), scenario, seed=spec.evaluation.seed)
-    demo_env = (FaultInjector(make_env(system.env.spec_config), scenario, seed=spec.seed + 1)
-                if demonstrations == "faulted" else make_env(system.env.spec_config))
+    demo_env = None  # no demonstrations: no env to record them in
+    if demonstrations == "faulted":
+        demo_env = FaultInjector(make_env(system.env.spec_config), scenario, seed=spec.seed + 1)
+    elif demonstrations == "nominal":  # a fresh env: the training env's motor map is faulted
+        demo_env = make_env(system.env.spec_config)
     trainer = Trainer(spec, out, system=system, train_env=train_env, eval_env=eval_env,
                       frozen=frozen, progress=progress, demonstration_env=demo_env, adapting=True,
                       extra_config={"adaptation": {"parent_run": str(run_dir), "faults": faults,
