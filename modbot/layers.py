@@ -3,7 +3,7 @@ it, never from a later one (tests/test_layers.py checks every import in modbot/,
 docs/architecture.md is checked against this list). The data flow reads left to right:
 
 URDF → robot → sim → controller → env → expert → rollouts → traces → agents → training →
-faults → entry points.
+faults → studies → entry points.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("agents",),  # partitions, observation views, the PettingZoo env
     ("train",),  # SB3 learners, run folders
     ("faults",),  # fault hooks, sweeps, adaptation
+    ("study",),  # experiments × seeds × faults as tasks, on a local pool or Ray
     ("bench", "demo", "cli", "build", "layers", "__init__", "__main__"),  # entry points
 )
 

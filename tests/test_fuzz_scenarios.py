@@ -124,6 +124,11 @@ def _load(kind: str, path: Path, env) -> None:
 
         spec, _ = load_sweep(str(path))
         expand(spec, env.robot.arm_joints)
+    elif kind == "studies":
+        from modbot.study.plan import load_study, plan_study
+
+        spec, source = load_study(str(path))
+        plan_study(spec, source, Path("runs/unused"), Path("runs/unused/work"))  # writes nothing
     else:
         raise AssertionError(kind)
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from modbot.bench.parallel import machine_parallel_ceiling
 from modbot.envs import make_env
 from modbot.faults.sweep import expand, load_sweep
 
@@ -55,30 +56,6 @@ def bench_sweep_workers() -> dict:
     return {"cells": cells, "episodes": n, "episodes_per_s_1_worker": n / times[1],
             "episodes_per_s_2_workers": n / times[2], "speedup": times[1] / times[2],
             "independent_pair_speedup": 2 * times[1] / both}
-
-
-def _spin(n: int) -> int:
-    total = 0
-    for i in range(n):
-        total += i * i
-    return total
-
-
-def machine_parallel_ceiling(n: int = 15_000_000) -> float:
-    """Speed-up of 2 processes over 1 on pure CPU-bound Python: the most a 2-worker sweep can
-    get on this machine (its two vCPUs do not give twice the work of one)."""
-    import multiprocessing as mp
-
-    start = time.perf_counter()
-    _spin(n)
-    _spin(n)
-    serial = time.perf_counter() - start
-    with mp.get_context("spawn").Pool(2) as pool:
-        pool.map(_spin, [1, 1])  # start the workers before timing
-        start = time.perf_counter()
-        pool.map(_spin, [n, n])
-        parallel = time.perf_counter() - start
-    return serial / parallel
 
 
 def _policy_episode(env, system, seed: int, record: list | None = None) -> float:

@@ -29,9 +29,8 @@ from pathlib import Path
 from modbot.errors import UserError
 from modbot.spec.experiment import load_experiment_spec
 from modbot.train.plots import plot_runs
-from modbot.train.runs import latest_checkpoint, read_metrics, read_run_config
-
-GOAL = 0.8
+from modbot.train.runs import run_figures as summarize
+from modbot.train.runs import run_finished as finished
 
 
 def train_one(experiment: str, seed: int, steps: int | None, run_dir: Path) -> tuple[Path, int]:
@@ -50,53 +49,6 @@ def train_one(experiment: str, seed: int, steps: int | None, run_dir: Path) -> t
         code = subprocess.call(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT,
                                env=env)
     return run_dir, code
-
-
-def finished(run_dir: Path, steps: int) -> bool:
-    """All `steps` trained, or stopped early by the experiment's `train.stop_when`."""
-    try:
-        rows = read_metrics(run_dir)
-    except UserError:
-        return False
-    return bool(rows) and (int(rows[-1]["step"]) >= steps or _stopped_early(run_dir))
-
-
-def _stopped_early(run_dir: Path) -> bool:
-    try:  # a run still in its first checkpoint interval has no state yet
-        state = json.loads((latest_checkpoint(run_dir) / "state.json").read_text())
-    except (UserError, OSError, ValueError):
-        return False
-    return bool(state.get("stopped_early"))
-
-
-def summarize(run_dir: Path, at: int | None = None) -> dict:
-    """The benchmark's figures for one run folder, from its metrics.csv (its evaluations up to
-    step `at` only, when given: a comparison at a fixed budget)."""
-    rows = [r for r in read_metrics(run_dir) if at is None or int(r["step"]) <= at]
-    config = read_run_config(run_dir)
-    steps = [int(r["step"]) for r in rows]
-    success = [float(r["success_rate"]) for r in rows]
-    wall = [float(r["wall_s"]) if r.get("wall_s") else None for r in rows]
-    first = next((s for s, p in zip(steps, success) if p > 0), None)
-    at_goal = next((i for i in range(len(rows) - 1)
-                    if success[i] >= GOAL and success[i + 1] >= GOAL), None)
-    last = rows[-1]
-    return {
-        "run": str(run_dir), "experiment": config["experiment"]["name"],
-        "seed": config["experiment"]["seed"], "steps": steps[-1],
-        "eval_episodes": config["experiment"]["evaluation"]["episodes"],
-        "first_success_step": first,
-        "steps_to_80": steps[at_goal] if at_goal is not None else None,
-        "wall_s_to_80": wall[at_goal] if at_goal is not None else None,
-        # Held: every evaluation from the first ≥ 80 % pair on is ≥ 80 %.
-        "held_80": (min(success[at_goal:]) >= GOAL) if at_goal is not None else None,
-        "min_after_80": min(success[at_goal:]) if at_goal is not None else None,
-        "final_success": success[-1],
-        "final_ci95": [float(last["success_ci_low"]), float(last["success_ci_high"])],
-        "best_success": max(success),
-        "stopped_early": _stopped_early(run_dir),
-        "wall_s": wall[-1],
-    }
 
 
 def _k(steps):

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from modbot.train.evaluation import evaluate_system
 from modbot.train.plots import plot_runs
-from modbot.train.runs import latest_checkpoint, system_from_run
+from modbot.train.runs import copy_policy, system_from_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,18 +29,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=50)
     args = parser.parse_args()
     dest = ROOT / "modbot" / "examples" / args.name
-    tmp = dest.with_name(dest.name + ".tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    for name in ("config.yaml", "versions.json", "seed.txt", "metrics.csv"):
-        shutil.copy2(args.run_dir / name, tmp / name)
-    ckpt = latest_checkpoint(args.run_dir)
-    (tmp / "checkpoints" / ckpt.name).mkdir(parents=True)
-    for f in ckpt.iterdir():
-        # Replay buffers and the stacked update's Adam moments serve only a resumed training.
-        if not f.name.endswith(".replay.npz") and f.name != "stacked_sac_optimizers.pt":
-            shutil.copy2(f, tmp / "checkpoints" / ckpt.name / f.name)
-    (tmp / "checkpoints" / "latest").write_text(ckpt.name + "\n")
+    tmp = copy_policy(args.run_dir, dest.with_name(dest.name + ".new"))
     plot_runs([tmp], tmp / "curve.png", title=f"{args.name}: training curve")
     system, spec = system_from_run(tmp)
     ev = evaluate_system(system, system.env, args.episodes, seed=3_000_000)

@@ -154,10 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
     benv.set_defaults(func=_bench_env)
 
     from modbot.cli.fault_cmds import add_fault_commands
+    from modbot.cli.study_cmds import add_study_commands
     from modbot.cli.train_cmds import add_train_commands
 
     add_train_commands(sub, _emit)
     add_fault_commands(sub, _emit)
+    add_study_commands(sub, _emit)
 
     demo = sub.add_parser("demo", help="modbot's main job: the shipped grasp-and-lift policies "
                                        "(decentralized, centralized) and the scripted expert, "

@@ -13,7 +13,8 @@ from modbot.errors import UserError
 
 def _train(args: argparse.Namespace) -> dict[str, Any]:
     from modbot.spec.experiment import load_experiment_spec
-    from modbot.train.trainer import Trainer, TrainingInterrupted
+    from modbot.train.launch import train_run
+    from modbot.train.trainer import TrainingInterrupted
 
     overrides: dict[str, Any] = {}
     if args.seed is not None:
@@ -22,20 +23,8 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
         overrides.setdefault("train", {})["steps"] = args.steps
     spec, _ = load_experiment_spec(args.experiment, overrides)
     out = Path(args.out) if args.out else Path("runs") / spec.name / f"seed{spec.seed}"
-    system = None
-    if args.resume:
-        # Continue the run as it was recorded (experiment, env, partition), not as the
-        # scenario files read now; only the step budget may grow.
-        from modbot.train.runs import system_from_config
-
-        system, stored = system_from_config(out)
-        if stored.name != spec.name:
-            raise UserError(f"--resume: {out} holds a run of '{stored.name}', not '{spec.name}'.")
-        spec = stored.model_copy(update={"train": stored.train.model_copy(
-            update={"steps": spec.train.steps})})
-    trainer = Trainer(spec, out, resume=args.resume, progress=not args.json, system=system)
     try:
-        return trainer.train(spec.train.steps)
+        return train_run(spec, out, resume=args.resume, progress=not args.json)
     except TrainingInterrupted as exc:
         print(f"modbot: {exc}", file=sys.stderr)
         raise SystemExit(130) from None

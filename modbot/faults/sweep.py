@@ -103,6 +103,12 @@ def _policy(policy: str, preset: str):
     return _POLICIES[policy]
 
 
+def forget_policies(keep: int = 4) -> None:
+    """Drop all but the `keep` most recently loaded policies of this worker (each holds an env)."""
+    for name in list(_POLICIES)[:-keep or None]:
+        _POLICIES.pop(name).env.close()
+
+
 def run_cell(job: dict[str, Any]) -> dict[str, Any]:
     """Evaluate one (policy, cell); runs in a worker process."""
     import torch as th
@@ -193,38 +199,40 @@ def _check_settings(spec: SweepSpec, out: Path) -> None:
         os.replace(tmp, path)
 
 
-def read_journal(path: Path, repair: bool = True) -> list[dict[str, Any]]:
-    """The finished cells in `path` (cells.jsonl). A torn last line (an interrupted write) is
-    left out with a note, and dropped from the file where `repair` (a sweep about to redo that
-    cell); a bad line before it is an error naming the line."""
+def read_journal(path: Path, repair: bool = True, required: tuple[str, ...] = ("policy", "key"),
+                 what: str = "cell") -> list[dict[str, Any]]:
+    """The finished records in `path` (a sweep's cells.jsonl, a study's tasks.jsonl), each a
+    JSON object with the `required` keys. A torn last line (an interrupted write) is left out
+    with a note, and dropped from the file where `repair` (a run about to redo that `what`);
+    a bad line before it is an error naming the line."""
     if not path.exists():
         return []
     try:
         lines = path.read_text().splitlines()
     except UnicodeDecodeError as exc:
-        raise UserError(f"{path}: not a sweep journal ({exc}).") from None
+        raise UserError(f"{path}: not a journal of finished {what}s ({exc}).") from None
     rows = []
     for number, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             row = json.loads(line)
-            if not isinstance(row, dict) or "policy" not in row or "key" not in row:
-                raise ValueError("not a cell record")
+            if not isinstance(row, dict) or any(k not in row for k in required):
+                raise ValueError(f"not a {what} record")
         except ValueError as exc:
             if number == len(lines):  # torn by an interruption
                 if not repair:
                     print(f"modbot: {path}: leaving out its unfinished last line ({exc}).",
                           file=sys.stderr)
                     break
-                print(f"modbot: {path}: dropping its unfinished last line ({exc}); that cell "
+                print(f"modbot: {path}: dropping its unfinished last line ({exc}); that {what} "
                       "is run again.", file=sys.stderr)
                 tmp = path.with_suffix(".jsonl.tmp")
                 tmp.write_text("".join(l + "\n" for l in lines[:number - 1]))
                 os.replace(tmp, path)
                 break
-            raise UserError(f"{path}: line {number} is not a cell record ({exc}); remove the "
-                            "line or the file to redo those cells.") from None
+            raise UserError(f"{path}: line {number} is not a {what} record ({exc}); remove the "
+                            f"line or the file to redo those {what}s.") from None
         rows.append(row)
     return rows
 

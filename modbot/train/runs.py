@@ -13,7 +13,7 @@ from modbot.errors import UserError
 from modbot.spec.base import read_yaml, validate
 from modbot.spec.env import EnvSpec
 from modbot.spec.experiment import ExperimentSpec
-from modbot.train.checkpoint_files import verify_manifest
+from modbot.train.checkpoint_files import verify_manifest, write_manifest
 from modbot.train.system import LearningSystem
 
 
@@ -70,3 +70,106 @@ def read_metrics(run_dir: Path) -> list[dict[str, str]]:
         raise UserError(f"{run_dir} has no metrics.csv.")
     with path.open() as f:
         return list(csv.DictReader(f))
+
+
+# ----------------------------------------------------------------------------- figures
+GOAL = 0.8  # the learning benchmarks' success goal
+
+
+def stopped_early(run_dir: Path) -> bool:
+    """The run's latest checkpoint says `train.stop_when` ended it."""
+    import json
+
+    try:  # a run still in its first checkpoint interval has no state yet
+        state = json.loads((latest_checkpoint(run_dir) / "state.json").read_text())
+    except (UserError, OSError, ValueError):
+        return False
+    return bool(state.get("stopped_early"))
+
+
+def run_finished(run_dir: Path, steps: int) -> bool:
+    """All `steps` trained (the last evaluation is at `steps`), or stopped early by the
+    experiment's `train.stop_when`."""
+    try:
+        rows = read_metrics(run_dir)
+    except UserError:
+        return False
+    return bool(rows) and (int(rows[-1]["step"]) >= steps or stopped_early(run_dir))
+
+
+def run_figures(run_dir: Path, at: int | None = None) -> dict[str, Any]:
+    """A run's learning figures from its metrics.csv (its evaluations up to step `at` only,
+    when given: a comparison at a fixed budget): steps to first success, steps to 80 % (the
+    first of two consecutive evaluations ≥ 80 %), whether it held ≥ 80 % at every later
+    evaluation, final and best success, the paper's Table 1 statistic (the highest training
+    episode return) and wall times."""
+    rows = [r for r in read_metrics(run_dir) if at is None or int(r["step"]) <= at]
+    if not rows:
+        raise UserError(f"{run_dir}/metrics.csv has no evaluation" +
+                        (f" up to step {at}." if at is not None else "."))
+    config = read_run_config(run_dir)
+    steps = [int(r["step"]) for r in rows]
+    success = [float(r["success_rate"]) for r in rows]
+    wall = [float(r["wall_s"]) if r.get("wall_s") else None for r in rows]
+    first = next((s for s, p in zip(steps, success) if p > 0), None)
+    at_goal = next((i for i in range(len(rows) - 1)
+                    if success[i] >= GOAL and success[i + 1] >= GOAL), None)
+    last = rows[-1]
+    best_return = [float(r["max_train_episode_return"]) for r in rows
+                   if r.get("max_train_episode_return")]
+    return {
+        "run": str(run_dir), "experiment": config["experiment"]["name"],
+        "seed": config["experiment"]["seed"], "steps": steps[-1],
+        "eval_episodes": config["experiment"]["evaluation"]["episodes"],
+        "first_success_step": first,
+        "steps_to_80": steps[at_goal] if at_goal is not None else None,
+        "wall_s_to_80": wall[at_goal] if at_goal is not None else None,
+        # Held: every evaluation from the first ≥ 80 % pair on is ≥ 80 %.
+        "held_80": (min(success[at_goal:]) >= GOAL) if at_goal is not None else None,
+        "min_after_80": min(success[at_goal:]) if at_goal is not None else None,
+        "final_success": success[-1],
+        "final_ci95": [float(last["success_ci_low"]), float(last["success_ci_high"])],
+        "final_return": float(last["eval_return"]),
+        "best_success": max(success),
+        "max_train_episode_return": best_return[-1] if best_return else None,
+        "stopped_early": stopped_early(run_dir),
+        "wall_s": wall[-1],
+    }
+
+
+# ----------------------------------------------------------------------------- policy copies
+RUN_FILES = ("config.yaml", "versions.json", "seed.txt", "metrics.csv")
+
+
+def copy_policy(run_dir: Path, dest: Path) -> Path:
+    """A small copy of a run at `dest`: its config, versions, seed, metrics and latest
+    checkpoint without replay buffers (what evaluating, sweeping or shipping it needs; a few
+    hundred KB). Written beside `dest` and renamed, so `dest` is whole or absent."""
+    import os
+    import shutil
+
+    run_dir, dest = Path(run_dir), Path(dest)
+    ckpt = latest_checkpoint(run_dir)
+    verify_manifest(ckpt)  # copy only what was saved whole
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "checkpoints" / ckpt.name).mkdir(parents=True)
+    for name in RUN_FILES:
+        if (run_dir / name).is_file():
+            shutil.copy2(run_dir / name, tmp / name)
+    for f in ckpt.iterdir():
+        # Replay buffers and the stacked update's Adam moments serve only a resumed training.
+        if f.is_file() and not f.name.endswith(".replay.npz") and f.name != "stacked_sac_optimizers.pt":
+            shutil.copy2(f, tmp / "checkpoints" / ckpt.name / f.name)
+    write_manifest(tmp / "checkpoints" / ckpt.name)  # of the files the copy holds
+    (tmp / "checkpoints" / "latest").write_text(ckpt.name + "\n")
+    if dest.exists():
+        old = dest.with_name(dest.name + ".old")
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(dest, old)
+        os.replace(tmp, dest)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp, dest)
+    return dest

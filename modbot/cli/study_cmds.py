@@ -1,0 +1,67 @@
+"""CLI: `modbot study run|report` (thin: parse, call library code, print)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from modbot.cli import count_arg
+
+
+def _study_run(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.study.runner import run_study
+
+    return run_study(args.study, Path(args.out) if args.out else None, backend=args.backend,
+                     workers=args.workers, address=args.address,
+                     work=Path(args.work) if args.work else None, storage=args.storage,
+                     progress=not args.json)
+
+
+def _study_run_text(r: dict[str, Any]) -> str:
+    return (f"study {r['study']}: {r['finished']} of {r['tasks']} tasks finished "
+            f"({r['ran_now']} run now, {r['wall_s'] / 60:.1f} min) in {r['out']}:\n  "
+            + "\n  ".join(r["files"])
+            + f"\nnext: modbot study report {r['out']}")
+
+
+def _study_report(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.study.report import write_report
+
+    return write_report(Path(args.folder), Path(args.out) if args.out else None)
+
+
+def _study_report_text(r: dict[str, Any]) -> str:
+    return f"report of study {r['study']}:\n  " + "\n  ".join(r["files"])
+
+
+def add_study_commands(sub, emit) -> None:
+    study = sub.add_parser("study", help="experiments × seeds × faults as one resumable job "
+                                         "(local process pool or Ray)").add_subparsers(
+        dest="action", required=True, metavar="ACTION")
+    run = study.add_parser("run", help="run (or resume) a study: every training run, "
+                                       "evaluation and sweep cell is one task")
+    run.add_argument("study", help="study name in scenarios/studies/ or a YAML path")
+    run.add_argument("--backend", choices=("local", "ray"), default="local",
+                     help="local: worker processes on this machine (default); ray: a Ray cluster")
+    run.add_argument("--address", default=None,
+                     help="Ray cluster address (e.g. 'auto' or ray://HOST:10001; default: a "
+                          "private Ray instance on this machine, bound to 127.0.0.1)")
+    run.add_argument("--workers", type=count_arg, default=None,
+                     help="tasks at once on this machine (default: one per core)")
+    run.add_argument("--out", default=None,
+                     help="output folder (default: runs/studies/<name>): journal, tables, "
+                          "small policy copies")
+    run.add_argument("--work", default=None,
+                     help="training run folders with replay buffers (default: <out>/work)")
+    run.add_argument("--storage", choices=("shared", "ship"), default="shared",
+                     help="shared: workers write --out/--work directly (one filesystem); "
+                          "ship (Ray only): workers train in their own scratch folder and the "
+                          "policy copies travel back through Ray")
+    run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.set_defaults(func=lambda a: emit(_study_run(a), a.json, _study_run_text))
+    report = study.add_parser("report", help="Markdown report and plots of a study's results")
+    report.add_argument("folder", help="the study's output folder")
+    report.add_argument("--out", default=None, help="where to write it (default: the folder)")
+    report.add_argument("--json", action="store_true", help="print one JSON object")
+    report.set_defaults(func=lambda a: emit(_study_report(a), a.json, _study_report_text))

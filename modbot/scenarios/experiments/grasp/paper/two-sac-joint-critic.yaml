@@ -1,0 +1,22 @@
+# The paper's 'two-sac-joint-critic' configuration on modbot's learnable grasp-and-lift, with the same switches
+# as grasp/two-sac (25 Hz task preset 'learn', SAC preset 'learn', 40 scripted-expert episodes
+# as half of every batch), for the reproduction study (scenarios/studies/reproduce-learn.yaml).
+name: grasp-two-sac-joint-critic
+description: The paper's 'two-sac-joint-critic' on the learnable grasp-and-lift (same switches as grasp/two-sac).
+env: learn
+partition: two-sac-joint-critic
+all_agents:
+  preset: learn
+demonstrations:
+  episodes: 40
+  action_noise: 0.1
+  batch_share: 0.5
+train:
+  steps: 150000
+  checkpoint_every: 10000
+  sac_updates: separate  # a joint-action critic is not stackable
+  stop_when: {success_rate: 0.8, consecutive: 5}
+evaluation:
+  every: 5000
+  episodes: 50
+seed: 0

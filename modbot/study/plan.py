@@ -1,0 +1,135 @@
+"""Studies: a study file → validated spec → the list of tasks (training runs, evaluations,
+sweep cells), each with a fingerprint of everything that determines its result."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from modbot.errors import UserError, did_you_mean
+from modbot.spec.base import deep_merge, read_yaml, resolve_scenario, validate
+from modbot.spec.experiment import (ExperimentSpec, load_env_for, load_experiment_partition,
+                                    load_experiment_spec)
+from modbot.spec.study import StudySpec
+
+POLICIES = "policies"  # small copies of the trained runs, under the study's output folder
+
+
+@dataclass(frozen=True)
+class Task:
+    id: str  # e.g. "train/grasp-two-sac/seed0"
+    kind: str  # train | evaluate | sweep
+    experiment: str  # the experiment's name
+    seed: int
+    payload: dict[str, Any]  # what modbot.study.tasks.execute needs (plain, picklable data)
+    fingerprint: str  # SHA-256 of what determines the result (no paths, no machine)
+    needs: str | None = None  # the training task whose policy it uses
+    order: int = 0  # its place in the study's tables
+    meta: dict[str, Any] = field(default_factory=dict)  # table columns known before it runs
+
+
+def fingerprint(*parts: Any) -> str:
+    text = json.dumps(parts, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def load_study(name_or_path: str) -> tuple[StudySpec, Path]:
+    path = resolve_scenario(name_or_path, "studies")
+    spec = validate(StudySpec, read_yaml(path), str(path))
+    return spec, path
+
+
+def _beside(source: Path, value: str) -> str:
+    """A relative YAML path in a study file is taken beside the file (where it is there)."""
+    path = Path(value)
+    if not path.is_absolute() and path.suffix in (".yaml", ".yml") and (source.parent / path).is_file():
+        return str(source.parent / path)
+    return value
+
+
+def experiment_overrides(spec: StudySpec, seed: int) -> dict[str, Any]:
+    """What the study sets on each experiment: its overrides, steps, stop rule and the seed."""
+    train: dict[str, Any] = {}
+    if spec.steps is not None:
+        train["steps"] = spec.steps
+    if spec.stop_when is not None:
+        train["stop_when"] = spec.stop_when.model_dump()
+    return deep_merge(dict(spec.overrides), {"seed": seed, **({"train": train} if train else {})})
+
+
+def _load_experiment(spec: StudySpec, source: Path, i: int, seed: int
+                     ) -> tuple[ExperimentSpec, str, dict[str, Any]]:
+    reference = _beside(source, spec.experiments[i])
+    overrides = experiment_overrides(spec, seed)
+    try:
+        experiment, path = load_experiment_spec(reference, overrides)
+        env = load_env_for(experiment)
+        partition, _ = load_experiment_partition(experiment)
+    except UserError as err:
+        raise UserError(f"{source}: key 'experiments.{i}' ({spec.experiments[i]!r}): {err}") from None
+    resolved = {"experiment": experiment.model_dump(mode="json"),
+                "env": env.model_dump(mode="json"), "partition": partition.model_dump(mode="json")}
+    return experiment, path, resolved
+
+
+def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Task]:
+    """Every task of the study, in table order; fails before any work on a bad reference."""
+    from modbot.faults.sweep import expand, load_sweep
+
+    tasks: list[Task] = []
+    names: dict[str, int] = {}
+    trains: list[tuple[str, int, Task]] = []
+    for i in range(len(spec.experiments)):
+        for seed in spec.seeds:
+            experiment, path, resolved = _load_experiment(spec, source, i, seed)
+            if names.setdefault(experiment.name, i) != i:
+                raise UserError(f"{source}: experiments {names[experiment.name]} and {i} are both "
+                                f"named '{experiment.name}'; their run folders would be one.")
+            where = Path(experiment.name) / f"seed{seed}"
+            task = Task(
+                id=f"train/{experiment.name}/seed{seed}", kind="train", experiment=experiment.name,
+                seed=seed, order=len(tasks),
+                payload={"experiment_path": path, "overrides": experiment_overrides(spec, seed),
+                         "run_dir": str(work / where), "policy_dir": str(out / POLICIES / where),
+                         "steps": experiment.train.steps},
+                fingerprint=fingerprint("train", resolved))
+            tasks.append(task)
+            trains.append((experiment.name, seed, task))
+    for a, b in spec.compare:
+        for name in (a, b):
+            if name not in names:
+                raise UserError(f"{source}: key 'compare': no experiment '{name}' in this study. "
+                                f"{did_you_mean(name, list(names))}")
+    if spec.evaluation is not None:
+        ev = spec.evaluation.model_dump()
+        for name, seed, train in trains:
+            tasks.append(Task(
+                id=f"evaluate/{name}/seed{seed}", kind="evaluate", experiment=name, seed=seed,
+                order=len(tasks), needs=train.id,
+                payload={"policy_dir": train.payload["policy_dir"], **ev},
+                fingerprint=fingerprint("evaluate", ev, train.fingerprint)))
+    for j, reference in enumerate(spec.sweeps):
+        try:
+            sweep, _ = load_sweep(_beside(source, reference))
+        except UserError as err:
+            raise UserError(f"{source}: key 'sweeps.{j}' ({reference!r}): {err}") from None
+        from modbot.envs import make_env
+
+        cells = expand(sweep, make_env(sweep.preset).robot.arm_joints)
+        settings = {"sweep": sweep.name, "preset": sweep.preset, "episodes": sweep.episodes,
+                    "seed": sweep.seed}
+        for name, seed, train in trains:
+            for cell in cells:
+                job = {"policy": train.payload["policy_dir"], "policy_label": f"{name}-seed{seed}",
+                       "experiment": name, "preset": sweep.preset, "cell": cell,
+                       "episodes": sweep.episodes, "seed": sweep.seed, "trace_dir": None}
+                tasks.append(Task(
+                    id=f"sweep/{sweep.name}/{name}/seed{seed}/{cell['key']}", kind="sweep",
+                    experiment=name, seed=seed, order=len(tasks), needs=train.id,
+                    payload={"job": job},
+                    fingerprint=fingerprint("sweep", settings, cell, train.fingerprint),
+                    meta={"sweep": sweep.name}))
+    return tasks

@@ -1,0 +1,291 @@
+"""Studies: `modbot study report OUT`: a Markdown report with plots, from the study's tables
+only (results.csv, curves.csv, study.json), so that it can be remade from a committed copy of
+them: learning curves (mean ± std over seeds), steps to first and to 80 % success, success with
+95 % intervals, the paper's Table 1 statistic (labelled as such), fault heatmaps, and rank tests
+between the pairs the study names."""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from modbot.errors import UserError  # noqa: E402
+from modbot.eval.rollout import wilson_interval  # noqa: E402
+from modbot.spec.base import safe_file_name  # noqa: E402
+from modbot.study.stats import rank_test, verdict  # noqa: E402
+from modbot.study.tables import read_csv  # noqa: E402
+
+
+def _num(text: str) -> float | None:
+    return None if text in ("", None) else float(text)
+
+
+def _k(steps: float | None) -> str:
+    if steps is None:
+        return "–"
+    return f"{steps / 1000:.1f} K" if steps >= 1000 else f"{steps:.0f}"
+
+
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{x:.0%}"
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def _experiments(rows: list[dict[str, str]]) -> list[str]:
+    seen: dict[str, None] = {}
+    for r in rows:
+        seen.setdefault(r["experiment"], None)
+    return list(seen)
+
+
+# ----------------------------------------------------------------------------- plots
+def plot_curves(curves: list[dict[str, str]], names: list[str], path: Path) -> None:
+    """Success rate against env steps: each experiment's mean over seeds ± std, each seed thin.
+    A run stopped early (train.stop_when: it held the goal) keeps its last value to the end."""
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    by_run: dict[tuple[str, str], list[tuple[float, float]]] = defaultdict(list)
+    for r in curves:
+        by_run[(r["experiment"], r["seed"])].append((float(r["step"]), float(r["success_rate"])))
+    for name in names:
+        runs = [np.array(v) for (e, _), v in by_run.items() if e == name]
+        if not runs:
+            continue
+        grid = np.unique(np.concatenate([r[:, 0] for r in runs]))
+        values = np.array([np.interp(grid, r[:, 0], r[:, 1], right=r[-1, 1]) for r in runs])
+        mean, std = values.mean(0) * 100, values.std(0) * 100
+        line, = ax.plot(grid, mean, label=f"{name} ({len(runs)} seeds)")
+        ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+        for r in runs:
+            ax.plot(r[:, 0], r[:, 1] * 100, color=line.get_color(), lw=0.6, alpha=0.45)
+    ax.set(xlabel="env steps", ylabel="evaluation success rate [%]", ylim=(-2, 102),
+           title="Learning curves (mean ± std over seeds; thin: each seed)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_steps(train: list[dict[str, str]], names: list[str], path: Path) -> None:
+    """Steps to first success and to 80 % per seed; open markers at the run's last step: not
+    reached within it."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 0.6 * len(names) + 2.2), sharey=True)
+    for ax, key, title in ((axes[0], "first_success_step", "first success"),
+                           (axes[1], "steps_to_80", "80 % (two evaluations in a row)")):
+        for i, name in enumerate(names):
+            for r in (r for r in train if r["experiment"] == name):
+                value = _num(r[key])
+                if value is None:
+                    ax.plot(float(r["steps"]), i, "o", mfc="none", color="gray")
+                else:
+                    ax.plot(value, i, "o", color=f"C{i}")
+        ax.set(xlabel="env steps", title=f"steps to {title}")
+        ax.grid(alpha=0.3)
+    axes[0].set_yticks(range(len(names)), names)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_success(rows: list[dict[str, str]], names: list[str], path: Path, what: str) -> None:
+    fig, ax = plt.subplots(figsize=(8, 0.6 * len(names) + 2.2))
+    for i, name in enumerate(names):
+        mine = [r for r in rows if r["experiment"] == name]
+        for j, r in enumerate(mine):
+            y = i + (j - (len(mine) - 1) / 2) * 0.12
+            x, lo, hi = (float(r[k]) * 100 for k in ("success_rate", "success_ci_low",
+                                                     "success_ci_high"))
+            ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="o", color=f"C{i}", capsize=2)
+    ax.set_yticks(range(len(names)), names)
+    ax.set(xlabel="success rate [%] (95 % Wilson interval)", xlim=(-2, 102),
+           title=f"Success per seed: {what}")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_heatmap(cells: list[dict[str, str]], names: list[str], sweep: str, path: Path) -> list[str]:
+    keys = list(dict.fromkeys(r["condition"] for r in cells))
+    grid = np.full((len(names), len(keys)), np.nan)
+    for i, name in enumerate(names):
+        for j, key in enumerate(keys):
+            mine = [r for r in cells if r["experiment"] == name and r["condition"] == key]
+            if mine:  # pooled over seeds: every seed ran the same episodes
+                grid[i, j] = (sum(float(r["success_rate"]) * int(r["episodes"]) for r in mine)
+                              / sum(int(r["episodes"]) for r in mine))
+    fig, ax = plt.subplots(figsize=(1.1 * len(keys) + 3, 0.55 * len(names) + 2.5))
+    im = ax.imshow(grid * 100, vmin=0, vmax=100, cmap="viridis", aspect="auto")
+    for i in range(len(names)):
+        for j in range(len(keys)):
+            if not math.isnan(grid[i, j]):
+                ax.text(j, i, f"{grid[i, j]:.0%}", ha="center", va="center",
+                        color="white" if grid[i, j] < 0.6 else "black", fontsize=8)
+    ax.set_xticks(range(len(keys)), keys, rotation=35, ha="right", fontsize=8)
+    ax.set_yticks(range(len(names)), names)
+    fig.colorbar(im, ax=ax, label="success [%] (seeds pooled)")
+    ax.set_title(f"Fault sweep '{sweep}'")
+    fig.tight_layout()
+    _save(fig, path)
+    return keys
+
+
+# ----------------------------------------------------------------------------- tables
+def _median(values: list[float | None]) -> float | None:
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
+
+
+def training_tables(train: list[dict[str, str]], names: list[str]) -> list[str]:
+    lines = ["| experiment | seed | steps | first success | 80 % (2 evals) | held ≥ 80 % | "
+             "last evaluation (95 % CI) | max training-episode return (paper's Table 1 "
+             "statistic) |", "|---|---|---|---|---|---|---|---|"]
+    for name in names:
+        mine = [r for r in train if r["experiment"] == name]
+        for r in mine:
+            held = {"True": "yes", "False": "no", "": "–"}[r["held_80"]]
+            lines.append(
+                f"| {name} | {r['seed']} | {_k(_num(r['steps']))} | "
+                f"{_k(_num(r['first_success_step']))} | {_k(_num(r['steps_to_80']))} | {held} | "
+                f"{float(r['success_rate']):.0%} ({float(r['success_ci_low']):.0%}–"
+                f"{float(r['success_ci_high']):.0%}) | "
+                + (f"{float(r['max_train_episode_return']):.1f} |" if r["max_train_episode_return"]
+                   else "– |"))
+        best = [_num(r["max_train_episode_return"]) for r in mine]
+        best = [b for b in best if b is not None]
+        reached = sum(r["steps_to_80"] != "" for r in mine)
+        lines.append(
+            f"| **{name}** | {reached}/{len(mine)} reached 80 % | "
+            f"{_k(_median([_num(r['steps']) for r in mine]))} | "
+            f"{_k(_median([_num(r['first_success_step']) for r in mine]))} | "
+            f"{_k(_median([_num(r['steps_to_80']) for r in mine]))} | "
+            f"{sum(r['held_80'] == 'True' for r in mine)}/{len(mine)} held | "
+            f"{_pct(_median([float(r['success_rate']) for r in mine]))} | "
+            + (f"{statistics.mean(best):.1f} ± {statistics.pstdev(best):.1f} |" if best else "– |"))
+    return lines
+
+
+def pooled(rows: list[dict[str, str]]) -> tuple[int, int]:
+    successes = sum(round(float(r["success_rate"]) * int(r["episodes"])) for r in rows)
+    return successes, sum(int(r["episodes"]) for r in rows)
+
+
+def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
+                final: list[dict[str, str]], what: str) -> tuple[list[str], list[dict[str, Any]]]:
+    lines = ["| comparison | measure | medians | test | verdict |", "|---|---|---|---|---|"]
+    out = []
+    for a, b in pairs:
+        def steps(name):  # censored (not reached within the run): +inf
+            return [_num(r["steps_to_80"]) or math.inf for r in train if r["experiment"] == name]
+
+        def success(name):
+            return [float(r["success_rate"]) for r in final if r["experiment"] == name]
+
+        for measure, get, fmt in (("steps to 80 %", steps, _k), (f"success ({what})", success, _pct)):
+            x, y = get(a), get(b)
+            test = rank_test(x, y)
+            med = [statistics.median(v) if v else None for v in (x, y)]
+            shown = [("not reached" if m is not None and math.isinf(m) else fmt(m)) for m in med]
+            lines.append(f"| {a} vs {b} | {measure} | {shown[0]} vs {shown[1]} | "
+                         f"rank test, {test['method']} | {verdict(test)} |")
+            out.append({"a": a, "b": b, "measure": measure, **test, "verdict": verdict(test)})
+    return lines, out
+
+
+def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
+    folder = Path(folder)
+    out = Path(out or folder)
+    out.mkdir(parents=True, exist_ok=True)
+    results = read_csv(folder / "results.csv")
+    curves = read_csv(folder / "curves.csv")
+    try:
+        info = json.loads((folder / "study.json").read_text())
+        study = info["study"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"{folder / 'study.json'}: missing or not a study record ({exc}).") from None
+    if not results:
+        raise UserError(f"{folder / 'results.csv'}: no finished task yet.")
+    names = _experiments(results)
+    train = [r for r in results if r["kind"] == "train"]
+    evaluation = [r for r in results if r["kind"] == "evaluate"]
+    files = []
+    lines = [f"# Study `{study['name']}`", "", study.get("description", ""), "",
+             f"Made by `{info.get('command', 'modbot study run')}` (backend "
+             f"{info.get('backend')}), then `modbot study report {folder}`. Versions: "
+             + ", ".join(f"{k} {v}" for k, v in sorted(info.get("versions", {}).items())) + ".",
+             "", f"{len(train)} trained runs: {len(names)} experiments × seeds "
+             f"{', '.join(map(str, study['seeds']))}.", ""]
+    if curves:
+        plot_curves(curves, names, out / "curves.png")
+        files.append(str(out / "curves.png"))
+        lines += ["## Learning", "", "![learning curves](curves.png)", "",
+                  "A run stopped early (`stop_when`: it held the goal at consecutive "
+                  "evaluations) is drawn at its last value to the end of the longest run.", ""]
+    if train:
+        plot_steps(train, names, out / "steps.png")
+        files.append(str(out / "steps.png"))
+        lines += training_tables(train, names) + [
+            "", "\"80 % (2 evals)\": the first of two consecutive evaluations at ≥ 80 %; "
+            "\"held\": every later evaluation ≥ 80 %. The last column is the statistic of the "
+            "paper's Table 1 (the highest return of any training episode), reported for "
+            "comparison with it only: it measures the luckiest episode, not the policy.", "",
+            "![steps to success](steps.png)", ""]
+    final, what = (evaluation, "final evaluation") if evaluation else (train, "last training evaluation")
+    if final:
+        plot_success(final, names, out / "success.png", what)
+        files.append(str(out / "success.png"))
+        lines += [f"## Success: {what}", "", "| experiment | seeds | per seed | pooled (95 % CI) |",
+                  "|---|---|---|---|"]
+        for name in names:
+            mine = [r for r in final if r["experiment"] == name]
+            k, n = pooled(mine)
+            lo, hi = wilson_interval(k, n)
+            lines.append(f"| {name} | {len(mine)} | "
+                         + ", ".join(f"{float(r['success_rate']):.0%}" for r in mine)
+                         + f" | {k}/{n} = {k / n:.0%} ({lo:.0%}–{hi:.0%}) |")
+        lines += ["", "![success per seed](success.png)", ""]
+    sweeps = list(dict.fromkeys(r["sweep"] for r in results if r["kind"] == "sweep"))
+    for sweep in sweeps:
+        cells = [r for r in results if r["sweep"] == sweep]
+        path = out / f"heatmap_{safe_file_name(sweep)}.png"
+        keys = plot_heatmap(cells, names, sweep, path)
+        files.append(str(path))
+        lines += [f"## Fault sweep `{sweep}`", "", "Success rate, seeds pooled (95 % CI):", "",
+                  "| experiment | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys)]
+        for name in names:
+            row = []
+            for key in keys:
+                mine = [r for r in cells if r["experiment"] == name and r["condition"] == key]
+                if not mine:
+                    row.append("–")
+                    continue
+                k, n = pooled(mine)
+                lo, hi = wilson_interval(k, n)
+                row.append(f"{k / n:.0%} ({lo:.0%}–{hi:.0%})")
+            lines.append(f"| {name} | " + " | ".join(row) + " |")
+        lines += ["", f"![fault sweep {sweep}]({path.name})", ""]
+    tests = []
+    if study.get("compare"):
+        table, tests = comparisons(study["compare"], train, final, what)
+        lines += ["## Comparisons", "", "Two-sided exact rank (Mann–Whitney) tests over seeds; "
+                  "a run that never reached 80 % counts as slower than every run that did. "
+                  "\"No difference detectable\" means the seeds are too few for any outcome "
+                  "to reach p ≤ 0.05.", ""] + table + [""]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    (out / "summary.json").write_text(json.dumps({"study": study["name"], "tests": tests},
+                                                 indent=2, default=str) + "\n")
+    files = [str(out / "report.md"), str(out / "summary.json")] + files
+    return {"study": study["name"], "files": files}

@@ -1,0 +1,217 @@
+"""Studies: run every task of a study on a backend, resumable at the task level.
+
+A finished task is a line in `<out>/tasks.jsonl` (written and fsynced as it finishes, never
+redone); an interrupted training task resumes from its run folder's checkpoint when the study
+is run again. A finished task whose fingerprint differs from the study's plan now (its
+experiment, env, partition, steps or sweep changed) is an error before any work starts."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from modbot.errors import UserError
+from modbot.spec.base import safe_file_name
+from modbot.study.plan import Task, load_study, plan_study
+
+JOURNAL = "tasks.jsonl"
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def read_tasks_journal(out: Path, repair: bool = False) -> dict[str, dict[str, Any]]:
+    from modbot.faults.sweep import read_journal
+
+    rows = read_journal(out / JOURNAL, repair=repair, required=("id", "fingerprint", "result"),
+                        what="task")
+    return {row["id"]: row for row in rows}
+
+
+def _check_fingerprints(tasks: list[Task], done: dict[str, dict[str, Any]], out: Path) -> None:
+    changed = [t.id for t in tasks if t.id in done and done[t.id]["fingerprint"] != t.fingerprint]
+    if changed:
+        shown = ", ".join(changed[:5]) + (f" and {len(changed) - 5} more" if len(changed) > 5 else "")
+        raise UserError(f"{out / JOURNAL}: {len(changed)} finished tasks were run with other "
+                        f"settings than the study now asks for ({shown}): their experiment, env, "
+                        "partition, steps or sweep changed. Use another --out, or restore the "
+                        "settings.")
+
+
+def _record_study(spec, source: Path, out: Path, backend: str) -> None:
+    from modbot.train.trainer import versions
+
+    _write_atomic(out / "study.yaml", source.read_text())
+    _write_atomic(out / "study.json", json.dumps(
+        {"study": spec.model_dump(mode="json"), "source": str(source), "backend": backend,
+         "versions": versions(), "command": " ".join(["modbot", *sys.argv[1:]])},
+        indent=2) + "\n")
+
+
+def _message(row: dict[str, Any]) -> str:
+    r = row["result"]
+    if row["kind"] == "train":
+        f = r["figures"]
+        text = f"{f['steps']:,} steps, success {f['final_success']:.0%}"
+        if f["steps_to_80"] is not None:
+            text += f", 80 % at {f['steps_to_80']:,}"
+    else:
+        text = f"success {r['success_rate']:.0%} over {r['episodes']} episodes"
+    return f"done {row['id']}: {text} ({row['wall_s'] / 60:.1f} min)"
+
+
+def run_study(source: str, out: Path | None = None, backend: str = "local",
+              workers: int | None = None, address: str | None = None, work: Path | None = None,
+              storage: str = "shared", progress: bool = True) -> dict[str, Any]:
+    from modbot.study.tables import write_tables
+
+    spec, path = load_study(source)
+    out = Path(out or Path("runs") / "studies" / spec.name)
+    work = Path(work or out / "work")
+    ship = storage == "ship"
+    if ship and backend != "ray":
+        raise UserError("--storage ship: only with --backend ray (local workers share this "
+                        "machine's disk).")
+    if workers is not None and workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}.")
+    tasks = plan_study(spec, path, out, work)
+    out.mkdir(parents=True, exist_ok=True)
+    done = read_tasks_journal(out, repair=True)
+    _check_fingerprints(tasks, done, out)
+    if not ship:
+        work.mkdir(parents=True, exist_ok=True)
+        if not (work / ".gitignore").exists():  # run folders hold replay buffers: not for git
+            (work / ".gitignore").write_text("*\n")
+    _record_study(spec, path, out, backend)
+    todo = [t for t in tasks if t.id not in done]
+    by_id = {t.id: t for t in tasks}
+    failures: dict[str, str] = {}
+    started = time.monotonic()
+    if todo:
+        runner = _make_backend(backend, workers, address, ship)
+        bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="task",
+                   desc=f"study {spec.name}", disable=not (progress and sys.stderr.isatty()),
+                   dynamic_ncols=True)
+        say = (lambda text: bar.write(text, file=sys.stderr)) if not bar.disable else (
+            (lambda text: print(f"modbot: {text}", file=sys.stderr, flush=True)) if progress
+            else (lambda text: None))
+        say(f"study {spec.name}: {len(todo)} of {len(tasks)} tasks to run on {backend} "
+            f"({runner_workers(runner, workers)}) → {out}")
+        try:
+            _schedule(todo, by_id, done, failures, runner, out, ship, bar, say)
+        except KeyboardInterrupt:
+            runner.close(interrupted=True)
+            bar.close()
+            raise
+        runner.close()
+        bar.close()
+    rows = [done[t.id] for t in tasks if t.id in done]
+    files = write_tables(spec.name, tasks, done, out)
+    result = {"study": spec.name, "out": str(out), "tasks": len(tasks), "finished": len(rows),
+              "ran_now": len(todo) - len(failures), "failed": sorted(failures),
+              "wall_s": time.monotonic() - started, "files": files}
+    if failures:
+        lines = [f"  {tid}: {text.strip().splitlines()[-1]}" for tid, text in failures.items()]
+        raise UserError(f"study {spec.name}: {len(failures)} tasks failed (full messages in "
+                        f"{out / 'failures'}); the {len(rows)} finished ones are kept, and "
+                        "running the study again retries the others:\n" + "\n".join(lines))
+    return result
+
+
+def runner_workers(runner, workers) -> str:
+    if runner.name == "local":
+        return f"{len(runner.procs)} worker processes"
+    return f"{int(runner.ray.cluster_resources().get('CPU', 0))} CPUs"
+
+
+def _make_backend(name: str, workers: int | None, address: str | None, ship: bool):
+    from modbot.study.backends import LocalBackend, RayBackend
+
+    if name == "local":
+        if address is not None:
+            raise UserError("--address: only with --backend ray.")
+        return LocalBackend(workers or os.cpu_count() or 1)
+    if name == "ray":
+        return RayBackend(workers, address, ship)
+    raise UserError(f"--backend: unknown backend '{name}'. Valid: local, ray.")
+
+
+def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str, Any]],
+              failures: dict[str, str], runner, out: Path, ship: bool, bar, say) -> None:
+    """Submit every task whose training task is finished; as each task ends, journal it and
+    submit the tasks that waited for it."""
+    study = json.loads((out / "study.json").read_text())["study"]["name"]
+    waiting = {t.id for t in todo}
+    running: set[str] = set()
+
+    def message(task: Task) -> dict[str, Any]:
+        m = {"id": task.id, "kind": task.kind, "fingerprint": task.fingerprint,
+             "payload": task.payload, "study": study, "ship": ship}
+        if ship and task.needs is not None:
+            m["policy_key"] = by_id[task.needs].payload["policy_dir"]
+        return m
+
+    def submit_ready() -> None:
+        for tid in sorted(waiting, key=lambda t: (by_id[t].kind != "train", by_id[t].order)):
+            task = by_id[tid]
+            if task.needs is None or task.needs in done:
+                if ship and task.needs is not None:
+                    key = by_id[task.needs].payload["policy_dir"]
+                    if key not in runner._files:
+                        from modbot.study.tasks import pack
+
+                        runner.put_policy(key, pack(Path(key)))
+                runner.submit(message(task))
+                waiting.discard(tid)
+                running.add(tid)
+            elif task.needs in failures:
+                waiting.discard(tid)
+                failures[tid] = f"not run: {task.needs} failed"
+                bar.update(1)
+
+    submit_ready()
+    journal = (out / JOURNAL).open("a")
+    try:
+        while running:
+            got = runner.next_result(timeout=1.0)
+            if got is None:
+                bar.set_postfix(running=len(running), failed=len(failures), refresh=False)
+                continue
+            tid, ok, payload = got
+            running.discard(tid)
+            if ok:
+                if ship and payload["kind"] == "train":  # the policy copy came back as bytes
+                    from modbot.study.tasks import unpack
+
+                    data = payload["result"].pop("policy_files")
+                    dest = Path(by_id[tid].payload["policy_dir"])
+                    if dest.exists():
+                        shutil.rmtree(dest)
+                    unpack(data, dest)
+                    runner.put_policy(str(dest), data)
+                payload["backend"] = runner.name
+                journal.write(json.dumps(payload) + "\n")
+                journal.flush()
+                os.fsync(journal.fileno())  # a finished task survives a killed driver
+                done[tid] = payload
+                (out / "failures" / (safe_file_name(tid) + ".txt")).unlink(missing_ok=True)
+                say(_message(payload))
+            else:
+                failures[tid] = payload
+                (out / "failures").mkdir(exist_ok=True)
+                _write_atomic(out / "failures" / (safe_file_name(tid) + ".txt"), payload + "\n")
+                say(f"FAILED {tid}: {payload.strip().splitlines()[-1]}")
+            bar.update(1)
+            submit_ready()
+    finally:
+        journal.close()

@@ -1,0 +1,147 @@
+"""Studies: what one task does, wherever it runs (a local worker process or a Ray worker).
+`execute(task)` takes and returns plain data, so either backend can ship it.
+
+A training task trains (or resumes) its run folder, then writes a small copy of the run (config,
+metrics, latest checkpoint without replay buffers) for the tasks that use its policy. Where the
+workers do not share the driver's filesystem (Ray `--storage ship`), the run folder lives in the
+worker's scratch folder and the copy travels back as bytes."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import socket
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from modbot.errors import UserError
+
+MARKER = "study_task.json"  # in a run folder: the fingerprint of the task that trains it
+CURVE_KEYS = ("step", "success_rate", "success_ci_low", "success_ci_high", "eval_return",
+              "max_train_episode_return")
+
+
+def execute(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one task; the journal row (without the driver's fields)."""
+    import torch as th
+
+    th.set_num_threads(1)  # one torch thread per worker: one core each
+    started = time.monotonic()
+    kind = task["kind"]
+    result = {"train": _train, "evaluate": _evaluate, "sweep": _sweep_cell}[kind](task)
+    return {"id": task["id"], "kind": kind, "fingerprint": task["fingerprint"],
+            "result": result, "wall_s": time.monotonic() - started,
+            "host": socket.gethostname(), "pid": os.getpid()}
+
+
+# ----------------------------------------------------------------------------- training
+def _scratch(task: dict[str, Any], key: str) -> Path:
+    """A worker-local folder for `key` of a shipped task."""
+    return Path(tempfile.gettempdir()) / "modbot-study" / task["study"] / key
+
+
+def _train(task: dict[str, Any]) -> dict[str, Any]:
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.launch import train_run
+    from modbot.train.runs import copy_policy, read_metrics, run_figures, run_finished
+
+    p = task["payload"]
+    spec, _ = load_experiment_spec(p["experiment_path"], p["overrides"])
+    where = Path(p["run_dir"]).relative_to(Path(p["run_dir"]).parents[1])  # <experiment>/seed<S>
+    run_dir = _scratch(task, f"work/{where}") if task.get("ship") else Path(p["run_dir"])
+    marker = run_dir / MARKER
+    if marker.is_file():
+        theirs = json.loads(marker.read_text()).get("fingerprint")
+        if theirs != task["fingerprint"]:
+            raise UserError(f"{run_dir} holds a run started by this study with other settings "
+                            f"(the experiment, its env or partition, or the steps changed); "
+                            "remove that folder to retrain it, or restore the settings.")
+    elif (run_dir / "config.yaml").is_file():  # a folder this study did not start: adopt it
+        from modbot.train.runs import read_run_config  # only if it is this very experiment
+
+        recorded = read_run_config(run_dir).get("experiment")
+        if recorded != spec.model_dump(mode="json"):
+            raise UserError(f"{run_dir} holds a run of other settings than the study's "
+                            f"'{spec.name}' seed {spec.seed}; move it away, or use another --work.")
+    if not run_finished(run_dir, spec.train.steps):
+        resume = (run_dir / "checkpoints" / "latest").is_file()
+        run_dir.mkdir(parents=True, exist_ok=True)
+        tmp = marker.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]}) + "\n")
+        os.replace(tmp, marker)
+        train_run(spec, run_dir, resume=resume, progress=False)
+    figures = run_figures(run_dir)
+    wall = {k: figures.pop(k) for k in ("wall_s", "wall_s_to_80")}
+    figures.pop("run")
+    curve = [{k: ((int if k == "step" else float)(r[k]) if r.get(k) not in (None, "") else None)
+              for k in CURVE_KEYS} for r in read_metrics(run_dir)]
+    out: dict[str, Any] = {"figures": figures, "curve": curve, "training_wall_s": wall}
+    if task.get("ship"):
+        copy = copy_policy(run_dir, _scratch(task, f"policies/{where}"))
+        out["policy_files"] = pack(copy)
+    else:
+        copy_policy(run_dir, Path(p["policy_dir"]))
+    return out
+
+
+# ----------------------------------------------------------------------------- policies
+def pack(folder: Path) -> bytes:
+    """A folder as an uncompressed tar archive (checkpoints are zips already)."""
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w") as tar:
+        tar.add(folder, arcname=".")
+    return buffer.getvalue()
+
+
+def unpack(data: bytes, dest: Path) -> Path:
+    """`pack`'s archive into `dest` (whole or absent: unpacked beside it, then renamed)."""
+    import shutil
+
+    tmp = dest.with_name(dest.name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    with tarfile.open(fileobj=io.BytesIO(data), mode="r") as tar:
+        tar.extractall(tmp, filter="data")  # no links out, no absolute paths
+    if dest.exists():
+        shutil.rmtree(tmp)
+    else:
+        os.replace(tmp, dest)
+    return dest
+
+
+def _policy_dir(task: dict[str, Any], path: str) -> Path:
+    """Where this worker finds the policy: the driver's copy, or the shipped bytes unpacked."""
+    files = task.get("policy_files")
+    if files is None:
+        return Path(path)
+    import hashlib
+
+    return unpack(files, _scratch(task, f"shipped/{hashlib.sha256(files).hexdigest()[:16]}"))
+
+
+# ----------------------------------------------------------------------------- evaluation
+def _evaluate(task: dict[str, Any]) -> dict[str, Any]:
+    from modbot.eval.rollout import run_episodes
+    from modbot.faults.evaluate import fault_summary
+    from modbot.train.policy import policy_from_run
+
+    p = task["payload"]
+    policy = policy_from_run(str(_policy_dir(task, p["policy_dir"])))
+    episodes = run_episodes(policy.env, policy, p["episodes"], p["seed"])
+    return {**fault_summary(episodes), "episodes": p["episodes"],
+            "episode_success": [bool(e["success"]) for e in episodes]}
+
+
+def _sweep_cell(task: dict[str, Any]) -> dict[str, Any]:
+    from modbot.faults.sweep import forget_policies, run_cell
+
+    job = dict(task["payload"]["job"])
+    job["policy"] = str(_policy_dir(task, job["policy"]))
+    row = run_cell(job)
+    forget_policies(keep=4)  # a long-lived worker sees many runs' policies
+    row.pop("policy_path")
+    return row

@@ -1,0 +1,30 @@
+"""Training stage: start a run, or continue it from its latest checkpoint as it was recorded
+(`modbot train [--resume]`, and each training task of a study)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from modbot.errors import UserError
+from modbot.spec.experiment import ExperimentSpec
+
+
+def train_run(spec: ExperimentSpec, out: Path, resume: bool, progress: bool = True
+              ) -> dict[str, Any]:
+    """Train `spec` into `out` for `spec.train.steps` env steps. With `resume`, the run goes on
+    as its config.yaml recorded it (experiment, env, partition), not as the scenario files read
+    now; only the step budget may grow. Raises TrainingInterrupted (checkpoint saved) on
+    SIGINT / SIGTERM."""
+    from modbot.train.runs import system_from_config
+    from modbot.train.trainer import Trainer
+
+    system = None
+    if resume:
+        system, stored = system_from_config(out)
+        if stored.name != spec.name:
+            raise UserError(f"--resume: {out} holds a run of '{stored.name}', not '{spec.name}'.")
+        spec = stored.model_copy(update={"train": stored.train.model_copy(
+            update={"steps": spec.train.steps})})
+    trainer = Trainer(spec, out, resume=resume, progress=progress, system=system)
+    return trainer.train(spec.train.steps)

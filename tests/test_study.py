@@ -1,0 +1,205 @@
+"""Studies: a study file → tasks on the local pool and on a real local Ray instance (same
+tables), resume after kill -9, settings that changed, clear errors, the report and its test."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from modbot.errors import UserError
+from modbot.study.plan import load_study, plan_study
+from modbot.study.runner import run_study
+from modbot.study.stats import rank_test
+
+CLI = [sys.executable, "-m", "modbot.cli.main"]
+
+
+def write_study(folder: Path, name="tiny", seeds=(0, 1), steps=300, **extra) -> Path:
+    """A two-seed reach study at a test budget, with an evaluation and a one-cell sweep
+    (written beside it, referred to by a relative path)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "one-cell.yaml").write_text(yaml.safe_dump({
+        "name": "one-cell", "preset": "reach", "episodes": 2, "seed": 0,
+        "cells": [{"type": "locked_joint", "joints": ["panda_joint4"]}]}))
+    study = {"name": name, "experiments": ["reach-two-sac"], "seeds": list(seeds),
+             "steps": steps,
+             "overrides": {"train": {"checkpoint_every": 100},
+                           "evaluation": {"every": 150, "episodes": 2}},
+             "evaluation": {"episodes": 3}, "sweeps": ["one-cell.yaml"], **extra}
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(study, sort_keys=False))
+    return path
+
+
+def journal(out: Path) -> dict[str, dict]:
+    return {row["id"]: row for row in map(json.loads, (out / "tasks.jsonl").read_text().splitlines())}
+
+
+def test_study_runs_locally_and_on_ray_with_the_same_tables(tmp_path):
+    study = write_study(tmp_path / "study")
+    local = run_study(str(study), tmp_path / "local", backend="local", workers=2, progress=False)
+    # 2 seeds × (train, evaluate, nominal cell, locked cell)
+    assert local["tasks"] == local["finished"] == 8 and not local["failed"]
+    rows = journal(tmp_path / "local")
+    assert {r["kind"] for r in rows.values()} == {"train", "evaluate", "sweep"}
+    assert len({r["pid"] for r in rows.values()}) == 2  # two worker processes took tasks
+    # The small policy copies hold no replay buffer and load as policies.
+    copy = tmp_path / "local" / "policies" / "reach-two-sac" / "seed0"
+    assert not list(copy.rglob("*.replay.npz")) and list((tmp_path / "local" / "work").rglob("*.replay.npz"))
+    from modbot.train.runs import system_from_run
+
+    system_from_run(copy)
+    results = (tmp_path / "local" / "results.csv").read_text().splitlines()
+    assert len(results) == 1 + 8
+    assert any(",locked_joint @ panda_joint4," in line for line in results)
+
+    from modbot.study.backends import ray_available
+
+    why = ray_available()
+    if why:
+        pytest.skip(why)
+    ray_run = run_study(str(study), tmp_path / "ray", backend="ray", workers=2, progress=False)
+    assert ray_run["finished"] == 8
+    assert journal(tmp_path / "ray")["train/reach-two-sac/seed0"]["backend"] == "ray"
+    for table in ("results.csv", "curves.csv"):
+        assert (tmp_path / "ray" / table).read_text() == (tmp_path / "local" / table).read_text()
+    # Shipped: workers train in their own scratch folder; the policy copies come back as bytes.
+    shipped = run_study(str(study), tmp_path / "ship", backend="ray", workers=2,
+                        storage="ship", progress=False)
+    assert shipped["finished"] == 8 and not (tmp_path / "ship" / "work").exists()
+    assert (tmp_path / "ship" / "results.csv").read_text() == "\n".join(results) + "\n"
+    system_from_run(tmp_path / "ship" / "policies" / "reach-two-sac" / "seed1")
+
+
+def test_ray_instance_is_private_to_this_machine():
+    from modbot.study.backends import RayBackend, ray_available
+
+    if ray_available():
+        pytest.skip(ray_available())
+    backend = RayBackend(1)
+    try:
+        nodes = backend.ray.nodes()
+        assert [n["NodeManagerAddress"] for n in nodes] == ["127.0.0.1"]
+        assert backend.ray.get_runtime_context().gcs_address.startswith("127.0.0.1:")
+        assert backend.ray.cluster_resources()["CPU"] == 1
+    finally:
+        backend.close()
+
+
+def test_finished_tasks_are_kept_and_changed_settings_refused(tmp_path):
+    study = write_study(tmp_path / "study", seeds=(0,), steps=150)
+    out = tmp_path / "out"
+    run_study(str(study), out, workers=1, progress=False)
+    before = (out / "tasks.jsonl").read_text()
+    again = run_study(str(study), out, workers=1, progress=False)
+    assert again["ran_now"] == 0 and (out / "tasks.jsonl").read_text() == before
+    # A torn last line (a driver killed while writing) is dropped and only that task redone.
+    lines = before.splitlines()
+    (out / "tasks.jsonl").write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:40])
+    redo = run_study(str(study), out, workers=1, progress=False)
+    assert redo["ran_now"] == 1
+    # More seeds: only the new tasks run.
+    more = write_study(tmp_path / "study", seeds=(0, 1), steps=150)
+    assert run_study(str(more), out, workers=1, progress=False)["ran_now"] == 4
+    # Another step budget: the finished training tasks no longer match.
+    changed = write_study(tmp_path / "study", seeds=(0, 1), steps=200)
+    with pytest.raises(UserError, match="finished tasks were run with other settings"):
+        run_study(str(changed), out, workers=1, progress=False)
+
+
+def test_killed_driver_loses_no_finished_task_and_training_resumes(tmp_path):
+    study = write_study(tmp_path / "study", seeds=(0, 1), steps=1500)
+    out = tmp_path / "out"
+    cmd = CLI + ["study", "run", str(study), "--out", str(out), "--workers", "1"]
+    driver = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    second = out / "work" / "reach-two-sac" / "seed1" / "checkpoints" / "latest"
+    deadline = time.monotonic() + 240
+    # Wait until the first run is journaled and the second has a checkpoint: then kill -9.
+    while time.monotonic() < deadline and not (
+            second.is_file() and "train/reach-two-sac/seed0" in (
+                (out / "tasks.jsonl").read_text() if (out / "tasks.jsonl").exists() else "")):
+        assert driver.poll() is None, driver.stderr.read()
+        time.sleep(0.2)
+    assert second.is_file(), "the study did not get far enough in time"
+    os.kill(driver.pid, signal.SIGKILL)
+    driver.wait()
+    first = journal(out)["train/reach-two-sac/seed0"]
+    # The worker follows its driver (SIGTERM from the kernel, checkpoint, exit).
+    time.sleep(3)
+    ps = subprocess.run(["pgrep", "-f", "modbot-study|multiprocessing.spawn"], capture_output=True,
+                        text=True).stdout.split()
+    assert not [p for p in ps if int(p) != os.getpid()], "a worker outlived its driver"
+    step = int((second.parent / second.read_text().strip() / "state.json").read_text()
+               and json.loads((second.parent / second.read_text().strip() / "state.json")
+                              .read_text())["step"])
+    assert 0 < step < 1500
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    rows = journal(out)
+    assert rows["train/reach-two-sac/seed0"] == first  # not redone
+    assert rows["train/reach-two-sac/seed1"]["result"]["figures"]["steps"] == 1500
+    log = (out / "work" / "reach-two-sac" / "seed1" / "metrics.csv").read_text().splitlines()
+    assert len(log) == 1 + 1500 // 150 + 1  # every evaluation once: resumed, not restarted
+
+
+def test_study_errors_name_the_file_and_key(tmp_path):
+    bad = write_study(tmp_path / "s", name="bad")
+    data = yaml.safe_load(bad.read_text())
+    for change, expected in (
+            ({"experiments": ["reach-two-sac", "no-such-experiment"]},
+             "key 'experiments.1' ('no-such-experiment')"),
+            ({"seeds": [0, 0]}, "seeds given twice"),
+            ({"seeds": [-1]}, "key 'seeds.0'"),
+            ({"sweeps": ["nope"]}, "key 'sweeps.0' ('nope')"),
+            ({"compare": [["reach-two-sac", "other"]]}, "key 'compare': no experiment 'other'"),
+            ({"name": "../up"}, "not a safe name"),
+            ({"overrides": {"train": {"checkpoint_every": "often"}}}, "key 'experiments.0'"),
+            ({"stop_when": {"success_rate": 2}}, "stop_when.success_rate")):
+        bad.write_text(yaml.safe_dump({**data, **change}))
+        with pytest.raises(UserError, match=expected.replace("(", r"\(").replace(")", r"\)")) as err:
+            spec, path = load_study(str(bad))
+            plan_study(spec, path, tmp_path / "o", tmp_path / "w")
+        assert str(bad) in str(err.value)
+    cli = subprocess.run(CLI + ["study", "run", str(bad), "--storage", "ship"],
+                         capture_output=True, text=True)
+    assert cli.returncode == 2 and "Traceback" not in cli.stderr
+    cli = subprocess.run(CLI + ["study", "report", str(tmp_path / "nothing")],
+                         capture_output=True, text=True)
+    assert cli.returncode == 2 and "not a study output folder" in cli.stderr
+
+
+def test_report_from_the_tables(tmp_path):
+    study = write_study(tmp_path / "study", seeds=(0, 1), steps=150,
+                        compare=[["reach-two-sac", "reach-two-sac"]])
+    out = tmp_path / "out"
+    run_study(str(study), out, workers=2, progress=False)
+    report = subprocess.run(CLI + ["study", "report", str(out), "--out", str(tmp_path / "rep"),
+                                   "--json"], capture_output=True, text=True)
+    assert report.returncode == 0, report.stderr
+    files = json.loads(report.stdout)["files"]
+    assert {Path(f).name for f in files} >= {"report.md", "curves.png", "steps.png",
+                                             "success.png", "heatmap_one-cell.png"}
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert "paper's Table 1 statistic" in text and "| reach-two-sac | 1 | 150 |" in text
+    assert "no difference detectable at n = 2 vs 2" in text
+    assert "| experiment | nominal | locked_joint @ panda_joint4 |" in text
+    # Pooled over the two seeds' 3 final-evaluation episodes each.
+    assert "| reach-two-sac | 2 |" in text and "/6 = " in text
+
+
+def test_rank_test_against_hand_counts():
+    # 5 vs 5, fully separated: 2 of the C(10, 5) = 252 splits are as extreme.
+    assert rank_test([1, 2, 3, 4, 5], [6, 7, 8, 9, 10])["p"] == pytest.approx(2 / 252)
+    # 3 vs 3: the smallest two-sided p is 2 / 20.
+    assert rank_test([1, 2, 3], [4, 5, 6])["p"] == pytest.approx(0.1)
+    assert rank_test([1, 2, 3], [1, 2, 3])["p"] == 1.0
+    # Censored (never reached): worse than any observed value. [1, 2] vs [inf, inf]: extreme.
+    assert rank_test([1, 2], [float("inf")] * 2)["p"] == pytest.approx(2 / 6)
