@@ -16,7 +16,7 @@ import yaml
 
 from modbot.errors import UserError
 from modbot.study.plan import load_study, plan_study
-from modbot.study.runner import run_study
+from modbot.study.runner import run_study, study_status
 from modbot.study.stats import rank_test
 
 CLI = [sys.executable, "-m", "modbot.cli.main"]
@@ -98,6 +98,9 @@ def test_finished_tasks_are_kept_and_changed_settings_refused(tmp_path):
     study = write_study(tmp_path / "study", seeds=(0,), steps=150)
     out = tmp_path / "out"
     run_study(str(study), out, workers=1, progress=False)
+    status = study_status(out)
+    assert status["tasks"]["train"] == {"finished": 1, "total": 1}
+    assert status["runs"][0]["state"] == "finished" and status["runs"][0]["step"] == 150
     before = (out / "tasks.jsonl").read_text()
     again = run_study(str(study), out, workers=1, progress=False)
     assert again["ran_now"] == 0 and (out / "tasks.jsonl").read_text() == before
@@ -115,6 +118,14 @@ def test_finished_tasks_are_kept_and_changed_settings_refused(tmp_path):
         run_study(str(changed), out, workers=1, progress=False)
 
 
+def running(pid: str) -> bool:
+    """The process exists and is not a zombie (an exited child not yet reaped)."""
+    try:
+        return "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
+    except OSError:
+        return False
+
+
 def test_killed_driver_loses_no_finished_task_and_training_resumes(tmp_path):
     study = write_study(tmp_path / "study", seeds=(0, 1), steps=1500)
     out = tmp_path / "out"
@@ -129,18 +140,22 @@ def test_killed_driver_loses_no_finished_task_and_training_resumes(tmp_path):
         assert driver.poll() is None, driver.stderr.read()
         time.sleep(0.2)
     assert second.is_file(), "the study did not get far enough in time"
+    children = subprocess.run(["pgrep", "-P", str(driver.pid)], capture_output=True,
+                              text=True).stdout.split()
+    assert children  # the worker (and multiprocessing's resource tracker)
     os.kill(driver.pid, signal.SIGKILL)
     driver.wait()
     first = journal(out)["train/reach-two-sac/seed0"]
+    shown = subprocess.run(CLI + ["study", "status", str(out)], capture_output=True, text=True)
+    assert "finished  train/reach-two-sac/seed0" in shown.stdout
+    assert "started   train/reach-two-sac/seed1 at " in shown.stdout
     # The worker follows its driver (SIGTERM from the kernel, checkpoint, exit).
-    time.sleep(3)
-    ps = subprocess.run(["pgrep", "-f", "modbot-study|multiprocessing.spawn"], capture_output=True,
-                        text=True).stdout.split()
-    assert not [p for p in ps if int(p) != os.getpid()], "a worker outlived its driver"
-    step = int((second.parent / second.read_text().strip() / "state.json").read_text()
-               and json.loads((second.parent / second.read_text().strip() / "state.json")
-                              .read_text())["step"])
-    assert 0 < step < 1500
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(running(p) for p in children):
+        time.sleep(0.2)
+    assert not [p for p in children if running(p)], "a worker outlived its driver"
+    state = second.parent / second.read_text().strip() / "state.json"
+    assert 0 < json.loads(state.read_text())["step"] < 1500
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     rows = journal(out)

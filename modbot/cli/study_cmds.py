@@ -1,4 +1,4 @@
-"""CLI: `modbot study run|report` (thin: parse, call library code, print)."""
+"""CLI: `modbot study run|status|report` (thin: parse, call library code, print)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,18 @@ def _study_run_text(r: dict[str, Any]) -> str:
             f"({r['ran_now']} run now, {r['wall_s'] / 60:.1f} min) in {r['out']}:\n  "
             + "\n  ".join(r["files"])
             + f"\nnext: modbot study report {r['out']}")
+
+
+def _study_status(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.study.runner import study_status
+
+    return study_status(Path(args.folder), Path(args.work) if args.work else None)
+
+
+def _status_text(r: dict[str, Any]) -> str:
+    from modbot.study.runner import status_text
+
+    return status_text(r)
 
 
 def _study_report(args: argparse.Namespace) -> dict[str, Any]:
@@ -60,6 +72,11 @@ def add_study_commands(sub, emit) -> None:
                           "policy copies travel back through Ray")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.set_defaults(func=lambda a: emit(_study_run(a), a.json, _study_run_text))
+    status = study.add_parser("status", help="where a study stands (also while it runs)")
+    status.add_argument("folder", help="the study's output folder")
+    status.add_argument("--work", default=None, help="its --work folder, if not <folder>/work")
+    status.add_argument("--json", action="store_true", help="print one JSON object")
+    status.set_defaults(func=lambda a: emit(_study_status(a), a.json, _status_text))
     report = study.add_parser("report", help="Markdown report and plots of a study's results")
     report.add_argument("folder", help="the study's output folder")
     report.add_argument("--out", default=None, help="where to write it (default: the folder)")

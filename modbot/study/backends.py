@@ -64,6 +64,8 @@ def _worker(tasks, results, parent: int) -> None:
             return
         results.put(("start", task["id"], os.getpid()))
         results.put(("done", *_run(task)))
+        if os.getppid() != parent:  # the driver died during the task (its SIGTERM stopped it)
+            os._exit(1)  # nobody reads the queue; its feeder thread must not hold us
 
 
 class LocalBackend:

@@ -215,3 +215,53 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
             submit_ready()
     finally:
         journal.close()
+
+
+def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
+    """Where a study stands, from its folder (also while it runs): each training task's state
+    (finished, training with its last evaluation, or waiting) and counts of the other tasks."""
+    from modbot.train.runs import read_metrics
+
+    out = Path(out)
+    try:
+        info = json.loads((out / "study.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{out} is not a study output folder (no readable study.json: {exc}); "
+                        "run `modbot study run` first.") from None
+    source = Path(info.get("source", ""))
+    spec, path = load_study(str(source if source.is_file() else out / "study.yaml"))
+    tasks = plan_study(spec, path, out, Path(work or out / "work"))
+    done = read_tasks_journal(out)
+    failed = {p.stem for p in (out / "failures").glob("*.txt")} if (out / "failures").is_dir() else set()
+    runs = []
+    for t in (t for t in tasks if t.kind == "train"):
+        entry = {"task": t.id, "state": "waiting", "step": None, "success_rate": None,
+                 "steps": t.payload["steps"]}
+        if t.id in done:
+            f = done[t.id]["result"]["figures"]
+            entry.update(state="finished", step=f["steps"], success_rate=f["final_success"])
+        else:
+            try:
+                last = read_metrics(Path(t.payload["run_dir"]))[-1]
+                entry.update(state="started", step=int(last["step"]),
+                             success_rate=float(last["success_rate"]))
+            except (UserError, IndexError, KeyError, ValueError):
+                pass
+            if safe_file_name(t.id) in failed:
+                entry["state"] = "failed"
+        runs.append(entry)
+    counts = {kind: {"finished": sum(t.id in done for t in tasks if t.kind == kind),
+                     "total": sum(t.kind == kind for t in tasks)}
+              for kind in ("train", "evaluate", "sweep")}
+    return {"study": spec.name, "out": str(out), "runs": runs, "tasks": counts}
+
+
+def status_text(r: dict[str, Any]) -> str:
+    lines = [f"study {r['study']} ({r['out']}): "
+             + ", ".join(f"{kind} {c['finished']}/{c['total']}" for kind, c in r["tasks"].items()
+                         if c["total"])]
+    for run in r["runs"]:
+        where = "" if run["step"] is None else (
+            f" at {run['step']:,}/{run['steps']:,} steps, last evaluation {run['success_rate']:.0%}")
+        lines.append(f"  {run['state']:<9} {run['task']}{where}")
+    return "\n".join(lines)
