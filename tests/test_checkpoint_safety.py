@@ -133,3 +133,46 @@ def test_checkpoints_check_themselves_against_their_manifest(tiny_run, tmp_path,
     result = _evaluate(run)
     assert result.returncode != 0 and "Traceback" not in result.stderr
     assert fragment in result.stderr and "normalizer.npz" in result.stderr
+
+
+@pytest.mark.parametrize("damage, fragment", [
+    ("junk", "not an observation normalizer, or damaged"),
+    ("other arrays", "no count, mean, m2"),
+    ("other size", "this run's observation has 46 entries"),
+])
+def test_a_damaged_normalizer_is_a_clear_error(tmp_path, damage, fragment):
+    import numpy as np
+
+    run, model = _run_copy(tmp_path)  # the shipped example: no manifest, so the reader decides
+    path = model.parent / "normalizer.npz"
+    if damage == "junk":
+        path.write_bytes(b"PK\x03\x04 not really a zip")
+    elif damage == "other arrays":
+        np.savez(path, weights=np.zeros(3))
+    else:
+        with np.load(path) as z:
+            arrays = {k: z[k] for k in z.files}
+        arrays["mean"], arrays["m2"] = arrays["mean"][:10], arrays["m2"][:10]
+        np.savez(path, **arrays)
+    result = _evaluate(run)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "normalizer.npz" in result.stderr and fragment in result.stderr
+
+
+def test_a_replay_buffer_of_another_shape_is_refused_on_resume(tiny_run, tmp_path):
+    import numpy as np
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+    (latest / "manifest.json").unlink()  # past the manifest: the reader itself must refuse
+    path = latest / "A.replay.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["observations"] = arrays["observations"][..., :5]
+    np.savez(path, **arrays)
+    result = subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
+                                   "--resume", "--json"], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "A.replay.npz" in result.stderr and "does not fit agent 'A'" in result.stderr

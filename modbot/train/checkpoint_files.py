@@ -96,6 +96,28 @@ def verify_manifest(folder: Path) -> None:
                             f"from {MANIFEST}); the checkpoint is damaged or was edited.")
 
 
+def read_npz(path: Path, keys: tuple[str, ...], what: str) -> dict:
+    """The arrays `keys` of an NPZ file (the one reader of modbot's NPZ files: normalizers,
+    replay buffers, random-number states), never unpickling; a missing, damaged or foreign file
+    is a UserError that names it and says what it should have been."""
+    import zipfile
+
+    import numpy as np
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: missing ({what} of this checkpoint).")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in keys if k not in z.files]
+            if missing:
+                raise UserError(f"{path}: not {what}: no {', '.join(missing)} in it "
+                                f"(it holds {', '.join(z.files) or 'nothing'}).")
+            return {k: np.array(z[k]) for k in keys}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise UserError(f"{path}: not {what}, or damaged ({exc}).") from None
+
+
 RANDOM_STATE = "random_state.npz"
 
 
@@ -115,14 +137,15 @@ def save_random_state(path: Path, system) -> None:
 def load_random_state(path: Path, system) -> None:
     import numpy as np
 
+    z = read_npz(path, ("torch", "numpy_rest", "numpy_kind", "numpy_keys", "numpy_gauss",
+                        "learners"), "a random-number state")
     try:
-        with np.load(path, allow_pickle=False) as z:
-            th.set_rng_state(th.from_numpy(z["torch"].copy()))
-            pos, has_gauss = (int(v) for v in z["numpy_rest"])
-            np.random.set_state((str(z["numpy_kind"]), z["numpy_keys"], pos, has_gauss,
-                                 float(z["numpy_gauss"])))
-            learners = json.loads(str(z["learners"]))
-    except (OSError, ValueError, KeyError, RuntimeError) as exc:
+        th.set_rng_state(th.from_numpy(z["torch"].copy()))
+        pos, has_gauss = (int(v) for v in z["numpy_rest"])
+        np.random.set_state((str(z["numpy_kind"]), z["numpy_keys"], pos, has_gauss,
+                             float(z["numpy_gauss"])))
+        learners = json.loads(str(z["learners"]))
+    except (ValueError, TypeError, RuntimeError) as exc:
         raise UserError(f"{path}: not a random-number state ({exc}).") from None
     for learner in system.learners:
         if learner.name in learners and hasattr(learner, "rng"):

@@ -197,11 +197,17 @@ class SacLearner(Learner):
         super().load(folder, with_buffer)
         path = folder / f"{self.name}.replay.npz"
         if with_buffer and path.exists():
-            data = np.load(path)
+            from modbot.train.checkpoint_files import read_npz
+
+            data = read_npz(path, ("pos", "full", *self._BUFFER_FIELDS), "a replay buffer")
             buf = self.model.replay_buffer
             for f in self._BUFFER_FIELDS:
-                values = data[f]
-                getattr(buf, f)[: len(values)] = values
+                values, target = data[f], getattr(buf, f)
+                if values.shape[1:] != target.shape[1:] or len(values) > len(target):
+                    raise UserError(f"{path}: {f} of shape {values.shape} does not fit agent "
+                                    f"'{self.name}''s buffer {target.shape}; the checkpoint "
+                                    "belongs to another experiment or is damaged.")
+                target[: len(values)] = values
             buf.pos, buf.full = int(data["pos"]), bool(data["full"])
 
 

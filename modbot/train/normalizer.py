@@ -57,8 +57,18 @@ class ObservationNormalizer:
         np.savez(path, **self.state())
 
     @staticmethod
-    def load(path: Path) -> "ObservationNormalizer":
-        data = np.load(path)
+    def load(path: Path, dim: int | None = None) -> "ObservationNormalizer":
+        """A saved normalizer; with `dim`, one for observations of that size only."""
+        from modbot.errors import UserError
+        from modbot.train.checkpoint_files import read_npz
+
+        data = read_npz(path, ("count", "mean", "m2", "std_floor", "clip", "enabled"),
+                        "an observation normalizer")
+        size = data["mean"].shape
+        if len(size) != 1 or data["m2"].shape != size or (dim is not None and size[0] != dim):
+            raise UserError(f"{path}: a normalizer for observations of shape {size}, but this "
+                            f"run's observation has {dim} entries; the checkpoint belongs to "
+                            "another env or is damaged.")
         norm = ObservationNormalizer(len(data["mean"]), float(data["std_floor"]),
                                      float(data["clip"]), bool(data["enabled"]))
         norm.count, norm.mean, norm.m2 = int(data["count"]), data["mean"].copy(), data["m2"].copy()

@@ -60,7 +60,8 @@ def system_from_run(run_dir: Path) -> tuple[LearningSystem, ExperimentSpec]:
         if not (folder / f"{learner.name}.zip").is_file():
             raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}'.")
         learner.load(folder, with_buffer=False)
-    system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz")
+    system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz",
+                                                   system.env.observation_space.shape[0])
     return system, spec
 
 

@@ -191,7 +191,8 @@ class Trainer:
                 raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}' "
                                 "(was it made by another experiment?).")
             learner.load(folder, with_buffer)
-        self.system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz")
+        self.system.normalizer = ObservationNormalizer.load(
+            folder / "normalizer.npz", self.system.env.observation_space.shape[0])
         self._resumed_from = folder
         self.step, self.episode = state["step"], state["episode"]
         self.first_success_step = state.get("first_success_step")
