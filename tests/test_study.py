@@ -50,6 +50,7 @@ def test_study_runs_locally_and_on_ray_with_the_same_tables(tmp_path):
     assert local["tasks"] == local["finished"] == 8 and not local["failed"]
     rows = journal(tmp_path / "local")
     assert {r["kind"] for r in rows.values()} == {"train", "evaluate", "sweep"}
+
     assert len({r["pid"] for r in rows.values()}) == 2  # two worker processes took tasks
     # The small policy copies hold no replay buffer and load as policies.
     copy = tmp_path / "local" / "policies" / "reach-two-sac" / "seed0"
@@ -195,7 +196,11 @@ def test_report_from_the_tables(tmp_path):
     study = write_study(tmp_path / "study", seeds=(0, 1), steps=150,
                         compare=[["reach-two-sac", "reach-two-sac"]])
     out = tmp_path / "out"
-    run_study(str(study), out, workers=2, progress=False)
+    run_study(str(study), out, workers=1, progress=False)
+    # A finished run's evaluation and sweep cells go before the next training run (a study cut
+    # short holds whole results), not behind every training.
+    assert [row_id.split("/")[0] for row_id in journal(out)] == [
+        "train", "evaluate", "sweep", "sweep", "train", "evaluate", "sweep", "sweep"]
     report = subprocess.run(CLI + ["study", "report", str(out), "--out", str(tmp_path / "rep"),
                                    "--json"], capture_output=True, text=True)
     assert report.returncode == 0, report.stderr

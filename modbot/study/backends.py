@@ -81,6 +81,7 @@ class LocalBackend:
         for p in self.procs:
             p.start()
         self.running: dict[int, str] = {}  # worker pid → task id
+        self.slots = workers  # tasks the driver hands out at once
 
     def submit(self, task: dict[str, Any]) -> None:
         self.tasks.put(task)
@@ -165,6 +166,9 @@ class RayBackend:
             raise UserError(f"--backend ray: could not start or reach Ray"
                             f"{f' at {address}' if address else ''}: {exc}") from None
         self.remote = ray.remote(num_cpus=1, max_retries=0)(_run_shipped)
+        # Tasks handed out at once: one per CPU of the cluster (a little more would only queue
+        # inside Ray, behind the training runs, the evaluations the driver would rather run next).
+        self.slots = max(1, int(ray.cluster_resources().get("CPU", 1)))
         self.pending: dict[Any, str] = {}
         self._files: dict[str, Any] = {}  # policy folder → its bytes, put in the object store once
 

@@ -162,8 +162,19 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
         return m
 
     def submit_ready() -> None:
-        for tid in sorted(waiting, key=lambda t: (by_id[t].kind != "train", by_id[t].order)):
+        # Hand out no more tasks than there are slots, so that the evaluations and sweep cells
+        # of a finished run go before the next training run (a study cut short then holds
+        # whole results), not behind every queued training.
+        order = sorted(waiting, key=lambda t: (by_id[t].kind == "train", by_id[t].order))
+        for tid in order:
             task = by_id[tid]
+            if task.needs is not None and task.needs in failures:
+                waiting.discard(tid)
+                failures[tid] = f"not run: {task.needs} failed"
+                bar.update(1)
+                continue
+            if len(running) >= runner.slots:
+                continue
             if task.needs is None or task.needs in done:
                 if ship and task.needs is not None:
                     key = by_id[task.needs].payload["policy_dir"]
@@ -174,10 +185,6 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
                 runner.submit(message(task))
                 waiting.discard(tid)
                 running.add(tid)
-            elif task.needs in failures:
-                waiting.discard(tid)
-                failures[tid] = f"not run: {task.needs} failed"
-                bar.update(1)
 
     submit_ready()
     journal = (out / JOURNAL).open("a")
