@@ -3,8 +3,10 @@ tables), resume after kill -9, settings that changed, clear errors, the report a
 
 from __future__ import annotations
 
+import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -110,6 +112,21 @@ def test_finished_tasks_are_kept_and_changed_settings_refused(tmp_path):
     (out / "tasks.jsonl").write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:40])
     redo = run_study(str(study), out, workers=1, progress=False)
     assert redo["ran_now"] == 1
+    # A run stopped before its first checkpoint (nothing to resume) starts again from step 0.
+    run = out / "work" / "reach-two-sac" / "seed0"
+    metrics = (run / "metrics.csv").read_text().splitlines()
+    (run / "metrics.csv").write_text("\n".join(metrics[:2]) + "\n")
+
+    def learned(lines):  # the learning figures of metrics.csv, without its wall times
+        rows = list(csv.DictReader(lines))
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+    shutil.rmtree(run / "checkpoints")
+    (out / "tasks.jsonl").write_text("".join(
+        line + "\n" for line in (out / "tasks.jsonl").read_text().splitlines()
+        if '"kind": "train"' not in line))
+    assert run_study(str(study), out, workers=1, progress=False)["ran_now"] == 1
+    assert learned((run / "metrics.csv").read_text().splitlines()) == learned(metrics)  # again
     # More seeds: only the new tasks run.
     more = write_study(tmp_path / "study", seeds=(0, 1), steps=150)
     assert run_study(str(more), out, workers=1, progress=False)["ran_now"] == 4

@@ -67,8 +67,12 @@ def _train(task: dict[str, Any]) -> dict[str, Any]:
         if recorded != spec.model_dump(mode="json"):
             raise UserError(f"{run_dir} holds a run of other settings than the study's "
                             f"'{spec.name}' seed {spec.seed}; move it away, or use another --work.")
+    resume = (run_dir / "checkpoints" / "latest").is_file()
+    if marker.is_file() and not resume:  # ours, stopped before its first checkpoint: nothing
+        import shutil  # to resume, so it starts again
+
+        shutil.rmtree(run_dir)
     if not run_finished(run_dir, spec.train.steps):
-        resume = (run_dir / "checkpoints" / "latest").is_file()
         run_dir.mkdir(parents=True, exist_ok=True)
         tmp = marker.with_suffix(".tmp")
         tmp.write_text(json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]}) + "\n")
