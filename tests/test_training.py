@@ -12,6 +12,7 @@ import sys
 import time
 
 import numpy as np
+import yaml
 import pytest
 import torch as th
 from stable_baselines3 import SAC
@@ -37,7 +38,7 @@ def _train(path, out, overrides=TINY, steps=None):
 def test_every_experiment_trains_and_round_trips(path, tmp_path):
     th.manual_seed(0)
     overrides = TINY
-    if "demonstrations:" in path.read_text():  # a test-sized set of them
+    if yaml.safe_load(path.read_text()).get("demonstrations"):  # a test-sized set of them
         overrides = {**TINY, "demonstrations": {"episodes": 2}}
     trainer, result = _train(path, tmp_path / "run", overrides)
     assert result["steps"] == 600
