@@ -2,7 +2,8 @@
 
 Every evaluation runs through `run_episode`: `modbot evaluate` and `modbot simulate`, the
 evaluations during training, fault sweeps, adaptation curves, `modbot record` (its trace
-recorder is an observer of the loop) and the demo. A policy is anything with
+recorder is an observer of the loop), the scripted expert's demonstrations for training (their
+recorder is one too) and the demo. A policy is anything with
 `reset(seed)` and `act(obs, step)`: the scripted expert, random or zero actions
 (`make_policy`), or a trained run (modbot.train.policy.system_policy).
 """
@@ -68,13 +69,18 @@ def make_policy(name: str, env: ManipulatorEnv) -> Policy:
 
 
 Observer = Callable[[np.ndarray, float, dict[str, Any]], None]  # (action, reward, info)
+# (obs, action, reward, next_obs, terminated, truncated, info): a whole transition
+TransitionObserver = Callable[[np.ndarray, np.ndarray, float, np.ndarray, bool, bool,
+                               dict[str, Any]], None]
 
 
 def run_episode(env, policy: Policy, seed: int, on_reset: Callable[[dict], None] | None = None,
-                on_step: Observer | None = None) -> dict[str, Any]:
+                on_step: Observer | None = None,
+                on_transition: TransitionObserver | None = None) -> dict[str, Any]:
     """One seeded episode of `policy` in `env` (a modbot env, fault-injected or not): the
     episode's record. `on_reset(info)` after the reset, `on_step(action, reward, info)` after
-    every step (a trace recorder)."""
+    every step (a trace recorder), `on_transition(obs, action, reward, next_obs, terminated,
+    truncated, info)` after every step too (a demonstration recorder)."""
     base: ManipulatorEnv = env.unwrapped
     qvel = base.index.arm_qvel
     obs, info = env.reset(seed=seed)
@@ -91,9 +97,12 @@ def run_episode(env, policy: Policy, seed: int, on_reset: Callable[[dict], None]
         action = policy.act(obs, step)
         for group, idx in policy.groups.items():
             abs_action[group] += float(np.abs(action[idx]).mean())
-        obs, reward, terminated, truncated, info = env.step(action)
+        next_obs, reward, terminated, truncated, info = env.step(action)
         if on_step is not None:
             on_step(action, reward, info)
+        if on_transition is not None:
+            on_transition(obs, action, reward, next_obs, terminated, truncated, info)
+        obs = next_obs
         total += reward
         for k, v in info.get("reward_terms", {}).items():
             terms[k] = terms.get(k, 0.0) + v

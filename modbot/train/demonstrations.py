@@ -13,6 +13,7 @@ import numpy as np
 from stable_baselines3.common.buffers import ReplayBuffer
 
 from modbot.errors import UserError
+from modbot.eval.rollout import Policy, run_episode
 from modbot.spec.experiment import DemonstrationSpec
 
 
@@ -58,31 +59,38 @@ def collect_demonstrations(env, spec: DemonstrationSpec, experiment_seed: int) -
     rows: dict[str, list] = {k: [] for k in ("obs", "prev", "act", "clean", "rew", "next",
                                               "term", "trunc")}
     terms: dict[str, list[float]] = {}
-    successes, returns = 0, []
-    for episode in range(spec.episodes):
-        obs, _ = env.reset(seed=first_seed + episode)
+    # The expert is asked once per observation, as in an episode of its own: its action at the
+    # next state is both the critic's next action (recorded) and the next step's clean action.
+    clean: dict[str, np.ndarray | None] = {"next": None}
+    previous = np.zeros(env.action_space.shape[0])
+
+    def act(obs, step):
+        action = clean["next"] if step > 0 else expert.act(obs)
+        if spec.action_noise > 0:
+            action = np.clip(action + rng.normal(0.0, spec.action_noise, action.shape), -1, 1)
+        return action
+
+    def reset(seed):
+        nonlocal previous
         expert.reset()
         previous = np.zeros(env.action_space.shape[0])
-        clean = expert.act(obs)
-        total = 0.0
-        while True:
-            action = clean
-            if spec.action_noise > 0:
-                action = np.clip(clean + rng.normal(0.0, spec.action_noise, clean.shape), -1, 1)
-            next_obs, reward, terminated, truncated, info = env.step(action)
-            next_clean = expert.act(next_obs)
-            for key, value in (("obs", obs), ("prev", previous), ("act", action),
-                               ("clean", next_clean), ("rew", reward), ("next", next_obs),
-                               ("term", terminated), ("trunc", truncated)):
-                rows[key].append(value)
-            for key, value in info.get("reward_terms", {}).items():
-                terms.setdefault(key, []).append(value)
-            total += reward
-            obs, previous, clean = next_obs, action, next_clean
-            if terminated or truncated:
-                successes += bool(info.get("success"))
-                returns.append(total)
-                break
+
+    def on_transition(obs, action, reward, next_obs, terminated, truncated, info):
+        nonlocal previous
+        clean["next"] = expert.act(next_obs)
+        for key, value in (("obs", obs), ("prev", previous), ("act", action),
+                           ("clean", clean["next"]), ("rew", reward), ("next", next_obs),
+                           ("term", terminated), ("trunc", truncated)):
+            rows[key].append(value)
+        for key, value in info.get("reward_terms", {}).items():
+            terms.setdefault(key, []).append(value)
+        previous = action
+
+    policy = Policy(act, reset, env.unwrapped, "scripted expert (demonstrations)")
+    episodes = [run_episode(env, policy, first_seed + i, on_transition=on_transition)
+                for i in range(spec.episodes)]
+    successes = sum(e["success"] for e in episodes)
+    returns = [e["return"] for e in episodes]
     return Demonstrations(
         observations=np.array(rows["obs"]), previous_actions=np.array(rows["prev"]),
         actions=np.array(rows["act"]), next_actions=np.array(rows["clean"]),
