@@ -207,6 +207,24 @@ def test_study_errors_name_the_file_and_key(tmp_path):
     cli = subprocess.run(CLI + ["study", "report", str(tmp_path / "nothing")],
                          capture_output=True, text=True)
     assert cli.returncode == 2 and "not a study output folder" in cli.stderr
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "results.csv").write_text("x,y\n1,2\n")
+    cli = subprocess.run(CLI + ["study", "report", str(foreign)], capture_output=True, text=True)
+    assert cli.returncode == 2 and "not a study table: no column study" in cli.stderr
+    from modbot.study.backends import ray_available
+
+    if ray_available():
+        return
+    # An address where no cluster answers: a clear error in seconds (Ray would retry minutes).
+    data["name"] = "bad"
+    bad.write_text(yaml.safe_dump(data))
+    start = time.monotonic()
+    cli = subprocess.run(CLI + ["study", "run", str(bad), "--backend", "ray", "--address",
+                                "127.0.0.1:1", "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, timeout=120)
+    assert cli.returncode == 2 and "--address 127.0.0.1:1: nothing answers there" in cli.stderr
+    assert time.monotonic() - start < 60
 
 
 def test_report_from_the_tables(tmp_path):

@@ -145,6 +145,22 @@ def _import_ray(private: bool):
     return ray
 
 
+def _probe(address: str, timeout_s: float = 5.0) -> None:
+    """A clear error within seconds where HOST:PORT (or ray://HOST:PORT) does not answer; Ray
+    itself retries for minutes. `auto` (the cluster this machine belongs to) is Ray's to find."""
+    import socket
+
+    target = address.removeprefix("ray://")
+    host, _, port = target.rpartition(":")
+    if address == "auto" or not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise UserError(f"--address {address}: nothing answers there ({exc}); start the cluster "
+                        "(`ray start --head` on its head node) or check the address.") from None
+
+
 class RayBackend:
     name = "ray"
 
@@ -156,6 +172,8 @@ class RayBackend:
         self.ray, self.ship = ray, ship
         options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                    "configure_logging": False}
+        if address is not None:
+            _probe(address)
         if address is None:  # a private instance on this machine, reachable from it only
             options.update(num_cpus=workers or os.cpu_count(), _node_ip_address="127.0.0.1")
         else:

@@ -23,7 +23,7 @@ from modbot.errors import UserError  # noqa: E402
 from modbot.eval.rollout import wilson_interval  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.study.stats import rank_test, verdict  # noqa: E402
-from modbot.study.tables import read_csv  # noqa: E402
+from modbot.study.tables import CURVE_COLUMNS, RESULT_COLUMNS, read_csv  # noqa: E402
 
 
 def _num(text: str) -> float | None:
@@ -209,8 +209,8 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     folder = Path(folder)
     out = Path(out or folder)
     out.mkdir(parents=True, exist_ok=True)
-    results = read_csv(folder / "results.csv")
-    curves = read_csv(folder / "curves.csv")
+    results = read_csv(folder / "results.csv", RESULT_COLUMNS)
+    curves = read_csv(folder / "curves.csv", CURVE_COLUMNS)
     try:
         info = json.loads((folder / "study.json").read_text())
         study = info["study"]

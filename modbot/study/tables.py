@@ -92,7 +92,8 @@ def write_tables(study: str, tasks: list[Task], done: dict[str, dict[str, Any]],
     return files + [str(out / "results.parquet")]
 
 
-def read_csv(path: Path) -> list[dict[str, str]]:
+def read_csv(path: Path, columns: tuple[str, ...]) -> list[dict[str, str]]:
+    """A study table, with (at least) `columns`."""
     from modbot.errors import UserError
 
     if not path.is_file():
@@ -100,6 +101,10 @@ def read_csv(path: Path) -> list[dict[str, str]]:
                         "`modbot study run` first.")
     try:
         with path.open(newline="") as f:
-            return list(csv.DictReader(f))
+            reader = csv.DictReader(f)
+            missing = [c for c in columns if c not in (reader.fieldnames or [])]
+            if missing:
+                raise UserError(f"{path}: not a study table: no column {', '.join(missing)}.")
+            return list(reader)
     except (UnicodeDecodeError, csv.Error) as exc:
         raise UserError(f"{path}: not a CSV table ({exc}).") from None
