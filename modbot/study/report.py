@@ -94,9 +94,12 @@ def plot_steps(train: list[dict[str, str]], names: list[str], path: Path) -> Non
                     ax.plot(float(r["steps"]), i, "o", mfc="none", color="gray")
                 else:
                     ax.plot(value, i, "o", color=f"C{i}")
-        ax.set(xlabel="env steps", title=f"steps to {title}")
+        ax.set(xlabel="env steps (open circle: not reached by the run's last step)",
+               title=f"steps to {title}")
+        ax.set_xlim(left=0)
         ax.grid(alpha=0.3)
     axes[0].set_yticks(range(len(names)), names)
+    axes[0].invert_yaxis()  # the study's order, top to bottom
     fig.tight_layout()
     _save(fig, path)
 
@@ -111,6 +114,7 @@ def plot_success(rows: list[dict[str, str]], names: list[str], path: Path, what:
                                                      "success_ci_high"))
             ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="o", color=f"C{i}", capsize=2)
     ax.set_yticks(range(len(names)), names)
+    ax.invert_yaxis()
     ax.set(xlabel="success rate [%] (95 % Wilson interval)", xlim=(-2, 102),
            title=f"Success per seed: {what}")
     ax.grid(alpha=0.3)
