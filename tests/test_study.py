@@ -227,6 +227,20 @@ def test_study_errors_name_the_file_and_key(tmp_path):
     assert time.monotonic() - start < 60
 
 
+def test_plan_lists_the_tasks_without_running_them(tmp_path):
+    study = write_study(tmp_path / "study", seeds=(3, 4))
+    cli = subprocess.run(CLI + ["study", "plan", str(study), "--out", str(tmp_path / "o"),
+                                "--json"], capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    tasks = json.loads(cli.stdout)["tasks"]
+    assert [t["id"] for t in tasks if t["kind"] == "train"] == [
+        "train/reach-two-sac/seed3", "train/reach-two-sac/seed4"]
+    # per seed: an evaluation and two sweep cells (nominal, joint 4 locked), after its training
+    assert len(tasks) == 2 * 4 and {t["needs"] for t in tasks if t["kind"] != "train"} == {
+        "train/reach-two-sac/seed3", "train/reach-two-sac/seed4"}
+    assert not (tmp_path / "o").exists()
+
+
 def test_report_from_the_tables(tmp_path):
     study = write_study(tmp_path / "study", seeds=(0, 1), steps=150,
                         compare=[["reach-two-sac", "reach-two-sac"]])

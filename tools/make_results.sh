@@ -77,3 +77,9 @@ done
 if [[ -d runs/adapt-grasp-keep ]]; then
   $P tools/adapt_study.py report runs/adapt-grasp-keep --out "$R/adapt-grasp"
 fi
+
+# 9. The reproduction study on the learnable grasp-and-lift (scenarios/studies/reproduce-learn):
+#    its output folder is committed (journal, tables, small policy copies; the run folders with
+#    replay buffers stay in its work/ folder, ignored by git), so a later sitting continues it:
+#      tools/venv.sh modbot study run reproduce-learn --out docs/results/studies/reproduce-learn
+$M study report "$R/studies/reproduce-learn"

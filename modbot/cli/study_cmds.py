@@ -1,4 +1,4 @@
-"""CLI: `modbot study run|status|report` (thin: parse, call library code, print)."""
+"""CLI: `modbot study plan|run|status|report` (thin: parse, call library code, print)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,28 @@ def _study_run_text(r: dict[str, Any]) -> str:
             f"({r['ran_now']} run now, {r['wall_s'] / 60:.1f} min) in {r['out']}:\n  "
             + "\n  ".join(r["files"])
             + f"\nnext: modbot study report {r['out']}")
+
+
+def _study_plan(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.study.plan import load_study, plan_study
+
+    spec, path = load_study(args.study)
+    out = Path(args.out or Path("runs") / "studies" / spec.name)
+    tasks = plan_study(spec, path, out, out / "work")
+    return {"study": spec.name, "source": str(path),
+            "tasks": [{"id": t.id, "kind": t.kind, "needs": t.needs,
+                       **({"steps": t.payload["steps"]} if t.kind == "train" else {})}
+                      for t in tasks]}
+
+
+def _plan_text(r: dict[str, Any]) -> str:
+    kinds = [t["kind"] for t in r["tasks"]]
+    lines = [f"study {r['study']} ({r['source']}): {len(kinds)} tasks: "
+             + ", ".join(f"{kinds.count(k)} {k}" for k in ("train", "evaluate", "sweep")
+                         if k in kinds)]
+    lines += [f"  {t['id']} ({t['steps']:,} steps at most)" for t in r["tasks"]
+              if t["kind"] == "train"]
+    return "\n".join(lines)
 
 
 def _study_status(args: argparse.Namespace) -> dict[str, Any]:
@@ -72,6 +94,11 @@ def add_study_commands(sub, emit) -> None:
                           "policy copies travel back through Ray")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.set_defaults(func=lambda a: emit(_study_run(a), a.json, _study_run_text))
+    plan = study.add_parser("plan", help="the tasks a study would run (checks it; runs nothing)")
+    plan.add_argument("study", help="study name in scenarios/studies/ or a YAML path")
+    plan.add_argument("--out", default=None, help="as for `run` (default: runs/studies/<name>)")
+    plan.add_argument("--json", action="store_true", help="print one JSON object")
+    plan.set_defaults(func=lambda a: emit(_study_plan(a), a.json, _plan_text))
     status = study.add_parser("status", help="where a study stands (also while it runs)")
     status.add_argument("folder", help="the study's output folder")
     status.add_argument("--work", default=None, help="its --work folder, if not <folder>/work")

@@ -76,8 +76,9 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
     from modbot.study.tables import write_tables
 
     spec, path = load_study(source)
-    out = Path(out or Path("runs") / "studies" / spec.name)
-    work = Path(work or out / "work")
+    # Absolute: a worker may run in another folder (a Ray worker does).
+    out = Path(out or Path("runs") / "studies" / spec.name).absolute()
+    work = Path(work or out / "work").absolute()
     ship = storage == "ship"
     if ship and backend != "ray":
         raise UserError("--storage ship: only with --backend ray (local workers share this "
