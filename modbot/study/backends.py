@@ -193,6 +193,9 @@ class RayBackend:
     def put_policy(self, key: str, data: bytes) -> None:
         self._files[key] = self.ray.put(data)
 
+    def has_policy(self, key: str) -> bool:
+        return key in self._files
+
     def submit(self, task: dict[str, Any]) -> None:
         files = self._files.get(task.get("policy_key"))
         ref = self.remote.options(name=task["id"][:200]).remote(task, files)

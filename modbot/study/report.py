@@ -112,7 +112,9 @@ def plot_success(rows: list[dict[str, str]], names: list[str], path: Path, what:
             y = i + (j - (len(mine) - 1) / 2) * 0.12
             x, lo, hi = (float(r[k]) * 100 for k in ("success_rate", "success_ci_low",
                                                      "success_ci_high"))
-            ax.errorbar(x, y, xerr=[[x - lo], [hi - x]], fmt="o", color=f"C{i}", capsize=2)
+            # max(0, ·): a Wilson bound equals the rate at 0 % and 100 %, up to rounding
+            ax.errorbar(x, y, xerr=[[max(0.0, x - lo)], [max(0.0, hi - x)]], fmt="o",
+                        color=f"C{i}", capsize=2)
     ax.set_yticks(range(len(names)), names)
     ax.invert_yaxis()
     ax.set(xlabel="success rate [%] (95 % Wilson interval)", xlim=(-2, 102),
@@ -160,7 +162,8 @@ def training_tables(train: list[dict[str, str]], names: list[str]) -> list[str]:
     for name in names:
         mine = [r for r in train if r["experiment"] == name]
         for r in mine:
-            held = {"True": "yes", "False": "no", "": "–"}[r["held_80"]]
+            held = {"True": "yes", "False": f"no (min {_pct(_num(r['min_after_80']))})",
+                    "": "–"}[r["held_80"]]
             lines.append(
                 f"| {name} | {r['seed']} | {_k(_num(r['steps']))} | "
                 f"{_k(_num(r['first_success_step']))} | {_k(_num(r['steps_to_80']))} | {held} | "
@@ -200,6 +203,10 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
 
         for measure, get, fmt in (("steps to 80 %", steps, _k), (f"success ({what})", success, _pct)):
             x, y = get(a), get(b)
+            if not x or not y:
+                missing = " and ".join(n for n, v in ((a, x), (b, y)) if not v)
+                lines.append(f"| {a} vs {b} | {measure} | – | – | no finished run of {missing} yet |")
+                continue
             test = rank_test(x, y)
             med = [statistics.median(v) if v else None for v in (x, y)]
             shown = [("not reached" if m is not None and math.isinf(m) else fmt(m)) for m in med]

@@ -108,8 +108,11 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
             else (lambda text: None))
         say(f"study {spec.name}: {len(todo)} of {len(tasks)} tasks to run on {backend} "
             f"({runner_workers(runner, workers)}) → {out}")
+        def tables() -> None:  # after every finished task: a study read mid-way is current
+            write_tables(spec.name, tasks, done, out)
+
         try:
-            _schedule(todo, by_id, done, failures, runner, out, ship, bar, say)
+            _schedule(todo, by_id, done, failures, runner, out, ship, bar, say, tables)
         except KeyboardInterrupt:
             runner.close(interrupted=True)
             bar.close()
@@ -148,7 +151,8 @@ def _make_backend(name: str, workers: int | None, address: str | None, ship: boo
 
 
 def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str, Any]],
-              failures: dict[str, str], runner, out: Path, ship: bool, bar, say) -> None:
+              failures: dict[str, str], runner, out: Path, ship: bool, bar, say,
+              on_done) -> None:
     """Submit every task whose training task is finished; as each task ends, journal it and
     submit the tasks that waited for it."""
     study = json.loads((out / "study.json").read_text())["study"]["name"]
@@ -179,7 +183,7 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
             if task.needs is None or task.needs in done:
                 if ship and task.needs is not None:
                     key = by_id[task.needs].payload["policy_dir"]
-                    if key not in runner._files:
+                    if not runner.has_policy(key):
                         from modbot.study.tasks import pack
 
                         runner.put_policy(key, pack(Path(key)))
@@ -213,6 +217,7 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
                 os.fsync(journal.fileno())  # a finished task survives a killed driver
                 done[tid] = payload
                 (out / "failures" / (safe_file_name(tid) + ".txt")).unlink(missing_ok=True)
+                on_done()
                 say(_message(payload))
             else:
                 failures[tid] = payload

@@ -21,7 +21,7 @@ RESULT_COLUMNS = (
     "study", "task", "kind", "experiment", "seed", "sweep", "condition", "fault", "joints",
     "severity", "episodes", "steps", "success_rate", "success_ci_low", "success_ci_high",
     "mean_return", "lift_height", "grasp_rate", "first_success_step", "steps_to_80", "held_80",
-    "best_success", "max_train_episode_return", "stopped_early")
+    "min_after_80", "best_success", "max_train_episode_return", "stopped_early")
 CURVE_COLUMNS = ("study", "experiment", "seed", "step", "success_rate", "success_ci_low",
                  "success_ci_high", "eval_return", "max_train_episode_return")
 TIMING_COLUMNS = ("task", "kind", "wall_s", "training_wall_s", "host", "backend")
@@ -38,7 +38,7 @@ def result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
                 "success_ci_low": f["final_ci95"][0], "success_ci_high": f["final_ci95"][1],
                 "mean_return": f["final_return"],
                 **{k: f[k] for k in ("first_success_step", "steps_to_80", "held_80",
-                                     "best_success", "max_train_episode_return",
+                                     "min_after_80", "best_success", "max_train_episode_return",
                                      "stopped_early")}}
     out = {**base, "episodes": r["episodes"], "success_rate": r["success_rate"],
            "success_ci_low": r["success_ci95"][0], "success_ci_high": r["success_ci95"][1],
