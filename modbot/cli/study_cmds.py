@@ -61,7 +61,10 @@ def _status_text(r: dict[str, Any]) -> str:
 
 def _study_report(args: argparse.Namespace) -> dict[str, Any]:
     from modbot.study.report import write_report
+    from modbot.study.runner import refresh_tables
 
+    if (Path(args.folder) / "tasks.jsonl").is_file():  # the tables as the journal has it now
+        refresh_tables(Path(args.folder))
     return write_report(Path(args.folder), Path(args.out) if args.out else None)
 
 

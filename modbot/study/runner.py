@@ -230,12 +230,8 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
         journal.close()
 
 
-def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
-    """Where a study stands, from its folder (also while it runs): each training task's state
-    (finished, training with its last evaluation, or waiting) and counts of the other tasks."""
-    from modbot.train.runs import read_metrics
-
-    out = Path(out)
+def _planned(out: Path, work: Path | None = None):
+    """(spec, tasks) of the study whose output folder is `out`, from its recorded study file."""
     try:
         info = json.loads((out / "study.json").read_text())
     except (OSError, ValueError) as exc:
@@ -243,7 +239,25 @@ def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
                         "run `modbot study run` first.") from None
     source = Path(info.get("source", ""))
     spec, path = load_study(str(source if source.is_file() else out / "study.yaml"))
-    tasks = plan_study(spec, path, out, Path(work or out / "work"))
+    return spec, plan_study(spec, path, out, Path(work or out / "work"))
+
+
+def refresh_tables(out: Path) -> list[str]:
+    """Rewrite a study's tables from its journal (e.g. of a study still running or stopped)."""
+    from modbot.study.tables import write_tables
+
+    out = Path(out)
+    spec, tasks = _planned(out)
+    return write_tables(spec.name, tasks, read_tasks_journal(out), out)
+
+
+def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
+    """Where a study stands, from its folder (also while it runs): each training task's state
+    (finished, training with its last evaluation, or waiting) and counts of the other tasks."""
+    from modbot.train.runs import read_metrics
+
+    out = Path(out)
+    spec, tasks = _planned(out, work)
     done = read_tasks_journal(out)
     failed = {p.stem for p in (out / "failures").glob("*.txt")} if (out / "failures").is_dir() else set()
     runs = []
