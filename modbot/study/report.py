@@ -244,7 +244,8 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
         files.append(str(out / "curves.png"))
         lines += ["## Learning", "", "![learning curves](curves.png)", "",
                   "A run stopped early (`stop_when`: it held the goal at consecutive "
-                  "evaluations) is drawn at its last value to the end of the longest run.", ""]
+                  "evaluations) is drawn at its last value to the end of its experiment's "
+                  "longest run.", ""]
     if train:
         plot_steps(train, names, out / "steps.png")
         files.append(str(out / "steps.png"))
