@@ -1,0 +1,36 @@
+# The paper's comparison on modbot's learnable grasp-and-lift (task preset 'learn': 25 Hz, 4 s
+# episodes, the paper's reward and 10 cm success; docs/results.md): every paper configuration,
+# plus three-sac and two SAC agents with a joint-action critic, × 5 seeds, 150 K steps at most,
+# stopping a run once 5 evaluations in a row (25 K steps) reach 80 %. SAC-only systems learn with
+# the grasp/ switches (SAC preset 'learn', 40 scripted-expert episodes as half of every batch);
+# systems with PPO or a meta-agent learn on-policy, without demonstrations.
+#
+# The experiments are listed in the order they run (each with all its seeds), so a study cut
+# short still holds whole comparisons: resume it with the same command.
+#
+#   modbot study run reproduce-learn --out runs/studies/reproduce-learn
+#   modbot study report runs/studies/reproduce-learn
+name: reproduce-learn
+description: The paper's 8 configurations + three-sac + two-sac-joint-critic on the learnable grasp-and-lift, 5 seeds, early stop at 80 % held for 25 K steps.
+experiments:
+  - grasp/two-sac
+  - grasp/centralized-sac
+  - grasp/paper/split-sac
+  - grasp/three-sac
+  - grasp/paper/two-sac-joint-critic
+  - grasp/paper/two-ppo
+  - grasp/paper/sac-ppo
+  - grasp/paper/meta-ppo-two-sac
+  - grasp/paper/split-ppo
+  - grasp/paper/centralized-ppo
+seeds: [0, 1, 2, 3, 4]
+steps: 150000
+stop_when: {success_rate: 0.8, consecutive: 5}
+evaluation: {episodes: 100}
+compare:
+  - [grasp-split-sac, grasp-centralized-sac]   # the paper's headline: split head vs centralized
+  - [grasp-two-sac, grasp-centralized-sac]     # independent learners vs centralized
+  - [grasp-two-sac, grasp-two-ppo]             # SAC vs PPO
+  - [grasp-centralized-sac, grasp-centralized-ppo]
+  - [grasp-meta-ppo-two-sac, grasp-two-sac]    # the meta-agent
+  - [grasp-three-sac, grasp-two-sac]
