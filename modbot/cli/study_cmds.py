@@ -97,18 +97,21 @@ def add_study_commands(sub, emit) -> None:
                           "policy copies travel back through Ray")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.set_defaults(func=lambda a: emit(_study_run(a), a.json, _study_run_text))
-    plan = study.add_parser("plan", help="the tasks a study would run (checks it; runs nothing)")
-    plan.add_argument("study", help="study name in scenarios/studies/ or a YAML path")
-    plan.add_argument("--out", default=None, help="as for `run` (default: runs/studies/<name>)")
-    plan.add_argument("--json", action="store_true", help="print one JSON object")
-    plan.set_defaults(func=lambda a: emit(_study_plan(a), a.json, _plan_text))
-    status = study.add_parser("status", help="where a study stands (also while it runs)")
-    status.add_argument("folder", help="the study's output folder")
-    status.add_argument("--work", default=None, help="its --work folder, if not <folder>/work")
-    status.add_argument("--json", action="store_true", help="print one JSON object")
-    status.set_defaults(func=lambda a: emit(_study_status(a), a.json, _status_text))
-    report = study.add_parser("report", help="Markdown report and plots of a study's results")
-    report.add_argument("folder", help="the study's output folder")
-    report.add_argument("--out", default=None, help="where to write it (default: the folder)")
-    report.add_argument("--json", action="store_true", help="print one JSON object")
-    report.set_defaults(func=lambda a: emit(_study_report(a), a.json, _study_report_text))
+    def command(name, help, target, target_help, run, text, options=()):
+        """A subcommand on one study (name or folder), with its options and --json."""
+        parser = study.add_parser(name, help=help)
+        parser.add_argument(target, help=target_help)
+        for flag, flag_help in options:
+            parser.add_argument(flag, default=None, help=flag_help)
+        parser.add_argument("--json", action="store_true", help="print one JSON object")
+        parser.set_defaults(func=lambda a: emit(run(a), a.json, text))
+
+    command("plan", "the tasks a study would run (checks it; runs nothing)", "study",
+            "study name in scenarios/studies/ or a YAML path", _study_plan, _plan_text,
+            [("--out", "as for `run` (default: runs/studies/<name>)")])
+    command("status", "where a study stands (also while it runs)", "folder",
+            "the study's output folder", _study_status, _status_text,
+            [("--work", "its --work folder, if not <folder>/work")])
+    command("report", "Markdown report and plots of a study's results", "folder",
+            "the study's output folder", _study_report, _study_report_text,
+            [("--out", "where to write it (default: the folder)")])

@@ -20,14 +20,9 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
 from modbot.study.plan import Task, load_study, plan_study
+from modbot.train.trainer import write_atomic
 
 JOURNAL = "tasks.jsonl"
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def read_tasks_journal(out: Path, repair: bool = False) -> dict[str, dict[str, Any]]:
@@ -51,8 +46,8 @@ def _check_fingerprints(tasks: list[Task], done: dict[str, dict[str, Any]], out:
 def _record_study(spec, source: Path, out: Path, backend: str) -> None:
     from modbot.train.trainer import versions
 
-    _write_atomic(out / "study.yaml", source.read_text())
-    _write_atomic(out / "study.json", json.dumps(
+    write_atomic(out / "study.yaml", source.read_text())
+    write_atomic(out / "study.json", json.dumps(
         {"study": spec.model_dump(mode="json"), "source": str(source), "backend": backend,
          "versions": versions(), "command": " ".join(["modbot", *sys.argv[1:]])},
         indent=2) + "\n")
@@ -222,7 +217,7 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
             else:
                 failures[tid] = payload
                 (out / "failures").mkdir(exist_ok=True)
-                _write_atomic(out / "failures" / (safe_file_name(tid) + ".txt"), payload + "\n")
+                write_atomic(out / "failures" / (safe_file_name(tid) + ".txt"), payload + "\n")
                 say(f"FAILED {tid}: {payload.strip().splitlines()[-1]}")
             bar.update(1)
             submit_ready()

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from modbot.study.plan import Task
+from modbot.train.trainer import write_atomic
 
 RESULT_COLUMNS = (
     "study", "task", "kind", "experiment", "seed", "sweep", "condition", "fault", "joints",
@@ -59,12 +60,6 @@ def _csv(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_tables(study: str, tasks: list[Task], done: dict[str, dict[str, Any]], out: Path
                  ) -> list[str]:
     finished = [(t, done[t.id]) for t in tasks if t.id in done]
@@ -75,9 +70,9 @@ def write_tables(study: str, tasks: list[Task], done: dict[str, dict[str, Any]],
                "training_wall_s": (row["result"]["training_wall_s"]["wall_s"]
                                    if t.kind == "train" else None),
                "host": row.get("host"), "backend": row.get("backend")} for t, row in finished]
-    _write(out / "results.csv", _csv(RESULT_COLUMNS, results))
-    _write(out / "curves.csv", _csv(CURVE_COLUMNS, curves))
-    _write(out / "timing.csv", _csv(TIMING_COLUMNS, timing))
+    write_atomic(out / "results.csv", _csv(RESULT_COLUMNS, results))
+    write_atomic(out / "curves.csv", _csv(CURVE_COLUMNS, curves))
+    write_atomic(out / "timing.csv", _csv(TIMING_COLUMNS, timing))
     files = [str(out / f) for f in ("results.csv", "curves.csv", "timing.csv")]
     try:
         import pyarrow as pa
