@@ -4,7 +4,8 @@
 PPO's entropy term has the right sign (coefficient 0), SAC's target Q is not clamped (the
 original clamp to ±100 saturates in the lift phase; `target_q_clamp: 100` reproduces it).
 `learn` is modbot's recommended SAC for the `learn` task preset (1 gradient step per env step,
-LayerNorm critics). `fast` is for cheap learning checks.
+LayerNorm critics). `fast` is for cheap learning checks. `actor_average_tau` (SAC, off unless
+set) deploys a moving average of the actor's weights (learners.SacLearner).
 """
 
 from __future__ import annotations
@@ -20,23 +21,25 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from modbot.errors import UserError, did_you_mean
 from modbot.spec.partition import ALGORITHM_NAMES
 
-# Keys that modbot's runner reads itself (not SB3 constructor arguments).
-RUNNER_KEYS = ("net_arch", "target_q_clamp", "critic_layer_norm")
+# Keys that modbot's runner reads itself (not SB3 constructor arguments), by algorithm.
+RUNNER_KEYS = {"sac": ("net_arch", "target_q_clamp", "critic_layer_norm", "actor_average_tau"),
+               "ppo": ("net_arch",)}
 
 
 @dataclass(frozen=True)
 class AlgorithmEntry:
+    name: str
     cls: type[BaseAlgorithm]
     presets: dict[str, dict[str, Any]]
 
     def valid_keys(self) -> list[str]:
         params = inspect.signature(self.cls.__init__).parameters
         return sorted(set(params) - {"self", "policy", "env", "_init_setup_model"}
-                      | set(RUNNER_KEYS))
+                      | set(RUNNER_KEYS[self.name]))
 
 
 ALGORITHMS: dict[str, AlgorithmEntry] = {
-    "sac": AlgorithmEntry(SAC, {
+    "sac": AlgorithmEntry("sac", SAC, {
         "faithful": dict(
             net_arch=[64, 64], learning_rate=3e-4, gamma=0.99, tau=0.005,
             batch_size=256,  # the code's value (the paper says 512)
@@ -59,7 +62,7 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
             ent_coef="auto_0.1",
         ),
     }),
-    "ppo": AlgorithmEntry(PPO, {
+    "ppo": AlgorithmEntry("ppo", PPO, {
         "faithful": dict(
             net_arch=[64, 64], learning_rate=3e-4, n_steps=600, batch_size=256,
             n_epochs=21,  # 50 minibatches of 256 per 600-step update, as the code ran
@@ -93,6 +96,12 @@ def resolve_hyperparameters(algorithm: str, preset: str, overrides: dict[str, An
             raise UserError(f"{where}: unknown {algorithm} hyper-parameter '{key}'. "
                             f"{did_you_mean(key, valid)}")
         _check_value(key, value, defaults.get(key), where)
+        if key == "actor_average_tau" and value is not None and (
+                isinstance(value, bool) or not isinstance(value, (int, float))
+                or not 0.0 < value <= 1.0):
+            raise UserError(f"{where}: hyper-parameter actor_average_tau: {value!r} should be a "
+                            "number in (0, 1] (the average's step towards the current weights "
+                            "after each gradient step), or null for no average.")
     return {**defaults, **overrides}
 
 

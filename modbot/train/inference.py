@@ -18,9 +18,10 @@ from modbot.train.split_policy import LeadingSlice, SplitLinear
 def _linear(module: nn.Module) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(module, SplitLinear):
         weights = [h.weight.detach().numpy() for h in module.heads]
-        biases = [h.bias.detach().numpy() for h in module.heads]
+        biases = [h.bias.detach().numpy().copy() for h in module.heads]
         return np.concatenate(weights).T.astype(np.float64), np.concatenate(biases)
-    return module.weight.detach().numpy().T.astype(np.float64), module.bias.detach().numpy()
+    # Copies, so that the arrays keep these weights after the module's change in place.
+    return module.weight.detach().numpy().T.astype(np.float64), module.bias.detach().numpy().copy()
 
 
 def _layers(seq: nn.Sequential) -> list[tuple[str, tuple[np.ndarray, np.ndarray] | None]]:
@@ -41,9 +42,11 @@ class NumpyActor:
     """`actor(obs) -> action in [-1, 1]` for SB3 SAC (tanh-squashed mean) and PPO (clipped
     mean) with MLP policies, split heads and joint-action critics."""
 
-    def __init__(self, model: SAC | PPO):
+    def __init__(self, model: SAC | PPO, actor: nn.Module | None = None):
+        """`actor`: SAC weights to use instead of the model's own (e.g. their running average,
+        learners.SacLearner), of the same structure."""
         if isinstance(model, SAC):
-            actor = model.actor
+            actor = model.actor if actor is None else actor
             extractor = actor.features_extractor
             self.layers = _layers(actor.latent_pi) + [("linear", _linear(actor.mu)), ("tanh", None)]
         elif isinstance(model, PPO):

@@ -11,6 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import torch as th
@@ -124,6 +126,7 @@ class SacLearner(Learner):
 
     def _make_model(self, env, hp, net_arch, seed, head_sizes):
         clamp = hp.pop("target_q_clamp", None)
+        average_tau = hp.pop("actor_average_tau", None)
         self.train_freq = int(hp.pop("train_freq", 1))
         self.gradient_steps = int(hp.pop("gradient_steps", 1))
         self.learning_starts = int(hp.get("learning_starts", 0))
@@ -139,7 +142,39 @@ class SacLearner(Learner):
                     replay_buffer_class=ModbotReplayBuffer, **hp)
         if clamp is not None:
             clamp_target_critic(model, float(clamp))
+        self._init_average(model, average_tau)
         return model
+
+    # ------------------------------------------------------------ the averaged actor
+    def _init_average(self, model: SAC, tau: float | None) -> None:
+        """`actor_average_tau` set: the deployed policy (evaluation, saved policy, ONNX, frozen
+        agents) is an exponential moving average of the actor's weights, moved towards the
+        current weights by `tau` after every gradient step; exploration and SAC's own losses
+        keep the current actor, so training is unchanged (docs/training.md)."""
+        self.average_tau = None if tau is None else float(tau)
+        self.averaged_actor = None
+        self.deploy_average = True  # False: numpy_actor() gives the current weights
+        self._fast_average = None
+        if self.average_tau is not None:
+            self.averaged_actor = copy.deepcopy(model.actor).requires_grad_(False)
+
+    @th.no_grad()
+    def update_average(self, gradient_steps: int) -> None:
+        """Move the average towards the current weights, as `gradient_steps` steps of weight
+        tau would if the weights had been where they are now at each of them."""
+        if self.averaged_actor is None:
+            return
+        weight = 1.0 - (1.0 - self.average_tau) ** gradient_steps
+        averaged = list(self.averaged_actor.parameters())
+        th._foreach_lerp_(averaged, list(self.model.actor.parameters()), weight)
+        self._fast_average = None
+
+    def numpy_actor(self) -> NumpyActor:
+        if self.averaged_actor is None or not self.deploy_average:
+            return super().numpy_actor()
+        if self._fast_average is None:
+            self._fast_average = NumpyActor(self.model, actor=self.averaged_actor)
+        return self._fast_average
 
     def normalize_batches(self, normalization: ViewNormalization) -> None:
         """Normalize sampled batches (of the raw views the runner stores) with `normalization`."""
@@ -169,9 +204,11 @@ class SacLearner(Learner):
         return self.model.replay_buffer.size() >= self.model.batch_size
 
     def set_losses(self, losses: dict[str, float]) -> None:
-        """Losses of an update made outside SB3's `train()` (the stacked update)."""
+        """Losses of an update made outside SB3's `train()` (the stacked update, which has
+        copied its weights into this model)."""
         self._fast = None  # the weights changed
         self.losses = losses
+        self.update_average(self.gradient_steps)
 
     def after_step(self, step: int, next_obs: np.ndarray, done: bool) -> bool:
         """Train on SAC's schedule; True when gradient steps were taken."""
@@ -179,13 +216,20 @@ class SacLearner(Learner):
             return False
         self.model.train(gradient_steps=self.gradient_steps, batch_size=self.model.batch_size)
         self._collect_losses()
+        self.update_average(self.gradient_steps)
         return True
 
     _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones",
                       "timeouts")
 
+    def _average_path(self, folder: Path) -> Path:
+        return folder / f"{self.name}.actor_average.npz"
+
     def save(self, folder: Path, with_buffer: bool) -> None:
         super().save(folder, with_buffer)
+        if self.averaged_actor is not None:
+            np.savez(self._average_path(folder), **{
+                k: v.numpy() for k, v in self.averaged_actor.state_dict().items()})
         if with_buffer:
             # Only the filled part: SB3's own pickle would write the whole allocated buffer.
             buf = self.model.replay_buffer
@@ -195,6 +239,7 @@ class SacLearner(Learner):
 
     def load(self, folder: Path, with_buffer: bool) -> None:
         super().load(folder, with_buffer)
+        self._load_average(folder)
         path = folder / f"{self.name}.replay.npz"
         if with_buffer and path.exists():
             from modbot.train.checkpoint_files import read_npz
@@ -209,6 +254,27 @@ class SacLearner(Learner):
                                     "belongs to another experiment or is damaged.")
                 target[: len(values)] = values
             buf.pos, buf.full = int(data["pos"]), bool(data["full"])
+
+
+    def _load_average(self, folder: Path) -> None:
+        if self.averaged_actor is None:
+            return
+        from modbot.train.checkpoint_files import read_npz
+
+        path = self._average_path(folder)
+        if not path.is_file():  # a checkpoint from before the switch: start at its weights
+            self.averaged_actor.load_state_dict(self.model.actor.state_dict())
+            self._fast_average = None
+            return
+        target = self.averaged_actor.state_dict()
+        data = read_npz(path, tuple(target), "an averaged actor")
+        for key, values in target.items():
+            if data[key].shape != tuple(values.shape):
+                raise UserError(f"{path}: {key} of shape {data[key].shape} does not fit agent "
+                                f"'{self.name}''s actor {tuple(values.shape)}; the checkpoint "
+                                "belongs to another experiment or is damaged.")
+        self.averaged_actor.load_state_dict({k: th.as_tensor(data[k]) for k in target})
+        self._fast_average = None
 
 
 class PpoLearner(Learner):

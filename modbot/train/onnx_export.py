@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 
 from modbot.errors import UserError
-from modbot.train.inference import NumpyActor
 from modbot.train.system import LearningSystem
 
 OPSET = 17
@@ -88,7 +87,7 @@ def _normalized(g: _Graph, system: LearningSystem) -> str:
 
 def _actor(g: _Graph, system: LearningSystem, slot, buffer: str) -> str:
     """One slot's action [batch, len(slot.action_indices)] from the gathered buffer."""
-    actor = NumpyActor(slot.learner.model)
+    actor = slot.learner.numpy_actor()  # the deployed weights (a SAC actor's average if kept)
     x = g.op("Gather", [buffer, g.const("view", slot.view.buffer_indices.astype(np.int64))],
              axis=1)
     if actor.input_size is not None and actor.input_size != slot.view.size:

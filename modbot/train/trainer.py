@@ -316,6 +316,17 @@ class Trainer:
             "max_train_episode_return": max(self._train_returns) if self._train_returns else "",
             "wall_s": round(self.wall_s, 1),
         }
+        averaging = [l for l in self.system.learners if getattr(l, "averaged_actor", None) is not None]
+        if averaging:  # the current (not averaged) weights too, on the same episodes
+            for learner in averaging:
+                learner.deploy_average = False
+            try:
+                current = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
+            finally:
+                for learner in averaging:
+                    learner.deploy_average = True
+            row["success_rate_current_actor"] = current["success_rate"]
+            row["eval_return_current_actor"] = current["mean_return"]
         for k, v in sorted(result["reward_terms"].items()):
             row[f"term_{k}"] = v
         for learner in self.system.learners:
