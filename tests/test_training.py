@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import signal
 import subprocess
 import sys
 import time
 
+import gymnasium as gym
 import numpy as np
 import yaml
 import pytest
@@ -21,7 +23,7 @@ from modbot.spec.base import SCENARIOS_DIR
 from modbot.spec.experiment import load_experiment_spec
 from modbot.train.learners import PpoLearner, SacLearner
 from modbot.train.runs import system_from_run
-from modbot.train.trainer import Trainer
+from modbot.train.trainer import Trainer, TrainingInterrupted
 
 EXPERIMENTS = sorted(SCENARIOS_DIR.glob("experiments/**/*.yaml"))
 TINY = {"train": {"steps": 600, "checkpoint_every": 600},
@@ -377,3 +379,85 @@ def test_an_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
         b = SAC.load(tmp_path / "resumed" / "checkpoints" / "step_0000000400" / f"{agent}.zip")
         for (k, va), vb in zip(a.policy.state_dict().items(), b.policy.state_dict().values()):
             assert th.equal(va, vb), (agent, k)
+
+
+class InterruptAt(gym.Wrapper):
+    """A real env that sends this process SIGINT, as Ctrl-C would, during its n-th step."""
+
+    def __init__(self, env, at: int):
+        super().__init__(env)
+        self.at, self.steps = at, 0
+
+    def step(self, action):
+        self.steps += 1
+        if self.steps == self.at:
+            os.kill(os.getpid(), signal.SIGINT)
+        return self.env.step(action)
+
+
+def _rows(run):
+    with (run / "metrics.csv").open() as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+def _same_weights(a: Trainer, b: Trainer) -> None:
+    for la, lb in zip(a.system.learners, b.system.learners):
+        for (k, va), vb in zip(la.model.policy.state_dict().items(),
+                               lb.model.policy.state_dict().values()):
+            assert th.equal(va, vb), (la.name, k)
+
+
+def test_ctrl_c_mid_episode_stops_at_its_end_and_the_resumed_run_equals_the_uninterrupted_one(
+        tmp_path):
+    """SIGINT in the middle of an episode: training goes on to the episode's end (40-step
+    episodes: step 130 → 160), saves there, and the resumed run equals the uninterrupted one."""
+    path = SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"
+    overrides = {"train": {"steps": 400, "checkpoint_every": 400},
+                 "evaluation": {"every": 100, "episodes": 2}}
+    spec, _ = load_experiment_spec(str(path), overrides)
+    straight = Trainer(spec, tmp_path / "straight", progress=False)
+    straight.train(400)
+    first = Trainer(spec, tmp_path / "resumed", progress=False)
+    first.train_env = InterruptAt(first.train_env, 130)
+    with pytest.raises(TrainingInterrupted) as stop:
+        first.train(400)
+    assert stop.value.step == 160
+    assert (tmp_path / "resumed" / "checkpoints" / "latest").read_text().strip() == \
+        "step_0000000160"
+    resumed = Trainer(spec, tmp_path / "resumed", resume=True, progress=False)
+    resumed.train(400)
+    assert _rows(tmp_path / "straight") == _rows(tmp_path / "resumed")
+    _same_weights(straight, resumed)
+
+
+def test_a_checkpoint_between_ppo_updates_keeps_the_rollout(tmp_path):
+    """sac-ppo on 100-step episodes: the checkpoint at step 300 falls inside PPO's 600-step
+    rollout, which it saves, so the resumed run's PPO update at step 600 is the uninterrupted one."""
+    path = SCENARIOS_DIR / "experiments" / "grasp" / "paper" / "sac-ppo.yaml"
+    overrides = {"train": {"steps": 900, "checkpoint_every": 300},
+                 "evaluation": {"every": 300, "episodes": 1}}
+    spec, _ = load_experiment_spec(str(path), overrides)
+    straight = Trainer(spec, tmp_path / "straight", progress=False)
+    straight.train(900)
+    first, _ = load_experiment_spec(str(path), {**overrides, "train": {"steps": 300,
+                                                                        "checkpoint_every": 300}})
+    Trainer(first, tmp_path / "resumed", progress=False).train(300)
+    assert (tmp_path / "resumed" / "checkpoints" / "step_0000000300" / "B.rollout.npz").is_file()
+    resumed = Trainer(spec, tmp_path / "resumed", resume=True, progress=False)
+    assert resumed.system.learners[1].model.rollout_buffer.pos == 300
+    resumed.train(900)
+    assert _rows(tmp_path / "straight") == _rows(tmp_path / "resumed")
+    assert "B/value_loss" in _rows(tmp_path / "straight")[-1]  # PPO did update after the resume
+    _same_weights(straight, resumed)
+
+
+def test_periodic_checkpoints_wait_for_the_episode_to_end(tmp_path):
+    """checkpoint_every: 50 on 40-step episodes: checkpoints at the first episode ends at or
+    after 50, 100, 150 … (80, 120, 160, 200), where a resumed run continues exactly."""
+    path = SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"
+    spec, _ = load_experiment_spec(str(path), {
+        "train": {"steps": 200, "checkpoint_every": 50, "keep_checkpoints": 10},
+        "evaluation": {"every": 200, "episodes": 1}})
+    Trainer(spec, tmp_path / "run", progress=False).train(200)
+    saved = sorted(p.name for p in (tmp_path / "run" / "checkpoints").glob("step_*"))
+    assert saved == [f"step_{s:010d}" for s in (80, 120, 160, 200)]

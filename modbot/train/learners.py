@@ -322,6 +322,40 @@ class PpoLearner(Learner):
         self._collect_losses()
         return True
 
+    # The rollout collected so far (a checkpoint between PPO updates), so that a resumed run
+    # goes on with it instead of starting the rollout again.
+    _ROLLOUT_FIELDS = ("observations", "actions", "rewards", "episode_starts", "values",
+                       "log_probs")
+
+    def save(self, folder: Path, with_buffer: bool) -> None:
+        super().save(folder, with_buffer)
+        if with_buffer:
+            buf = self.model.rollout_buffer
+            arrays = {f: getattr(buf, f)[: buf.pos] for f in self._ROLLOUT_FIELDS}
+            np.savez(folder / f"{self.name}.rollout.npz", pos=buf.pos,
+                     episode_start=self._episode_start, **arrays)
+
+    def load(self, folder: Path, with_buffer: bool) -> None:
+        super().load(folder, with_buffer)
+        path = folder / f"{self.name}.rollout.npz"
+        if not (with_buffer and path.exists()):
+            return  # a checkpoint without one: the rollout starts again
+        from modbot.train.checkpoint_files import read_npz
+
+        data = read_npz(path, ("pos", "episode_start", *self._ROLLOUT_FIELDS), "a PPO rollout")
+        buf = self.model.rollout_buffer
+        buf.reset()
+        pos = int(data["pos"])
+        for f in self._ROLLOUT_FIELDS:
+            values, target = data[f], getattr(buf, f)
+            if values.shape[1:] != target.shape[1:] or len(values) != pos or pos >= len(target):
+                raise UserError(f"{path}: {f} of shape {values.shape} does not fit agent "
+                                f"'{self.name}''s rollout {target.shape} at position {pos}; the "
+                                "checkpoint belongs to another experiment or is damaged.")
+            target[:pos] = values
+        buf.pos = pos
+        self._episode_start = bool(data["episode_start"])
+
 
 LEARNERS = {"sac": SacLearner, "ppo": PpoLearner}
 assert set(LEARNERS) == set(ALGORITHMS)

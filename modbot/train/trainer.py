@@ -374,12 +374,17 @@ class Trainer:
         if best is not None:  # resumed: the best return, then the last ten, so that both
             # metrics columns (max over all episodes, mean of the last ten) continue exactly
             self._train_returns = ([best] if best not in recent else []) + list(recent)
-        interrupted = {"flag": False}
+        interrupted = {"count": 0}
 
         def on_signal(signum, frame):
-            interrupted["flag"] = True
+            interrupted["count"] += 1
+            if interrupted["count"] == 1 and self.progress:
+                print(f"\n{spec.name}: stopping at the end of this episode, so that the resumed "
+                      "run equals an uninterrupted one (again: stop now and restart this "
+                      "episode on resume)", file=sys.stderr, flush=True)
 
-        # Ctrl-C and SIGTERM stop at the next step boundary, so the checkpoint is consistent.
+        # Ctrl-C and SIGTERM stop at the next episode boundary (a second one: at the next step),
+        # where the checkpoint holds everything the loop needs to go on exactly as it would have.
         # SIGINT gets the handler even where a shell started us with it ignored (a background
         # job): `kill -INT` then still means "save and stop".
         handled = (signal.SIGINT, signal.SIGTERM)
@@ -405,8 +410,9 @@ class Trainer:
             if self._random_state is not None:  # resumed: the generators where they were
                 load_random_state(self._random_state, self.system)
                 self._random_state = None
+            checkpoint_due = False
             while self.step < total_steps and not self.stopped_early:
-                if interrupted["flag"]:
+                if interrupted["count"] > 1 or (interrupted["count"] and episode_step == 0):
                     raise KeyboardInterrupt
                 system.normalizer.update(obs)
                 views = system.observe(obs)
@@ -478,9 +484,12 @@ class Trainer:
                               f"{last_eval['success_rate']:.0%}, return "
                               f"{last_eval['mean_return']:.1f}", file=sys.stderr, flush=True)
                     self.stopped_early = self._stop_reached()
-                if (self.step % spec.train.checkpoint_every == 0 or self.step == total_steps
-                        or self.stopped_early):
+                # Periodic checkpoints fall on episode boundaries (the first at or after each
+                # multiple of checkpoint_every), where a resumed run continues exactly.
+                checkpoint_due |= self.step % spec.train.checkpoint_every == 0
+                if (checkpoint_due and done) or self.step == total_steps or self.stopped_early:
                     self.save_checkpoint()
+                    checkpoint_due = False
         except KeyboardInterrupt:
             self.save_checkpoint()
             raise TrainingInterrupted(self.step, self.run_dir) from None
