@@ -135,6 +135,32 @@ def test_native_backend_that_cannot_load_is_a_clear_error(monkeypatch):
         make_env(load_env_spec("default", {"controller": {"backend": "native"}}))
 
 
+def test_the_structures_crossing_the_boundary_are_laid_out_alike_and_drift_is_refused(
+        monkeypatch):
+    """The compiled library reports its structures' sizes and field offsets; law.py's ctypes
+    mirrors must match them, and a mirror that drifted (two fields swapped) is refused."""
+    import ctypes
+
+    from modbot.control.native import law
+
+    lib, _ = native.load()
+    reported = lib.modbot_struct_layouts().decode()
+    assert reported == law.layouts()
+    assert "ModbotStepArrays=" in reported and "coulomb_velocity@" in reported
+
+    class Drifted(ctypes.Structure):  # prev_ref and last_ref swapped, an int widened
+        _fields_ = [("substeps", ctypes.c_int64), ("ramp", ctypes.c_void_p),
+                    ("last_ref", ctypes.c_void_p), ("prev_ref", ctypes.c_void_p),
+                    ("kv_refs", ctypes.c_void_p), ("tau", ctypes.c_void_p),
+                    ("bad_qpos", ctypes.c_void_p), ("bad_qvel", ctypes.c_void_p),
+                    ("bad_qacc", ctypes.c_void_p)]
+
+    law.check_layouts(lib)
+    monkeypatch.setitem(law.STRUCTS, "ModbotStepArrays", Drifted)
+    with pytest.raises(native.NativeUnavailable, match="structures .* differ"):
+        law.check_layouts(lib)
+
+
 def test_library_is_cached_per_source_and_compiler():
     path, command = native.library_path()
     assert path.is_file() and path.suffix == ".so"

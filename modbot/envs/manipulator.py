@@ -210,7 +210,7 @@ class ManipulatorEnv(gym.Env):
         buffer = np.zeros(n + size)
         buffer[:n] = self._obs
         self._obs = buffer[:n]
-        self._bind_observation()  # the views and the compiled observer point at the new array
+        self._bind_observation()  # the views point at the new array
         return buffer
 
     def _set_gripper(self, a: np.ndarray) -> None:
@@ -248,33 +248,20 @@ class ManipulatorEnv(gym.Env):
             self._copies.append((view["finger_pos"], self._fingers))
         self._obj_pos, self._obj_quat = view[f"{name}_pos"], view[f"{name}_quat"]
         self._grip_minus = view[f"grip_minus_{name}"]
-        native = self.controller.native
-        self._native_observer = native is not None
-        if native is not None:
-            s = self._slices
-            offsets = [s[k].start for k in ("joint_sin", "joint_cos", "joint_vel")] + [
-                s["finger_pos"].start if "finger_pos" in s else -1] + [
-                s[k].start for k in ("hand_pos", "hand_quat", "hand_linvel", "hand_angvel")]
-            native.bind_observer(idx.tip_body, idx.arm_qpos, idx.arm_qvel,
-                                 idx.gripper_qpos if "finger_pos" in s else np.zeros(0, int),
-                                 self._twist, o, offsets)
 
     def _observe(self) -> np.ndarray:
         self._pairs = None  # new physics state: contacts change
         v, o = self._view, self._obs
-        if self._native_observer:
-            self.controller.native.observe()  # the robot part below, in one compiled call
-        else:
-            np.sin(self._arm_q, out=v["joint_sin"])
-            np.cos(self._arm_q, out=v["joint_cos"])
-            # mj_objectVelocity gives (angular, linear) at the body frame origin (XBODY; BODY
-            # would be the centre of mass), world-aligned.
-            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_XBODY,
-                                     self.index.tip_body, self._twist, 0)
-            for dst, src in self._copies:
-                dst[:] = src
-            quat = v["hand_quat"]  # MuJoCo's (w, x, y, z) → (x, y, z, w)
-            quat[:3], quat[3] = self._hand_quat[1:], self._hand_quat[0]
+        np.sin(self._arm_q, out=v["joint_sin"])
+        np.cos(self._arm_q, out=v["joint_cos"])
+        # mj_objectVelocity gives (angular, linear) at the body frame origin (XBODY; BODY would
+        # be the centre of mass), world-aligned.
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_XBODY,
+                                 self.index.tip_body, self._twist, 0)
+        for dst, src in self._copies:
+            dst[:] = src
+        quat = v["hand_quat"]  # MuJoCo's (w, x, y, z) → (x, y, z, w)
+        quat[:3], quat[3] = self._hand_quat[1:], self._hand_quat[0]
         obj_pos, obj_quat = self._object_pose()
         self._obj_pos[:], self._obj_quat[:] = obj_pos, obj_quat
         np.subtract(self._grip_site, obj_pos, out=self._grip_minus)

@@ -77,20 +77,20 @@ def _mujoco_library() -> ctypes.CDLL:
 
 
 def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
-    vp, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    vp, i = ctypes.c_void_p, ctypes.c_int
     signatures = {
         "modbot_joint_types": ([], ctypes.c_char_p),
-        "modbot_controller_new": ([i, vp, vp, vp, vp, vp, vp, vp], vp),
+        "modbot_struct_layouts": ([], ctypes.c_char_p),
+        # The structures (ModelSpec, Config, …) are passed by pointer (law.py).
+        "modbot_controller_new": ([vp], vp),
         "modbot_controller_free": ([vp], None),
         "modbot_controller_set_bodies": ([vp, vp, vp], None),
-        "modbot_controller_configure": ([vp, i, i, vp, vp, vp, vp, vp, vp, vp, d], None),
-        "modbot_controller_bind": ([vp, vp, vp, vp, vp, vp, vp, vp], None),
+        "modbot_controller_configure": ([vp, vp], None),
+        "modbot_controller_bind": ([vp, vp], None),
         "modbot_controller_torque": ([vp, vp, vp], None),
-        "modbot_controller_bind_step": ([vp, i, vp, vp, vp, vp, vp, vp, vp, vp], None),
+        "modbot_controller_bind_step": ([vp, vp], None),
         "modbot_controller_step": ([vp, vp], i),
         "modbot_controller_bind_motors": ([vp, vp, vp], None),
-        "modbot_observer_bind": ([vp, vp, i, i, i, vp, vp, vp, vp, vp, vp, vp, vp], None),
-        "modbot_observe": ([vp], None),
     }
     for name, (args, res) in signatures.items():
         fn = getattr(lib, name)
@@ -104,6 +104,9 @@ def _load_once() -> tuple[ctypes.CDLL, ctypes.CDLL] | NativeUnavailable:
         # The cache is keyed by the source text (modbot.compiled), so the library loaded is
         # always this source's build: no version number to keep in step.
         lib = _declare(ctypes.CDLL(str(build())))
+        from modbot.control.native.law import check_layouts
+
+        check_layouts(lib)
         return lib, _mujoco_library()
     except (NativeUnavailable, OSError, AttributeError) as err:  # remembered, not retried
         return err if isinstance(err, NativeUnavailable) else NativeUnavailable(str(err))

@@ -12,6 +12,50 @@ from modbot.control.native import NativeUnavailable, try_load
 
 
 
+_p, _i32, _f64 = ctypes.c_void_p, ctypes.c_int32, ctypes.c_double
+
+
+class ModelSpec(ctypes.Structure):  # torque_law.cpp's ModbotModelSpec
+    _fields_ = [("njoints", _i32), ("parents", _p), ("types", _p), ("axes", _p),
+                ("placements", _p), ("inertias", _p), ("armature", _p), ("gravity", _p)]
+
+
+class Config(ctypes.Structure):  # ModbotConfig
+    _fields_ = [("law", _i32), ("n_arm", _i32), ("qpos_adr", _p), ("qvel_adr", _p),
+                ("arm_dof", _p), ("arm_ctrl", _p), ("kv", _p), ("viscous", _p),
+                ("coulomb", _p), ("coulomb_velocity", _f64)]
+
+
+class Mujoco(ctypes.Structure):  # ModbotMujoco
+    _fields_ = [("model", _p), ("data", _p), ("qpos", _p), ("qvel", _p), ("ctrl", _p),
+                ("step1", _p), ("step2", _p)]
+
+
+class StepArrays(ctypes.Structure):  # ModbotStepArrays
+    _fields_ = [("substeps", _i32), ("ramp", _p), ("prev_ref", _p), ("last_ref", _p),
+                ("kv_refs", _p), ("tau", _p), ("bad_qpos", _p), ("bad_qvel", _p),
+                ("bad_qacc", _p)]
+
+
+STRUCTS = {"ModbotModelSpec": ModelSpec, "ModbotConfig": Config, "ModbotMujoco": Mujoco,
+           "ModbotStepArrays": StepArrays}
+
+
+def layouts() -> str:
+    """This side's layouts, in the form of torque_law.cpp's modbot_struct_layouts()."""
+    return "".join(f"{name}={ctypes.sizeof(s)}:" + "".join(
+        f"{f}@{getattr(s, f).offset}," for f, _ in s._fields_) + ";"
+        for name, s in STRUCTS.items())
+
+
+def check_layouts(lib: ctypes.CDLL) -> None:
+    """Refuse a library whose structures are not laid out as the ones above."""
+    theirs = lib.modbot_struct_layouts().decode()
+    if theirs != layouts():
+        raise NativeUnavailable(f"the compiled torque law's structures ({theirs}) differ from "
+                                f"modbot/control/native/law.py's ({layouts()})")
+
+
 def joint_types(lib: ctypes.CDLL) -> dict[str, int]:
     """Pinocchio joint model name → the type code of torque_law.cpp, read from the library."""
     return {name: code for code, name in enumerate(lib.modbot_joint_types().decode().split(","))}
@@ -59,10 +103,10 @@ class NativeLaw:
                       np.ascontiguousarray(axes, dtype=np.float64), *_bodies(model),
                       np.ascontiguousarray(model.armature, dtype=np.float64),
                       np.ascontiguousarray(model.gravity.linear, dtype=np.float64)]
-        self.ctx = lib.modbot_controller_new(model.njoints - 1, *map(_address, self._keep))
+        self._spec = ModelSpec(model.njoints - 1, *map(_address, self._keep))
+        self.ctx = lib.modbot_controller_new(ctypes.byref(self._spec))
         self._step1 = ctypes.cast(mujoco_lib.mj_step1, ctypes.c_void_p).value
         self._step2 = ctypes.cast(mujoco_lib.mj_step2, ctypes.c_void_p).value
-        self._object_velocity = ctypes.cast(mujoco_lib.mj_objectVelocity, ctypes.c_void_p).value
         self.tau = np.zeros(0)
 
     @staticmethod
@@ -84,17 +128,17 @@ class NativeLaw:
         for gains in (kv, viscous, coulomb):  # shared, so they must be contiguous float64
             assert gains.dtype == np.float64 and gains.flags.c_contiguous
         self._gains = (kv, viscous, coulomb)
-        self.lib.modbot_controller_configure(
-            self.ctx, 0 if law == "computed_torque" else 1, n, *map(_address, self._config),
-            *map(_address, self._gains), float(coulomb_velocity))
+        config = Config(0 if law == "computed_torque" else 1, n, *map(_address, self._config),
+                        *map(_address, self._gains), float(coulomb_velocity))
+        self.lib.modbot_controller_configure(self.ctx, ctypes.byref(config))
         self.tau = np.zeros(n)
         self._tau_address = _address(self.tau)
 
     def bind(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         self._mj = (model, data)  # keep them alive while the library points into them
-        self.lib.modbot_controller_bind(self.ctx, model._address, data._address,
-                                        _address(data.qpos), _address(data.qvel),
-                                        _address(data.ctrl), self._step1, self._step2)
+        binding = Mujoco(model._address, data._address, _address(data.qpos),
+                         _address(data.qvel), _address(data.ctrl), self._step1, self._step2)
+        self.lib.modbot_controller_bind(self.ctx, ctypes.byref(binding))
 
     def bind_step(self, ramp: np.ndarray, prev_ref: np.ndarray, last_ref: np.ndarray,
                   kv_refs: np.ndarray, warning_count: np.ndarray, bad_state: tuple[int, ...]):
@@ -105,8 +149,8 @@ class NativeLaw:
         self._step_arrays = (*arrays, warning_count)
         stride = warning_count.strides[0]
         counters = [_address(warning_count) + stride * k for k in bad_state]
-        self.lib.modbot_controller_bind_step(self.ctx, len(ramp), *map(_address, arrays),
-                                             self._tau_address, *counters)
+        step = StepArrays(len(ramp), *map(_address, arrays), self._tau_address, *counters)
+        self.lib.modbot_controller_bind_step(self.ctx, ctypes.byref(step))
 
     def bind_motors(self, scale: np.ndarray, limit: np.ndarray) -> None:
         """The motor map every substep applies to the torques (modbot.control.motors)."""
@@ -119,27 +163,6 @@ class NativeLaw:
         """A whole control step for the arm command at `cmd_address` [rad/s]; returns how many
         bad-state warnings MuJoCo raised (0: a sound step)."""
         return self.lib.modbot_controller_step(self.ctx, cmd_address)
-
-    def bind_observer(self, tip_body: int, arm_qpos: np.ndarray, arm_qvel: np.ndarray,
-                      finger_qpos: np.ndarray, twist: np.ndarray, obs: np.ndarray,
-                      offsets: list[int]) -> None:
-        """Where `observe` writes the robot part of the observation (offsets: joint sin, cos,
-        velocity, fingers (-1: none), hand position, quaternion, linear, angular velocity)."""
-        model, data = self._mj
-        for a in (twist, obs):
-            assert a.dtype == np.float64 and a.flags.c_contiguous
-        ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (arm_qpos, arm_qvel, finger_qpos)]
-        self._observer_arrays = (*ints, np.array(offsets, dtype=np.int64), twist, obs,
-                                 data.xpos, data.xquat)
-        hand_pos = _address(data.xpos) + 3 * 8 * tip_body
-        hand_quat = _address(data.xquat) + 4 * 8 * tip_body
-        self.lib.modbot_observer_bind(
-            self.ctx, self._object_velocity, int(mujoco.mjtObj.mjOBJ_XBODY), tip_body,
-            len(finger_qpos), *map(_address, ints), hand_pos, hand_quat, _address(twist),
-            _address(obs), _address(self._observer_arrays[3]))
-
-    def observe(self) -> None:
-        self.lib.modbot_observe(self.ctx)
 
     def sync_model(self) -> None:
         self._bodies = _bodies(self.model)

@@ -8,18 +8,61 @@
 // inertias, armature, gravity), MuJoCo is reached through function pointers and raw arrays.
 
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
+
+// What crosses the library boundary: named C structures, mirrored field by field in law.py
+// (ctypes.Structure); modbot_struct_layouts() reports their sizes and offsets, and law.py refuses
+// a library whose layouts differ from its own, so a drifted field cannot bind silently.
+extern "C" {
+struct ModbotModelSpec {  // the Pinocchio model, rebuilt here from numbers
+  int32_t njoints;
+  const int32_t *parents, *types;  // per joint after the universe
+  const double *axes;              // 3 per joint (the unaligned joints' axis)
+  const double *placements;        // 12 per joint: rotation row-major, translation
+  const double *inertias;          // 13 per joint: mass, lever, inertia at the CoM row-major
+  const double *armature;          // nv
+  const double *gravity;           // 3 [m/s²]
+};
+struct ModbotConfig {  // the law, index maps and the Python controller's gain arrays
+  int32_t law;  // 0: computed_torque, 1: paper_code
+  int32_t n_arm;
+  const int64_t *qpos_adr, *qvel_adr;  // MuJoCo address of each Pinocchio dof (nv)
+  const int64_t *arm_dof, *arm_ctrl;   // Pinocchio dof, MuJoCo ctrl of each arm joint (n_arm)
+  const double *kv, *viscous, *coulomb;  // shared with Python (faults edit them in place)
+  double coulomb_velocity;               // [rad/s]
+};
+struct ModbotMujoco {  // MuJoCo's model, data, state arrays and the two halves of mj_step
+  const void *model;
+  void *data;
+  const double *qpos, *qvel;
+  double *ctrl;
+  void *step1, *step2;
+};
+struct ModbotStepArrays {  // what modbot_controller_step reads and writes, owned by the env
+  int32_t substeps;
+  const double *ramp;                 // substeps fractions
+  double *prev_ref, *last_ref;        // [rad/s], n_arm each
+  double *kv_refs;                    // substeps × n_arm
+  double *tau;                        // the last substep's torques [N·m]
+  const int *bad_qpos, *bad_qvel, *bad_qacc;  // MuJoCo's bad-state warning counters
+};
+}
+
+// "Name=size:field@offset,field@offset,…;", as law.py's layouts() writes it.
+#define FIELD(S, f) +std::string(#f "@") + std::to_string(offsetof(S, f)) + ","
+#define LAYOUT(S, fields) (std::string(#S "=") + std::to_string(sizeof(S)) + ":" fields + ";")
 
 namespace {
 
 using Model = pinocchio::Model;
 using Data = pinocchio::Data;
 using StepFn = void (*)(const void *, void *);
-using ObjectVelocityFn = void (*)(const void *, const void *, int, int, double *, int);
 
 // Joint type codes, shared with __init__.py.
 enum JointType { RX = 0, RY = 1, RZ = 2, R_AXIS = 3, PX = 4, PY = 5, PZ = 6, P_AXIS = 7 };
@@ -56,14 +99,6 @@ struct Controller {
   // hook through which motor faults act on both backends; nominal: scale 1, limit +inf.
   const double *motor_scale = nullptr, *motor_limit = nullptr;
   const int *warning_count[3] = {nullptr, nullptr, nullptr};
-  // The robot part of the observation (modbot_observe), written into the env's buffer.
-  ObjectVelocityFn object_velocity = nullptr;
-  int tip_body = 0, xbody_type = 0, n_fingers = 0;
-  std::vector<int64_t> arm_qpos_adr, arm_qvel_adr, finger_qpos_adr;
-  const double *hand_pos = nullptr, *hand_quat = nullptr;  // d->xpos, d->xquat of the tip body
-  double *twist = nullptr, *obs = nullptr;
-  int64_t at_sin = 0, at_cos = 0, at_vel = 0, at_finger = -1, at_hand_pos = 0, at_hand_quat = 0,
-          at_linvel = 0, at_angvel = 0;
 };
 
 pinocchio::JointModel make_joint(int type, const double *axis) {
@@ -149,20 +184,41 @@ extern "C" {
 
 MODBOT_API const char *modbot_joint_types() { return JOINT_TYPE_NAMES; }
 
-MODBOT_API void *modbot_controller_new(int njoints, const int *parents, const int *types,
-                                       const double *axes, const double *placements,
-                                       const double *inertias, const double *armature,
-                                       const double *gravity) {
+MODBOT_API const char *modbot_struct_layouts() {
+  static const std::string layouts =
+      LAYOUT(ModbotModelSpec, FIELD(ModbotModelSpec, njoints) FIELD(ModbotModelSpec, parents)
+             FIELD(ModbotModelSpec, types) FIELD(ModbotModelSpec, axes)
+             FIELD(ModbotModelSpec, placements) FIELD(ModbotModelSpec, inertias)
+             FIELD(ModbotModelSpec, armature) FIELD(ModbotModelSpec, gravity)) +
+      LAYOUT(ModbotConfig, FIELD(ModbotConfig, law) FIELD(ModbotConfig, n_arm)
+             FIELD(ModbotConfig, qpos_adr) FIELD(ModbotConfig, qvel_adr)
+             FIELD(ModbotConfig, arm_dof) FIELD(ModbotConfig, arm_ctrl) FIELD(ModbotConfig, kv)
+             FIELD(ModbotConfig, viscous) FIELD(ModbotConfig, coulomb)
+             FIELD(ModbotConfig, coulomb_velocity)) +
+      LAYOUT(ModbotMujoco, FIELD(ModbotMujoco, model) FIELD(ModbotMujoco, data)
+             FIELD(ModbotMujoco, qpos) FIELD(ModbotMujoco, qvel) FIELD(ModbotMujoco, ctrl)
+             FIELD(ModbotMujoco, step1) FIELD(ModbotMujoco, step2)) +
+      LAYOUT(ModbotStepArrays, FIELD(ModbotStepArrays, substeps) FIELD(ModbotStepArrays, ramp)
+             FIELD(ModbotStepArrays, prev_ref) FIELD(ModbotStepArrays, last_ref)
+             FIELD(ModbotStepArrays, kv_refs) FIELD(ModbotStepArrays, tau)
+             FIELD(ModbotStepArrays, bad_qpos) FIELD(ModbotStepArrays, bad_qvel)
+             FIELD(ModbotStepArrays, bad_qacc));
+  return layouts.c_str();
+}
+
+MODBOT_API void *modbot_controller_new(const ModbotModelSpec *spec) {
   auto *c = new Controller();
   const pinocchio::SE3 identity = pinocchio::SE3::Identity();
-  for (int i = 1; i <= njoints; ++i) {
-    c->model.addJoint(parents[i - 1], make_joint(types[i - 1], axes + 3 * (i - 1)), identity,
+  for (int i = 1; i <= spec->njoints; ++i) {
+    c->model.addJoint(spec->parents[i - 1],
+                      make_joint(spec->types[i - 1], spec->axes + 3 * (i - 1)), identity,
                       "joint" + std::to_string(i));
   }
-  set_bodies(c, placements, inertias);
+  set_bodies(c, spec->placements, spec->inertias);
   const int nv = c->model.nv;
-  for (int k = 0; k < nv; ++k) c->model.armature[k] = armature[k];
-  c->model.gravity.linear(Eigen::Vector3d(gravity[0], gravity[1], gravity[2]));
+  for (int k = 0; k < nv; ++k) c->model.armature[k] = spec->armature[k];
+  const double *g = spec->gravity;
+  c->model.gravity.linear(Eigen::Vector3d(g[0], g[1], g[2]));
   c->data = Data(c->model);
   c->q = Eigen::VectorXd::Zero(c->model.nq);
   c->v = c->a = c->zero = Eigen::VectorXd::Zero(nv);
@@ -177,36 +233,30 @@ MODBOT_API void modbot_controller_set_bodies(void *ctx, const double *placements
   set_bodies(static_cast<Controller *>(ctx), placements, inertias);
 }
 
-MODBOT_API void modbot_controller_configure(void *ctx, int law, int n_arm,
-                                            const int64_t *qpos_adr, const int64_t *qvel_adr,
-                                            const int64_t *arm_dof, const int64_t *arm_ctrl,
-                                            const double *kv, const double *viscous,
-                                            const double *coulomb, double coulomb_velocity) {
+MODBOT_API void modbot_controller_configure(void *ctx, const ModbotConfig *cfg) {
   auto *c = static_cast<Controller *>(ctx);
   const int nv = c->model.nv;
-  c->law = law;
-  c->n_arm = n_arm;
-  c->qpos_adr.assign(qpos_adr, qpos_adr + nv);
-  c->qvel_adr.assign(qvel_adr, qvel_adr + nv);
-  c->arm_dof.assign(arm_dof, arm_dof + n_arm);
-  c->arm_ctrl.assign(arm_ctrl, arm_ctrl + n_arm);
-  c->kv = kv;
-  c->viscous = viscous;
-  c->coulomb = coulomb;
-  c->coulomb_velocity = coulomb_velocity;
+  c->law = cfg->law;
+  c->n_arm = cfg->n_arm;
+  c->qpos_adr.assign(cfg->qpos_adr, cfg->qpos_adr + nv);
+  c->qvel_adr.assign(cfg->qvel_adr, cfg->qvel_adr + nv);
+  c->arm_dof.assign(cfg->arm_dof, cfg->arm_dof + cfg->n_arm);
+  c->arm_ctrl.assign(cfg->arm_ctrl, cfg->arm_ctrl + cfg->n_arm);
+  c->kv = cfg->kv;
+  c->viscous = cfg->viscous;
+  c->coulomb = cfg->coulomb;
+  c->coulomb_velocity = cfg->coulomb_velocity;
 }
 
-MODBOT_API void modbot_controller_bind(void *ctx, const void *mj_model, void *mj_data,
-                                       const double *qpos, const double *qvel, double *ctrl,
-                                       void *step1, void *step2) {
+MODBOT_API void modbot_controller_bind(void *ctx, const ModbotMujoco *mj) {
   auto *c = static_cast<Controller *>(ctx);
-  c->mj_model = mj_model;
-  c->mj_data = mj_data;
-  c->qpos = qpos;
-  c->qvel = qvel;
-  c->ctrl = ctrl;
-  c->step1 = reinterpret_cast<StepFn>(step1);
-  c->step2 = reinterpret_cast<StepFn>(step2);
+  c->mj_model = mj->model;
+  c->mj_data = mj->data;
+  c->qpos = mj->qpos;
+  c->qvel = mj->qvel;
+  c->ctrl = mj->ctrl;
+  c->step1 = reinterpret_cast<StepFn>(mj->step1);
+  c->step2 = reinterpret_cast<StepFn>(mj->step2);
 }
 
 // One substep's torque for the bound state.
@@ -215,83 +265,25 @@ MODBOT_API void modbot_controller_torque(void *ctx, const double *kv_ref, double
 }
 
 
-// Where modbot_controller_step reads and writes: ramp (substeps fractions), the previous and last
-// references [rad/s] (n_arm each), kv_refs (substeps × n_arm), the last torques, and the counters
-// of MuJoCo's three bad-state warnings (qpos, qvel, qacc).
-MODBOT_API void modbot_controller_bind_step(void *ctx, int substeps, const double *ramp,
-                                            double *prev_ref, double *last_ref, double *kv_refs,
-                                            double *tau, const int *bad_qpos,
-                                            const int *bad_qvel, const int *bad_qacc) {
+MODBOT_API void modbot_controller_bind_step(void *ctx, const ModbotStepArrays *arrays) {
   auto *c = static_cast<Controller *>(ctx);
-  c->substeps = substeps;
-  c->ramp = ramp;
-  c->prev_ref = prev_ref;
-  c->last_ref = last_ref;
-  c->kv_refs = kv_refs;
-  c->tau = tau;
-  c->warning_count[0] = bad_qpos;
-  c->warning_count[1] = bad_qvel;
-  c->warning_count[2] = bad_qacc;
+  c->substeps = arrays->substeps;
+  c->ramp = arrays->ramp;
+  c->prev_ref = arrays->prev_ref;
+  c->last_ref = arrays->last_ref;
+  c->kv_refs = arrays->kv_refs;
+  c->tau = arrays->tau;
+  c->warning_count[0] = arrays->bad_qpos;
+  c->warning_count[1] = arrays->bad_qvel;
+  c->warning_count[2] = arrays->bad_qacc;
 }
 
-// The observation layout (offsets into obs; at_finger < 0: no gripper) and its sources.
+// The motor map (modbot.control.motors) every substep applies to the arm torques.
 MODBOT_API void modbot_controller_bind_motors(void *ctx, const double *scale,
                                               const double *limit) {
   auto *c = static_cast<Controller *>(ctx);
   c->motor_scale = scale;
   c->motor_limit = limit;
-}
-
-MODBOT_API void modbot_observer_bind(void *ctx, void *object_velocity, int xbody_type,
-                                     int tip_body, int n_fingers, const int64_t *arm_qpos_adr,
-                                     const int64_t *arm_qvel_adr, const int64_t *finger_qpos_adr,
-                                     const double *hand_pos, const double *hand_quat,
-                                     double *twist, double *obs, const int64_t *offsets) {
-  auto *c = static_cast<Controller *>(ctx);
-  const int n = c->n_arm;
-  c->object_velocity = reinterpret_cast<ObjectVelocityFn>(object_velocity);
-  c->xbody_type = xbody_type;
-  c->tip_body = tip_body;
-  c->n_fingers = n_fingers;
-  c->arm_qpos_adr.assign(arm_qpos_adr, arm_qpos_adr + n);
-  c->arm_qvel_adr.assign(arm_qvel_adr, arm_qvel_adr + n);
-  c->finger_qpos_adr.assign(finger_qpos_adr, finger_qpos_adr + n_fingers);
-  c->hand_pos = hand_pos;
-  c->hand_quat = hand_quat;
-  c->twist = twist;
-  c->obs = obs;
-  c->at_sin = offsets[0];
-  c->at_cos = offsets[1];
-  c->at_vel = offsets[2];
-  c->at_finger = offsets[3];
-  c->at_hand_pos = offsets[4];
-  c->at_hand_quat = offsets[5];
-  c->at_linvel = offsets[6];
-  c->at_angvel = offsets[7];
-}
-
-// ManipulatorEnv._observe's robot part: joint sin, cos, velocity, finger positions, hand
-// position, quaternion (x, y, z, w) and twist at the body frame origin, world-aligned.
-MODBOT_API void modbot_observe(void *ctx) {
-  auto *c = static_cast<Controller *>(ctx);
-  double *o = c->obs;
-  for (int j = 0; j < c->n_arm; ++j) {
-    const double q = c->qpos[c->arm_qpos_adr[j]];
-    o[c->at_sin + j] = std::sin(q);
-    o[c->at_cos + j] = std::cos(q);
-    o[c->at_vel + j] = c->qvel[c->arm_qvel_adr[j]];
-  }
-  if (c->at_finger >= 0)
-    for (int k = 0; k < c->n_fingers; ++k) o[c->at_finger + k] = c->qpos[c->finger_qpos_adr[k]];
-  for (int k = 0; k < 3; ++k) o[c->at_hand_pos + k] = c->hand_pos[k];
-  for (int k = 0; k < 3; ++k) o[c->at_hand_quat + k] = c->hand_quat[k + 1];
-  o[c->at_hand_quat + 3] = c->hand_quat[0];
-  // (angular, linear), as mj_objectVelocity gives them.
-  c->object_velocity(c->mj_model, c->mj_data, c->xbody_type, c->tip_body, c->twist, 0);
-  for (int k = 0; k < 3; ++k) {
-    o[c->at_linvel + k] = c->twist[3 + k];
-    o[c->at_angvel + k] = c->twist[k];
-  }
 }
 
 // ManipulatorEnv._simulate for a new arm command cmd [rad/s], compiled: ramp the reference from
