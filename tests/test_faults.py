@@ -217,17 +217,22 @@ def test_swapped_module_changes_mujoco_and_pinocchio_only_if_known(knows):
     body = base.model.body("panda_link4").id
     child = base.model.body("panda_link5").id
     mass, pos = base.model.body_mass[body], base.model.body_pos[child].copy()
-    pin_model = base.assembly.pin_robot.model
-    jid = pin_model.getJointId("panda_joint4")
-    pin_mass = pin_model.inertias[jid].mass
+    shared = base.assembly.pin_robot.model  # the robot's own, which the scripted expert reads
+    jid = shared.getJointId("panda_joint4")
+    pin_mass = shared.inertias[jid].mass
+    next_joint = shared.jointPlacements[jid + 1].translation.copy()
     env.reset(seed=0)
     assert base.model.body_mass[body] == pytest.approx(1.5 * mass)
     np.testing.assert_allclose(base.model.body_pos[child], 1.1 * pos)
-    expected = 1.5 * pin_mass if knows else pin_mass
-    assert pin_model.inertias[jid].mass == pytest.approx(expected)
-    env.close()  # restores both models
+    controller_model = base.controller.pin_model
+    assert (controller_model is not shared) == knows  # a copy the fault owns
+    assert controller_model.inertias[jid].mass == pytest.approx(1.5 * pin_mass if knows else pin_mass)
+    np.testing.assert_allclose(controller_model.jointPlacements[jid + 1].translation,
+                               1.1 * next_joint if knows else next_joint)
+    assert shared.inertias[jid].mass == pin_mass  # untouched while the fault is active
+    env.close()  # restores the MuJoCo model and gives the controller the robot's model back
     assert base.model.body_mass[body] == pytest.approx(mass)
-    assert pin_model.inertias[jid].mass == pytest.approx(pin_mass)
+    assert base.controller.pin_model is shared
 
 
 def test_payload_adds_mass_at_the_hand_and_reset_removes_it():
@@ -346,9 +351,10 @@ def _model_arrays(env):
         value = getattr(m, name)
         if isinstance(value, np.ndarray):
             out[name] = value.copy()
-    pin_model = env.assembly.pin_robot.model
-    out["pin_inertias"] = np.array([i.toDynamicParameters() for i in pin_model.inertias])
-    out["pin_placements"] = np.array([p.homogeneous for p in pin_model.jointPlacements])
+    for key, pin_model in (("pin", env.assembly.pin_robot.model),
+                           ("controller_pin", env.controller.pin_model)):
+        out[f"{key}_inertias"] = np.array([i.toDynamicParameters() for i in pin_model.inertias])
+        out[f"{key}_placements"] = np.array([p.homogeneous for p in pin_model.jointPlacements])
     out["viscous"] = env.controller.viscous.copy()
     out["motor_scale"], out["motor_limit"] = env.motors.scale.copy(), env.motors.limit.copy()
     return out

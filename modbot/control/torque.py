@@ -62,6 +62,9 @@ class TorqueController:
                                   n, "controller.friction.coulomb")
         self.coulomb_velocity = f.coulomb_velocity
         self.has_coulomb = bool(np.any(self.coulomb))
+        # The model this law evaluates: the robot's own (shared with the scripted expert) until
+        # a fault hands it a copy of its own (use_model).
+        self.nominal_pin_model = pin_robot.model
         self.pin_model, self.pin_data = pin_robot.model, pin_robot.data
         # Pinocchio dof k lives at MuJoCo qpos/qvel address pin_qpos[k]/pin_qvel[k].
         order = np.argsort(pin_robot.v_index)  # canonical index of each Pinocchio dof
@@ -129,10 +132,16 @@ class TorqueController:
         """True where the compiled law (modbot.control.native) runs this controller."""
         return self.native is not None
 
-    def sync_model(self) -> None:
-        """Re-read the Pinocchio model after it was edited (a swapped module it knows about)."""
+    def use_model(self, model: pin.Model | None) -> None:
+        """Evaluate the law with `model` (a copy a fault owns, e.g. a swapped module the
+        controller knows about; same joints), or with the robot's own model again (None). The
+        robot's model, which the scripted expert also reads, is never edited."""
+        model = self.nominal_pin_model if model is None else model
+        if model.nv != self.nominal_pin_model.nv or model.njoints != self.nominal_pin_model.njoints:
+            raise ValueError("use_model: the model must have the robot's joints")
+        self.pin_model, self.pin_data = model, model.createData()
         if self.native is not None:
-            self.native.sync_model()
+            self.native.set_model(model)  # the compiled law rebuilds its bodies from it
 
     def substep_torque(self, row: int) -> np.ndarray:
         """`torque` for the bound state and row `row` of `kv_refs` (kv⊙q̇_ref, set once per

@@ -326,27 +326,24 @@ class SwappedModule(Fault):
         m.body_pos[self.child_bodies] *= p.length_scale
         m.dof_damping[self.dof] *= p.damping_scale
         mujoco.mj_setConst(m, mujoco.MjData(m))  # scratch data: keep the state
-        if p.controller_knows:
-            self._update_pinocchio(p.mass_scale, p.length_scale)
-            env.controller.sync_model()  # the compiled law keeps its own copy of the model
+        if p.controller_knows:  # the controller gets a copy of its model with the new module
+            env.controller.use_model(self._swapped_pinocchio(p.mass_scale, p.length_scale))
             env.controller.viscous[j] *= p.damping_scale
 
-    def _update_pinocchio(self, mass_scale: float, length_scale: float):
-        pin_robot = self.env.assembly.pin_robot
-        model = pin_robot.model
+    def _swapped_pinocchio(self, mass_scale: float, length_scale: float) -> pin.Model:
+        """A copy of the controller's Pinocchio model with this module swapped (the fault owns
+        it; the robot's own model, which the scripted expert also reads, stays as it is)."""
+        model = pin.Model(self.env.controller.nominal_pin_model)
         jid = model.getJointId(self.params.joint)
-        if not hasattr(self, "pin_saved"):
-            children = [k for k in range(1, model.njoints) if model.parents[k] == jid]
-            self.pin_children = children
-            self.pin_saved = (model.inertias[jid].copy(),
-                              [model.jointPlacements[k].copy() for k in children])
         inertia = model.inertias[jid]
         model.inertias[jid] = pin.Inertia(inertia.mass * mass_scale, inertia.lever,
                                           inertia.inertia * mass_scale)
-        for k in self.pin_children:
-            placement = model.jointPlacements[k]
-            model.jointPlacements[k] = pin.SE3(placement.rotation,
-                                               placement.translation * length_scale)
+        for k in range(1, model.njoints):
+            if model.parents[k] == jid:
+                placement = model.jointPlacements[k]
+                model.jointPlacements[k] = pin.SE3(placement.rotation,
+                                                   placement.translation * length_scale)
+        return model
 
     def stop(self):
         env, m = self.env, self.env.model
@@ -356,13 +353,8 @@ class SwappedModule(Fault):
         m.dof_damping[self.dof] = damping
         mujoco.mj_setConst(m, mujoco.MjData(m))  # scratch data: keep the state
         env.controller.viscous[:] = viscous
-        if hasattr(self, "pin_saved"):
-            model = env.assembly.pin_robot.model
-            jid = model.getJointId(self.params.joint)
-            model.inertias[jid] = self.pin_saved[0]
-            for k, placement in zip(self.pin_children, self.pin_saved[1]):
-                model.jointPlacements[k] = placement
-            env.controller.sync_model()
+        if self.params.controller_knows:
+            env.controller.use_model(None)
 
     def motor(self, motors):
         # A different gear: the same command gives gear_scale times the torque; a controller
@@ -381,6 +373,7 @@ class Payload(Fault):
     def start(self):
         m = self.env.model
         self.body = m.body("payload").id
+        self.saved = (m.body_mass[self.body].copy(), m.body_inertia[self.body].copy())
         r = 0.02  # inertia of a 2 cm sphere, so the body is well posed
         m.body_mass[self.body] = self.params.mass
         m.body_inertia[self.body] = [0.4 * self.params.mass * r * r] * 3
@@ -388,7 +381,7 @@ class Payload(Fault):
 
     def stop(self):
         m = self.env.model
-        m.body_mass[self.body], m.body_inertia[self.body] = 0.0, [0.0, 0.0, 0.0]
+        m.body_mass[self.body], m.body_inertia[self.body] = self.saved  # exactly as it was
         mujoco.mj_setConst(m, mujoco.MjData(m))
 
 

@@ -81,7 +81,7 @@ class NativeLaw:
     """One compiled controller: Pinocchio model copy, gains (shared with Python), MuJoCo pointers.
 
     The gain and friction arrays are the Python controller's own (faults edit them in place);
-    `sync_model` re-reads the Pinocchio model after a fault changed it.
+    `set_model` re-reads placements and inertias from a model a fault hands the controller.
     """
 
     def __init__(self, lib: ctypes.CDLL, mujoco_lib: ctypes.CDLL, model: pin.Model):
@@ -164,7 +164,9 @@ class NativeLaw:
         bad-state warnings MuJoCo raised (0: a sound step)."""
         return self.lib.modbot_controller_step(self.ctx, cmd_address)
 
-    def sync_model(self) -> None:
+    def set_model(self, model: pin.Model) -> None:
+        """Placements and inertias from `model` (the same joints as the one it was built from)."""
+        self.model = model
         self._bodies = _bodies(self.model)
         self.lib.modbot_controller_set_bodies(self.ctx, *map(_address, self._bodies))
 
