@@ -19,7 +19,7 @@ from modbot.spec.experiment import load_experiment_spec
 from modbot.train.algorithms import resolve_hyperparameters
 from modbot.train.inference import NumpyActor
 from modbot.train.learners import SacLearner
-from modbot.train.runs import system_from_run
+from modbot.train.runs import run_figures, system_from_run
 from modbot.train.trainer import Trainer
 
 CLI = [sys.executable, "-m", "modbot.cli.main"]
@@ -96,6 +96,14 @@ def test_training_is_unchanged_and_the_current_weights_are_scored_beside_the_ave
         assert a["A/critic_loss"] == p["A/critic_loss"]
     assert rows_avg[0]["eval_return"] == rows_plain[0]["eval_return"]  # no update yet
     assert rows_avg[-1]["eval_return"] != rows_plain[-1]["eval_return"]  # the average deployed
+    # The learning figures of the current weights (tools/bench_learn.py --column) are the plain
+    # run's figures; a run without an average has no such column.
+    current = run_figures(tmp_path / "averaged", column="success_rate_current_actor")
+    reference = run_figures(tmp_path / "plain")
+    for key in ("final_success", "final_return", "best_success", "first_success_step"):
+        assert current[key] == reference[key], key
+    with pytest.raises(UserError, match="no column success_rate_current_actor"):
+        run_figures(tmp_path / "plain", column="success_rate_current_actor")
 
 
 def test_stacked_and_separate_updates_average_alike(tmp_path):

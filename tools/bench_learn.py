@@ -7,6 +7,7 @@ rate with its 95 % Wilson interval, and wall time; and the median over seeds.
     tools/venv.sh python tools/bench_learn.py grasp/two-sac --seeds 0 --steps 50000 --workers 1
     tools/venv.sh python tools/bench_learn.py --report runs/bench_learn/grasp-two-sac/seed*
     tools/venv.sh python tools/bench_learn.py --report RUN_DIR... --at 50000 --out DIR
+    tools/venv.sh python tools/bench_learn.py --report RUN_DIR... --column success_rate_current_actor
 
 Runs go to `--out/<experiment name>/seed<S>` (log in train.log); a finished run is reported,
 not retrained; an interrupted one resumes from its checkpoint. The experiments' own evaluation
@@ -28,7 +29,8 @@ from pathlib import Path
 
 from modbot.errors import UserError
 from modbot.spec.experiment import load_experiment_spec
-from modbot.train.plots import plot_runs
+from modbot.train.plots import plot_average_against_current, plot_runs
+from modbot.train.runs import SUCCESS_COLUMNS, read_metrics
 from modbot.train.runs import run_figures as summarize
 from modbot.train.runs import run_finished as finished
 
@@ -95,8 +97,9 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def report(run_dirs: list[Path], out: Path | None, at: int | None = None) -> list[dict]:
-    results = [summarize(r, at) for r in run_dirs]
+def report(run_dirs: list[Path], out: Path | None, at: int | None = None,
+           column: str = "success_rate") -> list[dict]:
+    results = [summarize(r, at, column) for r in run_dirs]
     text = table(results)
     print(text)
     if out is not None:
@@ -104,8 +107,13 @@ def report(run_dirs: list[Path], out: Path | None, at: int | None = None) -> lis
         command = "tools/venv.sh python " + " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]])
         (out / "summary.md").write_text(f"{text}\n\nMade by: `{command}`\n")
         (out / "summary.json").write_text(json.dumps(results, indent=2))
-        plot_runs(run_dirs, out / "curves.png", title="learning curves (thin: each seed)")
-        print(f"\nwritten: {out / 'summary.md'}, {out / 'summary.json'}, {out / 'curves.png'}")
+        plot_runs(run_dirs, out / "curves.png", title="learning curves (thin: each seed)",
+                  success=column, returns=SUCCESS_COLUMNS[column])
+        written = [out / "summary.md", out / "summary.json", out / "curves.png"]
+        if all("success_rate_current_actor" in (read_metrics(r)[0]) for r in run_dirs):
+            plot_average_against_current(run_dirs, out / "average_vs_current.png")
+            written.append(out / "average_vs_current.png")
+        print(f"\nwritten: {', '.join(map(str, written))}")
     return results
 
 
@@ -121,11 +129,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="only report these run folders (no training)")
     ap.add_argument("--at", type=int, default=None, metavar="STEPS",
                     help="report the evaluations up to this step only (a fixed budget)")
+    ap.add_argument("--column", default="success_rate", choices=sorted(SUCCESS_COLUMNS),
+                    help="whose success to report: the deployed policy's (default) or, for runs "
+                         "with SAC's actor_average_tau, the current weights' "
+                         "(success_rate_current_actor)")
     args = ap.parse_args(argv)
     try:
         if args.report:
             report(args.report, None if args.out == Path("runs/bench_learn") else args.out,
-                   args.at)
+                   args.at, args.column)
             return 0
         if not args.experiments:
             ap.error("give experiments to train, or --report RUN_DIR...")

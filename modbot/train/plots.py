@@ -22,9 +22,12 @@ def _curve(rows, key):
     return steps, values
 
 
-def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None) -> dict[str, int]:
+def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None,
+              success: str = "success_rate", returns: str = "eval_return") -> dict[str, int]:
     """Eval return and success rate against env steps; one line per experiment (the mean over
-    its seeds where they all reach, shaded ± std), and each seed as a thin line of its own."""
+    its seeds where they all reach, shaded ± std), and each seed as a thin line of its own.
+    `success`, `returns`: the metrics.csv columns to plot (runs with an averaged actor also
+    have the current weights' columns)."""
     groups: dict[str, list[list[dict[str, str]]]] = defaultdict(list)
     for run in run_dirs:
         name = read_run_config(run)["experiment"]["name"]
@@ -33,14 +36,14 @@ def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None) -> dict
         raise UserError("modbot plot: give at least one run folder.")
     fig, (ax_ret, ax_succ) = plt.subplots(1, 2, figsize=(12, 4.5))
     for name, runs in sorted(groups.items()):
-        for ax, key in ((ax_ret, "eval_return"), (ax_succ, "success_rate")):
+        for ax, key in ((ax_ret, returns), (ax_succ, success)):
             curves = [_curve(rows, key) for rows in runs]
             grid = np.unique(np.concatenate([s for s, _ in curves]))
             stop = min(s.max() for s, _ in curves)  # the span every seed covers
             grid = grid[grid <= stop]
             values = np.array([np.interp(grid, s, v) for s, v in curves])
             mean, std = values.mean(axis=0), values.std(axis=0)
-            scale = 100.0 if key == "success_rate" else 1.0
+            scale = 100.0 if key == success else 1.0
             line, = ax.plot(grid, mean * scale, label=f"{name} ({len(runs)} seed"
                             f"{'s' if len(runs) > 1 else ''})")
             if len(runs) > 1:
@@ -65,3 +68,34 @@ def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None) -> dict
     plt.close(fig)
     os.replace(tmp, out)
     return {name: len(runs) for name, runs in groups.items()}
+
+
+def plot_average_against_current(run_dirs: list[Path], out: Path) -> None:
+    """Runs with SAC's actor_average_tau: per experiment, each seed's success rate of the
+    deployed (averaged) weights and of the current weights at the same evaluations, with the
+    80 % line; what the average changes, seed by seed."""
+    groups: dict[str, list[tuple[int, list[dict[str, str]]]]] = defaultdict(list)
+    for run in run_dirs:
+        config = read_run_config(run)["experiment"]
+        groups[config["name"]].append((config["seed"], read_metrics(run)))
+    fig, axes = plt.subplots(1, len(groups), figsize=(6 * len(groups), 4.2), squeeze=False)
+    for ax, (name, runs) in zip(axes[0], sorted(groups.items())):
+        for i, (seed, rows) in enumerate(sorted(runs)):
+            color = f"C{i}"
+            for key, style, label in (("success_rate", "-", "average"),
+                                      ("success_rate_current_actor", ":", "current")):
+                steps, values = _curve(rows, key)
+                ax.plot(steps, 100 * values, style, color=color, lw=1.4,
+                        label=f"seed {seed}, {label}")
+        ax.axhline(80, color="grey", lw=0.8, ls="--")
+        ax.set(xlabel="env steps", ylabel="evaluation success [%]", ylim=(-2, 102),
+               title=f"{name}: averaged (solid) vs current (dotted) weights")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, out)

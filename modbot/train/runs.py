@@ -98,19 +98,32 @@ def run_finished(run_dir: Path, steps: int) -> bool:
     return bool(rows) and (int(rows[-1]["step"]) >= steps or stopped_early(run_dir))
 
 
-def run_figures(run_dir: Path, at: int | None = None) -> dict[str, Any]:
+# The success columns of metrics.csv a run's figures can be read from, with their return column:
+# the deployed policy's, and (runs with SAC's actor_average_tau) the current weights' beside it.
+SUCCESS_COLUMNS = {"success_rate": "eval_return",
+                   "success_rate_current_actor": "eval_return_current_actor"}
+
+
+def run_figures(run_dir: Path, at: int | None = None, column: str = "success_rate"
+                ) -> dict[str, Any]:
     """A run's learning figures from its metrics.csv (its evaluations up to step `at` only,
     when given: a comparison at a fixed budget): steps to first success, steps to 80 % (the
     first of two consecutive evaluations ≥ 80 %), whether it held ≥ 80 % at every later
     evaluation, final and best success, the paper's Table 1 statistic (the highest training
-    episode return) and wall times."""
+    episode return) and wall times. `column`: which policy's success (SUCCESS_COLUMNS)."""
+    if column not in SUCCESS_COLUMNS:
+        raise UserError(f"unknown success column '{column}'. Valid choices: "
+                        f"{', '.join(SUCCESS_COLUMNS)}.")
     rows = [r for r in read_metrics(run_dir) if at is None or int(r["step"]) <= at]
     if not rows:
         raise UserError(f"{run_dir}/metrics.csv has no evaluation" +
                         (f" up to step {at}." if at is not None else "."))
+    if not rows[0].get(column):
+        raise UserError(f"{run_dir}/metrics.csv has no column {column} (it is written by runs "
+                        "whose SAC agents set actor_average_tau).")
     config = read_run_config(run_dir)
     steps = [int(r["step"]) for r in rows]
-    success = [float(r["success_rate"]) for r in rows]
+    success = [float(r[column]) for r in rows]
     wall = [float(r["wall_s"]) if r.get("wall_s") else None for r in rows]
     first = next((s for s, p in zip(steps, success) if p > 0), None)
     at_goal = next((i for i in range(len(rows) - 1)
@@ -129,13 +142,21 @@ def run_figures(run_dir: Path, at: int | None = None) -> dict[str, Any]:
         "held_80": (min(success[at_goal:]) >= GOAL) if at_goal is not None else None,
         "min_after_80": min(success[at_goal:]) if at_goal is not None else None,
         "final_success": success[-1],
-        "final_ci95": [float(last["success_ci_low"]), float(last["success_ci_high"])],
-        "final_return": float(last["eval_return"]),
+        "final_ci95": _final_interval(last, column, config["experiment"]["evaluation"]["episodes"]),
+        "final_return": float(last[SUCCESS_COLUMNS[column]]),
         "best_success": max(success),
         "max_train_episode_return": best_return[-1] if best_return else None,
         "stopped_early": stopped_early(run_dir),
         "wall_s": wall[-1],
     }
+
+
+def _final_interval(last: dict[str, str], column: str, episodes: int) -> list[float]:
+    if column == "success_rate":
+        return [float(last["success_ci_low"]), float(last["success_ci_high"])]
+    from modbot.eval.rollout import wilson_interval
+
+    return list(wilson_interval(round(float(last[column]) * episodes), episodes))
 
 
 # ----------------------------------------------------------------------------- policy copies
