@@ -22,6 +22,16 @@ def _curve(rows, key):
     return steps, values
 
 
+def _save(fig, out: Path) -> None:
+    """Written beside `out` and renamed: a figure is whole or absent."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, out)
+
+
 def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None,
               success: str = "success_rate", returns: str = "eval_return") -> dict[str, int]:
     """Eval return and success rate against env steps; one line per experiment (the mean over
@@ -61,12 +71,7 @@ def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None,
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, out)
+    _save(fig, out)
     return {name: len(runs) for name, runs in groups.items()}
 
 
@@ -93,9 +98,4 @@ def plot_average_against_current(run_dirs: list[Path], out: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, out)
+    _save(fig, out)
