@@ -183,6 +183,40 @@ def test_killed_driver_loses_no_finished_task_and_training_resumes(tmp_path):
     assert len(log) == 1 + 1500 // 150 + 1  # every evaluation once: resumed, not restarted
 
 
+@pytest.mark.parametrize("backend,signum", [("local", signal.SIGTERM), ("ray", signal.SIGINT)])
+def test_a_stopped_study_resumes_to_the_tables_of_an_uninterrupted_one(tmp_path, backend, signum):
+    """`kill` (or `kill -INT`, Ctrl-C) stops the driver cleanly: exit 130, the running training
+    task saves a checkpoint at an episode boundary (40-step episodes), and the same command
+    then finishes the study with the tables of a study that was never stopped."""
+    from modbot.study.backends import ray_available
+
+    if backend == "ray" and ray_available():
+        pytest.skip(ray_available())
+    study = write_study(tmp_path / "study", seeds=(0,), steps=800, sweeps=[])
+    out = tmp_path / "out"
+    cmd = CLI + ["study", "run", str(study), "--out", str(out), "--workers", "1",
+                 "--backend", backend]
+    driver = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    latest = out / "work" / "reach-two-sac" / "seed0" / "checkpoints" / "latest"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not latest.is_file():
+        assert driver.poll() is None, driver.stderr.read()
+        time.sleep(0.2)
+    assert latest.is_file(), "the study did not get far enough in time"
+    driver.send_signal(signum)
+    _, err = driver.communicate(timeout=240)
+    assert driver.returncode == 130, err
+    assert "Traceback" not in err
+    step = json.loads((latest.parent / latest.read_text().strip() / "state.json").read_text())["step"]
+    assert 0 < step < 800 and step % 40 == 0
+    assert "train/reach-two-sac/seed0" not in journal(out)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    run_study(str(study), tmp_path / "straight", backend="local", workers=1, progress=False)
+    for table in ("results.csv", "curves.csv"):
+        assert (out / table).read_text() == (tmp_path / "straight" / table).read_text()
+
+
 def test_study_errors_name_the_file_and_key(tmp_path):
     bad = write_study(tmp_path / "s", name="bad")
     data = yaml.safe_load(bad.read_text())

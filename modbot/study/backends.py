@@ -214,7 +214,10 @@ class RayBackend:
             return task_id, False, f"Ray: {exc}"
 
     def close(self, interrupted: bool = False) -> None:
-        if interrupted:
-            for ref in self.pending:
+        if interrupted:  # a cancelled training task saves its checkpoint: wait for that
+            refs = list(self.pending)
+            for ref in refs:
                 self.ray.cancel(ref)
+            if refs:
+                self.ray.wait(refs, num_returns=len(refs), timeout=120)
         self.ray.shutdown()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -106,12 +107,18 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
         def tables() -> None:  # after every finished task: a study read mid-way is current
             write_tables(spec.name, tasks, done, out)
 
+        previous = _stop_on_signals()
         try:
             _schedule(todo, by_id, done, failures, runner, out, ship, bar, say, tables)
         except KeyboardInterrupt:
+            say(f"study {spec.name}: stopping; running training tasks save a checkpoint "
+                "(the same command resumes them)")
             runner.close(interrupted=True)
             bar.close()
             raise
+        finally:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
         runner.close()
         bar.close()
     rows = [done[t.id] for t in tasks if t.id in done]
@@ -125,6 +132,20 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
                         f"{out / 'failures'}); the {len(rows)} finished ones are kept, and "
                         "running the study again retries the others:\n" + "\n".join(lines))
     return result
+
+
+def _stop_on_signals() -> dict:
+    """Ctrl-C, `kill` (SIGTERM) and `kill -INT` (which a shell's background job would otherwise
+    ignore) all stop the driver the same way: KeyboardInterrupt, then runner.close(interrupted)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    return {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
 
 
 def runner_workers(runner, workers) -> str:
