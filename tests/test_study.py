@@ -306,3 +306,21 @@ def test_rank_test_against_hand_counts():
     assert rank_test([1, 2, 3], [1, 2, 3])["p"] == 1.0
     # Censored (never reached): worse than any observed value. [1, 2] vs [inf, inf]: extreme.
     assert rank_test([1, 2], [float("inf")] * 2)["p"] == pytest.approx(2 / 6)
+
+
+def test_report_shows_an_averaged_actor_beside_the_current_weights(tmp_path):
+    study = write_study(tmp_path / "study", seeds=(0,), steps=300, sweeps=[], overrides={
+        "all_agents": {"hyperparameters": {"actor_average_tau": 0.05}},
+        "train": {"checkpoint_every": 100}, "evaluation": {"every": 150, "episodes": 2}})
+    out = tmp_path / "out"
+    run_study(str(study), out, workers=1, progress=False)
+    report = subprocess.run(CLI + ["study", "report", str(out), "--json"], capture_output=True,
+                            text=True)
+    assert report.returncode == 0, report.stderr
+    assert "average_vs_current.png" in {Path(f).name for f in json.loads(report.stdout)["files"]}
+    text = (out / "report.md").read_text()
+    assert "## Averaged actor against the current weights" in text
+    with (out / "policies" / "reach-two-sac" / "seed0" / "metrics.csv").open() as f:
+        last = list(csv.DictReader(f))[-1]
+    average, current = float(last["success_rate"]), float(last["success_rate_current_actor"])
+    assert f"| {average:.0%} / {current:.0%} |" in text

@@ -2,7 +2,8 @@
 only (results.csv, curves.csv, study.json), so that it can be remade from a committed copy of
 them: learning curves (mean ± std over seeds), steps to first and to 80 % success, success with
 95 % intervals, the paper's Table 1 statistic (labelled as such), fault heatmaps, and rank tests
-between the pairs the study names."""
+between the pairs the study names. Runs whose SAC agents deploy an averaged actor also get the
+current weights' figures beside the average's, read from the policy copies' metrics.csv."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ import numpy as np  # noqa: E402
 from modbot.errors import UserError  # noqa: E402
 from modbot.eval.rollout import wilson_interval  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
+from modbot.study.plan import POLICIES  # noqa: E402
 from modbot.study.stats import rank_test, verdict  # noqa: E402
 from modbot.study.tables import CURVE_COLUMNS, RESULT_COLUMNS, read_csv  # noqa: E402
 
@@ -216,6 +218,53 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
     return lines, out
 
 
+def averaged_actor_section(folder: Path, train: list[dict[str, str]], names: list[str],
+                           out: Path) -> tuple[list[str], list[str]]:
+    """Runs with SAC's actor_average_tau score the current weights beside the deployed average
+    at every evaluation (metrics.csv): both policies' figures, seed by seed, and a plot."""
+    from modbot.train.plots import plot_average_against_current
+    from modbot.train.runs import read_metrics, run_figures
+
+    pairs = []
+    for r in train:
+        copy = folder / POLICIES / r["experiment"] / f"seed{r['seed']}"
+        try:
+            rows = read_metrics(copy)
+        except UserError:
+            continue
+        if rows and rows[0].get("success_rate_current_actor"):
+            pairs.append((r, copy, run_figures(copy),
+                          run_figures(copy, column="success_rate_current_actor")))
+    if not pairs:
+        return [], []
+
+    def held(f):
+        return "–" if f["held_80"] is None else (
+            "yes" if f["held_80"] else f"no (min {_pct(f['min_after_80'])})")
+
+    lines = ["## Averaged actor against the current weights", "",
+             "Each evaluation also scored the current (not averaged) weights on the same "
+             "episodes (`actor_average_tau`, docs/training.md); training is the same for both, "
+             "so each row is a paired comparison within one run.", "",
+             "| experiment | seed | 80 % (2 evals): average / current | held ≥ 80 %: average | "
+             "held ≥ 80 %: current | last evaluation: average / current |", "|---|---|---|---|---|---|"]
+    for name in names:
+        mine = [(r, a, c) for r, _, a, c in pairs if r["experiment"] == name]
+        for r, a, c in mine:
+            lines.append(f"| {name} | {r['seed']} | {_k(a['steps_to_80'])} / {_k(c['steps_to_80'])} "
+                         f"| {held(a)} | {held(c)} | {_pct(a['final_success'])} / "
+                         f"{_pct(c['final_success'])} |")
+        if mine:
+            lines.append(f"| **{name}** | {len(mine)} seeds | "
+                         f"{_k(_median([a['steps_to_80'] for _, a, _ in mine]))} / "
+                         f"{_k(_median([c['steps_to_80'] for _, _, c in mine]))} | "
+                         f"{sum(bool(a['held_80']) for _, a, _ in mine)}/{len(mine)} held | "
+                         f"{sum(bool(c['held_80']) for _, _, c in mine)}/{len(mine)} held | |")
+    plot_average_against_current([copy for _, copy, _, _ in pairs], out / "average_vs_current.png")
+    lines += ["", "![averaged against current weights](average_vs_current.png)", ""]
+    return lines, [str(out / "average_vs_current.png")]
+
+
 def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     folder = Path(folder)
     out = Path(out or folder)
@@ -255,6 +304,9 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
             "paper's Table 1 (the highest return of any training episode), reported for "
             "comparison with it only: it measures the luckiest episode, not the policy.", "",
             "![steps to success](steps.png)", ""]
+        averaged, plots = averaged_actor_section(folder, train, names, out)
+        lines += averaged
+        files += plots
     final, what = (evaluation, "final evaluation") if evaluation else (train, "last training evaluation")
     if final:
         plot_success(final, names, out / "success.png", what)
