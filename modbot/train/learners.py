@@ -8,10 +8,9 @@ buffer is full. Nothing of SB3's update code is re-implemented.
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any
-
-import copy
 
 import gymnasium as gym
 import numpy as np
@@ -254,7 +253,6 @@ class SacLearner(Learner):
                                     "belongs to another experiment or is damaged.")
                 target[: len(values)] = values
             buf.pos, buf.full = int(data["pos"]), bool(data["full"])
-
 
     def _load_average(self, folder: Path) -> None:
         if self.averaged_actor is None:
