@@ -461,3 +461,29 @@ def test_periodic_checkpoints_wait_for_the_episode_to_end(tmp_path):
     Trainer(spec, tmp_path / "run", progress=False).train(200)
     saved = sorted(p.name for p in (tmp_path / "run" / "checkpoints").glob("step_*"))
     assert saved == [f"step_{s:010d}" for s in (80, 120, 160, 200)]
+
+
+def test_run_figures_read_a_curve_as_the_benchmarks_define_it(tmp_path):
+    """Hand-written evaluations: 80 % is reached at the first of two consecutive evaluations
+    ≥ 80 % (a single 90 % before a dip does not count), "held" looks from there on, and the
+    stricter lowest-after-the-first-single-80 % looks from the 90 %."""
+    from modbot.train.runs import run_figures
+
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"experiment": {
+        "name": "hand", "seed": 7, "evaluation": {"episodes": 50}}}))
+    curve = [(0, 0.0, 0.0), (5000, 0.9, 0.5), (10000, 0.3, 0.9), (15000, 0.82, 0.92),
+             (20000, 0.96, 0.6), (25000, 0.8, 1.0)]
+    with (tmp_path / "metrics.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "success_rate", "success_ci_low", "success_ci_high", "eval_return",
+                    "wall_s", "success_rate_current_actor", "eval_return_current_actor"])
+        for step, average, current in curve:
+            w.writerow([step, average, 0.1, 0.99, 10.0, step / 100, current, 11.0])
+    f = run_figures(tmp_path)
+    assert (f["first_success_step"], f["steps_to_80"], f["wall_s_to_80"]) == (5000, 15000, 150.0)
+    assert f["held_80"] is True and f["min_after_80"] == 0.8
+    assert f["min_after_first_80"] == 0.3
+    assert (f["final_success"], f["best_success"], f["steps"]) == (0.8, 0.96, 25000)
+    c = run_figures(tmp_path, column="success_rate_current_actor")
+    assert (c["steps_to_80"], c["held_80"], c["min_after_80"]) == (10000, False, 0.6)
+    assert c["final_return"] == 11.0 and c["final_ci95"][0] < 1.0 < c["final_ci95"][1] + 1e-9

@@ -218,6 +218,11 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
     return lines, out
 
 
+def _lowest(values: list[float | None]) -> float | None:
+    values = [v for v in values if v is not None]
+    return min(values) if values else None
+
+
 def averaged_actor_section(folder: Path, train: list[dict[str, str]], names: list[str],
                            out: Path) -> tuple[list[str], list[str]]:
     """Runs with SAC's actor_average_tau score the current weights beside the deployed average
@@ -247,19 +252,23 @@ def averaged_actor_section(folder: Path, train: list[dict[str, str]], names: lis
              "episodes (`actor_average_tau`, docs/training.md); training is the same for both, "
              "so each row is a paired comparison within one run.", "",
              "| experiment | seed | 80 % (2 evals): average / current | held ≥ 80 %: average | "
-             "held ≥ 80 %: current | last evaluation: average / current |", "|---|---|---|---|---|---|"]
+             "held ≥ 80 %: current | lowest after the first single ≥ 80 %: average / current | "
+             "last evaluation: average / current |", "|---|---|---|---|---|---|---|"]
     for name in names:
         mine = [(r, a, c) for r, _, a, c in pairs if r["experiment"] == name]
         for r, a, c in mine:
             lines.append(f"| {name} | {r['seed']} | {_k(a['steps_to_80'])} / {_k(c['steps_to_80'])} "
-                         f"| {held(a)} | {held(c)} | {_pct(a['final_success'])} / "
+                         f"| {held(a)} | {held(c)} | {_pct(a['min_after_first_80'])} / "
+                         f"{_pct(c['min_after_first_80'])} | {_pct(a['final_success'])} / "
                          f"{_pct(c['final_success'])} |")
         if mine:
             lines.append(f"| **{name}** | {len(mine)} seeds | "
                          f"{_k(_median([a['steps_to_80'] for _, a, _ in mine]))} / "
                          f"{_k(_median([c['steps_to_80'] for _, _, c in mine]))} | "
                          f"{sum(bool(a['held_80']) for _, a, _ in mine)}/{len(mine)} held | "
-                         f"{sum(bool(c['held_80']) for _, _, c in mine)}/{len(mine)} held | |")
+                         f"{sum(bool(c['held_80']) for _, _, c in mine)}/{len(mine)} held | "
+                         f"{_pct(_lowest([a['min_after_first_80'] for _, a, _ in mine]))} / "
+                         f"{_pct(_lowest([c['min_after_first_80'] for _, _, c in mine]))} | |")
     plot_average_against_current([copy for _, copy, _, _ in pairs], out / "average_vs_current.png")
     lines += ["", "![averaged against current weights](average_vs_current.png)", ""]
     return lines, [str(out / "average_vs_current.png")]

@@ -141,6 +141,9 @@ def run_figures(run_dir: Path, at: int | None = None, column: str = "success_rat
         # Held: every evaluation from the first ≥ 80 % pair on is ≥ 80 %.
         "held_80": (min(success[at_goal:]) >= GOAL) if at_goal is not None else None,
         "min_after_80": min(success[at_goal:]) if at_goal is not None else None,
+        # Stricter: the lowest evaluation from the first single one ≥ 80 % on.
+        "min_after_first_80": next((min(success[i:]) for i, p in enumerate(success)
+                                    if p >= GOAL), None),
         "final_success": success[-1],
         "final_ci95": _final_interval(last, column, config["experiment"]["evaluation"]["episodes"]),
         "final_return": float(last[SUCCESS_COLUMNS[column]]),
