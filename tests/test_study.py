@@ -308,6 +308,15 @@ def test_rank_test_against_hand_counts():
     assert rank_test([1, 2], [float("inf")] * 2)["p"] == pytest.approx(2 / 6)
 
 
+def test_sign_test_against_hand_counts():
+    from modbot.study.stats import sign_test
+
+    assert sign_test(4, 0)["p"] == pytest.approx(2 / 16)  # 1 of 16 outcomes as extreme, × 2
+    assert sign_test(3, 1)["p"] == pytest.approx(2 * 5 / 16)
+    assert sign_test(2, 2)["p"] == 1.0 and sign_test(0, 0)["p"] == 1.0
+    assert sign_test(10, 0)["min_p"] == pytest.approx(2 / 1024)
+
+
 def test_report_shows_an_averaged_actor_beside_the_current_weights(tmp_path):
     study = write_study(tmp_path / "study", seeds=(0,), steps=300, sweeps=[], overrides={
         "all_agents": {"hyperparameters": {"actor_average_tau": 0.05}},

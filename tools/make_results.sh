@@ -83,3 +83,8 @@ fi
 #    replay buffers stay in its work/ folder, ignored by git), so a later sitting continues it:
 #      tools/venv.sh modbot study run reproduce-learn --out docs/results/studies/reproduce-learn
 $M study report "$R/studies/reproduce-learn"
+
+# 10. Stability: grasp/two-sac and grasp/centralized-sac deploying an averaged actor
+#     (scenarios/studies/stability), 5 seeds each; its output folder is committed:
+#      tools/venv.sh modbot study run stability --out runs/studies/stability --workers 2
+$M study report "$R/studies/stability"

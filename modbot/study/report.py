@@ -24,7 +24,7 @@ from modbot.errors import UserError  # noqa: E402
 from modbot.eval.rollout import wilson_interval  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.study.plan import POLICIES  # noqa: E402
-from modbot.study.stats import rank_test, verdict  # noqa: E402
+from modbot.study.stats import rank_test, sign_test, verdict  # noqa: E402
 from modbot.study.tables import CURVE_COLUMNS, RESULT_COLUMNS, read_csv  # noqa: E402
 
 
@@ -269,6 +269,13 @@ def averaged_actor_section(folder: Path, train: list[dict[str, str]], names: lis
                          f"{sum(bool(c['held_80']) for _, _, c in mine)}/{len(mine)} held | "
                          f"{_pct(_lowest([a['min_after_first_80'] for _, a, _ in mine]))} / "
                          f"{_pct(_lowest([c['min_after_first_80'] for _, _, c in mine]))} | |")
+    wins = sum(bool(a["held_80"]) and not c["held_80"] for _, _, a, c in pairs)
+    losses = sum(bool(c["held_80"]) and not a["held_80"] for _, _, a, c in pairs)
+    test = sign_test(wins, losses)
+    lines += ["", f"Held ≥ 80 %, paired over the {len(pairs)} runs: the average held where the "
+              f"current weights did not in {wins} runs, the reverse in {losses}; exact two-sided "
+              f"sign test over these discordant runs: p = {test['p']:.3f} (the smallest p "
+              f"{wins + losses} discordant runs can give is {test['min_p']:.3f})."]
     plot_average_against_current([copy for _, copy, _, _ in pairs], out / "average_vs_current.png")
     lines += ["", "![averaged against current weights](average_vs_current.png)", ""]
     return lines, [str(out / "average_vs_current.png")]

@@ -71,3 +71,15 @@ def verdict(test: dict[str, Any], alpha: float = 0.05) -> str:
         return (f"no difference detectable at n = {n} vs {m}: even the most extreme outcome "
                 f"gives p = {test['min_p']:.3f} > {alpha} (p = {test['p']:.3f})")
     return f"no difference detected at n = {n} vs {m} (p = {test['p']:.3f})"
+
+
+def sign_test(wins: int, losses: int) -> dict[str, Any]:
+    """Paired yes/no outcomes (e.g. "held ≥ 80 %" of two policies in the same run): the exact
+    two-sided sign test (McNemar's exact test) over the discordant pairs, `wins` one way and
+    `losses` the other; ties carry no information and are left out. With n discordant pairs the
+    smallest p it can give is 2 / 2^n."""
+    n = wins + losses
+    if n == 0:
+        return {"p": 1.0, "min_p": 1.0, "discordant": (wins, losses)}
+    tail = sum(math.comb(n, i) for i in range(min(wins, losses) + 1)) / 2 ** n
+    return {"p": min(1.0, 2 * tail), "min_p": min(1.0, 2 / 2 ** n), "discordant": (wins, losses)}

@@ -94,8 +94,10 @@ def plot_average_against_current(run_dirs: list[Path], out: Path) -> None:
                         label=f"seed {seed}, {label}")
         ax.axhline(80, color="grey", lw=0.8, ls="--")
         ax.set(xlabel="env steps", ylabel="evaluation success [%]", ylim=(-2, 102),
-               title=f"{name}: averaged (solid) vs current (dotted) weights")
+               title=name)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
+    fig.suptitle("deployed average of the actor's weights (solid) against the current weights "
+                 "(dotted), the same evaluations")
     fig.tight_layout()
     _save(fig, out)
