@@ -204,7 +204,9 @@ def test_a_stopped_study_resumes_to_the_tables_of_an_uninterrupted_one(tmp_path,
         time.sleep(0.2)
     assert latest.is_file(), "the study did not get far enough in time"
     driver.send_signal(signum)
-    _, err = driver.communicate(timeout=240)
+    # Well under the backends' 120 s wait for a worker that will not stop (a worker must end
+    # once its training saved, not when that wait runs out).
+    _, err = driver.communicate(timeout=90)
     assert driver.returncode == 130, err
     assert "Traceback" not in err
     step = json.loads((latest.parent / latest.read_text().strip() / "state.json").read_text())["step"]

@@ -109,9 +109,10 @@ class LocalBackend:
             for p in self.procs:
                 if p.is_alive():
                     p.terminate()
-        else:
-            for _ in self.procs:
-                self.tasks.put(None)
+        # A worker whose task caught the SIGTERM (a training saves and returns) goes on to the
+        # queue: the sentinel ends it there, instead of the kill below after the timeout.
+        for _ in self.procs:
+            self.tasks.put(None)
         for p in self.procs:
             p.join(timeout=120)
             if p.is_alive():
