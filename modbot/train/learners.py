@@ -202,9 +202,9 @@ class SacLearner(Learner):
             return False
         return self.model.replay_buffer.size() >= self.model.batch_size
 
-    def set_losses(self, losses: dict[str, float]) -> None:
-        """Losses of an update made outside SB3's `train()` (the stacked update, which has
-        copied its weights into this model)."""
+    def after_stacked_update(self, losses: dict[str, float]) -> None:
+        """The stacked update (outside SB3's `train()`) has copied its weights into this model:
+        its losses, and the averaged actor follows, as after SB3's own update."""
         self._fast = None  # the weights changed
         self.losses = losses
         self.update_average(self.gradient_steps)

@@ -264,7 +264,7 @@ class Trainer:
             return
         losses = self._stacked.train(lead.gradient_steps)
         for i, slot in enumerate(self.system.slots):
-            slot.learner.set_losses({k: float(v[i]) for k, v in losses.items()})
+            slot.learner.after_stacked_update({k: float(v[i]) for k, v in losses.items()})
 
     # ------------------------------------------------------------------------- demonstrations
     def load_demonstrations(self, update_normalizer: bool, record: bool = True) -> None:
