@@ -6,7 +6,9 @@
 # systems with PPO or a meta-agent learn on-policy, without demonstrations.
 #
 # The experiments are listed in the order they run (each with all its seeds), so a study cut
-# short still holds whole comparisons: resume it with the same command.
+# short still holds whole comparisons: resume it with the same command. The order is not part of
+# any task's fingerprint; the on-policy-only systems (minutes per run) come before those that
+# carry SAC agents without demonstrations (sac-ppo, the meta-agent: up to 150 K gradient steps).
 #
 #   modbot study run reproduce-learn --out runs/studies/reproduce-learn
 #   modbot study report runs/studies/reproduce-learn
@@ -19,10 +21,10 @@ experiments:
   - grasp/three-sac
   - grasp/paper/two-sac-joint-critic
   - grasp/paper/two-ppo
+  - grasp/paper/centralized-ppo
+  - grasp/paper/split-ppo
   - grasp/paper/sac-ppo
   - grasp/paper/meta-ppo-two-sac
-  - grasp/paper/split-ppo
-  - grasp/paper/centralized-ppo
 seeds: [0, 1, 2, 3, 4]
 steps: 150000
 stop_when: {success_rate: 0.8, consecutive: 5}
