@@ -21,7 +21,7 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
 from modbot.study.plan import Task, load_study, plan_study
-from modbot.train.trainer import write_atomic
+from modbot.train.run_folder import write_atomic
 
 JOURNAL = "tasks.jsonl"
 
@@ -45,7 +45,7 @@ def _check_fingerprints(tasks: list[Task], done: dict[str, dict[str, Any]], out:
 
 
 def _record_study(spec, source: Path, out: Path, backend: str) -> None:
-    from modbot.train.trainer import versions
+    from modbot.train.run_folder import versions
 
     write_atomic(out / "study.yaml", source.read_text())
     write_atomic(out / "study.json", json.dumps(

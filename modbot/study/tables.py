@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from modbot.study.plan import Task
-from modbot.train.trainer import write_atomic
+from modbot.train.run_folder import write_atomic
 
 RESULT_COLUMNS = (
     "study", "task", "kind", "experiment", "seed", "sweep", "condition", "fault", "joints",

@@ -2,23 +2,21 @@
 on its cluster → one env step → every learner stores its transition and trains on its own
 schedule → periodic evaluation (CSV, TensorBoard) and atomic checkpoints.
 
-Run folder: `config.yaml` (resolved experiment, env and partition), `versions.json`,
-`metrics.csv`, `tb/` (TensorBoard), `checkpoints/step_<N>/` and `checkpoints/latest`.
-Ctrl-C saves a checkpoint and exits; `--resume` continues from the latest checkpoint.
+Run folder: `config.yaml`, `versions.json`, `metrics.csv`, `evaluations.jsonl` (written by
+modbot.train.run_folder), `tb/` (TensorBoard), `checkpoints/step_<N>/` and `checkpoints/latest`.
+Ctrl-C or SIGTERM finishes the episode, saves a checkpoint and exits; `--resume` continues from
+the latest checkpoint exactly as the uninterrupted run would have gone on.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import os
-import platform
 import shutil
 import signal
 import sys
 import threading
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -36,16 +34,14 @@ from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.policy import system_policy
+from modbot.train.run_folder import RunLogs, versions, write_atomic
 from modbot.train.stacked_sac import NotStackable, StackedSAC
 from modbot.spec.experiment import load_env_for
 from modbot.train.system import LearningSystem, build_system
 from modbot.viz.record import record
 
-EVALUATIONS = "evaluations.jsonl"  # one line per evaluation: each episode's seed, success, return
 CHECKPOINTS = "checkpoints"
 STACKED_STATE = "stacked_sac_optimizers.pt"
-PACKAGES = ("modbot", "mujoco", "pin", "torch", "stable-baselines3", "gymnasium", "numpy",
-            "example-robot-data", "pydantic")
 
 
 class TrainingInterrupted(Exception):
@@ -53,22 +49,6 @@ class TrainingInterrupted(Exception):
         super().__init__(f"interrupted at step {step}; checkpoint saved in {run_dir}. "
                          f"Continue with: modbot train ... --out {run_dir} --resume")
         self.step = step
-
-
-def versions() -> dict[str, str]:
-    out = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
-
-
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def resolved_config(system: LearningSystem, spec: ExperimentSpec | None = None) -> dict[str, Any]:
@@ -106,7 +86,7 @@ class Trainer:
         self.adapting = adapting
         self.step = 0
         self.episode = 0
-        self.metrics_path = self.run_dir / "metrics.csv"
+        self.logs = RunLogs(self.run_dir)  # metrics.csv, evaluations.jsonl
         self.first_success_step: int | None = None
         self._wall_before = 0.0  # wall time of the parts of the run before a --resume [s]
         self.stopped_early = False  # train.stop_when held
@@ -129,7 +109,7 @@ class Trainer:
                                 f"(missing {latest}); start without --resume.")
             self._load_checkpoint(ckpt_root / latest.read_text().strip())
             return
-        if (self.run_dir / "metrics.csv").exists():
+        if self.logs.holds_a_run():
             raise UserError(f"{self.run_dir} already holds a run; pass --resume to continue it, "
                             "or choose another --out.")
         ckpt_root.mkdir(parents=True, exist_ok=True)
@@ -201,37 +181,7 @@ class Trainer:
         self._returns_before = (state.get("recent_train_returns", []), state.get("max_train_return"))
         # Applied when the loop starts (building the stacked update would consume some first).
         self._random_state = folder / RANDOM_STATE if (folder / RANDOM_STATE).is_file() else None
-        self._truncate_metrics(self.step)
-
-    def _truncate_metrics(self, step: int) -> None:
-        """Drop metric rows written after the checkpoint we resume from."""
-        if not self.metrics_path.exists():
-            return
-        with self.metrics_path.open() as f:
-            rows = list(csv.DictReader(f))
-        keep = [r for r in rows if int(r["step"]) <= step]
-        if rows:
-            self._write_rows(list(rows[0].keys()), keep)
-        self._recent_success = [float(r["success_rate"]) for r in keep]
-        episodes = self.run_dir / EVALUATIONS
-        if episodes.exists():  # the per-episode log, cut at the same step
-            lines = [l for l in episodes.read_text().splitlines() if l.strip()]
-            kept = []
-            for line in lines:
-                try:
-                    if json.loads(line)["step"] <= step:
-                        kept.append(line)
-                except (json.JSONDecodeError, KeyError, TypeError):
-                    break  # a torn last line of an interrupted write
-            write_atomic(episodes, "".join(l + "\n" for l in kept))
-
-    def _write_rows(self, fields: list[str], rows: list[dict[str, Any]]) -> None:
-        tmp = self.metrics_path.with_name("metrics.csv.tmp")
-        with tmp.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=fields)
-            writer.writeheader()
-            writer.writerows(rows)
-        os.replace(tmp, self.metrics_path)
+        self._recent_success = self.logs.truncate(self.step)
 
     # ------------------------------------------------------------------------- stacked updates
     def _make_stacked(self) -> StackedSAC | None:
@@ -295,13 +245,7 @@ class Trainer:
     def evaluate(self) -> dict[str, Any]:
         ev = self.spec.evaluation
         result = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
-        # Every episode's outcome (the same seeds at every evaluation and in every run of the
-        # same evaluation settings): what paired comparisons between runs need.
-        with (self.run_dir / EVALUATIONS).open("a") as f:
-            f.write(json.dumps({"step": self.step, "seeds": [e["seed"] for e in result["episodes"]],
-                                "success": [bool(e["success"]) for e in result["episodes"]],
-                                "return": [round(float(e["return"]), 4)
-                                           for e in result["episodes"]]}) + "\n")
+        self.logs.append_episodes(self.step, result["episodes"])  # for paired comparisons
         self._recent_success.append(result["success_rate"])
         if result["success_rate"] > 0 and self.first_success_step is None:
             self.first_success_step = self.step
@@ -332,7 +276,7 @@ class Trainer:
         for learner in self.system.learners:
             for k, v in sorted(learner.losses.items()):
                 row[f"{learner.name}/{k}"] = v
-        self._append_metrics(row)
+        self.logs.append_metrics(row)
         tb = self._tensorboard()
         for k, v in row.items():
             if isinstance(v, (int, float, np.floating)) and k not in ("step",):
@@ -352,17 +296,6 @@ class Trainer:
         record(system_policy(self.system), out, self.eval_env, episodes=1,
                seed=self.spec.evaluation.seed)
         return out
-
-    def _append_metrics(self, row: dict[str, Any]) -> None:
-        rows = []
-        fields = list(row)
-        if self.metrics_path.exists():
-            with self.metrics_path.open() as f:
-                reader = csv.DictReader(f)
-                rows = list(reader)
-                fields = list(reader.fieldnames or []) + [k for k in row if k not in (reader.fieldnames or [])]
-        rows.append(row)
-        self._write_rows(fields, rows)
 
     # ------------------------------------------------------------------------- the loop
     def train(self, total_steps: int) -> dict[str, Any]:
