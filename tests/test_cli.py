@@ -67,7 +67,7 @@ def test_simulate_contract():
 
 
 def test_bench_env_contract():
-    r = run_json("bench", "env", "--rounds", "1")
+    r = run_json("bench", "env", "--rounds", "1", "--breakdown")
     names = [c["name"] for c in r["cases"]]
     assert len(names) == 2 and {c["substeps"] for c in r["cases"]} == {2, 25}
     for case in r["cases"]:
@@ -76,6 +76,13 @@ def test_bench_env_contract():
         # it either way); the benchmark scripts report it. The contract is the keys and values.
         assert case["ratio"] > 0 and np.isfinite(case["ratio"]) and case["env_steps_per_s"] > 0
     assert r["reset_ms"] > 0
+    # The breakdown: each part timed on its own; the physics grows with the substeps (12.5
+    # times as many mj_step calls), the observation and reward terms do not depend on them.
+    parts = {c["substeps"]: c["breakdown_us"] for c in r["cases"]}
+    for b in parts.values():
+        assert set(b) == {"physics", "controller", "observation", "reward", "rest", "env_step"}
+        assert min(b["physics"], b["observation"], b["reward"]) > 0
+    assert parts[25]["physics"] > 3 * parts[2]["physics"]
 
 
 def _assert_user_error(proc, *fragments):

@@ -66,8 +66,48 @@ def _paired_round(env, actions, states, substeps: int) -> tuple[float, float]:
     return t_env, t_raw
 
 
+# Where an env step's time goes, in the order env.step spends it (modbot.envs.manipulator).
+PARTS = ("physics", "controller", "observation", "reward", "rest")
+
+
+def _breakdown_round(env, actions, states, substeps: int) -> dict[str, float]:
+    """Per control step, from the same restored state: raw physics; the control step alone
+    (gripper command, torque law at every substep, physics); then the observation and the reward
+    terms of the state it reached; and a whole env step. `controller` is the control step less
+    the raw physics, `rest` the env step less the other parts (action checks, the divergence
+    check, the info dict). Total seconds over the episode."""
+    u = env.unwrapped
+    m, d, clock = u.model, u.data, time.perf_counter
+    control, cmd, scale, n_arm = u.control_step, u.control_step.cmd, u.velocity_scale, u.n_arm
+    t = dict.fromkeys(("physics", "control_step", "observation", "reward", "env_step"), 0.0)
+    for a, state in zip(actions, states):
+        _restore(env, state)
+        start = clock()
+        for _ in range(substeps):
+            mujoco.mj_step(m, d)
+        t["physics"] += clock() - start
+        _restore(env, state)
+        clipped = np.minimum(np.maximum(a, -1.0), 1.0)
+        start = clock()
+        u._set_gripper(clipped)
+        np.multiply(clipped[:n_arm], scale, out=cmd)
+        control.step()
+        t["control_step"] += clock() - start
+        start = clock()
+        u._observe()
+        t["observation"] += clock() - start
+        start = clock()
+        u._task_reward(clipped)
+        t["reward"] += clock() - start
+        _restore(env, state)
+        start = clock()
+        env.step(a)
+        t["env_step"] += clock() - start
+    return t
+
+
 def _bench_cases(config: str, rounds: int, episode_steps: int | None, seed: int,
-                 backend: str) -> tuple[list[dict[str, Any]], float]:
+                 backend: str, breakdown: bool = False) -> tuple[list[dict[str, Any]], float]:
     cases, reset_ms = [], None
     for name, substeps, dt in CASES:
         # Keep the simulated duration of the expert's episode (2.4 s) whatever the substeps.
@@ -86,6 +126,14 @@ def _bench_cases(config: str, rounds: int, episode_steps: int | None, seed: int,
                       "env_steps_per_s": n / t_env, "physics_steps_per_s": n * substeps / t_raw,
                       "sim_seconds_per_s": n * dt * substeps / t_env,
                       "ratio": t_env / t_raw})
+        if breakdown:
+            parts = [_breakdown_round(env, actions, states, substeps) for _ in range(rounds)]
+            us = {k: float(np.median([p[k] for p in parts])) / n * 1e6 for k in parts[0]}
+            cases[-1]["breakdown_us"] = {
+                "physics": us["physics"], "controller": us["control_step"] - us["physics"],
+                "observation": us["observation"], "reward": us["reward"],
+                "rest": us["env_step"] - us["control_step"] - us["observation"] - us["reward"],
+                "env_step": us["env_step"]}
         if reset_ms is None:
             t0 = time.perf_counter()
             for i in range(200):
@@ -95,10 +143,12 @@ def _bench_cases(config: str, rounds: int, episode_steps: int | None, seed: int,
 
 
 def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | None = None,
-              seed: int = 0, compare_python: bool = False) -> dict[str, Any]:
+              seed: int = 0, compare_python: bool = False,
+              breakdown: bool = False) -> dict[str, Any]:
     """`cases`: the controller as configured (compiled where it builds); with `compare_python`
-    also `python_law_cases`, the same cases with the Python law, measured in the same run."""
-    cases, reset_ms = _bench_cases(config, rounds, episode_steps, seed, "auto")
+    also `python_law_cases`, the same cases with the Python law, measured in the same run; with
+    `breakdown` each case also has `breakdown_us`, the µs per env step of each part (PARTS)."""
+    cases, reset_ms = _bench_cases(config, rounds, episode_steps, seed, "auto", breakdown)
     result = {"config": config, "rounds": rounds, "cases": cases, "reset_ms": reset_ms}
     if compare_python:
         result["python_law_cases"] = _bench_cases(config, rounds, episode_steps, seed,
@@ -113,5 +163,10 @@ def format_bench(result: dict[str, Any]) -> str:
         lines.append(f"  {c['name']}, {c['backend']} law: {c['env_steps_per_s']:.0f} env steps/s, "
                      f"{c['physics_steps_per_s']:.0f} raw mj_step/s, "
                      f"env/raw ratio {c['ratio']:.2f}, {c['sim_seconds_per_s']:.1f} sim-s per wall-s")
+        if "breakdown_us" in c:
+            b = c["breakdown_us"]
+            lines.append("    per env step [µs]: " + ", ".join(
+                f"{k} {b[k]:.1f} ({b[k] / b['env_step']:.0%})" for k in PARTS)
+                + f"; env step {b['env_step']:.1f}")
     lines.append(f"  reset: {result['reset_ms']:.3f} ms")
     return "\n".join(lines)

@@ -110,7 +110,8 @@ def _simulate_text(r: dict[str, Any]) -> str:
 def _bench_env(args: argparse.Namespace) -> None:
     from modbot.bench.env_bench import bench_env, format_bench
 
-    _emit(bench_env(args.config, rounds=args.rounds), args.json, format_bench)
+    _emit(bench_env(args.config, rounds=args.rounds, breakdown=args.breakdown), args.json,
+          format_bench)
 
 
 # ----------------------------------------------------------------------------- parser
@@ -150,6 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     benv = bench.add_parser("env", help="env step vs raw mj_step, reset time")
     benv.add_argument("--config", default="default", help="task preset or YAML path")
     benv.add_argument("--rounds", type=count_arg, default=5, help="interleaved timing rounds")
+    benv.add_argument("--breakdown", action="store_true",
+                      help="also time each part of an env step (physics, controller, "
+                           "observation, reward, the rest)")
     benv.add_argument("--json", action="store_true", help="print one JSON object")
     benv.set_defaults(func=_bench_env)
 
