@@ -308,6 +308,17 @@ def test_rank_test_against_hand_counts():
     assert rank_test([1, 2, 3], [1, 2, 3])["p"] == 1.0
     # Censored (never reached): worse than any observed value. [1, 2] vs [inf, inf]: extreme.
     assert rank_test([1, 2], [float("inf")] * 2)["p"] == pytest.approx(2 / 6)
+    # Ties make the two extremes differ. Success 99, 99, 100, 91, 96 % against 0, 0 %: mid-ranks
+    # 5.5, 5.5, 7, 3, 4 against 1.5, 1.5, mean ranks 5 against 1.5 (difference 3.5); the reverse
+    # extreme (7 and 5.5 in the second sample) differs by only 3.15, so 1 of C(7, 5) = 21
+    # splits is as extreme, and no outcome with these ties could do better.
+    tied = rank_test([0.99, 0.99, 1.0, 0.91, 0.96], [0.0, 0.0])
+    assert tied["p"] == pytest.approx(1 / 21) and tied["min_p"] == pytest.approx(1 / 21)
+    # Steps 35, 20, 45, 25, 35 K against never (two censored runs): mid-ranks 3.5, 1, 5, 2, 3.5
+    # against 6.5, 6.5; both extremes differ by 3.5: 2 of 21.
+    steps = rank_test([35, 20, 45, 25, 35], [float("inf")] * 2)
+    assert steps["p"] == pytest.approx(2 / 21) and steps["min_p"] == pytest.approx(2 / 21)
+    assert rank_test([1, 2, 3, 4, 5], [6, 7, 8, 9, 10])["min_p"] == pytest.approx(2 / 252)
 
 
 def test_sign_test_against_hand_counts():

@@ -3,8 +3,8 @@
 An exact permutation test on mean ranks (the Mann–Whitney U test, exact, with mid-ranks for
 ties), two-sided. Censored values (a run that never reached the goal within its budget) are
 +inf: worse than every observed value, tied with each other. No normality assumption, valid at
-the handful of seeds a study has; the smallest p-value a test can give is stated beside it,
-because at n = 3 against 3 no outcome can reach p < 0.1.
+the handful of seeds a study has; the smallest p-value a test can give (given the ties it has)
+is stated beside it, because at n = 3 against 3 no outcome can reach p < 0.1.
 """
 
 from __future__ import annotations
@@ -50,14 +50,17 @@ def rank_test(a: list[float], b: list[float], max_exact: int = 200_000, draws: i
     if splits <= max_exact:
         values = np.array([stat(c) for c in itertools.combinations(range(n + m), n)])
         p = float((values >= observed).mean())
+        # The smallest p any outcome with these ranks could give: that of the most extreme
+        # split. 2 / splits without ties; ties can make the two extremes differ (then one of
+        # them alone is as extreme, 1 / splits) or merge several splits into the extreme one.
+        min_p = float((values >= values.max() - 1e-9).mean())
         method = f"exact over {splits} splits"
     else:
         rng = np.random.default_rng(0)
         values = np.array([stat(rng.permutation(n + m)[:n]) for _ in range(draws)])
         p = float(((values >= observed).sum() + 1) / (draws + 1))
+        min_p = 2.0 / splits  # without ties; far below any α at these sizes
         method = f"Monte-Carlo, {draws} permutations"
-    # The most extreme split (all of one sample below the other), without ties.
-    min_p = 2.0 / splits if splits > 1 else 1.0
     return {"p": p, "min_p": min(1.0, min_p), "n": (n, m), "method": method}
 
 

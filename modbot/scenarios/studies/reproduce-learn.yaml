@@ -40,3 +40,4 @@ compare:
   - [grasp-centralized-sac, grasp-centralized-ppo]
   - [grasp-meta-ppo-two-sac, grasp-two-sac]    # the meta-agent
   - [grasp-three-sac, grasp-two-sac]
+  - [grasp-two-sac-joint-critic, grasp-two-sac]  # a critic of both agents' actions (MADDPG's)
