@@ -346,3 +346,19 @@ def test_report_shows_an_averaged_actor_beside_the_current_weights(tmp_path):
         last = list(csv.DictReader(f))[-1]
     average, current = float(last["success_rate"]), float(last["success_rate_current_actor"])
     assert f"| {average:.0%} / {current:.0%} |" in text
+
+
+def test_one_driver_per_output_folder(tmp_path):
+    """A second `modbot study run` on an output folder a driver holds is refused before it
+    hands out any task (it would run the same tasks again, two trainings in one folder)."""
+    from modbot.train.run_folder import hold_folder, release_folder
+
+    study = write_study(tmp_path / "s", seeds=(0,))
+    out = tmp_path / "out"
+    lock = hold_folder(out, "the study")
+    try:
+        with pytest.raises(UserError, match=f"{out} is in use by pid {os.getpid()}"):
+            run_study(str(study), out=out, workers=1, progress=False)
+        assert not (out / "tasks.jsonl").exists() and not (out / "work").exists()
+    finally:
+        release_folder(lock)

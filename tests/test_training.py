@@ -487,3 +487,35 @@ def test_run_figures_read_a_curve_as_the_benchmarks_define_it(tmp_path):
     c = run_figures(tmp_path, column="success_rate_current_actor")
     assert (c["steps_to_80"], c["held_80"], c["min_after_80"]) == (10000, False, 0.6)
     assert c["final_return"] == 11.0 and c["final_ci95"][0] < 1.0 < c["final_ci95"][1] + 1e-9
+
+
+def test_a_run_folder_is_written_by_one_process_at_a_time(tmp_path):
+    """A second Trainer on a folder another one holds (a `modbot train --resume` on a run a
+    study is training) is refused, naming the folder and the holder; it may go on once the
+    first one's train() has ended. Across processes too: a CLI call gets a clean error."""
+    from modbot.errors import UserError
+
+    path = SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"
+    spec, _ = load_experiment_spec(str(path), {"train": {"steps": 80, "checkpoint_every": 40},
+                                               "evaluation": {"every": 80, "episodes": 1}})
+    run = tmp_path / "run"
+    first = Trainer(spec, run, progress=False)
+    with pytest.raises(UserError, match=f"{run} is in use by pid {os.getpid()}"):
+        Trainer(spec, run, resume=True, progress=False)
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import sys, time; from pathlib import Path; from modbot.train.run_folder import "
+        f"hold_folder; h = hold_folder(Path({str(tmp_path / 'other')!r}), 'x'); "
+        "print('held', flush=True); time.sleep(60)")], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        cli = subprocess.run([sys.executable, "-m", "modbot.cli.main", "train", str(path),
+                              "--out", str(tmp_path / "other"), "--steps", "40"],
+                             capture_output=True, text=True)
+        assert cli.returncode == 2 and "Traceback" not in cli.stderr
+        assert f"{tmp_path / 'other'} is in use by pid {holder.pid}" in cli.stderr
+    finally:
+        holder.kill()
+        holder.wait()
+    first.train(80)
+    resumed = Trainer(spec, run, resume=True, progress=False)  # the first one has ended
+    assert resumed.step == 80

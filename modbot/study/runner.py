@@ -21,7 +21,7 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
 from modbot.study.plan import Task, load_study, plan_study
-from modbot.train.run_folder import write_atomic
+from modbot.train.run_folder import hold_folder, release_folder, write_atomic
 
 JOURNAL = "tasks.jsonl"
 
@@ -69,8 +69,6 @@ def _message(row: dict[str, Any]) -> str:
 def run_study(source: str, out: Path | None = None, backend: str = "local",
               workers: int | None = None, address: str | None = None, work: Path | None = None,
               storage: str = "shared", progress: bool = True) -> dict[str, Any]:
-    from modbot.study.tables import write_tables
-
     spec, path = load_study(source)
     # Absolute: a worker may run in another folder (a Ray worker does).
     out = Path(out or Path("runs") / "studies" / spec.name).absolute()
@@ -82,7 +80,21 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
     if workers is not None and workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}.")
     tasks = plan_study(spec, path, out, work)
-    out.mkdir(parents=True, exist_ok=True)
+    # One driver per output folder: a second one would hand out the same tasks again, and two
+    # trainings would resume one run folder at once.
+    lock = hold_folder(out, "the study")
+    try:
+        return _run_locked(spec, path, tasks, out, work, backend, workers, address, ship,
+                           progress)
+    finally:
+        release_folder(lock)
+
+
+def _run_locked(spec, path: Path, tasks: list[Task], out: Path, work: Path, backend: str,
+                workers: int | None, address: str | None, ship: bool,
+                progress: bool) -> dict[str, Any]:
+    from modbot.study.tables import write_tables
+
     done = read_tasks_journal(out, repair=True)
     _check_fingerprints(tasks, done, out)
     if not ship:

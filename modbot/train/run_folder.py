@@ -7,7 +7,8 @@
   paired comparisons between runs need).
 
 A resumed run cuts both logs back to its checkpoint's step, so that the rows it writes again are
-not duplicated.
+not duplicated. `.lock`: held by the process that trains in the folder (`hold_folder`), so that
+no second process writes it at the same time.
 """
 
 from __future__ import annotations
@@ -19,7 +20,11 @@ import platform
 import sys
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
+
+from modbot.errors import UserError
+
+LOCK = ".lock"  # held by the one process that writes the folder (a training, a study driver)
 
 PACKAGES = ("modbot", "mujoco", "pin", "torch", "stable-baselines3", "gymnasium", "numpy",
             "example-robot-data", "pydantic")
@@ -41,6 +46,39 @@ def write_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def hold_folder(folder: Path, what: str) -> IO[str] | None:
+    """Claim `folder` for this process: an exclusive lock on `folder/.lock`, held while the
+    returned file stays open (and released by the kernel when the process ends, however it
+    ends). A second process that would write the same folder (two studies on one --out, a
+    `modbot train --resume` on a run a study is training) gets a UserError instead of
+    interleaving its writes with the first one's. `what` names the work in that message.
+    Platforms without `fcntl` (Windows) get no lock (None)."""
+    try:
+        import fcntl
+    except ImportError:
+        return None
+    folder.mkdir(parents=True, exist_ok=True)
+    handle = (folder / LOCK).open("a+")
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise UserError(f"{folder} is in use by {holder}; wait for it to end or stop it (kill "
+                        f"-TERM <pid> saves and stops), then run {what} again.") from None
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"pid {os.getpid()} ({' '.join(['modbot', *sys.argv[1:]])[:200]})\n")
+    handle.flush()
+    return handle
+
+
+def release_folder(handle: IO[str] | None) -> None:
+    if handle is not None and not handle.closed:
+        handle.close()  # closing the file releases the lock
 
 
 class RunLogs:

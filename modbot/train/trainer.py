@@ -34,7 +34,8 @@ from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.policy import system_policy
-from modbot.train.run_folder import RunLogs, versions, write_atomic
+from modbot.train.run_folder import (RunLogs, hold_folder, release_folder, versions,
+                                     write_atomic)
 from modbot.train.stacked_sac import NotStackable, StackedSAC
 from modbot.spec.experiment import load_env_for
 from modbot.train.system import LearningSystem, build_system
@@ -94,7 +95,14 @@ class Trainer:
         self._resumed_from: Path | None = None
         self._random_state: Path | None = None  # set by a resume's checkpoint load
         self._started: float | None = None  # time.monotonic() when the loop (re)started
-        self._prepare_folder(resume)
+        # One process at a time writes a run folder: from here (a resume rewrites the logs)
+        # to the end of train().
+        self._lock = hold_folder(self.run_dir, "this training")
+        try:
+            self._prepare_folder(resume)
+        except BaseException:
+            release_folder(self._lock)
+            raise
         # After a resume's load: the stacked update copies the loaded weights in.
         self._stacked: StackedSAC | None = self._make_stacked()
         self._tb = None
@@ -299,6 +307,14 @@ class Trainer:
 
     # ------------------------------------------------------------------------- the loop
     def train(self, total_steps: int) -> dict[str, Any]:
+        if self._lock is None or self._lock.closed:  # a second train() on this Trainer
+            self._lock = hold_folder(self.run_dir, "this training")
+        try:
+            return self._train(total_steps)
+        finally:
+            release_folder(self._lock)
+
+    def _train(self, total_steps: int) -> dict[str, Any]:
         system, env = self.system, self.train_env
         spec = self.spec
         frozen = self.frozen
