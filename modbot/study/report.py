@@ -58,29 +58,42 @@ def _experiments(rows: list[dict[str, str]]) -> list[str]:
 
 # ----------------------------------------------------------------------------- plots
 def plot_curves(curves: list[dict[str, str]], names: list[str], path: Path) -> None:
-    """Success rate against env steps: each experiment's mean over seeds ± std, each seed thin.
-    A run stopped early (train.stop_when: it held the goal) keeps its last value to the end."""
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    """Success rate (top) and mean evaluation return (bottom) against env steps: each
+    experiment's mean over seeds ± std, each seed thin. The return shows what a system learned
+    that success does not (approaching the cube without lifting it scores above zero action but
+    0 % success). A run stopped early (train.stop_when: it held the goal) keeps its last value to
+    the end."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7.5), sharex=True)
+    _curve_panel(top, curves, names, "success_rate", 100.0)
+    top.set(ylabel="evaluation success rate [%]", ylim=(-2, 102),
+            title="Learning curves (mean ± std over seeds; thin: each seed)")
+    top.legend(fontsize=8)
+    _curve_panel(bottom, curves, names, "eval_return", 1.0)
+    bottom.set(xlabel="env steps", ylabel="evaluation return (mean over episodes)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _curve_panel(ax, curves: list[dict[str, str]], names: list[str], key: str,
+                 scale: float) -> None:
     by_run: dict[tuple[str, str], list[tuple[float, float]]] = defaultdict(list)
     for r in curves:
-        by_run[(r["experiment"], r["seed"])].append((float(r["step"]), float(r["success_rate"])))
-    for name in names:
+        value = _num(r.get(key, ""))
+        if value is not None:
+            by_run[(r["experiment"], r["seed"])].append((float(r["step"]), value * scale))
+    for index, name in enumerate(names):
         runs = [np.array(v) for (e, _), v in by_run.items() if e == name]
+        color = f"C{index % 10}"  # the same colour for an experiment in both panels
         if not runs:
             continue
         grid = np.unique(np.concatenate([r[:, 0] for r in runs]))
         values = np.array([np.interp(grid, r[:, 0], r[:, 1], right=r[-1, 1]) for r in runs])
-        mean, std = values.mean(0) * 100, values.std(0) * 100
-        line, = ax.plot(grid, mean, label=f"{name} ({len(runs)} seeds)")
-        ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+        mean, std = values.mean(0), values.std(0)
+        ax.plot(grid, mean, color=color, label=f"{name} ({len(runs)} seeds)")
+        ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
         for r in runs:
-            ax.plot(r[:, 0], r[:, 1] * 100, color=line.get_color(), lw=0.6, alpha=0.45)
-    ax.set(xlabel="env steps", ylabel="evaluation success rate [%]", ylim=(-2, 102),
-           title="Learning curves (mean ± std over seeds; thin: each seed)")
+            ax.plot(r[:, 0], r[:, 1], color=color, lw=0.6, alpha=0.45)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    _save(fig, path)
 
 
 def plot_steps(train: list[dict[str, str]], names: list[str], path: Path) -> None:
@@ -308,6 +321,8 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
         plot_curves(curves, names, out / "curves.png")
         files.append(str(out / "curves.png"))
         lines += ["## Learning", "", "![learning curves](curves.png)", "",
+                  "Top: success rate; bottom: mean evaluation return, which shows what a "
+                  "system learned short of success. "
                   "A run stopped early (`stop_when`: it held the goal at consecutive "
                   "evaluations) is drawn at its last value to the end of its experiment's "
                   "longest run.", ""]
