@@ -296,6 +296,7 @@ def test_report_from_the_tables(tmp_path):
     assert "paper's Table 1 statistic" in text and "| reach-two-sac | 1 | 150 |" in text
     assert "bottom: mean evaluation return" in text  # the curves carry the return too
     assert "no difference detectable at n = 2 vs 2" in text
+    assert "| reach-two-sac vs reach-two-sac | return (final evaluation) |" in text
     assert "| experiment | nominal | locked_joint @ panda_joint4 |" in text
     # Pooled over the two seeds' 3 final-evaluation episodes each.
     assert "| reach-two-sac | 2 |" in text and "/6 = " in text

@@ -216,7 +216,12 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
         def success(name):
             return [float(r["success_rate"]) for r in final if r["experiment"] == name]
 
-        for measure, get, fmt in (("steps to 80 %", steps, _k), (f"success ({what})", success, _pct)):
+        def mean_return(name):  # tells apart systems that all stay at 0 % success
+            return [float(r["mean_return"]) for r in final
+                    if r["experiment"] == name and r.get("mean_return") not in ("", None)]
+
+        for measure, get, fmt in (("steps to 80 %", steps, _k), (f"success ({what})", success, _pct),
+                                  (f"return ({what})", mean_return, lambda v: f"{v:.0f}")):
             x, y = get(a), get(b)
             if not x or not y:
                 missing = " and ".join(n for n, v in ((a, x), (b, y)) if not v)
@@ -378,7 +383,9 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
         lines += ["## Comparisons", "", "Two-sided exact rank (Mann–Whitney) tests over seeds; "
                   "a run that never reached 80 % counts as slower than every run that did. "
                   "\"No difference detectable\" means the seeds are too few for any outcome "
-                  "to reach p ≤ 0.05.", ""] + table + [""]
+                  "to reach p ≤ 0.05. Return: the mean return of each seed's final-evaluation "
+                  "episodes; it tells apart systems that all stay at 0 % success (it is not the "
+                  "paper's Table 1 statistic).", ""] + table + [""]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     (out / "summary.json").write_text(json.dumps({"study": study["name"], "tests": tests},
                                                  indent=2, default=str) + "\n")
