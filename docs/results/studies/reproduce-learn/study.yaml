@@ -39,6 +39,9 @@ compare:
   - [grasp-two-sac, grasp-two-ppo]             # SAC vs PPO (SAC with demonstrations)
   - [grasp-two-sac-no-demos, grasp-two-ppo]     # SAC vs PPO, neither with demonstrations
   - [grasp-centralized-sac, grasp-centralized-ppo]
-  - [grasp-meta-ppo-two-sac, grasp-two-sac]    # the meta-agent
+  - [grasp-split-ppo, grasp-centralized-ppo]   # the split head, with PPO
+  - [grasp-two-ppo, grasp-centralized-ppo]     # independent learners, with PPO
+  - [grasp-meta-ppo-two-sac, grasp-two-sac-no-demos]  # the meta-agent, neither with demonstrations
+  - [grasp-sac-ppo, grasp-two-sac-no-demos]    # PPO + SAC against two SAC, neither with demonstrations
   - [grasp-three-sac, grasp-two-sac]
   - [grasp-two-sac-joint-critic, grasp-two-sac]  # a critic of both agents' actions (MADDPG's)
