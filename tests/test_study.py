@@ -364,3 +364,31 @@ def test_one_driver_per_output_folder(tmp_path):
         assert not (out / "tasks.jsonl").exists() and not (out / "work").exists()
     finally:
         release_folder(lock)
+
+
+def test_run_order_seeds_starts_every_experiment_s_first_seed_first(tmp_path):
+    def started(run_order):
+        study = write_study(tmp_path / run_order, name="order", seeds=(0, 1),
+                            steps=100, experiments=["reach-two-sac", "reach-centralized-sac"],
+                            evaluation=None, sweeps=[], run_order=run_order)
+        out = tmp_path / f"out-{run_order}"
+        cli = subprocess.run(CLI + ["study", "plan", str(study), "--json"], capture_output=True,
+                             text=True)
+        assert cli.returncode == 0, cli.stderr
+        planned = [t["id"] for t in json.loads(cli.stdout)["tasks"] if t["kind"] == "train"]
+        run_study(str(study), out, workers=1, progress=False)
+        rows = [json.loads(line) for line in (out / "tasks.jsonl").read_text().splitlines()]
+        ran = [row["id"] for row in rows if row["kind"] == "train"]
+        assert planned == ran  # `study plan` lists them in the order they start
+        return ran, out
+
+    by_experiment, out_e = started("experiments")
+    assert by_experiment == ["train/reach-two-sac/seed0", "train/reach-two-sac/seed1",
+                             "train/reach-centralized-sac/seed0", "train/reach-centralized-sac/seed1"]
+    by_seed, out_s = started("seeds")
+    assert by_seed == ["train/reach-two-sac/seed0", "train/reach-centralized-sac/seed0",
+                       "train/reach-two-sac/seed1", "train/reach-centralized-sac/seed1"]
+    # The order is not part of the results: the same table either way.
+    assert (out_e / "results.csv").read_text() == (out_s / "results.csv").read_text()
+    with pytest.raises(UserError, match="run_order"):
+        load_study(str(write_study(tmp_path / "bad", run_order="random")))

@@ -31,6 +31,7 @@ def _study_plan(args: argparse.Namespace) -> dict[str, Any]:
     spec, path = load_study(args.study)
     out = Path(args.out or Path("runs") / "studies" / spec.name)
     tasks = plan_study(spec, path, out, out / "work")
+    tasks.sort(key=lambda t: (t.kind != "train", t.start_rank, t.order))  # training in start order
     return {"study": spec.name, "source": str(path),
             "tasks": [{"id": t.id, "kind": t.kind, "needs": t.needs,
                        **({"steps": t.payload["steps"]} if t.kind == "train" else {})}
@@ -42,6 +43,7 @@ def _plan_text(r: dict[str, Any]) -> str:
     lines = [f"study {r['study']} ({r['source']}): {len(kinds)} tasks: "
              + ", ".join(f"{kinds.count(k)} {k}" for k in ("train", "evaluate", "sweep")
                          if k in kinds)]
+    lines += ["training runs, in the order they start:"]
     lines += [f"  {t['id']} ({t['steps']:,} steps at most)" for t in r["tasks"]
               if t["kind"] == "train"]
     return "\n".join(lines)

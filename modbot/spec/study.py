@@ -4,7 +4,7 @@ What the names refer to is checked by modbot.study.plan, which loads them."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
@@ -39,6 +39,11 @@ class StudySpec(StrictModel):
     # Pairs of experiment names the report tests against each other (steps to 80 %, final
     # success): e.g. [[grasp-two-sac, grasp-centralized-sac]].
     compare: list[tuple[str, str]] = Field([], max_length=1000)
+    # The order training runs start in: 'experiments' (each experiment with all its seeds, in
+    # the listed order) or 'seeds' (every experiment's first seed, then every second seed, ...),
+    # so that a study cut short holds paired comparisons over its first seeds. Not part of any
+    # task's fingerprint, and the tables keep the listed order.
+    run_order: Literal["experiments", "seeds"] = "experiments"
 
     @field_validator("seeds")
     @classmethod

@@ -28,6 +28,7 @@ class Task:
     fingerprint: str  # SHA-256 of what determines the result (no paths, no machine)
     needs: str | None = None  # the training task whose policy it uses
     order: int = 0  # its place in the study's tables
+    start_rank: int = 0  # when a training run starts, before those of higher rank (run_order)
     meta: dict[str, Any] = field(default_factory=dict)  # table columns known before it runs
 
 
@@ -95,7 +96,9 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
                 payload={"experiment_path": path, "overrides": experiment_overrides(spec, seed),
                          "run_dir": str(work / where), "policy_dir": str(out / POLICIES / where),
                          "steps": experiment.train.steps},
-                fingerprint=fingerprint("train", resolved))
+                fingerprint=fingerprint("train", resolved),
+                start_rank=(spec.seeds.index(seed) * len(spec.experiments) + i
+                            if spec.run_order == "seeds" else len(tasks)))
             tasks.append(task)
             trains.append((experiment.name, seed, task))
     for a, b in spec.compare:
