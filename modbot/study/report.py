@@ -83,13 +83,15 @@ def _curve_panel(ax, curves: list[dict[str, str]], names: list[str], key: str,
             by_run[(r["experiment"], r["seed"])].append((float(r["step"]), value * scale))
     for index, name in enumerate(names):
         runs = [np.array(v) for (e, _), v in by_run.items() if e == name]
-        color = f"C{index % 10}"  # the same colour for an experiment in both panels
+        # The same colour and line for an experiment in both panels; past ten experiments the
+        # colours repeat, so the line style changes with each round of them.
+        color, line = f"C{index % 10}", ("-", "--", ":", "-.")[index // 10 % 4]
         if not runs:
             continue
         grid = np.unique(np.concatenate([r[:, 0] for r in runs]))
         values = np.array([np.interp(grid, r[:, 0], r[:, 1], right=r[-1, 1]) for r in runs])
         mean, std = values.mean(0), values.std(0)
-        ax.plot(grid, mean, color=color, label=f"{name} ({len(runs)} seeds)")
+        ax.plot(grid, mean, color=color, ls=line, lw=1.8, label=f"{name} ({len(runs)} seeds)")
         ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
         for r in runs:
             ax.plot(r[:, 0], r[:, 1], color=color, lw=0.6, alpha=0.45)

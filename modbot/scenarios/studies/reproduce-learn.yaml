@@ -48,6 +48,6 @@ compare:
   - [grasp-meta-ppo-two-sac, grasp-two-sac-faithful]  # the meta-agent against its two SAC agents alone (same SAC preset, no demonstrations)
   - [grasp-sac-ppo, grasp-two-sac-faithful]    # PPO + SAC against two SAC (same SAC preset, no demonstrations)
   - [grasp-two-sac-faithful, grasp-two-ppo]    # SAC vs PPO with the paper's own presets, neither with demonstrations
-  - [grasp-two-sac-no-demos, grasp-two-sac-faithful]  # SAC's update rate: one gradient step per env step against 50 per 600
+  - [grasp-two-sac-no-demos, grasp-two-sac-faithful]  # SAC preset 'learn' against 'faithful' (12× the gradient steps, LayerNorm critics)
   - [grasp-three-sac, grasp-two-sac]
   - [grasp-two-sac-joint-critic, grasp-two-sac]  # a critic of both agents' actions (MADDPG's)

@@ -7,6 +7,9 @@
 # without demonstrations (grasp/ablation/no-demos, here with the study's steps and stop rule) is
 # the control that compares SAC with PPO on equal terms; it runs after the on-policy-only
 # systems, so that the SAC-against-PPO comparison is whole before sac-ppo and the meta-agent.
+# Those two keep their learners' own presets, so their SAC agents run the 'faithful' SAC preset
+# (50 gradient steps per 600 env steps, 12× fewer than 'learn'); grasp/ablation/faithful-sac
+# (two SAC agents with that preset, no demonstrations) is their control.
 #
 # The experiments are listed in the order they run (each with all its seeds), so a study cut
 # short still holds whole comparisons: resume it with the same command. The order is not part of
@@ -16,7 +19,7 @@
 #   modbot study run reproduce-learn --out runs/studies/reproduce-learn
 #   modbot study report runs/studies/reproduce-learn
 name: reproduce-learn
-description: The paper's 8 configurations + three-sac + two-sac-joint-critic (+ two-sac without demonstrations) on the learnable grasp-and-lift, 5 seeds, early stop at 80 % held for 25 K steps.
+description: The paper's 8 configurations + three-sac + two-sac-joint-critic (+ two-sac without demonstrations, with the 'learn' and with the 'faithful' SAC preset) on the learnable grasp-and-lift, 5 seeds, early stop at 80 % held for 25 K steps.
 experiments:
   - grasp/two-sac
   - grasp/centralized-sac
@@ -29,6 +32,7 @@ experiments:
   - grasp/ablation/no-demos           # grasp/two-sac without demonstrations: SAC vs PPO on equal terms
   - grasp/paper/sac-ppo
   - grasp/paper/meta-ppo-two-sac
+  - grasp/ablation/faithful-sac       # two SAC agents with the faithful SAC preset, no demonstrations: the control for sac-ppo and the meta-agent
 seeds: [0, 1, 2, 3, 4]
 steps: 150000
 stop_when: {success_rate: 0.8, consecutive: 5}
@@ -41,7 +45,9 @@ compare:
   - [grasp-centralized-sac, grasp-centralized-ppo]
   - [grasp-split-ppo, grasp-centralized-ppo]   # the split head, with PPO
   - [grasp-two-ppo, grasp-centralized-ppo]     # independent learners, with PPO
-  - [grasp-meta-ppo-two-sac, grasp-two-sac-no-demos]  # the meta-agent, neither with demonstrations
-  - [grasp-sac-ppo, grasp-two-sac-no-demos]    # PPO + SAC against two SAC, neither with demonstrations
+  - [grasp-meta-ppo-two-sac, grasp-two-sac-faithful]  # the meta-agent against its two SAC agents alone (same SAC preset, no demonstrations)
+  - [grasp-sac-ppo, grasp-two-sac-faithful]    # PPO + SAC against two SAC (same SAC preset, no demonstrations)
+  - [grasp-two-sac-faithful, grasp-two-ppo]    # SAC vs PPO with the paper's own presets, neither with demonstrations
+  - [grasp-two-sac-no-demos, grasp-two-sac-faithful]  # SAC's update rate: one gradient step per env step against 50 per 600
   - [grasp-three-sac, grasp-two-sac]
   - [grasp-two-sac-joint-critic, grasp-two-sac]  # a critic of both agents' actions (MADDPG's)
