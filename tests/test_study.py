@@ -297,6 +297,7 @@ def test_report_from_the_tables(tmp_path):
     assert "bottom: mean evaluation return" in text  # the curves carry the return too
     assert "no difference detectable at n = 2 vs 2" in text
     assert "| reach-two-sac vs reach-two-sac | return (final evaluation) |" in text
+    assert "| reach-two-sac vs reach-two-sac | steps to first success |" in text
     assert "| experiment | nominal | locked_joint @ panda_joint4 |" in text
     # Pooled over the two seeds' 3 final-evaluation episodes each.
     assert "| reach-two-sac | 2 |" in text and "/6 = " in text

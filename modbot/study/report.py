@@ -212,8 +212,8 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
     lines = ["| comparison | measure | medians | test | verdict |", "|---|---|---|---|---|"]
     out = []
     for a, b in pairs:
-        def steps(name):  # censored (not reached within the run): +inf
-            return [_num(r["steps_to_80"]) or math.inf for r in train if r["experiment"] == name]
+        def steps_to(key):  # censored (not reached within the run): +inf
+            return lambda name: [_num(r[key]) or math.inf for r in train if r["experiment"] == name]
 
         def success(name):
             return [float(r["success_rate"]) for r in final if r["experiment"] == name]
@@ -222,7 +222,10 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
             return [float(r["mean_return"]) for r in final
                     if r["experiment"] == name and r.get("mean_return") not in ("", None)]
 
-        for measure, get, fmt in (("steps to 80 %", steps, _k), (f"success ({what})", success, _pct),
+        # First success is the paper's own measure (its headline: about 600 K against 2 M steps).
+        for measure, get, fmt in (("steps to first success", steps_to("first_success_step"), _k),
+                                  ("steps to 80 %", steps_to("steps_to_80"), _k),
+                                  (f"success ({what})", success, _pct),
                                   (f"return ({what})", mean_return, lambda v: f"{v:.0f}")):
             x, y = get(a), get(b)
             if not x or not y:
@@ -383,7 +386,9 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     if study.get("compare"):
         table, tests = comparisons(study["compare"], train, final, what)
         lines += ["## Comparisons", "", "Two-sided exact rank (Mann–Whitney) tests over seeds; "
-                  "a run that never reached 80 % counts as slower than every run that did. "
+                  "a run that never reached first success (or 80 %) counts as slower than every "
+                  "run that did. First success: the first in-training evaluation with a "
+                  "successful episode (the paper's measure). "
                   "\"No difference detectable\" means the seeds are too few for any outcome "
                   "to reach p ≤ 0.05. Return: the mean return of each seed's final-evaluation "
                   "episodes; it tells apart systems that all stay at 0 % success (it is not the "
