@@ -26,12 +26,12 @@ def _study_run_text(r: dict[str, Any]) -> str:
 
 
 def _study_plan(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.study.plan import load_study, plan_study
+    from modbot.study.plan import load_study, plan_study, start_order
 
     spec, path = load_study(args.study)
     out = Path(args.out or Path("runs") / "studies" / spec.name)
     tasks = plan_study(spec, path, out, out / "work")
-    tasks.sort(key=lambda t: (t.kind != "train", t.start_rank, t.order))  # training in start order
+    tasks.sort(key=start_order)  # the order the runner hands them out in
     return {"study": spec.name, "source": str(path),
             "tasks": [{"id": t.id, "kind": t.kind, "needs": t.needs,
                        **({"steps": t.payload["steps"]} if t.kind == "train" else {})}

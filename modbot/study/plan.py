@@ -32,6 +32,12 @@ class Task:
     meta: dict[str, Any] = field(default_factory=dict)  # table columns known before it runs
 
 
+def start_order(task: Task) -> tuple[bool, int, int]:
+    """The order tasks are handed out in: evaluations and sweep cells (once their run is done)
+    before any training run, and training runs by start rank (the study's run_order)."""
+    return task.kind == "train", task.start_rank, task.order
+
+
 def fingerprint(*parts: Any) -> str:
     text = json.dumps(parts, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()

@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
-from modbot.study.plan import Task, load_study, plan_study
+from modbot.study.plan import Task, load_study, plan_study, start_order
 from modbot.train.run_folder import hold_folder, release_folder, write_atomic
 
 JOURNAL = "tasks.jsonl"
@@ -198,8 +198,7 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
         # Hand out no more tasks than there are slots, so that the evaluations and sweep cells
         # of a finished run go before the next training run (a study cut short then holds
         # whole results), not behind every queued training.
-        order = sorted(waiting, key=lambda t: (by_id[t].kind == "train", by_id[t].start_rank,
-                                               by_id[t].order))
+        order = sorted(waiting, key=lambda t: start_order(by_id[t]))
         for tid in order:
             task = by_id[tid]
             if task.needs is not None and task.needs in failures:

@@ -2,8 +2,8 @@
 # paper's update ratio), its headline pair × 5 seeds at 600 K steps: the point where the paper
 # reports decentralized single SAC's first success (docs/results.md).
 #
-# Runs go seed by seed (both experiments' seed 0, then both seed 1, ...): at about 35 minutes
-# per run here the study takes more than one sitting, and one cut short still holds pairs.
+# Runs go seed by seed (both experiments' seed 0, then both seed 1, ...), so that a study cut
+# short still holds pairs (15-25 minutes per run on the 2-core machine of docs/results.md §9).
 #
 #   modbot study run reproduce-paper --out runs/studies/reproduce-paper
 name: reproduce-paper
