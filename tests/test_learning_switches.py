@@ -195,35 +195,40 @@ def test_stop_when_ends_training_after_consecutive_successes(tmp_path):
     assert resumed["steps"] == 200
 
 
-def test_demonstrations_make_two_sac_grasp_within_a_test_budget(tmp_path):
-    """A real learning signal that can fail: two SAC agents on the learn preset, 8 K steps, the
-    same seed with and without demonstrations (two `modbot train` processes side by side). With
-    them the deterministic policy already closes on the cube in evaluation (both fingertip pads
-    on it: the grasp reward term); without them it never reaches the lift phase."""
+def test_demonstrations_raise_two_sac_return_over_seeds_within_a_test_budget(tmp_path):
+    """A real learning signal that can fail, with a margin that holds across seeds and CPUs: two
+    SAC agents on the learn preset, 5 K steps, seeds 0 and 1, with and without demonstrations
+    (four `modbot train` processes). The mean evaluation return over the two seeds with
+    demonstrations must be more than twice the mean without.
+
+    Why this margin holds: in the reproduction study (docs/results/studies/reproduce-learn,
+    curves.csv, 5 seeds each, 50 episodes) the evaluation return at 5 K steps was 10-44 with
+    demonstrations and 2.8-4.2 without; the worst pair of seeds gives a ratio of 3.0, the median
+    pair about 6. A single seed's grasp term, which this test asserted before, flipped between
+    CPUs (float kernels differ and learning is chaotic)."""
     import subprocess
     import sys
 
+    demos = "demonstrations: {episodes: 40, action_noise: 0.1, batch_share: 0.5}\n"
     runs = {}
-    for name, demos in (("with", "demonstrations: {episodes: 40, action_noise: 0.1, "
-                                  "batch_share: 0.5}\n"), ("without", "")):
+    for name, extra in (("with", demos), ("without", "")):
         path = tmp_path / f"{name}.yaml"
         path.write_text(f"name: {name}\nenv: learn\npartition: two-sac\n"
                         "all_agents: {preset: learn}\n"
-                        "train: {steps: 8000, checkpoint_every: 8000, sac_updates: stacked}\n"
-                        f"evaluation: {{every: 8000, episodes: 10}}\n{demos}")
-        runs[name] = subprocess.Popen(
-            [sys.executable, "-m", "modbot.cli.main", "train", str(path), "--out",
-             str(tmp_path / name), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            text=True)
+                        "train: {steps: 5000, checkpoint_every: 5000, sac_updates: stacked}\n"
+                        f"evaluation: {{every: 5000, episodes: 20}}\n{extra}")
+        for seed in (0, 1):
+            runs[name, seed] = subprocess.Popen(
+                [sys.executable, "-m", "modbot.cli.main", "train", str(path), "--seed",
+                 str(seed), "--out", str(tmp_path / f"{name}{seed}"), "--json"],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     final = {}
-    for name, proc in runs.items():
+    for (name, seed), proc in runs.items():
         out, err = proc.communicate(timeout=900)
         assert proc.returncode == 0, err
-        with (tmp_path / name / "metrics.csv").open() as f:
-            final[name] = list(csv.DictReader(f))[-1]
-    assert int(final["with"]["step"]) == 8000
-    with_grasp = float(final["with"]["term_grasp"])
-    without_grasp = float(final["without"]["term_grasp"])
-    assert with_grasp > 0.5 and with_grasp > without_grasp, (with_grasp, without_grasp)
-    lift = lambda row: sum(float(row[f"term_{t}"]) for t in ("lift_dist", "lift_vel"))  # noqa: E731
-    assert lift(final["with"]) > lift(final["without"])
+        with (tmp_path / f"{name}{seed}" / "metrics.csv").open() as f:
+            final[name, seed] = list(csv.DictReader(f))[-1]
+        assert int(final[name, seed]["step"]) == 5000
+    mean_return = {name: np.mean([float(final[name, s]["eval_return"]) for s in (0, 1)])
+                   for name in ("with", "without")}
+    assert mean_return["with"] > 2.0 * mean_return["without"], mean_return

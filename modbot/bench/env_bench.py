@@ -156,6 +156,43 @@ def bench_env(config: str = "default", rounds: int = 5, episode_steps: int | Non
     return result
 
 
+def bench_observer(config: str = "learn", rounds: int = 5, seed: int = 0,
+                   backend: str = "auto") -> dict[str, Any]:
+    """The momentum observer's cost (modbot.control.observer): per control step of the expert's
+    episode, from the same restored state, one env step with the observer and one without,
+    alternating. `ratio` is on/off of the summed times (goal: ≤ 1.05)."""
+    envs = {on: make_env(load_env_spec(config, {"controller": {
+        "backend": backend, "observer": {"enabled": on}}})) for on in (True, False)}
+    actions, states = _record_episode(envs[True], seed)
+    ratios, times = [], {True: [], False: []}
+    for _ in range(rounds):
+        t = {True: 0.0, False: 0.0}
+        for a, state in zip(actions, states):
+            for on in (True, False):
+                env = envs[on]
+                _restore(env, state)
+                start = time.perf_counter()
+                env.step(a)
+                t[on] += time.perf_counter() - start
+        ratios.append(t[True] / t[False])
+        for on in t:
+            times[on].append(t[on] / len(actions) * 1e6)
+    u = envs[True].unwrapped
+    return {"config": config, "rounds": rounds, "substeps": u.substeps,
+            "control_hz": 1.0 / u.control_dt,
+            "backend": "compiled" if u.controller.compiled else "python",
+            "step_us_observer_on": float(np.median(times[True])),
+            "step_us_observer_off": float(np.median(times[False])),
+            "ratio": float(np.median(ratios))}
+
+
+def format_observer_bench(r: dict[str, Any]) -> str:
+    return (f"momentum observer cost (preset '{r['config']}', {r['control_hz']:.0f} Hz, "
+            f"{r['substeps']} substeps, {r['backend']} step, median of {r['rounds']} rounds, "
+            f"paired per control step): {r['step_us_observer_on']:.0f} µs per env step with it, "
+            f"{r['step_us_observer_off']:.0f} µs without, ratio {r['ratio']:.3f}")
+
+
 def format_bench(result: dict[str, Any]) -> str:
     lines = [f"modbot env benchmark (preset '{result['config']}', median of {result['rounds']} "
              "rounds, env and raw paired per control step)"]

@@ -108,8 +108,12 @@ def _simulate_text(r: dict[str, Any]) -> str:
 
 # ----------------------------------------------------------------------------- bench env
 def _bench_env(args: argparse.Namespace) -> None:
-    from modbot.bench.env_bench import bench_env, format_bench
+    from modbot.bench.env_bench import (bench_env, bench_observer, format_bench,
+                                        format_observer_bench)
 
+    if args.observer:
+        _emit(bench_observer(args.config, rounds=args.rounds), args.json, format_observer_bench)
+        return
     _emit(bench_env(args.config, rounds=args.rounds, breakdown=args.breakdown), args.json,
           format_bench)
 
@@ -154,15 +158,20 @@ def build_parser() -> argparse.ArgumentParser:
     benv.add_argument("--breakdown", action="store_true",
                       help="also time each part of an env step (physics, controller, "
                            "observation, reward, the rest)")
+    benv.add_argument("--observer", action="store_true",
+                      help="instead: the momentum observer's cost, env steps with it against "
+                           "without, paired per control step (use --config learn for 25 Hz)")
     benv.add_argument("--json", action="store_true", help="print one JSON object")
     benv.set_defaults(func=_bench_env)
 
+    from modbot.cli.diagnose_cmds import add_diagnose_commands
     from modbot.cli.fault_cmds import add_fault_commands
     from modbot.cli.study_cmds import add_study_commands
     from modbot.cli.train_cmds import add_train_commands
 
     add_train_commands(sub, _emit)
     add_fault_commands(sub, _emit)
+    add_diagnose_commands(sub, _emit)
     add_study_commands(sub, _emit)
 
     demo = sub.add_parser("demo", help="modbot's main job: the shipped grasp-and-lift policies "

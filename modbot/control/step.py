@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from modbot.control.motors import MotorMap
+from modbot.control.observer import MomentumObserver
 from modbot.control.torque import TorqueController
 from modbot.sim.indices import as_slice
 
@@ -28,7 +29,7 @@ BAD_STATE_WARNINGS = (int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarni
 
 class ControlStep:
     def __init__(self, controller: TorqueController, model: mujoco.MjModel, data: mujoco.MjData,
-                 arm_actuator, substeps: int, ramp: bool):
+                 arm_actuator, substeps: int, ramp: bool, observer_gain: float | None = None):
         self.controller, self.model, self.data = controller, model, data
         n = len(controller.kv)
         self.substeps = substeps
@@ -43,10 +44,16 @@ class ControlStep:
         self._commanded = np.zeros(n)  # the Python backend's last commanded torques [N·m]
         self._warnings = data.warning.number  # a view of MjData's warning counters
         self.native = controller.native  # the compiled backend, or None
+        # The momentum observer (modbot.control.observer): None where the spec turns it off.
+        self.observer = None if observer_gain is None else MomentumObserver(
+            controller, observer_gain, model.opt.timestep)
         if self.native is not None:
             self.native.bind_step(self.ramp, self.prev_ref, self.last_ref, controller.kv_refs,
                                   self._warnings, BAD_STATE_WARNINGS)
             self.native.bind_motors(self.motors.scale, self.motors.limit)
+            if self.observer is not None:
+                self.native.bind_observer(self.observer.gain, self.observer.dt, controller.effort,
+                                          self.observer.residual)
             self._cmd_address = self.cmd.__array_interface__["data"][0]
 
     @property
@@ -57,6 +64,8 @@ class ControlStep:
         """At an episode start: the reference starts from rest."""
         self.prev_ref[:] = 0.0
         self.last_ref[:] = 0.0
+        if self.observer is not None:
+            self.observer.reset()
 
     def step(self) -> bool:
         """One control step for the command in `self.cmd`; True where MuJoCo raised a bad-state
@@ -66,6 +75,12 @@ class ControlStep:
         before = self._bad_state_warnings()
         self._python_step()
         return self._bad_state_warnings() != before
+
+    @property
+    def residual(self) -> np.ndarray | None:
+        """The observer's residual r per arm joint after the last substep [N·m] (a view that
+        the next step overwrites), or None where the observer is off."""
+        return None if self.observer is None else self.observer.residual
 
     @property
     def last_commanded_torque(self) -> np.ndarray:
@@ -84,8 +99,11 @@ class ControlStep:
         np.multiply(refs, controller.kv, out=controller.kv_refs)
         arm_act, torque, ctrl = self._arm_actuator, controller.substep_torque, d.ctrl
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        observer = self.observer
         for row in range(self.substeps):
             tau = torque(row)  # the compiled law's torque where it runs, else pin.rnea
+            if observer is not None:
+                observer.before_substep(d.qpos, d.qvel, tau, controller.kv_refs[row])
             if motors.nominal:  # the identity map: skip its two NumPy calls
                 ctrl[arm_act] = tau
             else:
@@ -93,6 +111,8 @@ class ControlStep:
                 ctrl[arm_act] = applied
             step2(m, d)
             step1(m, d)
+            if observer is not None:
+                observer.after_substep(d.qvel)
         self._commanded[:] = tau
         self.last_ref[:] = refs[-1]
         self.prev_ref[:] = cmd

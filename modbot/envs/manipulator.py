@@ -79,7 +79,8 @@ class ManipulatorEnv(gym.Env):
         # MuJoCo), compiled or Python behind one `step`.
         self.control_step = ControlStep(self.controller, self.model, self.data,
                                         self.index.arm_actuator, self.substeps,
-                                        spec.controller.ramp)
+                                        spec.controller.ramp, spec.controller.observer.gain
+                                        if spec.controller.observer.enabled else None)
         self.motors = self.control_step.motors  # motor faults compose into it
         self.last_ref = self.control_step.last_ref  # reference at the last substep [rad/s]
         self.observation_slices = observation_layout(self.robot, self.object_name,
@@ -195,6 +196,9 @@ class ManipulatorEnv(gym.Env):
         self._observe()
         reward, info = self._task_reward(a)
         info["diverged"] = False
+        residual = self.control_step.residual
+        if residual is not None:  # the momentum observer's per-joint residual [N·m]
+            info["residual"] = residual.copy()
         return reward, False, truncated, info
 
     @property

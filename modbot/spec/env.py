@@ -33,6 +33,15 @@ class FrictionModelSpec(StrictModel):
     coulomb_velocity: float = Field(0.01, gt=0)  # smoothing of the sign function [rad/s]
 
 
+class ObserverSpec(StrictModel):
+    """The generalized-momentum observer (modbot.control.observer, docs/diagnosis.md): a per-joint
+    estimate [N·m] of the torque the controller's model does not explain, integrated at every
+    physics substep from the measured state, the commanded torque and the Pinocchio model."""
+
+    enabled: bool = True
+    gain: float = Field(100.0, gt=0, le=10_000)  # K_O [1/s]: the residual's bandwidth
+
+
 class ControllerSpec(StrictModel):
     law: Literal["computed_torque", "paper_code"] = "computed_torque"
     # Velocity gains: accelerations per velocity error [1/s] for computed_torque (time constant
@@ -45,6 +54,7 @@ class ControllerSpec(StrictModel):
     # modbot.control.native), `python` (pin.rnea from Python), `auto` (native where it builds).
     # Same law and model either way; results agree to rounding (tests/test_native.py).
     backend: Literal["auto", "native", "python"] = "auto"
+    observer: ObserverSpec = ObserverSpec()
 
 
 class TimingSpec(StrictModel):

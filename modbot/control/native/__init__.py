@@ -91,6 +91,7 @@ def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
         "modbot_controller_bind_step": ([vp, vp], None),
         "modbot_controller_step": ([vp, vp], i),
         "modbot_controller_bind_motors": ([vp, vp, vp], None),
+        "modbot_controller_bind_observer": ([vp, vp], None),
     }
     for name, (args, res) in signatures.items():
         fn = getattr(lib, name)

@@ -37,8 +37,12 @@ class StepArrays(ctypes.Structure):  # ModbotStepArrays
                 ("bad_qacc", _p)]
 
 
+class Observer(ctypes.Structure):  # ModbotObserver
+    _fields_ = [("gain", _f64), ("dt", _f64), ("effort", _p), ("residual", _p)]
+
+
 STRUCTS = {"ModbotModelSpec": ModelSpec, "ModbotConfig": Config, "ModbotMujoco": Mujoco,
-           "ModbotStepArrays": StepArrays}
+           "ModbotStepArrays": StepArrays, "ModbotObserver": Observer}
 
 
 def layouts() -> str:
@@ -158,6 +162,16 @@ class NativeLaw:
             assert a.dtype == np.float64 and a.flags.c_contiguous and len(a) == len(self.tau)
         self._motor_arrays = (scale, limit)
         self.lib.modbot_controller_bind_motors(self.ctx, _address(scale), _address(limit))
+
+    def bind_observer(self, gain: float, dt: float, effort: np.ndarray,
+                      residual: np.ndarray) -> None:
+        """Run the momentum observer (modbot.control.observer) inside every substep, updating
+        `residual` [N·m] in place; `effort` [N·m] is the drive's clip of the commanded torque."""
+        for a in (effort, residual):
+            assert a.dtype == np.float64 and a.flags.c_contiguous and len(a) == len(self.tau)
+        self._observer_arrays = (effort, residual)
+        self._observer = Observer(float(gain), float(dt), _address(effort), _address(residual))
+        self.lib.modbot_controller_bind_observer(self.ctx, ctypes.byref(self._observer))
 
     def step(self, cmd_address: int) -> int:
         """A whole control step for the arm command at `cmd_address` [rad/s]; returns how many

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 // What crosses the library boundary: named C structures, mirrored field by field in law.py
@@ -51,6 +52,12 @@ struct ModbotStepArrays {  // what modbot_controller_step reads and writes, owne
   double *kv_refs;                    // substeps × n_arm
   double *tau;                        // the last substep's torques [N·m]
   const int *bad_qpos, *bad_qvel, *bad_qacc;  // MuJoCo's bad-state warning counters
+};
+struct ModbotObserver {  // the momentum observer (modbot/control/observer.py), owned by Python
+  double gain;            // K_O [1/s]
+  double dt;              // physics substep [s]
+  const double *effort;   // the drive's effort limits [N·m], n_arm
+  double *residual;       // r [N·m], n_arm, updated in place
 };
 }
 
@@ -99,6 +106,14 @@ struct Controller {
   // hook through which motor faults act on both backends; nominal: scale 1, limit +inf.
   const double *motor_scale = nullptr, *motor_limit = nullptr;
   const int *warning_count[3] = {nullptr, nullptr, nullptr};
+  // The momentum observer: residual r ← r + K_O [B(q)(q̇⁺ − q̇) − Δt (τ_cmd − n − τ_f + r)] at
+  // every substep (observer.py has the derivation); off while residual is null.
+  double obs_gain = 0.0, obs_dt = 0.0;
+  const double *obs_effort = nullptr;
+  double *residual = nullptr;
+  std::vector<double> obs_rows;  // n_arm × nv, row-major: the arm rows of B(q) at the substep
+  std::vector<double> obs_dv;    // q̇ after − before the substep (nv)
+  Eigen::VectorXd obs_u, obs_v;  // τ_cmd − n − τ_f (n_arm); q̇ before the substep (nv)
 };
 
 pinocchio::JointModel make_joint(int type, const double *axis) {
@@ -157,12 +172,57 @@ inline void substep_torque(Controller *c, const double *kv_ref, double *tau) {
   }
 }
 
+// The observer's half before MuJoCo steps: B(q) by CRBA and τ_cmd − n − τ_f, from what
+// substep_torque left in c->q, c->v, c->a and tau (observer.py's before_substep).
+inline void observer_before(Controller *c, const double *kv_ref, const double *tau) {
+  const int nv = c->model.nv;
+  // LOCAL: the faster of CRBA's two forms here (0.55 µs against 0.95 µs for 9 joints)
+  pinocchio::crba(c->model, c->data, c->q, pinocchio::Convention::LOCAL);  // upper triangle
+  const Eigen::MatrixXd &M = c->data.M;
+  double *rows = c->obs_rows.data();  // row-major n_arm × nv
+  for (int j = 0; j < c->n_arm; ++j) {
+    const int64_t k = c->arm_dof[j];
+    double *row = rows + j * nv;
+    for (int m = 0; m < k; ++m) row[m] = M(m, k);
+    for (int m = k; m < nv; ++m) row[m] = M(k, m);
+    const double limit = c->obs_effort[j];
+    const double commanded = tau[j] > limit ? limit : (tau[j] < -limit ? -limit : tau[j]);
+    if (c->law == 0) {  // n + τ_f = τ_law − B·a
+      double ba = 0.0;
+      for (int m = 0; m < nv; ++m) ba += row[m] * c->a[m];
+      c->obs_u[j] = commanded - tau[j] + ba;
+    } else {  // n = τ_law − kv⊙(q̇_ref − q̇); the friction model as the Python controller's
+      const double qd = c->v[k];
+      double friction = c->viscous[j] * qd;
+      if (c->coulomb[j] != 0.0) friction += c->coulomb[j] * std::tanh(qd / c->coulomb_velocity);
+      c->obs_u[j] = commanded - tau[j] + (kv_ref[j] - c->kv[j] * qd) - friction;
+    }
+  }
+  c->obs_v = c->v;
+}
+
+// The observer's half after MuJoCo stepped: integrate r over the substep.
+inline void observer_after(Controller *c) {
+  const int nv = c->model.nv;
+  double *dv = c->obs_dv.data();
+  for (int m = 0; m < nv; ++m) dv[m] = c->qvel[c->qvel_adr[m]] - c->obs_v[m];
+  const double *rows = c->obs_rows.data();
+  for (int j = 0; j < c->n_arm; ++j) {
+    const double *row = rows + j * nv;
+    double bdv = 0.0;
+    for (int m = 0; m < nv; ++m) bdv += row[m] * dv[m];
+    double &r = c->residual[j];
+    r += c->obs_gain * (bdv - c->obs_dt * (c->obs_u[j] + r));
+  }
+}
+
 // For each row of kv_refs (substeps × n_arm): torque → ctrl → mj_step2 → mj_step1 (dm_control's
 // order, as in ManipulatorEnv._simulate). The last torques go to tau.
 void run_substeps(Controller *c, const double *kv_refs, int substeps, double *tau) {
   const int n = c->n_arm;
   for (int s = 0; s < substeps; ++s) {
     substep_torque(c, kv_refs + s * n, tau);  // tau: the controller's (commanded) torques
+    if (c->residual != nullptr) observer_before(c, kv_refs + s * n, tau);
     if (c->motor_scale != nullptr) {
       for (int j = 0; j < n; ++j) {
         const double t = tau[j] * c->motor_scale[j], limit = c->motor_limit[j];
@@ -173,6 +233,7 @@ void run_substeps(Controller *c, const double *kv_refs, int substeps, double *ta
     }
     c->step2(c->mj_model, c->mj_data);
     c->step1(c->mj_model, c->mj_data);
+    if (c->residual != nullptr) observer_after(c);
   }
 }
 
@@ -202,7 +263,9 @@ MODBOT_API const char *modbot_struct_layouts() {
              FIELD(ModbotStepArrays, prev_ref) FIELD(ModbotStepArrays, last_ref)
              FIELD(ModbotStepArrays, kv_refs) FIELD(ModbotStepArrays, tau)
              FIELD(ModbotStepArrays, bad_qpos) FIELD(ModbotStepArrays, bad_qvel)
-             FIELD(ModbotStepArrays, bad_qacc));
+             FIELD(ModbotStepArrays, bad_qacc)) +
+      LAYOUT(ModbotObserver, FIELD(ModbotObserver, gain) FIELD(ModbotObserver, dt)
+             FIELD(ModbotObserver, effort) FIELD(ModbotObserver, residual));
   return layouts.c_str();
 }
 
@@ -284,6 +347,19 @@ MODBOT_API void modbot_controller_bind_motors(void *ctx, const double *scale,
   auto *c = static_cast<Controller *>(ctx);
   c->motor_scale = scale;
   c->motor_limit = limit;
+}
+
+// The momentum observer's gain, substep and the Python-owned effort and residual arrays.
+MODBOT_API void modbot_controller_bind_observer(void *ctx, const ModbotObserver *obs) {
+  auto *c = static_cast<Controller *>(ctx);
+  c->obs_gain = obs->gain;
+  c->obs_dt = obs->dt;
+  c->obs_effort = obs->effort;
+  c->residual = obs->residual;
+  c->obs_rows.assign(static_cast<size_t>(c->n_arm) * c->model.nv, 0.0);
+  c->obs_dv.assign(c->model.nv, 0.0);
+  c->obs_u = Eigen::VectorXd::Zero(c->n_arm);
+  c->obs_v = Eigen::VectorXd::Zero(c->model.nv);
 }
 
 // ManipulatorEnv._simulate for a new arm command cmd [rad/s], compiled: ramp the reference from

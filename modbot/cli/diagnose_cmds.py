@@ -1,0 +1,99 @@
+"""CLI: `modbot diagnose calibrate|bench` (thin: parse, call modbot.faults.diagnosis*, print)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from modbot.cli import count_arg, seed_arg
+from modbot.errors import UserError
+
+
+def _policy(args: argparse.Namespace):
+    from modbot.faults.evaluate import policy_from_cli
+
+    return policy_from_cli(args.run_dir, args.policy, args.config, "diagnose")
+
+
+def _calibrate(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.diagnosis import save_calibration
+    from modbot.faults.diagnosis_bench import calibrate
+
+    if args.margin <= 0:
+        raise UserError(f"--margin must be positive, got {args.margin}.")
+    policy = _policy(args)
+    cal = calibrate(policy, args.episodes, args.seed, args.margin, progress=not args.json)
+    out = Path(args.out)
+    save_calibration(cal, out)
+    return {"out": str(out), **cal.model_dump()}
+
+
+def _calibrate_text(r: dict[str, Any]) -> str:
+    fmt = lambda xs: ", ".join(f"{x:.2f}" for x in xs)  # noqa: E731
+    return (f"calibrated on {r['episodes']} nominal episodes of '{r['policy']}' (preset "
+            f"'{r['preset']}', robot '{r['robot']}') → {r['out']}\n"
+            f"  thresholds, gripper open [N·m]:   {fmt(r['thresholds_free'])}\n"
+            f"  thresholds, gripper closed [N·m]: {fmt(r['thresholds_holding'])}\n"
+            f"  most downward grip force seen [N]: open {r['force_floor_free']:.2f}, "
+            f"closed {r['force_floor_holding']:.2f}")
+
+
+def _bench(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.diagnosis import load_calibration
+    from modbot.faults.diagnosis_bench import _partition, bench, default_cells, write_json
+    from modbot.faults.scenario import load_scenario
+
+    policy = _policy(args)
+    env = policy.env.unwrapped
+    cal = load_calibration(args.calibration, env, _partition(policy))
+    if args.faults:
+        scenario = load_scenario(args.faults, env)
+        cells = [{"name": "nominal", "faults": []},
+                 {"name": scenario.name, "faults": [f.model_dump() for f in scenario.faults]}]
+    else:
+        cells = default_cells(env)
+    result = bench(policy, cal, cells, args.episodes, args.seed, progress=not args.json)
+    if args.out:
+        write_json(Path(args.out), result)
+        result["out"] = args.out
+    if not args.per_episode:
+        for cell in result["cells"]:
+            cell.pop("episodes", None)
+    return result
+
+
+def add_diagnose_commands(sub, emit) -> None:
+    from modbot.faults.diagnosis_bench import format_bench
+
+    diag = sub.add_parser("diagnose", help="fault diagnosis from the momentum observer").\
+        add_subparsers(dest="action", required=True, metavar="ACTION")
+    for name, help_text in (("calibrate", "thresholds from nominal episodes of a policy"),
+                            ("bench", "detection, isolation and identification over a fault "
+                                      "grid (or one scenario)")):
+        p = diag.add_parser(name, help=help_text)
+        p.add_argument("run_dir", nargs="?", help="a run folder of modbot train")
+        p.add_argument("--policy", choices=("scripted",), help="the scripted expert instead")
+        p.add_argument("--config", default="learn",
+                       help="task preset for --policy scripted (default: learn)")
+        p.add_argument("--episodes", type=count_arg, default=50,
+                       help="nominal episodes (calibrate) or episodes per cell (bench)")
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+        if name == "calibrate":
+            p.add_argument("--seed", type=seed_arg, default=10_000,
+                           help="first episode seed (default 10000: apart from evaluations)")
+            p.add_argument("--margin", type=float, default=0.5,
+                           help="thresholds = (1 + margin) × the largest nominal residual "
+                                "+ 0.2 N·m")
+            p.add_argument("--out", required=True, help="the calibration file to write (.json)")
+            p.set_defaults(func=lambda a: emit(_calibrate(a), a.json, _calibrate_text))
+        else:
+            p.add_argument("--calibration", required=True, help="a file of modbot diagnose "
+                                                                "calibrate")
+            p.add_argument("--faults", help="one fault scenario (name or YAML) instead of the "
+                                            "grid")
+            p.add_argument("--seed", type=seed_arg, default=0)
+            p.add_argument("--out", help="also write the whole result, per episode, as JSON")
+            p.add_argument("--per-episode", action="store_true",
+                           help="keep the per-episode records in the printed JSON")
+            p.set_defaults(func=lambda a: emit(_bench(a), a.json, format_bench))

@@ -1,0 +1,294 @@
+"""Faults stage: fault diagnosis from the momentum observer (docs/diagnosis.md).
+
+The observer (modbot.control.observer) gives, after every control step, the per-joint residual
+r [N·m]: the torque the controller's Pinocchio model does not explain. This module turns it into
+a diagnosis with what a real robot knows and nothing else:
+
+* **The load it knows of.** While the gripper is commanded closed the robot may hold an object
+  (or press on the table), whose force at the grip point shows in r as J_zᵀ f_z (J_z: the
+  vertical row of the grip point's Jacobian, from the controller's Pinocchio model). In that
+  regime the residual is first projected off J_z; with the gripper open it is used as it is.
+  A free 6-D wrench would explain almost any residual of a 7-joint arm, so only the vertical
+  force, the weight of a held object and the push of the table, is taken out.
+* **Detection.** A joint alarm when any projected |r_j| passes its threshold, a load alarm when
+  the vertical force f_z = J_zᵀr / J_zᵀJ_z is more downward than any seen nominally; both
+  thresholds per regime, calibrated from nominal episodes of the task (`calibrate`).
+* **Isolation.** The hypothesis that explains r best in least squares: one joint e_j (with the
+  vertical force free in the holding regime), or the load direction J_z alone (a payload).
+* **Identification.** The joint's fault torque s_j [N·m]; with the commanded torque τ_j it gives
+  a motor's k = 1 + s_j/τ_j (refined by least squares over the steps after detection); a joint
+  that stays at rest against a velocity command is `locked`, k < 0.15 `free`, k < 0.95 `weak`,
+  a poor single-joint fit `model_mismatch`; a load alarm gives `payload` with m = −Δf_z/g.
+
+Bad calibration files are refused with a UserError naming the file and what differs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from pydantic import Field, ValidationError
+
+from modbot.envs.manipulator import ManipulatorEnv
+from modbot.errors import UserError
+from modbot.spec.base import StrictModel, format_validation_error
+
+GRAVITY = 9.81  # [m/s²]
+FORMAT = "modbot-diagnosis-calibration/1"
+FAULT_CLASSES = ("locked", "free", "weak", "model_mismatch", "payload")
+
+
+class Calibration(StrictModel):
+    """The thresholds of one robot, task preset and controller (`modbot diagnose calibrate`)."""
+
+    format: str = FORMAT
+    robot: str
+    preset: str
+    controller: dict[str, Any]  # law, gains, observer gain, timing: what the residual depends on
+    partition: list[list[str]] | None = None  # the calibrating policy's agents' DoFs, if any
+    policy: str
+    episodes: int = Field(ge=1)
+    margin: float = Field(gt=0)
+    # Per arm joint [N·m]: gripper open (r as it is) and closed (r projected off J_z).
+    thresholds_free: list[float]
+    thresholds_holding: list[float]
+    # The most downward vertical force seen at the grip point per regime [N] (negative: down).
+    force_floor_free: float
+    force_floor_holding: float
+
+
+def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
+    spec = env.spec_config
+    c = env.controller
+    return {"law": c.law, "kv": [round(float(k), 9) for k in c.kv],
+            "observer_gain": spec.controller.observer.gain,
+            "physics_dt": spec.timing.physics_dt, "substeps": spec.timing.substeps}
+
+
+def save_calibration(calibration: Calibration, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w") as f:
+        f.write(json.dumps(calibration.model_dump(), indent=2) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def load_calibration(path: str | Path, env: ManipulatorEnv,
+                     partition: list[list[str]] | None = None) -> Calibration:
+    """Read a calibration file and check it belongs to `env` (robot, preset, controller) and,
+    where both name one, to the same partition."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such calibration file (make one with `modbot diagnose "
+                        "calibrate`).") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: not a readable calibration file ({exc}).") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise UserError(f"{path}: not a modbot diagnosis calibration (key 'format' must be "
+                        f"'{FORMAT}').")
+    try:
+        cal = Calibration.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, Calibration, str(path))) from None
+    n = env.n_arm
+    for key in ("thresholds_free", "thresholds_holding"):
+        values = getattr(cal, key)
+        if len(values) != n or not all(np.isfinite(values)) or min(values) <= 0:
+            raise UserError(f"{path}: key '{key}' needs {n} positive finite thresholds [N·m], "
+                            f"got {values!r}.")
+    mine = {"robot": env.spec_config.robot.name, "preset": env.spec_config.preset,
+            "controller": controller_fingerprint(env)}
+    for key, value in mine.items():
+        if getattr(cal, key) != value:
+            raise UserError(f"{path}: calibrated for {key} {getattr(cal, key)!r}, but this env "
+                            f"has {key} {value!r}; calibrate again for it (`modbot diagnose "
+                            "calibrate`).")
+    if partition is not None and cal.partition is not None and cal.partition != partition:
+        raise UserError(f"{path}: calibrated with the partition {cal.partition}, but the policy "
+                        f"has {partition}; calibrate with this policy.")
+    return cal
+
+
+@dataclass
+class Diagnosis:
+    step: int  # control step of detection (0-based)
+    fault_class: str  # one of FAULT_CLASSES
+    joint: str | None  # the isolated arm joint (None for a payload)
+    joint_index: int | None
+    agent: str | None  # the agent that drives that joint (through the policy's partition)
+    severity: float | None  # k of a motor fault, kg of a payload, N·m of a mismatch
+    confidence: float  # 1 − (error of the best hypothesis / error of the second best), 0..1
+    fault_torque: float  # the isolated joint's fault torque s [N·m] (payload: f_z [N])
+    history: list[float] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in ("step", "fault_class", "joint", "joint_index",
+                                              "agent", "severity", "confidence", "fault_torque")}
+
+
+class LoadDirection:
+    """J_z: the vertical row of the grip point's Jacobian over the arm joints [m], from the
+    controller's Pinocchio model (what the robot believes its kinematics are)."""
+
+    def __init__(self, env: ManipulatorEnv):
+        self.env = env
+        c = env.controller
+        self.frame = c.nominal_pin_model.getFrameId(env.robot.tip_link)
+        self.offset = env.model.site_pos[env.index.grip_site].copy()  # in the tip frame [m]
+
+    def __call__(self) -> np.ndarray:
+        c = self.env.controller
+        model, data = c.pin_model, c.pin_data
+        q = np.ascontiguousarray(self.env.data.qpos[c.pin_qpos])  # the measured angles
+        J = pin.computeFrameJacobian(model, data, q, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        lever = data.oMf[self.frame].rotation @ self.offset
+        linear = J[:3] - pin.skew(lever) @ J[3:]
+        return linear[2, c.arm_pin]
+
+
+def project_off(r: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, float]:
+    """r without its component along `direction`, and the coefficient removed."""
+    norm = float(direction @ direction)
+    if norm < 1e-12:
+        return r.copy(), 0.0
+    f = float(direction @ r) / norm
+    return r - f * direction, f
+
+
+def vertical_force(r: np.ndarray, jz: np.ndarray) -> float:
+    """The vertical force at the grip point that explains r best [N] (τ = J_zᵀ f_z)."""
+    norm = float(jz @ jz)
+    return float(jz @ r) / norm if norm > 1e-12 else 0.0
+
+
+class Diagnoser:
+    """Per control step: `update()` after `env.step`; returns the Diagnosis at detection and
+    refines its severity for `refine_steps` more steps. `groups` maps agent → action indices."""
+
+    def __init__(self, env: ManipulatorEnv, calibration: Calibration,
+                 groups: dict[str, list[int]] | None = None, refine_steps: int = 5):
+        self.env = env.unwrapped
+        if self.env.control_step.residual is None:
+            raise UserError("fault diagnosis needs the momentum observer "
+                            "(controller.observer.enabled: true in the task preset).")
+        self.cal = calibration
+        self.free = np.array(calibration.thresholds_free)
+        self.holding = np.array(calibration.thresholds_holding)
+        self.load = LoadDirection(self.env)
+        self.groups = groups or {}
+        self.refine_steps = refine_steps
+        self.reset()
+
+    def reset(self) -> None:
+        self.step = 0
+        self.diagnosis: Diagnosis | None = None
+        self._fit = (0.0, 0.0)  # Σ s·τ, Σ τ² for the k estimate
+        self._rest_steps = 0
+        self.held_force = 0.0  # the held object's vertical force, estimated while held [N]
+
+    def _agent_of(self, joint: int) -> str | None:
+        return next((a for a, idx in self.groups.items() if joint in idx), None)
+
+    def is_holding(self) -> bool:
+        env = self.env
+        return env.robot.has_gripper and env.last_action[env.n_arm] > 0.0
+
+    def update(self) -> Diagnosis | None:
+        env = self.env
+        r = env.control_step.residual
+        step, self.step = self.step, self.step + 1
+        jz = self.load()
+        holding = self.is_holding()
+        seen = project_off(r, jz)[0] if holding else r
+        force = vertical_force(r, jz)
+        if self.diagnosis is not None:
+            self._refine(r, jz, holding)
+            return self.diagnosis
+        thresholds = self.holding if holding else self.free
+        floor = self.cal.force_floor_holding if holding else self.cal.force_floor_free
+        joint_alarm = bool(np.any(np.abs(seen) > thresholds))
+        load_alarm = force < floor * (1 + self.cal.margin) - 0.5  # 0.5 N below the floor
+        if not (joint_alarm or load_alarm):
+            # The object's weight (and the table's push) while held: a running estimate from
+            # the steps without alarm, which isolation subtracts instead of fitting a free force.
+            self.held_force = 0.7 * self.held_force + 0.3 * force if holding else 0.0
+            return None
+        self.diagnosis = self._isolate(step, r, jz, holding, force - floor, load_alarm)
+        return self.diagnosis
+
+    def _load_free(self, r: np.ndarray, jz: np.ndarray, holding: bool) -> np.ndarray:
+        """r less the held object's estimated force (holding), else r."""
+        return r - self.held_force * jz if holding else r
+
+    def _isolate(self, step: int, r: np.ndarray, jz: np.ndarray, holding: bool,
+                 excess_force: float, load_alarm: bool) -> Diagnosis:
+        env, n = self.env, self.env.n_arm
+        rest = self._load_free(r, jz, holding)
+        total = float(rest @ rest) + 1e-12
+        errors = np.append(total - rest ** 2, 0.0)  # one joint e_j: the rest of r unexplained
+        _, f = project_off(rest, jz)
+        errors[n] = float(np.sum((rest - f * jz) ** 2))  # a force along the load direction
+        torques = rest.copy()
+        order = np.argsort(errors)
+        best, second = int(order[0]), int(order[1])
+        confidence = float(1.0 - errors[best] / max(errors[second], 1e-12))
+        if best == n or (load_alarm and errors[n] < 0.1 * total):
+            return Diagnosis(step, "payload", None, None, None,
+                             float(max(0.0, -excess_force) / GRAVITY), confidence,
+                             float(f))
+        j = best
+        name = env.robot.arm_joints[j]
+        tau = self._commanded(j)
+        self._fit = (torques[j] * tau, tau * tau)
+        d = Diagnosis(step, "weak", name, j, self._agent_of(j), None, confidence,
+                      float(torques[j]))
+        self._classify(d, errors[best] / total)
+        return d
+
+    def _commanded(self, j: int) -> float:
+        """The torque the controller commanded of joint j, clipped as the drive clips [N·m]."""
+        effort = self.env.controller.effort[j]
+        return float(np.clip(self.env.last_commanded_torque[j], -effort, effort))
+
+    def _k(self) -> float | None:
+        st, tt = self._fit
+        return None if tt < 1e-6 else float(1.0 + st / tt)
+
+    def _classify(self, d: Diagnosis, unexplained: float) -> None:
+        env, j = self.env, d.joint_index
+        moving_cmd = abs(env.last_ref[j]) > 0.05  # rad/s asked of the joint
+        at_rest = abs(env.data.qvel[env.index.arm_qvel[j]]) < 1e-3  # rad/s measured
+        self._rest_steps = self._rest_steps + 1 if (moving_cmd and at_rest) else 0
+        k = self._k()
+        if self._rest_steps >= 1:
+            d.fault_class, d.severity = "locked", None
+        elif unexplained > 0.35:
+            d.fault_class, d.severity = "model_mismatch", d.fault_torque
+        elif k is not None and k < 0.15:
+            d.fault_class, d.severity = "free", k
+        else:
+            d.fault_class, d.severity = "weak", k
+
+    def _refine(self, r: np.ndarray, jz: np.ndarray, holding: bool) -> None:
+        d = self.diagnosis
+        if d is None or d.joint_index is None or self.step - d.step > self.refine_steps:
+            return
+        j = d.joint_index
+        rest = self._load_free(r, jz, holding)
+        tau = self._commanded(j)
+        st, tt = self._fit
+        self._fit = (st + rest[j] * tau, tt + tau * tau)
+        d.history.append(float(rest[j]))
+        total = float(rest @ rest) + 1e-12
+        if d.fault_class != "locked":
+            self._classify(d, float(total - rest[j] ** 2) / total)

@@ -1,0 +1,277 @@
+"""Faults stage: calibrating the fault diagnosis on nominal episodes, and its benchmark
+(`modbot diagnose calibrate | bench`, docs/diagnosis.md).
+
+The benchmark runs a policy under every cell of a fault grid (arm joint × locked / free / weak k,
+onsets at the start and mid-episode, payloads, swapped modules, encoder faults) with the
+diagnoser watching, and scores it against the injected fault. A fault counts from the first
+control step at which it removes more than 1 N·m (|clip(τ_cmd) − τ_applied| of a motor fault,
+the constraint torque of a locked joint, read from MuJoCo for the scoring only: the diagnoser
+never sees them); faults that never do are reported apart (`effective: false`), with whether
+they changed the episode's outcome.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from modbot.eval.rollout import Policy, run_episode
+from modbot.faults.diagnosis import (Calibration, Diagnoser, LoadDirection,
+                                     controller_fingerprint, project_off, vertical_force)
+from modbot.faults.scenario import FaultInjector
+from modbot.spec.faults import FaultScenario
+
+EFFECTIVE_TORQUE = 1.0  # [N·m]: a fault counts once it removes more than this
+WEAK_SCALES = (0.75, 0.5, 0.25)
+
+
+def _partition(policy: Policy) -> list[list[str]] | None:
+    if policy.system is None:
+        return None
+    names = [s.name for s in policy.env.action_slices]
+    return [[names[i] for i in idx] for idx in policy.groups.values()]
+
+
+def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: float = 0.5,
+              progress: bool = True) -> Calibration:
+    """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open /
+    closed) and joint, (1 + margin) × the largest |r_j| seen (closed: projected off J_z) plus
+    0.2 N·m; the most downward vertical force seen per regime. The seeds default to a range no
+    evaluation uses (evaluations start at 0), so calibration and benchmark episodes differ."""
+    env = policy.env.unwrapped
+    if env.control_step.residual is None:
+        from modbot.errors import UserError
+        raise UserError("calibration needs the momentum observer "
+                        "(controller.observer.enabled: true).")
+    load = LoadDirection(env)
+    n = env.n_arm
+    peak = {"free": np.zeros(n), "holding": np.zeros(n)}
+    floor = {"free": 0.0, "holding": 0.0}
+
+    def on_step(action, reward, info):
+        r = env.control_step.residual
+        jz = load()
+        holding = env.robot.has_gripper and env.last_action[n] > 0.0
+        key = "holding" if holding else "free"
+        seen = project_off(r, jz)[0] if holding else r
+        np.maximum(peak[key], np.abs(seen), out=peak[key])
+        floor[key] = min(floor[key], vertical_force(r, jz))
+
+    for i in tqdm(range(episodes), desc="calibrating", unit="ep",
+                  disable=not (progress and sys.stderr.isatty()), leave=False):
+        run_episode(env, policy, seed + i, on_step=on_step)
+    spec = env.spec_config
+    return Calibration(robot=spec.robot.name, preset=spec.preset,
+                       controller=controller_fingerprint(env), partition=_partition(policy),
+                       policy=policy.label, episodes=episodes, margin=margin,
+                       thresholds_free=((1 + margin) * peak["free"] + 0.2).round(4).tolist(),
+                       thresholds_holding=((1 + margin) * peak["holding"] + 0.2).round(4).tolist(),
+                       force_floor_free=round(floor["free"], 4),
+                       force_floor_holding=round(floor["holding"], 4))
+
+
+def default_cells(env, onsets: tuple[int, ...] | None = None) -> list[dict[str, Any]]:
+    """The benchmark grid: every arm joint × locked / free / weak k ∈ WEAK_SCALES × onsets,
+    payloads of 0.5 and 1.0 kg, swapped modules at the elbow and wrist, and each encoder fault
+    at the shoulder; plus the nominal cell (false alarms)."""
+    mid = env.episode_steps // 2
+    onsets = onsets if onsets is not None else (0, mid)
+    cells = [{"name": "nominal", "faults": []}]
+    for onset in onsets:
+        for joint in env.robot.arm_joints:
+            kinds = [("locked", {"type": "locked_joint", "params": {"joint": joint}}),
+                     ("free", {"type": "free_joint", "params": {"joint": joint}})]
+            kinds += [(f"weak{k}", {"type": "weak_motor", "params": {"joint": joint, "scale": k}})
+                      for k in WEAK_SCALES]
+            for kind, fault in kinds:
+                cells.append({"name": f"{kind}-{joint}-at{onset}",
+                              "faults": [{**fault, "onset_step": onset}]})
+        for mass in (0.5, 1.0):
+            cells.append({"name": f"payload{mass}-at{onset}", "faults": [
+                {"type": "payload", "params": {"mass": mass}, "onset_step": onset}]})
+    joints = env.robot.arm_joints
+    for joint in (joints[len(joints) // 2], joints[-2]):
+        cells.append({"name": f"swapped-{joint}", "faults": [
+            {"type": "swapped_module", "params": {"joint": joint, "mass_scale": 3.0,
+                                                  "length_scale": 1.3}}]})
+    for kind in ("encoder_bias", "encoder_noise", "encoder_stuck", "encoder_dropout"):
+        cells.append({"name": f"{kind}-{joints[1]}", "faults": [
+            {"type": kind, "params": {"joint": joints[1]}, "onset_step": mid}]})
+    return cells
+
+
+def _truth(cell: dict[str, Any], env) -> dict[str, Any]:
+    if not cell["faults"]:
+        return {"kind": "nominal", "joint": None, "onset": None, "scale": None}
+    fault = cell["faults"][0]
+    joint = fault["params"].get("joint")
+    scale = fault["params"].get("scale", 0.0 if fault["type"] == "free_joint" else None)
+    return {"kind": fault["type"], "joint": joint, "onset": fault.get("onset_step", 0),
+            "scale": scale,
+            "joint_index": list(env.robot.arm_joints).index(joint) if joint else None}
+
+
+EXPECTED_CLASS = {"locked_joint": "locked", "free_joint": "free", "weak_motor": "weak",
+                  "payload": "payload", "swapped_module": "model_mismatch"}
+
+
+def run_cell(policy: Policy, cell: dict[str, Any], calibration: Calibration, episodes: int,
+             seed: int) -> dict[str, Any]:
+    base = policy.env.unwrapped
+    truth = _truth(cell, base)
+    env = base if not cell["faults"] else FaultInjector(
+        base, FaultScenario.model_validate({"name": cell["name"], "faults": cell["faults"]}),
+        seed=seed)
+    diagnoser = Diagnoser(base, calibration, policy.groups)
+    agent_of = {j: a for a, idx in policy.groups.items() for j in idx}
+    records = []
+    for i in range(episodes):
+        state = {"step": 0, "effective": None, "diagnosis": None}
+        diagnoser.reset()
+
+        def on_step(action, reward, info, state=state):
+            t = state["step"]
+            state["step"] += 1
+            j = truth.get("joint_index")
+            if truth["kind"] in ("weak_motor", "free_joint") and t >= truth["onset"]:
+                c = base.controller
+                removed = abs(float(np.clip(base.last_commanded_torque[j], -c.effort[j],
+                                            c.effort[j])) - float(base.applied_torque[j]))
+                if removed > EFFECTIVE_TORQUE and state["effective"] is None:
+                    state["effective"] = t
+            elif truth["kind"] == "locked_joint" and t >= truth["onset"]:
+                held = abs(float(base.data.qfrc_constraint[base.index.arm_qvel[j]]))
+                if held > EFFECTIVE_TORQUE and state["effective"] is None:
+                    state["effective"] = t
+            elif truth["kind"] not in ("nominal",) and t >= (truth["onset"] or 0) and \
+                    state["effective"] is None and truth["kind"] not in (
+                        "weak_motor", "free_joint", "locked_joint"):
+                state["effective"] = t
+            found = diagnoser.update()
+            if found is not None and state["diagnosis"] is None:
+                state["diagnosis"] = found
+
+        episode = run_episode(env, policy, seed + i, on_step=on_step)
+        d = diagnoser.diagnosis
+        rec = {"seed": seed + i, "success": episode["success"],
+               "effective_step": state["effective"], "diagnosis": None if d is None else
+               d.as_dict()}
+        if d is not None:
+            onset = truth["onset"]
+            rec["false_alarm"] = onset is None or d.step < onset
+            rec["delay_steps"] = None if state["effective"] is None else \
+                d.step - state["effective"]
+            if truth["joint_index"] is not None:
+                rec["correct_joint"] = d.joint_index == truth["joint_index"]
+                rec["correct_agent"] = d.joint_index is not None and \
+                    agent_of.get(d.joint_index) == agent_of.get(truth["joint_index"])
+            rec["correct_class"] = d.fault_class == EXPECTED_CLASS.get(truth["kind"])
+            if truth["scale"] is not None and d.fault_class in ("weak", "free") and \
+                    d.severity is not None:
+                rec["severity_error"] = d.severity - truth["scale"]
+        else:
+            rec["false_alarm"] = False
+        records.append(rec)
+    if env is not base:
+        env.close()
+    return {"cell": cell["name"], "truth": {k: v for k, v in truth.items()
+                                            if k != "joint_index"},
+            **cell_figures(records, truth, base.control_dt), "episodes": records}
+
+
+def _rate(values: list[bool]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
+def cell_figures(records: list[dict[str, Any]], truth: dict[str, Any],
+                 control_dt: float) -> dict[str, Any]:
+    """The figures of one cell, over its effective episodes (nominal: false alarms)."""
+    if truth["kind"] == "nominal":
+        return {"episodes_n": len(records), "false_alarm_rate":
+                _rate([r["diagnosis"] is not None for r in records])}
+    effective = [r for r in records if r["effective_step"] is not None]
+    detected = [r for r in effective if r["diagnosis"] is not None and not r["false_alarm"]]
+    delays = [r["delay_steps"] for r in detected if r["delay_steps"] is not None]
+    within = [r for r in detected if r["delay_steps"] is not None and r["delay_steps"] <= 2]
+    severity = [abs(r["severity_error"]) for r in detected if "severity_error" in r]
+    ineffective = [r for r in records if r["effective_step"] is None]
+    return {
+        "episodes_n": len(records), "effective_n": len(effective),
+        "detection_rate": _rate([r in detected for r in effective]),
+        "detected_within_2_steps_rate": _rate([r in within for r in effective]),
+        "median_delay_steps": float(np.median(delays)) if delays else None,
+        "median_delay_ms": float(np.median(delays)) * control_dt * 1e3 if delays else None,
+        "isolation_accuracy": _rate([r["correct_joint"] for r in detected
+                                     if "correct_joint" in r]),
+        "agent_accuracy": _rate([r["correct_agent"] for r in detected if "correct_agent" in r]),
+        "class_accuracy": _rate([r["correct_class"] for r in detected]),
+        "severity_within_0.1_rate": _rate([e <= 0.1 for e in severity]),
+        "median_severity_error": float(np.median(severity)) if severity else None,
+        "false_alarm_rate": _rate([r["false_alarm"] for r in records]),
+        "ineffective_n": len(ineffective),
+        "ineffective_success_rate": _rate([r["success"] for r in ineffective]),
+    }
+
+
+def bench(policy: Policy, calibration: Calibration, cells: list[dict[str, Any]],
+          episodes: int, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Every cell on the same seeded episodes; overall figures pooled over the fault cells."""
+    results = [run_cell(policy, cell, calibration, episodes, seed)
+               for cell in tqdm(cells, desc="diagnosis cells", unit="cell",
+                                disable=not (progress and sys.stderr.isatty()))]
+    faulted = [r for r in results if r["truth"]["kind"] not in ("nominal",)]
+    pooled = [e for r in faulted for e in r["episodes"]]
+    nominal = [r for r in results if r["truth"]["kind"] == "nominal"]
+    figures = cell_figures(pooled, {"kind": "pooled"}, policy.env.unwrapped.control_dt) \
+        if pooled else {}
+    false_alarm = nominal[0]["false_alarm_rate"] if nominal else None
+    return {"policy": policy.label, "episodes_per_cell": episodes, "seed": seed,
+            "calibration": {"policy": calibration.policy, "episodes": calibration.episodes},
+            "detection_rate": figures.get("detection_rate"),
+            "median_delay_steps": figures.get("median_delay_steps"),
+            "isolation_accuracy": figures.get("isolation_accuracy"),
+            "false_alarm_rate": false_alarm,
+            "overall": figures, "cells": results}
+
+
+def format_bench(result: dict[str, Any]) -> str:
+    def pct(x):
+        return "–" if x is None else f"{x:.0%}"
+
+    lines = [f"diagnosis benchmark: policy '{result['policy']}', {result['episodes_per_cell']} "
+             f"episodes per cell (seeds {result['seed']}+)",
+             f"  {'cell':<34} {'eff':>4} {'detect':>7} {'≤2 st':>6} {'delay':>6} "
+             f"{'joint':>6} {'agent':>6} {'class':>6} {'k±0.1':>6} {'false':>6}"]
+    for r in result["cells"]:
+        if r["truth"]["kind"] == "nominal":
+            lines.append(f"  {r['cell']:<34} false alarms in {pct(r['false_alarm_rate'])} of "
+                         f"{r['episodes_n']} nominal episodes")
+            continue
+        delay = "–" if r["median_delay_steps"] is None else f"{r['median_delay_steps']:.0f}"
+        lines.append(f"  {r['cell']:<34} {r['effective_n']:>4} {pct(r['detection_rate']):>7} "
+                     f"{pct(r['detected_within_2_steps_rate']):>6} {delay:>6} "
+                     f"{pct(r['isolation_accuracy']):>6} {pct(r['agent_accuracy']):>6} "
+                     f"{pct(r['class_accuracy']):>6} {pct(r['severity_within_0.1_rate']):>6} "
+                     f"{pct(r['false_alarm_rate']):>6}")
+    lines.append(f"overall: detection {pct(result['detection_rate'])}, median delay "
+                 f"{result['median_delay_steps']} control steps, isolation "
+                 f"{pct(result['isolation_accuracy'])}, false alarms "
+                 f"{pct(result['false_alarm_rate'])} of nominal episodes")
+    return "\n".join(lines)
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    import json
+    import os
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w") as f:
+        f.write(json.dumps(data, indent=1, default=float) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)

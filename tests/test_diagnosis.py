@@ -1,0 +1,179 @@
+"""Fault diagnosis (docs/diagnosis.md): the momentum observer inside the control step, in both
+backends, on real MuJoCo and Pinocchio; calibration files and their refusals; detection and
+isolation of injected faults by the benchmark; the CLI.
+
+Expected values come from the physics, not from the observer: a weak motor's missing torque is
+read from MuJoCo's applied actuator force, which the observer never sees."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from modbot.envs import make_env
+from modbot.errors import UserError
+from modbot.eval.rollout import run_episode, scripted_policy
+from modbot.faults.diagnosis import load_calibration, save_calibration
+from modbot.faults.diagnosis_bench import bench, calibrate
+from modbot.faults.scenario import FaultInjector
+from modbot.spec.env import load_env_spec
+from modbot.spec.faults import FaultScenario
+
+has_compiler = shutil.which("c++") is not None or shutil.which("g++") is not None
+
+
+def _env(backend="auto", **controller):
+    return make_env(load_env_spec("learn", {"controller": {"backend": backend,
+                                                           **controller}})).unwrapped
+
+
+def _scripted_run(env, steps, fault=None, seed=3):
+    """The scripted expert for `steps` control steps; residual and applied-minus-commanded
+    torque after each."""
+    from modbot.expert.scripted import ScriptedExpert
+
+    wrapped = env if fault is None else FaultInjector(env, FaultScenario.model_validate(
+        {"name": "t", "faults": [fault]}))
+    expert = ScriptedExpert(env)
+    obs, _ = wrapped.reset(seed=seed)
+    expert.reset()
+    residuals, missing = [], []
+    for _ in range(steps):
+        obs, _, _, _, info = wrapped.step(expert.act(obs))
+        residuals.append(info["residual"])
+        commanded = np.clip(env.last_commanded_torque, -env.controller.effort,
+                            env.controller.effort)
+        missing.append(env.applied_torque - commanded)
+    return np.array(residuals), np.array(missing)
+
+
+@pytest.mark.skipif(not has_compiler, reason="no C++ compiler: only the Python observer")
+@pytest.mark.parametrize("fault", [None, {"type": "weak_motor",
+                                          "params": {"joint": "panda_joint4", "scale": 0.5}}])
+def test_compiled_observer_equals_the_python_one(fault):
+    python_env, native_env = _env("python"), _env("native")
+    assert native_env.controller.compiled and not python_env.controller.compiled
+    r_py, _ = _scripted_run(python_env, 60, fault)
+    r_c, _ = _scripted_run(native_env, 60, fault)
+    assert np.abs(r_py).max() > 1.0  # the grasp and the cube's weight show
+    np.testing.assert_allclose(r_c, r_py, rtol=0, atol=1e-8)
+
+
+def test_residual_is_the_missing_torque_of_a_weak_motor_and_zero_in_free_motion():
+    env = _env()
+    # Free motion (the approach, before any contact): the model explains everything.
+    r, _ = _scripted_run(env, 10)
+    assert np.abs(r).max() < 0.05
+    # A weak motor on joint 2 from the start: its residual follows (k − 1)·τ_cmd, which MuJoCo's
+    # applied force gives; the other joints stay near zero while nothing is touched.
+    r, missing = _scripted_run(env, 10, {"type": "weak_motor",
+                                         "params": {"joint": "panda_joint2", "scale": 0.5}})
+    assert np.abs(missing[:, 1]).min() > 5.0  # it removes several N·m at every step
+    # r is the missing torque low-passed (time constant 1/K_O = 10 ms), the missing torque that
+    # of the last substep: equal to within 15 % while the torque moves.
+    np.testing.assert_allclose(r[2:, 1], missing[2:, 1], rtol=0.15, atol=0.3)
+    others = np.delete(r, 1, axis=1)
+    assert np.abs(others).max() < 0.1 * np.abs(r[:, 1]).max()
+
+
+def test_observer_off_gives_no_residual_and_the_same_trajectory():
+    on, off = _env(), _env(observer={"enabled": False})
+    for env in (on, off):
+        env.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        a = rng.uniform(-1, 1, 8)
+        obs_on, _, _, _, info_on = on.step(a)
+        obs_off, _, _, _, info_off = off.step(a)
+        np.testing.assert_array_equal(obs_on, obs_off)
+    assert "residual" in info_on and "residual" not in info_off
+
+
+@pytest.fixture(scope="module")
+def scripted_calibration(tmp_path_factory):
+    policy = scripted_policy("learn")
+    cal = calibrate(policy, episodes=6, progress=False)
+    path = tmp_path_factory.mktemp("cal") / "calibration.json"
+    save_calibration(cal, path)
+    return policy, cal, path
+
+
+def test_calibration_refuses_another_preset_and_corrupt_files(scripted_calibration, tmp_path):
+    policy, cal, path = scripted_calibration
+    assert load_calibration(path, policy.env.unwrapped).preset == "learn"
+    other = make_env("default").unwrapped
+    with pytest.raises(UserError, match="calibrated for preset 'learn'.*'default'"):
+        load_calibration(path, other)
+    gains = _env(kv=20.0)
+    with pytest.raises(UserError, match="calibrated for controller"):
+        load_calibration(path, gains)
+    bad = tmp_path / "bad.json"
+    for text, message in (("{", "not a readable"), ("[1, 2]", "not a modbot diagnosis"),
+                          (json.dumps({**cal.model_dump(), "thresholds_free": [1.0]}),
+                           "thresholds_free")):
+        bad.write_text(text)
+        with pytest.raises(UserError, match=message):
+            load_calibration(bad, policy.env.unwrapped)
+    with pytest.raises(UserError, match="partition"):
+        foreign = cal.model_copy(update={"partition": [["panda_joint1"], ["gripper"]]})
+        save_calibration(foreign, bad)
+        load_calibration(bad, policy.env.unwrapped, partition=[["panda_joint2"]])
+
+
+def test_benchmark_detects_and_isolates_motor_faults_without_false_alarms(scripted_calibration):
+    policy, cal, _ = scripted_calibration
+    cells = [{"name": "nominal", "faults": []}]
+    for joint in ("panda_joint2", "panda_joint4"):
+        cells.append({"name": f"weak-{joint}", "faults": [
+            {"type": "weak_motor", "params": {"joint": joint, "scale": 0.5}, "onset_step": 0}]})
+        cells.append({"name": f"locked-{joint}", "faults": [
+            {"type": "locked_joint", "params": {"joint": joint}, "onset_step": 0}]})
+    result = bench(policy, cal, cells, episodes=3, seed=100, progress=False)
+    by_name = {c["cell"]: c for c in result["cells"]}
+    assert by_name["nominal"]["false_alarm_rate"] == 0.0
+    for joint in ("panda_joint2", "panda_joint4"):
+        weak, locked = by_name[f"weak-{joint}"], by_name[f"locked-{joint}"]
+        assert weak["effective_n"] == 3 and weak["detection_rate"] == 1.0
+        assert weak["detected_within_2_steps_rate"] == 1.0
+        assert weak["isolation_accuracy"] == 1.0 and weak["class_accuracy"] == 1.0
+        assert weak["median_severity_error"] < 0.1  # k = 0.5 estimated within ± 0.1
+        assert locked["detection_rate"] == 1.0 and locked["isolation_accuracy"] == 1.0
+        assert locked["class_accuracy"] == 1.0
+    for key in ("detection_rate", "median_delay_steps", "isolation_accuracy", "false_alarm_rate"):
+        assert key in result
+
+
+def test_a_payload_is_told_apart_from_a_joint_fault(scripted_calibration):
+    policy, cal, _ = scripted_calibration
+    cells = [{"name": "payload", "faults": [{"type": "payload", "params": {"mass": 1.0}}]}]
+    cell = bench(policy, cal, cells, episodes=3, seed=200, progress=False)["cells"][0]
+    assert cell["detection_rate"] == 1.0
+    assert [e["diagnosis"]["fault_class"] for e in cell["episodes"]] == ["payload"] * 3
+    masses = [e["diagnosis"]["severity"] for e in cell["episodes"]]
+    assert all(0.5 < m < 1.5 for m in masses), masses
+
+
+def test_cli_calibrate_then_bench_one_scenario(tmp_path):
+    cal = tmp_path / "cal.json"
+    run = [sys.executable, "-m", "modbot.cli.main", "diagnose"]
+    done = subprocess.run(run + ["calibrate", "--policy", "scripted", "--episodes", "3",
+                                 "--out", str(cal), "--json"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["episodes"] == 3 and cal.is_file()
+    done = subprocess.run(run + ["bench", "--policy", "scripted", "--calibration", str(cal),
+                                 "--faults", "weak-elbow", "--episodes", "2", "--json"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert {c["cell"] for c in result["cells"]} == {"nominal", "weak-elbow"}
+    # A calibration of another preset: a clear error, no traceback.
+    done = subprocess.run(run + ["bench", "--policy", "scripted", "--config", "default",
+                                 "--calibration", str(cal), "--episodes", "1"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "calibrated for preset 'learn'" in done.stderr
