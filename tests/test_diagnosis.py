@@ -177,3 +177,89 @@ def test_cli_calibrate_then_bench_one_scenario(tmp_path):
                           capture_output=True, text=True)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "calibrated for preset 'learn'" in done.stderr
+
+
+# ----------------------------------------------------------------------------- the closed loop
+@pytest.fixture(scope="module")
+def adapted_library(tmp_path_factory):
+    """The shipped two-agent policy adapted 300 steps under weak-elbow (agent A trained, B
+    frozen; SAC updates start once its fresh buffer holds a batch of 256), its library and a
+    calibration of it."""
+    from pathlib import Path
+
+    from modbot.faults.adapt import adapt
+    from modbot.faults.respond import build_library
+    from modbot.train.policy import policy_from_run
+
+    root = tmp_path_factory.mktemp("loop")
+    parent = Path(__file__).resolve().parents[1] / "modbot" / "examples" / "grasp-two-sac"
+    adapt(parent, "weak-elbow", 300, out=root / "adapted", progress=False, evaluate_every=300,
+          eval_episodes=1)
+    build_library([root / "adapted"], root / "lib" / "library.json")
+    cal = calibrate(policy_from_run(parent), episodes=3, progress=False)
+    save_calibration(cal, root / "cal.json")
+    return parent, root
+
+
+def test_closed_loop_switches_only_the_diagnosed_agent(adapted_library):
+    from modbot.faults.respond import evaluate_response
+
+    parent, root = adapted_library
+    lib, cal = root / "lib" / "library.json", root / "cal.json"
+    runs = {r: evaluate_response(parent, "weak-elbow", r, 2, 50, lib, cal, progress=False)
+            for r in ("none", "oracle", "diagnosed")}
+    assert runs["none"]["switched_episodes"] == 0
+    for r in ("oracle", "diagnosed"):
+        assert runs[r]["switched_episodes"] == 2 and not runs[r]["warnings"]
+        for e in runs[r]["episodes"]:
+            assert e["response"]["joint"] == "panda_joint4"
+            assert e["response"]["entry"] == "../adapted"
+    assert [e["response"]["step"] for e in runs["oracle"]["episodes"]] == [0, 0]
+    # The diagnosis needs one step of the fault to see it (k = 0.25 removes tens of N·m).
+    assert all(1 <= e["response"]["step"] <= 3 for e in runs["diagnosed"]["episodes"])
+
+
+def test_closed_loop_acts_with_the_adapted_agent_and_keeps_the_other(adapted_library):
+    from modbot.faults.respond import RespondingPolicy, load_library
+    from modbot.faults.scenario import load_scenario
+    from modbot.train.policy import policy_from_run
+
+    parent, root = adapted_library
+    reference, policy = policy_from_run(parent), policy_from_run(parent)
+    env = FaultInjector(policy.env, load_scenario("weak-elbow", policy.env), seed=0)
+    responder = RespondingPolicy(policy, parent, "oracle", env, load_library(
+        root / "lib" / "library.json"))
+    loop = responder.policy()
+    obs, _ = env.reset(seed=4)
+    loop.reset(4)
+    reference.reset(4)
+    a_idx, b_idx = policy.groups["A"], policy.groups["B"]
+    differs = 0
+    for step in range(20):
+        action = loop.act(obs, step)
+        expected = reference.act(obs, step)  # the parent alone, fed the executed action
+        reference.system.previous_action = action.copy()
+        np.testing.assert_allclose(action[b_idx], expected[b_idx], atol=1e-6)  # B: the parent's
+        differs += np.abs(action[a_idx] - expected[a_idx]).max() > 1e-4  # A: the adapted one's
+        obs, *_ = env.step(action)
+    assert differs >= 15
+
+
+def test_closed_loop_without_an_entry_falls_back_and_bad_libraries_are_refused(
+        adapted_library, tmp_path):
+    from modbot.faults.respond import evaluate_response
+
+    parent, root = adapted_library
+    lib = root / "lib" / "library.json"
+    run = evaluate_response(parent, "weak-joint3", "oracle", 1, 0, lib, progress=False)
+    assert run["switched_episodes"] == 0
+    assert run["warnings"] and "no library entry for weak at panda_joint3" in run["warnings"][0]
+    bad = tmp_path / "library.json"
+    for text, message in (("not json", "not a readable"), ('{"format": "x"}', "policy library"),
+                          ('{"format": "modbot-policy-library/1", "entries": [{"run": 3}]}',
+                           "entries")):
+        bad.write_text(text)
+        with pytest.raises(UserError, match=message):
+            evaluate_response(parent, "weak-elbow", "oracle", 1, 0, bad, progress=False)
+    with pytest.raises(UserError, match="needs --calibration"):
+        evaluate_response(parent, "weak-elbow", "diagnosed", 1, 0, lib, progress=False)

@@ -49,6 +49,12 @@ def test_joint_angles_and_fault_onset_are_in_the_trace(tmp_path):
     _, tau_cmd = read_series(out, "agents/scripted/tau_cmd")
     _, tau_app = read_series(out, "agents/scripted/tau_applied")
     assert np.array(tau_cmd).shape == np.array(tau_app).shape == (600, 7)
+    # The momentum observer's residual: ~0 in free motion before the onset, the lock's
+    # constraint torque on joint 6 after it.
+    _, residual = read_series(out, "agents/scripted/residual")
+    residual = np.array(residual)
+    assert residual.shape == (600, 7)
+    assert np.abs(residual[:9]).max() < 0.05 and np.abs(residual[11:60, 5]).max() > 1.0
     _, success = read_series(out, "task/success")
     assert success[-1] == [float(result["episodes"][0]["success"])]
     _, terms = read_series(out, "task/terms")
@@ -135,5 +141,7 @@ def test_trace_layout_gives_each_quantity_its_own_panel_per_agent(tmp_path):
             f"agents/{agent}/qd_ref", f"agents/{agent}/qd"]
         assert views[f"{agent}: torque commanded vs applied [N·m]"] == [
             f"agents/{agent}/tau_cmd", f"agents/{agent}/tau_applied"]
+        assert views[f"{agent}: momentum-observer residual [N·m]"] == [
+            f"agents/{agent}/residual"]
         assert f"{agent}: fault active" in views
     recorder.close()

@@ -53,7 +53,8 @@ def _bench(args: argparse.Namespace) -> dict[str, Any]:
                  {"name": scenario.name, "faults": [f.model_dump() for f in scenario.faults]}]
     else:
         cells = default_cells(env)
-    result = bench(policy, cal, cells, args.episodes, args.seed, progress=not args.json)
+    result = bench(policy, cal, cells, args.episodes, args.seed, progress=not args.json,
+                   lasting=args.lasting, defer_steps=args.defer_steps)
     if args.out:
         write_json(Path(args.out), result)
         result["out"] = args.out
@@ -94,6 +95,38 @@ def add_diagnose_commands(sub, emit) -> None:
                                             "grid")
             p.add_argument("--seed", type=seed_arg, default=0)
             p.add_argument("--out", help="also write the whole result, per episode, as JSON")
+            p.add_argument("--lasting", action="store_true",
+                           help="also alarm when the mean over the calibration's window passes "
+                                "its (lower) threshold: earlier detection of small lasting "
+                                "faults, worse isolation under contact")
+            p.add_argument("--defer-steps", type=int, default=0, metavar="N",
+                           help="after an alarm, wait up to N control steps for one hypothesis "
+                                "to explain the residual before isolating (default 0)")
             p.add_argument("--per-episode", action="store_true",
                            help="keep the per-episode records in the printed JSON")
             p.set_defaults(func=lambda a: emit(_bench(a), a.json, format_bench))
+    add_library_command(diag, emit)
+
+
+def _library(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.respond import build_library
+
+    runs = [Path(r) for r in args.adapt_runs]
+    library = build_library(runs, Path(args.out))
+    return {"out": args.out, **library.model_dump()}
+
+
+def _library_text(r: dict[str, Any]) -> str:
+    lines = [f"{len(r['entries'])} adapted policies → {r['out']}"]
+    lines += [f"  {e['fault_class']:<15} {str(e['joint']):<14} agents {', '.join(e['agents'])}: "
+              f"{e['run']} (parent {e['parent']})" for e in r["entries"]]
+    return "\n".join(lines)
+
+
+def add_library_command(diag, emit) -> None:
+    p = diag.add_parser("library", help="a policy library from `modbot adapt` runs, for "
+                                        "`modbot evaluate --respond`")
+    p.add_argument("adapt_runs", nargs="+", help="run folders written by modbot adapt")
+    p.add_argument("--out", required=True, help="the library file to write (.json)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=lambda a: emit(_library(a), a.json, _library_text))

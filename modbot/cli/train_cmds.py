@@ -70,6 +70,16 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
         system, spec = system_from_run(Path(args.run_dir))
         result = evaluate_system(system, system.env, args.episodes, args.seed)
         return {"run_dir": args.run_dir, "experiment": spec.name, "faults": None, **result}
+    if args.respond is not None:
+        from modbot.faults.respond import evaluate_response
+
+        if args.run_dir is None or args.faults is None:
+            raise UserError("--respond needs a RUN_DIR and --faults (it responds to a fault of "
+                            "a trained run).")
+        result = evaluate_response(args.run_dir, args.faults, args.respond, args.episodes,
+                                   args.seed, args.library, args.calibration,
+                                   progress=not args.json)
+        return {"experiment": Path(args.run_dir).name, **result}
     policy = policy_from_cli(args.run_dir, args.policy, args.config, "evaluate")
     result = evaluate(policy, args.faults, args.episodes, args.seed, progress=not args.json)
     return {"run_dir": args.run_dir, "experiment": policy.label, **result}
@@ -100,6 +110,10 @@ def _evaluate_text(r: dict[str, Any]) -> str:
     else:
         lines.append(f"success rate {r['success_rate']:.0%} (95 % CI {ci_text(r)}), "
                      f"mean return {r['mean_return']:.1f}")
+    if r.get("respond"):
+        lines.append(f"  response '{r['respond']}': switched in {r['switched_episodes']} of "
+                     f"{len(r['episodes'])} episodes")
+        lines += [f"  warning: {w}" for w in r.get("warnings", [])]
     for agent, figures in r.get("agents", {}).items():
         lines.append(f"  agent {agent}: mean |action| {figures['mean_abs_action']:.3f}")
     return "\n".join(lines)
@@ -135,6 +149,13 @@ def add_train_commands(sub, emit) -> None:
     ev.add_argument("--faults", help="fault scenario (scenarios/faults/) name or YAML path")
     ev.add_argument("--episodes", type=count_arg, default=20)
     ev.add_argument("--seed", type=seed_arg, default=1_000_000, help="episode i uses seed + i")
+    ev.add_argument("--respond", choices=("none", "oracle", "diagnosed"),
+                    help="the closed loop (docs/diagnosis.md): at the fault (oracle) or at its "
+                         "detection (diagnosed) the affected agent switches to its adapted "
+                         "policy from --library")
+    ev.add_argument("--library", help="policy library of adapted runs (modbot diagnose library)")
+    ev.add_argument("--calibration", help="diagnosis calibration (modbot diagnose calibrate), "
+                                          "for --respond diagnosed")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=lambda a: emit(_evaluate(a), a.json, _evaluate_text))
 

@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Field, ValidationError
+from pydantic import Field
 
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
-from modbot.spec.base import StrictModel, format_validation_error
+from modbot.spec.base import StrictModel, read_format_json
 
 GRAVITY = 9.81  # [m/s²]
 FORMAT = "modbot-diagnosis-calibration/1"
@@ -58,6 +58,11 @@ class Calibration(StrictModel):
     # Per arm joint [N·m]: gripper open (r as it is) and closed (r projected off J_z).
     thresholds_free: list[float]
     thresholds_holding: list[float]
+    # The same for the mean over the last `window` control steps of one regime: contacts give
+    # short spikes, a fault a lasting offset, so this threshold can sit far lower.
+    window: int = Field(4, ge=2, le=50)
+    persistent_free: list[float]
+    persistent_holding: list[float]
     # The most downward vertical force seen at the grip point per regime [N] (negative: down).
     force_floor_free: float
     force_floor_holding: float
@@ -86,22 +91,11 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
     """Read a calibration file and check it belongs to `env` (robot, preset, controller) and,
     where both name one, to the same partition."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such calibration file (make one with `modbot diagnose "
-                        "calibrate`).") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"{path}: not a readable calibration file ({exc}).") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise UserError(f"{path}: not a modbot diagnosis calibration (key 'format' must be "
-                        f"'{FORMAT}').")
-    try:
-        cal = Calibration.model_validate(data)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, Calibration, str(path))) from None
+    cal = read_format_json(path, FORMAT, Calibration, "diagnosis calibration",
+                           "modbot diagnose calibrate")
     n = env.n_arm
-    for key in ("thresholds_free", "thresholds_holding"):
+    for key in ("thresholds_free", "thresholds_holding", "persistent_free",
+                "persistent_holding"):
         values = getattr(cal, key)
         if len(values) != n or not all(np.isfinite(values)) or min(values) <= 0:
             raise UserError(f"{path}: key '{key}' needs {n} positive finite thresholds [N·m], "
@@ -129,11 +123,32 @@ class Diagnosis:
     severity: float | None  # k of a motor fault, kg of a payload, N·m of a mismatch
     confidence: float  # 1 − (error of the best hypothesis / error of the second best), 0..1
     fault_torque: float  # the isolated joint's fault torque s [N·m] (payload: f_z [N])
+    isolated_step: int | None = None  # the control step isolation settled on it
     history: list[float] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in ("step", "fault_class", "joint", "joint_index",
-                                              "agent", "severity", "confidence", "fault_torque")}
+        return {k: getattr(self, k) for k in ("step", "isolated_step", "fault_class", "joint",
+                                              "joint_index", "agent", "severity", "confidence",
+                                              "fault_torque")}
+
+
+class RegimeWindow:
+    """The last `size` residuals seen in one regime (gripper open or closed); a change of regime
+    starts it anew. `push` returns their mean once it is full, else None."""
+
+    def __init__(self, size: int, n: int):
+        self.values = np.zeros((size, n))
+        self.reset()
+
+    def reset(self) -> None:
+        self.count, self.regime = 0, None
+
+    def push(self, seen: np.ndarray, regime: bool) -> np.ndarray | None:
+        if regime != self.regime:
+            self.count, self.regime = 0, regime
+        self.values[self.count % len(self.values)] = seen
+        self.count += 1
+        return self.values.mean(axis=0) if self.count >= len(self.values) else None
 
 
 class LoadDirection:
@@ -173,10 +188,13 @@ def vertical_force(r: np.ndarray, jz: np.ndarray) -> float:
 
 class Diagnoser:
     """Per control step: `update()` after `env.step`; returns the Diagnosis at detection and
-    refines its severity for `refine_steps` more steps. `groups` maps agent → action indices."""
+    refines its severity for `refine_steps` more steps. `groups` maps agent → action indices.
+    The defaults (no lasting alarm, isolation at once) gave the best isolation in the benchmark
+    (docs/diagnosis.md); the other settings trade it for earlier detection."""
 
     def __init__(self, env: ManipulatorEnv, calibration: Calibration,
-                 groups: dict[str, list[int]] | None = None, refine_steps: int = 5):
+                 groups: dict[str, list[int]] | None = None, refine_steps: int = 5,
+                 lasting: bool = False, defer_steps: int = 0):
         self.env = env.unwrapped
         if self.env.control_step.residual is None:
             raise UserError("fault diagnosis needs the momentum observer "
@@ -184,9 +202,17 @@ class Diagnoser:
         self.cal = calibration
         self.free = np.array(calibration.thresholds_free)
         self.holding = np.array(calibration.thresholds_holding)
+        self.persistent = {False: np.array(calibration.persistent_free),
+                           True: np.array(calibration.persistent_holding)}
+        self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
         self.load = LoadDirection(self.env)
         self.groups = groups or {}
         self.refine_steps = refine_steps
+        # lasting: also alarm on the window mean (earlier detection of small lasting faults,
+        # worse isolation under contact: docs/diagnosis.md); defer_steps: wait up to that many
+        # steps after an alarm for one hypothesis to explain the residual.
+        self.lasting = lasting
+        self.defer_steps = defer_steps
         self.reset()
 
     def reset(self) -> None:
@@ -195,6 +221,9 @@ class Diagnoser:
         self._fit = (0.0, 0.0)  # Σ s·τ, Σ τ² for the k estimate
         self._rest_steps = 0
         self.held_force = 0.0  # the held object's vertical force, estimated while held [N]
+        self._alarm_step: int | None = None  # the first alarm, while isolation waits
+        if hasattr(self, "window"):
+            self.window.reset()
 
     def _agent_of(self, joint: int) -> str | None:
         return next((a for a, idx in self.groups.items() if joint in idx), None)
@@ -216,15 +245,34 @@ class Diagnoser:
             return self.diagnosis
         thresholds = self.holding if holding else self.free
         floor = self.cal.force_floor_holding if holding else self.cal.force_floor_free
-        joint_alarm = bool(np.any(np.abs(seen) > thresholds))
+        mean = self.window.push(seen, holding)
+        instant = bool(np.any(np.abs(seen) > thresholds))
+        lasting = self.lasting and mean is not None and bool(
+            np.any(np.abs(mean) > self.persistent[holding]))
         load_alarm = force < floor * (1 + self.cal.margin) - 0.5  # 0.5 N below the floor
-        if not (joint_alarm or load_alarm):
+        if not (instant or lasting or load_alarm):
             # The object's weight (and the table's push) while held: a running estimate from
             # the steps without alarm, which isolation subtracts instead of fitting a free force.
             self.held_force = 0.7 * self.held_force + 0.3 * force if holding else 0.0
             return None
-        self.diagnosis = self._isolate(step, r, jz, holding, force - floor, load_alarm)
+        if self._alarm_step is None:
+            self._alarm_step = step
+        # Isolate once one hypothesis explains the residual (a contact can hide a joint's
+        # deficit for a few steps: the table pushes back what the weak motor no longer holds),
+        # or after `defer_steps` anyway; the detection step stays the first alarm's.
+        if self._unexplained(r, jz, holding) > 0.2 and step - self._alarm_step < self.defer_steps:
+            return None
+        self.diagnosis = self._isolate(self._alarm_step, r, jz, holding, force - floor,
+                                       load_alarm)
+        self.diagnosis.isolated_step = step
         return self.diagnosis
+
+    def _unexplained(self, r: np.ndarray, jz: np.ndarray, holding: bool) -> float:
+        """The fraction of the (load-free) residual's energy the best hypothesis leaves."""
+        rest = self._load_free(r, jz, holding)
+        total = float(rest @ rest) + 1e-12
+        _, f = project_off(rest, jz)
+        return min(float(total - np.max(rest ** 2)), float(np.sum((rest - f * jz) ** 2))) / total
 
     def _load_free(self, r: np.ndarray, jz: np.ndarray, holding: bool) -> np.ndarray:
         """r less the held object's estimated force (holding), else r."""

@@ -20,7 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from modbot.eval.rollout import Policy, run_episode
-from modbot.faults.diagnosis import (Calibration, Diagnoser, LoadDirection,
+from modbot.faults.diagnosis import (Calibration, Diagnoser, LoadDirection, RegimeWindow,
                                      controller_fingerprint, project_off, vertical_force)
 from modbot.faults.scenario import FaultInjector
 from modbot.spec.faults import FaultScenario
@@ -37,10 +37,11 @@ def _partition(policy: Policy) -> list[list[str]] | None:
 
 
 def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: float = 0.5,
-              progress: bool = True) -> Calibration:
+              progress: bool = True, window: int = 4) -> Calibration:
     """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open /
     closed) and joint, (1 + margin) × the largest |r_j| seen (closed: projected off J_z) plus
-    0.2 N·m; the most downward vertical force seen per regime. The seeds default to a range no
+    0.2 N·m, and the same of its mean over `window` steps; the most downward vertical force
+    seen per regime. The seeds default to a range no
     evaluation uses (evaluations start at 0), so calibration and benchmark episodes differ."""
     env = policy.env.unwrapped
     if env.control_step.residual is None:
@@ -50,7 +51,9 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     load = LoadDirection(env)
     n = env.n_arm
     peak = {"free": np.zeros(n), "holding": np.zeros(n)}
+    lasting = {"free": np.zeros(n), "holding": np.zeros(n)}
     floor = {"free": 0.0, "holding": 0.0}
+    recent = RegimeWindow(window, n)
 
     def on_step(action, reward, info):
         r = env.control_step.residual
@@ -59,17 +62,26 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         key = "holding" if holding else "free"
         seen = project_off(r, jz)[0] if holding else r
         np.maximum(peak[key], np.abs(seen), out=peak[key])
+        mean = recent.push(seen, holding)
+        if mean is not None:
+            np.maximum(lasting[key], np.abs(mean), out=lasting[key])
         floor[key] = min(floor[key], vertical_force(r, jz))
+
+    def threshold(values: np.ndarray) -> list[float]:
+        return ((1 + margin) * values + 0.2).round(4).tolist()
 
     for i in tqdm(range(episodes), desc="calibrating", unit="ep",
                   disable=not (progress and sys.stderr.isatty()), leave=False):
+        recent.reset()
         run_episode(env, policy, seed + i, on_step=on_step)
     spec = env.spec_config
     return Calibration(robot=spec.robot.name, preset=spec.preset,
                        controller=controller_fingerprint(env), partition=_partition(policy),
                        policy=policy.label, episodes=episodes, margin=margin,
-                       thresholds_free=((1 + margin) * peak["free"] + 0.2).round(4).tolist(),
-                       thresholds_holding=((1 + margin) * peak["holding"] + 0.2).round(4).tolist(),
+                       thresholds_free=threshold(peak["free"]),
+                       thresholds_holding=threshold(peak["holding"]), window=window,
+                       persistent_free=threshold(lasting["free"]),
+                       persistent_holding=threshold(lasting["holding"]),
                        force_floor_free=round(floor["free"], 4),
                        force_floor_holding=round(floor["holding"], 4))
 
@@ -120,13 +132,14 @@ EXPECTED_CLASS = {"locked_joint": "locked", "free_joint": "free", "weak_motor": 
 
 
 def run_cell(policy: Policy, cell: dict[str, Any], calibration: Calibration, episodes: int,
-             seed: int) -> dict[str, Any]:
+             seed: int, lasting: bool = False, defer_steps: int = 0) -> dict[str, Any]:
     base = policy.env.unwrapped
     truth = _truth(cell, base)
     env = base if not cell["faults"] else FaultInjector(
         base, FaultScenario.model_validate({"name": cell["name"], "faults": cell["faults"]}),
         seed=seed)
-    diagnoser = Diagnoser(base, calibration, policy.groups)
+    diagnoser = Diagnoser(base, calibration, policy.groups, lasting=lasting,
+                          defer_steps=defer_steps)
     agent_of = {j: a for a, idx in policy.groups.items() for j in idx}
     records = []
     for i in range(episodes):
@@ -218,9 +231,10 @@ def cell_figures(records: list[dict[str, Any]], truth: dict[str, Any],
 
 
 def bench(policy: Policy, calibration: Calibration, cells: list[dict[str, Any]],
-          episodes: int, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+          episodes: int, seed: int = 0, progress: bool = True, lasting: bool = False,
+          defer_steps: int = 0) -> dict[str, Any]:
     """Every cell on the same seeded episodes; overall figures pooled over the fault cells."""
-    results = [run_cell(policy, cell, calibration, episodes, seed)
+    results = [run_cell(policy, cell, calibration, episodes, seed, lasting, defer_steps)
                for cell in tqdm(cells, desc="diagnosis cells", unit="cell",
                                 disable=not (progress and sys.stderr.isatty()))]
     faulted = [r for r in results if r["truth"]["kind"] not in ("nominal",)]
@@ -230,6 +244,7 @@ def bench(policy: Policy, calibration: Calibration, cells: list[dict[str, Any]],
         if pooled else {}
     false_alarm = nominal[0]["false_alarm_rate"] if nominal else None
     return {"policy": policy.label, "episodes_per_cell": episodes, "seed": seed,
+            "settings": {"lasting": lasting, "defer_steps": defer_steps},
             "calibration": {"policy": calibration.policy, "episodes": calibration.episodes},
             "detection_rate": figures.get("detection_rate"),
             "median_delay_steps": figures.get("median_delay_steps"),

@@ -164,3 +164,22 @@ def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]
         else:
             out[key] = value
     return out
+
+
+def read_format_json(path: str | os.PathLike, fmt: str, model: type[M], what: str,
+                     maker: str) -> M:
+    """A JSON file that modbot wrote, with key 'format' == `fmt`, validated as `model`; every
+    failure (missing, unreadable, another format, a bad field) a UserError naming the file.
+    `what` names the kind of file, `maker` the command that makes one."""
+    import json
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such {what} (make one with `{maker}`).") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: not a readable {what} ({exc}).") from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise UserError(f"{path}: not a modbot {what} (key 'format' must be '{fmt}').")
+    return validate(model, data, str(path))

@@ -120,6 +120,12 @@ class StackedSAC:
             self.act_mask[i, 0, : lay.act[i]] = 1.0
             self.actor_mask[i, 0, : lay.actor_obs[i]] = 1.0
         self.target_entropy = th.tensor([float(m.target_entropy) for m in self.models])
+        # (stacked view, SB3 tensor) of every parameter, built once: the views stay valid (the
+        # stacked tensors are never reallocated, SB3 loads into its tensors in place), and one
+        # foreach copy moves them all (building the pairs each update cost ~9 % of it).
+        pairs = [pair for i in range(self.n) for pair in self._pairs(i)]
+        self._stacked_views = [a for a, _ in pairs]
+        self._sb3_tensors = [b for _, b in pairs]
         self.copy_in()
         for t in self.actor_params + self.critic_params + [self.log_alpha]:
             t.requires_grad_(True)
@@ -127,11 +133,17 @@ class StackedSAC:
         group = first.actor.optimizer.param_groups[0]
         adam = {k: group[k] for k in ("lr", "betas", "eps", "weight_decay", "amsgrad")}
         alpha_group = first.ent_coef_optimizer.param_groups[0]
-        self.actor_opt = th.optim.Adam(self.actor_params, **adam)
-        self.critic_opt = th.optim.Adam(self.critic_params, **adam)
+        # foreach: Adam's multi-tensor form, the same arithmetic with a few calls instead of
+        # a Python loop over every tensor.
+        self.actor_opt = th.optim.Adam(self.actor_params, **adam, foreach=True)
+        self.critic_opt = th.optim.Adam(self.critic_params, **adam, foreach=True)
         self.alpha_opt = th.optim.Adam([self.log_alpha], **{
-            k: alpha_group[k] for k in ("lr", "betas", "eps", "weight_decay", "amsgrad")})
+            k: alpha_group[k] for k in ("lr", "betas", "eps", "weight_decay", "amsgrad")},
+            foreach=True)
         self.gamma, self.tau = first.gamma, first.tau
+        self._targets = self.target + self.target_b + self.target_ln_w + self.target_ln_b
+        self._online = self.critic_params
+        self._actor_params = self.actor_params
 
     # ------------------------------------------------------------------ parameters in and out
     @property
@@ -173,17 +185,15 @@ class StackedSAC:
     @th.no_grad()
     def copy_in(self) -> None:
         """Stacked parameters ← the SB3 models (after construction or a load)."""
+        th._foreach_copy_(self._stacked_views, self._sb3_tensors)
         for i, m in enumerate(self.models):
-            for stacked, sb3 in self._pairs(i):
-                stacked.copy_(sb3)
             self.log_alpha[i] = m.log_ent_coef.detach()[0]
 
     @th.no_grad()
     def copy_out(self) -> None:
         """SB3 models ← the stacked parameters (after each update)."""
+        th._foreach_copy_(self._sb3_tensors, self._stacked_views)
         for i, m in enumerate(self.models):
-            for stacked, sb3 in self._pairs(i):
-                sb3.copy_(stacked)
             m.log_ent_coef.data[0] = self.log_alpha[i]
 
     def optimizer_state(self) -> dict:
@@ -289,14 +299,16 @@ class StackedSAC:
             q_pi = self._critics(obs, actions_pi, self.critic_w, self.critic_b, self.ln_w,
                                  self.ln_b).min(dim=1).values
             actor_loss = (ent_coef * log_prob - q_pi).mean(dim=(1, 2))
-            self.actor_opt.zero_grad()
-            actor_loss.sum().backward()
+            # Only the actor's gradients: SB3's backward also fills the critic's, which its
+            # next critic step zeroes unused; skipping them saves their weight products.
+            grads = th.autograd.grad(actor_loss.sum(), self._actor_params)
+            for param, grad in zip(self._actor_params, grads):
+                param.grad = grad
             self.actor_opt.step()
 
-            with th.no_grad():
-                for target, online in zip(self.target + self.target_b + self.target_ln_w
-                                          + self.target_ln_b, self.critic_params):
-                    target.mul_(1 - self.tau).add_(online, alpha=self.tau)
+            with th.no_grad():  # Polyak, as SB3's polyak_update: mul by 1 − τ, add τ·online
+                th._foreach_mul_(self._targets, 1 - self.tau)
+                th._foreach_add_(self._targets, self._online, alpha=self.tau)
             for key, value in (("actor_loss", actor_loss), ("critic_loss", critic_loss),
                                ("ent_coef", ent_coef.view(-1)), ("ent_coef_loss", alpha_loss)):
                 losses[key].append(value.detach().numpy().copy())

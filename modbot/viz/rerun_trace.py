@@ -92,6 +92,7 @@ class TraceRecorder:
     _PANELS = (("joint angles [rad]", ("q",)),
                ("velocity reference vs velocity [rad/s]", ("qd_ref", "qd")),
                ("torque commanded vs applied [N·m]", ("tau_cmd", "tau_applied")),
+               ("momentum-observer residual [N·m]", ("residual",)),
                ("actions [-1, 1]", ("action",)))
 
     def blueprint(self) -> rrb.Blueprint:
@@ -104,7 +105,7 @@ class TraceRecorder:
                       for title, quantities in self._PANELS]
             panels.append(rrb.TimeSeriesView(origin="faults/active", name=f"{agent}: fault active",
                                              plot_legend=hidden))
-            columns.append(rrb.Vertical(*panels, row_shares=[3, 3, 3, 2, 1]))
+            columns.append(rrb.Vertical(*panels, row_shares=[3, 3, 3, 3, 2, 1]))
         return rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(rrb.Spatial3DView(origin="world", name="scene"),
@@ -115,14 +116,16 @@ class TraceRecorder:
             collapse_panels=True)
 
     # ----------------------------------------------------------------------------- steps
-    _QUANTITIES = ("q", "qd_ref", "qd", "tau_cmd", "tau_applied")
+    # residual: the momentum observer's per-joint estimate of unexplained torque
+    # (modbot.control.observer; 0 where the observer is off)
+    _QUANTITIES = ("q", "qd_ref", "qd", "tau_cmd", "tau_applied", "residual")
 
     def _reset_buffers(self) -> None:
         # Preallocated for an episode (grown if one runs longer): a recorded step costs a few
         # slice copies, not a concatenation and fancy-indexed gathers.
         k, d = self.env.n_arm, self.env.data
         self._capacity = self.env.episode_steps + 1
-        self._rows = np.empty((self._capacity, 5 * k + self.env.action_space.shape[0]))
+        self._rows = np.empty((self._capacity, 6 * k + self.env.action_space.shape[0]))
         self._pos = np.empty((self._capacity,) + d.xpos.shape)  # every body; selected at the end
         self._quat = np.empty((self._capacity,) + d.xquat.shape)
         self._grip = np.empty((self._capacity, 3))
@@ -168,7 +171,8 @@ class TraceRecorder:
         row[2 * k:3 * k] = d.qvel[self._qvel]
         row[3 * k:4 * k] = env.last_commanded_torque
         row[4 * k:5 * k] = d.actuator_force[self._act]
-        row[5 * k:] = action
+        row[5 * k:6 * k] = info.get("residual", 0.0)
+        row[6 * k:] = action
         self.n_rows += 1
         self.scalars.append((reward, info.get("phase") == "lift", bool(info.get("success")),
                              bool(info.get("grasp")), info.get("lift", 0.0),
@@ -212,7 +216,7 @@ class TraceRecorder:
             for q, quantity in enumerate(self._QUANTITIES):
                 if joints:  # one entity per quantity, one column per joint of the agent
                     series(f"agents/{agent}/{quantity}", rows[:, q * k + np.array(joints)])
-            series(f"agents/{agent}/action", rows[:, 5 * k + np.array(dofs)])
+            series(f"agents/{agent}/action", rows[:, 6 * k + np.array(dofs)])
         scalars = np.array(self.scalars, dtype=float)
         for c, key in enumerate(("reward", "phase", "success", "grasp", "lift")):
             series(f"task/{key}", scalars[:, c])
