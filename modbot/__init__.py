@@ -1,6 +1,7 @@
 """modbot: fault-tolerance experiments on modular robots (MuJoCo plant, Pinocchio controller)."""
 
 from modbot.envs import make_env, register_envs
+from modbot.errors import UserError
 
 __version__ = "0.1.0"
 
@@ -23,4 +24,15 @@ def make_parallel_env(experiment: str, compiled: bool = True, faults: str | None
     return make(experiment, compiled, wrap)
 
 
-__all__ = ["__version__", "make_env", "make_parallel_env", "register_envs"]
+def __getattr__(name: str):
+    """The Python API (modbot/api.py), imported on first use: `import modbot` stays light."""
+    if name in ("load_policy", "inject", "evaluate", "record", "train_experiment",
+                "TrainedPolicy"):
+        from modbot import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'modbot' has no attribute {name!r}")
+
+
+__all__ = ["__version__", "make_env", "make_parallel_env", "register_envs", "UserError",
+           "load_policy", "inject", "evaluate", "record", "train_experiment", "TrainedPolicy"]

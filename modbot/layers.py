@@ -22,7 +22,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("train",),  # SB3 learners, run folders
     ("faults",),  # fault hooks, sweeps, adaptation
     ("study",),  # experiments × seeds × faults as tasks, on a local pool or Ray
-    ("bench", "demo", "cli", "build", "layers", "__init__", "__main__"),  # entry points
+    ("bench", "demo", "cli", "api", "build", "layers", "__init__", "__main__"),  # entry points
 )
 
 

@@ -263,3 +263,19 @@ def test_closed_loop_without_an_entry_falls_back_and_bad_libraries_are_refused(
             evaluate_response(parent, "weak-elbow", "oracle", 1, 0, bad, progress=False)
     with pytest.raises(UserError, match="needs --calibration"):
         evaluate_response(parent, "weak-elbow", "diagnosed", 1, 0, lib, progress=False)
+
+
+def test_the_residual_is_an_optional_observation_and_needs_the_observer():
+    plain = make_env("learn").unwrapped
+    env = make_env(load_env_spec("learn", {"observation": {"extras": ["residual"]}})).unwrapped
+    assert env.observation_space.shape[0] == plain.observation_space.shape[0] + env.n_arm
+    layout = {s.name: s for s in env.observation_slices}
+    assert layout["residual"].unit == "N·m" and layout["residual"].size == env.n_arm
+    obs, _ = env.reset(seed=0)
+    assert not obs[layout["residual"].as_slice()].any()  # zero at the start of an episode
+    for _ in range(5):
+        obs, _, _, _, info = env.step(np.full(8, 0.3))
+        np.testing.assert_array_equal(obs[layout["residual"].as_slice()], info["residual"])
+    with pytest.raises(UserError, match="needs the momentum observer"):
+        load_env_spec("learn", {"observation": {"extras": ["residual"]},
+                                "controller": {"observer": {"enabled": False}}})

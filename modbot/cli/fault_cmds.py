@@ -80,10 +80,11 @@ def viewer_command(rrd: str) -> list[str]:
 
 
 def _record(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.faults.evaluate import policy_from_cli, record_under_faults
+    from modbot.api import record
+    from modbot.faults.evaluate import policy_from_cli
 
     policy = policy_from_cli(args.run_dir, args.policy, args.config, "record")
-    result = record_under_faults(policy, Path(args.out), args.faults, args.episodes, args.seed)
+    result = record(policy, Path(args.out), args.faults, args.episodes, args.seed)
     if args.open:
         import subprocess
 

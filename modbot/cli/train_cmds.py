@@ -59,17 +59,11 @@ def _train_text(r: dict[str, Any]) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.faults.evaluate import evaluate, policy_from_cli
+    from modbot.api import evaluate, load_policy
+    from modbot.faults.evaluate import policy_from_cli
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {args.episodes}.")
-    if args.run_dir is not None and args.policy is None and args.faults is None:
-        from modbot.train.evaluation import evaluate_system
-        from modbot.train.runs import system_from_run
-
-        system, spec = system_from_run(Path(args.run_dir))
-        result = evaluate_system(system, system.env, args.episodes, args.seed)
-        return {"run_dir": args.run_dir, "experiment": spec.name, "faults": None, **result}
     if args.respond is not None:
         from modbot.faults.respond import evaluate_response
 
@@ -80,6 +74,10 @@ def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
                                    args.seed, args.library, args.calibration,
                                    progress=not args.json)
         return {"experiment": Path(args.run_dir).name, **result}
+    if args.run_dir is not None and args.policy is None and args.faults is None:
+        policy = load_policy(args.run_dir)
+        result = evaluate(policy, None, args.episodes, args.seed)
+        return {"run_dir": args.run_dir, "experiment": policy.label, **result}
     policy = policy_from_cli(args.run_dir, args.policy, args.config, "evaluate")
     result = evaluate(policy, args.faults, args.episodes, args.seed, progress=not args.json)
     return {"run_dir": args.run_dir, "experiment": policy.label, **result}

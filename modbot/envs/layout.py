@@ -53,7 +53,12 @@ def observation_layout(robot: Robot, obj: str = "cube",
     ]
     descriptions = {"phase": "1 once the lift phase has latched, else 0",
                     "grasp": "1 while both fingertip pads touch the cube, else 0"}
-    parts += [(e, 1, "1", descriptions[e]) for e in extras]
+    for e in extras:
+        if e == "residual":
+            parts.append((e, n, "N·m", "momentum-observer residual of each arm joint "
+                                       "(docs/diagnosis.md)"))
+        else:
+            parts.append((e, 1, "1", descriptions[e]))
     return _stack([p for p in parts if p[1] > 0])
 
 

@@ -251,6 +251,7 @@ class ManipulatorEnv(gym.Env):
         if self._fingers is not None:
             self._copies.append((view["finger_pos"], self._fingers))
         self._obj_pos, self._obj_quat = view[f"{name}_pos"], view[f"{name}_quat"]
+        self._residual_view = view.get("residual")
         self._grip_minus = view[f"grip_minus_{name}"]
 
     def _observe(self) -> np.ndarray:
@@ -270,6 +271,8 @@ class ManipulatorEnv(gym.Env):
         self._obj_pos[:], self._obj_quat[:] = obj_pos, obj_quat
         np.subtract(self._grip_site, obj_pos, out=self._grip_minus)
         self._observe_extras(o, self._slices)
+        if self._residual_view is not None:
+            self._residual_view[:] = self.control_step.residual
 
     @property
     def hand_twist(self) -> np.ndarray:

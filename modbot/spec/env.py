@@ -18,7 +18,7 @@ from modbot.spec.scene import SceneSpec
 
 CONTROL_LAWS = ("computed_torque", "paper_code")
 TASKS = ("grasp_lift", "reach")
-OBSERVATION_EXTRAS = ("phase", "grasp")
+OBSERVATION_EXTRAS = ("phase", "grasp", "residual")
 
 
 class FrictionModelSpec(StrictModel):
@@ -97,7 +97,9 @@ class StartNoiseSpec(StrictModel):
 
 
 class ObservationSpec(StrictModel):
-    extras: list[Literal["phase", "grasp"]] = []  # appended after the paper's layout
+    # appended after the paper's layout; residual: the momentum observer's per-joint residual
+    # [N·m] (modbot.control.observer), the fault-aware observation
+    extras: list[Literal["phase", "grasp", "residual"]] = []
 
 
 class EnvSpec(StrictModel):
@@ -120,6 +122,9 @@ class EnvSpec(StrictModel):
         if isinstance(kv, list) and self.robot.q0 is not None and len(kv) != len(self.robot.q0):
             raise ValueError(f"controller.kv has {len(kv)} values, the arm has "
                              f"{len(self.robot.q0)} joints")
+        if "residual" in self.observation.extras and not self.controller.observer.enabled:
+            raise ValueError("observation.extras has 'residual', which needs the momentum "
+                             "observer: set controller.observer.enabled: true")
         return self
 
     @property
