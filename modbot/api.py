@@ -147,11 +147,14 @@ def evaluate(policy, faults: str | None = None, episodes: int = 20,
 
 
 def record(policy, path: str | Path, faults: str | None = None, episodes: int = 1,
-           seed: int = 0) -> dict[str, Any]:
-    """Episodes of `policy` as a Rerun trace at `path` (.rrd), as `modbot record`."""
+           seed: int = 0, calibration: str | Path | None = None) -> dict[str, Any]:
+    """Episodes of `policy` as a Rerun trace at `path` (.rrd), as `modbot record`; with
+    `calibration` (a file of `modbot diagnose calibrate`) the residual panels also show the
+    diagnosis thresholds [N·m] and the fault log its detection."""
     from modbot.faults.evaluate import record_under_faults
 
-    return record_under_faults(_as_policy(policy), Path(path), faults, episodes, seed)
+    return record_under_faults(_as_policy(policy), Path(path), faults, episodes, seed,
+                               None if calibration is None else str(calibration))
 
 
 def train_experiment(experiment: str | Path, out: str | Path, steps: int | None = None,

@@ -279,3 +279,44 @@ def test_the_residual_is_an_optional_observation_and_needs_the_observer():
     with pytest.raises(UserError, match="needs the momentum observer"):
         load_env_spec("learn", {"observation": {"extras": ["residual"]},
                                 "controller": {"observer": {"enabled": False}}})
+
+
+def test_a_trace_shows_the_thresholds_and_the_detection(scripted_calibration, tmp_path):
+    from modbot.faults.evaluate import record_under_faults
+    from modbot.viz.rerun_trace import read_series, read_text_log
+
+    policy, cal, path = scripted_calibration
+    out = tmp_path / "t.rrd"
+    record_under_faults(policy, out, "weak-elbow", episodes=1, seed=2, calibration=str(path))
+    _, residual = read_series(out, "agents/scripted/residual")
+    _, high = read_series(out, "agents/scripted/threshold")
+    _, low = read_series(out, "agents/scripted/neg_threshold")
+    high, low = np.array(high), np.array(low)
+    assert high.shape == np.array(residual).shape == (100, 7)
+    np.testing.assert_array_equal(low, -high)
+    assert set(np.round(high[:, 3], 4)) <= {round(cal.thresholds_free[3], 4),
+                                             round(cal.thresholds_holding[3], 4)}
+    log = [text for _, text in read_text_log(out)]
+    assert any(t.startswith("diagnosis: weak at panda_joint4") for t in log), log
+    _, detected = read_series(out, "faults/detected")
+    detected = np.array(detected)[:, 0]
+    first = int(np.argmax(detected))
+    assert detected[first:].all() and not detected[:first].any() and first <= 3
+    # Where the residual crosses: |r| of joint 4 passes its threshold by the detection.
+    assert np.abs(np.array(residual)[first, 3]) > high[first, 3]
+
+
+def test_tradeoff_rescales_thresholds_and_plots(scripted_calibration, tmp_path):
+    from modbot.faults.diagnosis_bench import plot_tradeoff, tradeoff, with_margin
+
+    policy, cal, _ = scripted_calibration
+    low, high = with_margin(cal, 0.0), with_margin(cal, 2.0)
+    assert all(a < b for a, b in zip(low.thresholds_holding, high.thresholds_holding))
+    assert with_margin(cal, cal.margin).thresholds_free == cal.thresholds_free
+    cells = [{"name": "nominal", "faults": []}, {"name": "weak", "faults": [
+        {"type": "weak_motor", "params": {"joint": "panda_joint4", "scale": 0.5}}]}]
+    result = tradeoff(policy, cal, [0.0, 5.0], cells, episodes=2, progress=False)
+    assert [p["margin"] for p in result["points"]] == [0.0, 5.0]
+    assert all(p["detection_rate"] == 1.0 for p in result["points"])
+    plot_tradeoff(result, tmp_path / "t.png")
+    assert (tmp_path / "t.png").stat().st_size > 1000

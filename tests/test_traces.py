@@ -142,6 +142,7 @@ def test_trace_layout_gives_each_quantity_its_own_panel_per_agent(tmp_path):
         assert views[f"{agent}: torque commanded vs applied [N·m]"] == [
             f"agents/{agent}/tau_cmd", f"agents/{agent}/tau_applied"]
         assert views[f"{agent}: momentum-observer residual [N·m]"] == [
-            f"agents/{agent}/residual"]
+            f"agents/{agent}/residual", f"agents/{agent}/threshold",
+            f"agents/{agent}/neg_threshold"]  # ± the diagnosis thresholds, when calibrated
         assert f"{agent}: fault active" in views
     recorder.close()

@@ -106,6 +106,7 @@ def add_diagnose_commands(sub, emit) -> None:
                            help="keep the per-episode records in the printed JSON")
             p.set_defaults(func=lambda a: emit(_bench(a), a.json, format_bench))
     add_library_command(diag, emit)
+    add_tradeoff_command(diag, emit)
 
 
 def _library(args: argparse.Namespace) -> dict[str, Any]:
@@ -121,6 +122,48 @@ def _library_text(r: dict[str, Any]) -> str:
     lines += [f"  {e['fault_class']:<15} {str(e['joint']):<14} agents {', '.join(e['agents'])}: "
               f"{e['run']} (parent {e['parent']})" for e in r["entries"]]
     return "\n".join(lines)
+
+
+def _tradeoff(args: argparse.Namespace) -> dict[str, Any]:
+    from modbot.faults.diagnosis import load_calibration
+    from modbot.faults.diagnosis_bench import (_partition, default_cells, plot_tradeoff,
+                                               tradeoff, write_json)
+
+    if not args.margins or min(args.margins) < 0:
+        raise UserError(f"--margins needs numbers ≥ 0, got {args.margins}.")
+    policy = _policy(args)
+    cal = load_calibration(args.calibration, policy.env.unwrapped, _partition(policy))
+    result = tradeoff(policy, cal, sorted(args.margins), default_cells(policy.env.unwrapped),
+                      args.episodes, args.seed, progress=not args.json)
+    out = Path(args.out)
+    write_json(out / "tradeoff.json", result)
+    plot_tradeoff(result, out / "tradeoff.png")
+    return {**result, "files": [str(out / "tradeoff.json"), str(out / "tradeoff.png")]}
+
+
+def _tradeoff_text(r: dict[str, Any]) -> str:
+    lines = [f"thresholds against false alarms, policy '{r['policy']}':"]
+    for p in r["points"]:
+        lines.append(f"  margin {p['margin']:<5g} false alarms {p['false_alarm_rate']:.0%}, "
+                     f"detected within 2 steps {p['detected_within_2_steps_rate'] or 0:.0%}, "
+                     f"median delay {p['median_delay_steps']}, correct joint "
+                     f"{p['isolation_accuracy'] or 0:.0%}")
+    return "\n".join(lines + ["  " + f for f in r["files"]])
+
+
+def add_tradeoff_command(diag, emit) -> None:
+    p = diag.add_parser("tradeoff", help="false alarms against detection delay over threshold "
+                                         "margins (the benchmark grid per margin, a plot)")
+    p.add_argument("run_dir", nargs="?", help="a run folder of modbot train")
+    p.add_argument("--policy", choices=("scripted",), help="the scripted expert instead")
+    p.add_argument("--config", default="learn", help="task preset for --policy scripted")
+    p.add_argument("--calibration", required=True, help="a file of modbot diagnose calibrate")
+    p.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.25, 0.5, 1.0, 2.0])
+    p.add_argument("--episodes", type=count_arg, default=20, help="episodes per cell")
+    p.add_argument("--seed", type=seed_arg, default=0)
+    p.add_argument("--out", required=True, help="folder for tradeoff.json and tradeoff.png")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=lambda a: emit(_tradeoff(a), a.json, _tradeoff_text))
 
 
 def add_library_command(diag, emit) -> None:

@@ -84,7 +84,8 @@ def _record(args: argparse.Namespace) -> dict[str, Any]:
     from modbot.faults.evaluate import policy_from_cli
 
     policy = policy_from_cli(args.run_dir, args.policy, args.config, "record")
-    result = record(policy, Path(args.out), args.faults, args.episodes, args.seed)
+    result = record(policy, Path(args.out), args.faults, args.episodes, args.seed,
+                    args.calibration)
     if args.open:
         import subprocess
 
@@ -106,6 +107,8 @@ def add_fault_commands(sub, emit) -> None:
     rec.add_argument("--policy", choices=("scripted",), help="record the scripted expert")
     rec.add_argument("--config", default=None, help="task preset for --policy scripted")
     rec.add_argument("--faults", help="fault scenario name or YAML path")
+    rec.add_argument("--calibration", help="a file of modbot diagnose calibrate: the residual "
+                                           "panels show its thresholds, the log its detection")
     rec.add_argument("--episodes", type=count_arg, default=1)
     rec.add_argument("--seed", type=seed_arg, default=0)
     rec.add_argument("--out", required=True, help="the .rrd file to write")

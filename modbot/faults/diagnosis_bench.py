@@ -290,3 +290,66 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def with_margin(calibration: Calibration, margin: float) -> Calibration:
+    """The calibration's thresholds for another margin: (1 + margin) × the same nominal peaks
+    + 0.2 N·m (the peaks are recovered from the thresholds)."""
+    def scale(values: list[float]) -> list[float]:
+        return [round((v - 0.2) / (1 + calibration.margin) * (1 + margin) + 0.2, 4)
+                for v in values]
+
+    return calibration.model_copy(update={
+        "margin": margin, **{key: scale(getattr(calibration, key)) for key in (
+            "thresholds_free", "thresholds_holding", "persistent_free", "persistent_holding")}})
+
+
+def tradeoff(policy: Policy, calibration: Calibration, margins: list[float],
+             cells: list[dict[str, Any]], episodes: int, seed: int = 0,
+             progress: bool = True) -> dict[str, Any]:
+    """False alarms against detection delay over threshold margins: the benchmark per margin."""
+    points = []
+    for margin in margins:
+        result = bench(policy, with_margin(calibration, margin), cells, episodes, seed,
+                       progress=False)
+        points.append({"margin": margin, "false_alarm_rate": result["false_alarm_rate"],
+                       "median_delay_steps": result["median_delay_steps"],
+                       "detection_rate": result["detection_rate"],
+                       "detected_within_2_steps_rate":
+                           result["overall"].get("detected_within_2_steps_rate"),
+                       "isolation_accuracy": result["isolation_accuracy"]})
+        if progress and sys.stderr.isatty():
+            print(f"margin {margin}: {points[-1]}", file=sys.stderr)
+    return {"policy": policy.label, "episodes_per_cell": episodes, "points": points}
+
+
+def plot_tradeoff(result: dict[str, Any], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    points = result["points"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fa = [100 * p["false_alarm_rate"] for p in points]
+    for ax, key, label in ((axes[0], "detected_within_2_steps_rate",
+                            "faults detected within 2 control steps [%]"),
+                           (axes[1], "isolation_accuracy", "correct joint [%]")):
+        ys = [100 * (p[key] or 0.0) for p in points]
+        ax.plot(fa, ys, "o-")
+        for p, x, y in zip(points, fa, ys):
+            ax.annotate(f"margin {p['margin']:g}", (x, y), textcoords="offset points",
+                        xytext=(4, 4), fontsize=8)
+        ax.set_xlabel("nominal episodes with a false alarm [%]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"diagnosis thresholds: {result['policy']}, {result['episodes_per_cell']} "
+                 "episodes per cell")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    import os
+
+    os.replace(tmp, out)

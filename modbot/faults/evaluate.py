@@ -23,17 +23,47 @@ def fault_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     return {k: s[k] for k in SUMMARY_KEYS}
 
 
+class DiagnosisWatch:
+    """For `modbot record --calibration`: the diagnoser's thresholds of each step's regime and
+    its detection, put into `info` for the trace recorder."""
+
+    def __init__(self, policy: Policy, calibration: str):
+        from modbot.faults.diagnosis import Diagnoser, load_calibration
+        from modbot.faults.diagnosis_bench import _partition
+
+        base = policy.env.unwrapped
+        self.diagnoser = Diagnoser(base, load_calibration(calibration, base, _partition(policy)),
+                                   policy.groups)
+
+    def reset(self) -> None:
+        self.diagnoser.reset()
+
+    def step(self, info: dict[str, Any]) -> None:
+        d = self.diagnoser
+        before = d.diagnosis
+        found = d.update()
+        info["residual_threshold"] = d.holding if d.is_holding() else d.free
+        if found is not None and before is None:
+            where = found.joint or "the grip point"
+            info["diagnosis"] = (f"{found.fault_class} at {where}"
+                                 + (f" (agent {found.agent})" if found.agent else "")
+                                 + f", detected at step {found.step}")
+
+
 def record_under_faults(policy: Policy, out, faults: str | None = None, episodes: int = 1,
-                        seed: int = 0) -> dict[str, Any]:
+                        seed: int = 0, calibration: str | None = None) -> dict[str, Any]:
     """`modbot record`: episodes of `policy` as a Rerun trace, under `faults` if given (a
-    scenario name or YAML path); the robot is restored afterwards."""
+    scenario name or YAML path); with `calibration` (a file of `modbot diagnose calibrate`) the
+    trace also shows the diagnosis thresholds and the detection. The robot is restored
+    afterwards."""
     from modbot.viz.record import record
 
+    watch = None if calibration is None else DiagnosisWatch(policy, calibration)
     if faults is None:
-        return record(policy, out, episodes=episodes, seed=seed)
+        return record(policy, out, episodes=episodes, seed=seed, watch=watch)
     env = FaultInjector(policy.env, load_scenario(faults, policy.env), seed=seed)
     try:
-        return record(policy, out, env, episodes, seed, faults)
+        return record(policy, out, env, episodes, seed, faults, watch=watch)
     finally:
         env.close()
 

@@ -14,9 +14,11 @@ from modbot.viz.rerun_trace import TraceRecorder
 
 
 def record(policy: Policy, out: Path, env=None, episodes: int = 1, seed: int = 0,
-           faults: str | None = None) -> dict[str, Any]:
+           faults: str | None = None, watch=None) -> dict[str, Any]:
     """Episodes seed, seed + 1, ... of `policy` in `env` (default: its own) to `out`; `faults`
-    names the scenario `env` injects, for the result."""
+    names the scenario `env` injects, for the result. `watch`: an object with `reset()` and
+    `step(info)`, called after every step before the recorder (a fault diagnoser adds its
+    thresholds and detection to `info`)."""
     if episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {episodes}.")
     out = Path(out)
@@ -30,6 +32,8 @@ def record(policy: Policy, out: Path, env=None, episodes: int = 1, seed: int = 0
                              application_id=f"modbot_{policy.label}")
 
     def on_step(action, reward, info):
+        if watch is not None:
+            watch.step(info)
         meta = system.meta_weights if system is not None and system.meta else None
         recorder.record_step(action, reward, info, meta)
 
@@ -37,6 +41,8 @@ def record(policy: Policy, out: Path, env=None, episodes: int = 1, seed: int = 0
     try:
         for i in range(episodes):
             def on_reset(info, i=i):  # after the reset: the pose the episode starts from
+                if watch is not None:
+                    watch.reset()
                 recorder.begin_episode(i, seed + i)
                 recorder.fault_events(info)
 

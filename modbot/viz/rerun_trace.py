@@ -92,7 +92,7 @@ class TraceRecorder:
     _PANELS = (("joint angles [rad]", ("q",)),
                ("velocity reference vs velocity [rad/s]", ("qd_ref", "qd")),
                ("torque commanded vs applied [N·m]", ("tau_cmd", "tau_applied")),
-               ("momentum-observer residual [N·m]", ("residual",)),
+               ("momentum-observer residual [N·m]", ("residual", "threshold", "neg_threshold")),
                ("actions [-1, 1]", ("action",)))
 
     def blueprint(self) -> rrb.Blueprint:
@@ -118,14 +118,17 @@ class TraceRecorder:
     # ----------------------------------------------------------------------------- steps
     # residual: the momentum observer's per-joint estimate of unexplained torque
     # (modbot.control.observer; 0 where the observer is off)
-    _QUANTITIES = ("q", "qd_ref", "qd", "tau_cmd", "tau_applied", "residual")
+    # threshold, neg_threshold: ± the diagnosis threshold of the step's regime, where a
+    # calibration is given (modbot record --calibration); left out of the trace otherwise
+    _QUANTITIES = ("q", "qd_ref", "qd", "tau_cmd", "tau_applied", "residual", "threshold",
+                   "neg_threshold")
 
     def _reset_buffers(self) -> None:
         # Preallocated for an episode (grown if one runs longer): a recorded step costs a few
         # slice copies, not a concatenation and fancy-indexed gathers.
         k, d = self.env.n_arm, self.env.data
         self._capacity = self.env.episode_steps + 1
-        self._rows = np.empty((self._capacity, 6 * k + self.env.action_space.shape[0]))
+        self._rows = np.empty((self._capacity, 8 * k + self.env.action_space.shape[0]))
         self._pos = np.empty((self._capacity,) + d.xpos.shape)  # every body; selected at the end
         self._quat = np.empty((self._capacity,) + d.xquat.shape)
         self._grip = np.empty((self._capacity, 3))
@@ -135,6 +138,9 @@ class TraceRecorder:
         self.term_names: list[str] = []
         self.meta: list[np.ndarray] = []
         self.events: list[tuple[int, str]] = []
+        self.detected_at: int | None = None
+        if not hasattr(self, "has_thresholds"):
+            self.has_thresholds = False
 
     def _grow(self) -> None:
         self._capacity *= 2
@@ -172,7 +178,12 @@ class TraceRecorder:
         row[3 * k:4 * k] = env.last_commanded_torque
         row[4 * k:5 * k] = d.actuator_force[self._act]
         row[5 * k:6 * k] = info.get("residual", 0.0)
-        row[6 * k:] = action
+        threshold = info.get("residual_threshold")
+        if threshold is not None:
+            self.has_thresholds = True
+        row[6 * k:7 * k] = np.nan if threshold is None else threshold
+        row[7 * k:8 * k] = np.nan if threshold is None else -np.asarray(threshold)
+        row[8 * k:] = action
         self.n_rows += 1
         self.scalars.append((reward, info.get("phase") == "lift", bool(info.get("success")),
                              bool(info.get("grasp")), info.get("lift", 0.0),
@@ -186,6 +197,9 @@ class TraceRecorder:
             self.meta.append(meta_weights.copy())
         if info.get("fault_events"):
             self.fault_events(info)
+        if info.get("diagnosis"):  # the step a diagnoser detected a fault (modbot record
+            self.detected_at = self.n_rows  # --calibration): a marker and the fault log
+            self.events.append((self.n_rows, f"diagnosis: {info['diagnosis']}"))
         self._record_pose()
 
     def fault_events(self, info: dict[str, Any]) -> None:
@@ -214,13 +228,17 @@ class TraceRecorder:
         for agent, dofs in self.groups.items():
             joints = [i for i in dofs if i < k]
             for q, quantity in enumerate(self._QUANTITIES):
+                if "threshold" in quantity and not self.has_thresholds:
+                    continue
                 if joints:  # one entity per quantity, one column per joint of the agent
                     series(f"agents/{agent}/{quantity}", rows[:, q * k + np.array(joints)])
-            series(f"agents/{agent}/action", rows[:, 6 * k + np.array(dofs)])
+            series(f"agents/{agent}/action", rows[:, 8 * k + np.array(dofs)])
         scalars = np.array(self.scalars, dtype=float)
         for c, key in enumerate(("reward", "phase", "success", "grasp", "lift")):
             series(f"task/{key}", scalars[:, c])
         series("faults/active", scalars[:, 5])
+        if self.detected_at is not None:  # 0 before the diagnosis, 1 from it on
+            series("faults/detected", (np.arange(n) >= self.detected_at - 1).astype(float))
         if self.terms:
             series("task/terms", np.array(self.terms))
         if self.meta:
@@ -251,6 +269,8 @@ class TraceRecorder:
         for agent, dofs in self.groups.items():
             joints = [names[i] for i in dofs if i < k]
             for quantity in self._QUANTITIES:
+                if "threshold" in quantity and not self.has_thresholds:
+                    continue
                 if joints:
                     self.rec.log(f"agents/{agent}/{quantity}",
                                  rr.SeriesLines(names=[f"{j} {quantity}" for j in joints]),

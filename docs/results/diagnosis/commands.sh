@@ -1,0 +1,17 @@
+# The commands that made the files of this folder (docs/diagnosis.md), from the repository root.
+set -e
+cd "$(dirname "${BASH_SOURCE[0]}")/../../.."
+D=docs/results/diagnosis
+M="tools/venv.sh modbot"
+$M diagnose calibrate --policy scripted --episodes 50 --out $D/calibration-scripted-learn.json > /dev/null
+$M diagnose bench --policy scripted --calibration $D/calibration-scripted-learn.json --episodes 50 --out $D/bench-scripted.json > $D/bench-scripted.txt &
+$M diagnose calibrate modbot/examples/grasp-two-sac --episodes 50 --out $D/calibration-grasp-two-sac.json > /dev/null
+$M diagnose bench modbot/examples/grasp-two-sac --calibration $D/calibration-grasp-two-sac.json --episodes 50 --out $D/bench-grasp-two-sac.json > $D/bench-grasp-two-sac.txt
+wait
+$M diagnose calibrate modbot/examples/grasp-centralized-sac --episodes 50 --out $D/calibration-grasp-centralized-sac.json > /dev/null
+$M diagnose bench modbot/examples/grasp-centralized-sac --calibration $D/calibration-grasp-centralized-sac.json --episodes 50 --out $D/bench-grasp-centralized-sac.json > $D/bench-grasp-centralized-sac.txt &
+$M diagnose bench --policy scripted --calibration $D/calibration-scripted-learn.json --episodes 50 --lasting --out $D/bench-scripted-lasting.json > $D/bench-scripted-lasting.txt
+wait
+$M diagnose tradeoff --policy scripted --calibration $D/calibration-scripted-learn.json --episodes 20 --out $D > $D/tradeoff-scripted.txt
+$M record --policy scripted --config learn --faults weak-joint5-mid --calibration $D/calibration-scripted-learn.json --seed 0 --out $D/trace-weak-joint5-mid.rrd > /dev/null
+echo ALLDONE
