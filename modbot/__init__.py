@@ -27,7 +27,7 @@ def make_parallel_env(experiment: str, compiled: bool = True, faults: str | None
 def __getattr__(name: str):
     """The Python API (modbot/api.py), imported on first use: `import modbot` stays light."""
     if name in ("load_policy", "inject", "evaluate", "record", "train_experiment",
-                "TrainedPolicy"):
+                "TrainedPolicy", "Partition"):
         from modbot import api
 
         return getattr(api, name)
@@ -35,4 +35,4 @@ def __getattr__(name: str):
 
 
 __all__ = ["__version__", "make_env", "make_parallel_env", "register_envs", "UserError",
-           "load_policy", "inject", "evaluate", "record", "train_experiment", "TrainedPolicy"]
+           "load_policy", "inject", "evaluate", "record", "train_experiment", "TrainedPolicy", "Partition"]

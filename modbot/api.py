@@ -175,3 +175,67 @@ def train_experiment(experiment: str | Path, out: str | Path, steps: int | None 
         changes = deep_merge(changes, {"train": {"steps": steps}})
     spec, _ = load_experiment_spec(str(experiment), changes)
     return train_run(spec, Path(out), resume=resume, progress=progress)
+
+
+class Partition:
+    """Which agent drives which DoFs, built from Python or read from YAML, checked against a
+    robot (every actuated DoF, the arm joints and `gripper`, in exactly one agent).
+
+    `Partition.from_agents({"A": [...], "B": [...]}, name="mine")` or
+    `Partition.from_yaml("two-sac")`; `.agents` (agent → DoF names), `.split(action)` (agent →
+    its part of a joint action), `.merge(parts)` and `.to_yaml(path)`, a file an experiment's
+    `partition:` key can name (docs/training.md has every key of an agent).
+    """
+
+    def __init__(self, spec, robot: str = "panda"):
+        from modbot.agents.partition import build_partition
+        from modbot.envs import make_env
+        from modbot.spec.env import load_env_spec
+
+        env = make_env(load_env_spec("default", {"robot": robot}))
+        names = tuple(s.name for s in env.unwrapped.action_slices)
+        self.spec = spec
+        self._partition = build_partition(spec, names, f"partition '{spec.name}'")
+        self.agents: dict[str, list[str]] = {
+            agent: [names[i] for i in idx]
+            for agent, idx in zip(self._partition.agents, self._partition.indices)}
+
+    @classmethod
+    def from_agents(cls, agents: dict[str, list[str]], name: str = "custom",
+                    robot: str = "panda", **agent_settings: Any) -> "Partition":
+        """Agents named by the DoFs they drive; `agent_settings` (for example
+        `algorithm="sac", preset="learn"`) apply to every agent."""
+        from modbot.spec.base import validate
+        from modbot.spec.partition import PartitionSpec
+
+        data = {"name": name, "agents": {a: {"joints": list(j), **agent_settings}
+                                         for a, j in agents.items()}}
+        return cls(validate(PartitionSpec, data, f"Partition.from_agents({name!r})"), robot)
+
+    @classmethod
+    def from_yaml(cls, name_or_path: str | Path, robot: str = "panda") -> "Partition":
+        """A partition of `scenarios/partitions/` by name, or a YAML file."""
+        from modbot.spec.partition import load_partition_spec
+
+        spec, _ = load_partition_spec(str(name_or_path))
+        return cls(spec, robot)
+
+    def split(self, action: np.ndarray) -> dict[str, np.ndarray]:
+        return self._partition.split(np.asarray(action))
+
+    def merge(self, parts: dict[str, np.ndarray]) -> np.ndarray:
+        return self._partition.merge(parts)
+
+    def to_yaml(self, path: str | Path) -> Path:
+        """Write the partition as YAML (atomically) and return its path."""
+        import os
+
+        import yaml
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(yaml.safe_dump(self.spec.model_dump(mode="json", exclude_defaults=True),
+                                      sort_keys=False))
+        os.replace(tmp, path)
+        return path

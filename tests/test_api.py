@@ -116,3 +116,22 @@ def test_the_api_reference_builds_from_the_docstrings(tmp_path):
                  "TrainedPolicy"):
         assert f'id="{name}"' in html, name
     assert "rad/s" in html  # the action's units, from TrainedPolicy's docstring
+
+
+def test_partitions_from_python_are_checked_and_written(tmp_path):
+    mine = modbot.Partition.from_agents(
+        {"base": ["panda_joint1", "panda_joint2", "panda_joint3"],
+         "rest": ["panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7", "gripper"]},
+        name="mine", preset="learn")
+    parts = mine.split(np.arange(8.0))
+    assert parts["base"].tolist() == [0.0, 1.0, 2.0] and len(parts["rest"]) == 5
+    np.testing.assert_array_equal(mine.merge(parts), np.arange(8.0))
+    again = modbot.Partition.from_yaml(mine.to_yaml(tmp_path / "mine.yaml"))
+    assert again.agents == mine.agents
+    assert modbot.Partition.from_yaml("two-sac").agents["B"][-1] == "gripper"
+    with pytest.raises(modbot.UserError, match="not an actuated DoF"):
+        modbot.Partition.from_agents({"A": ["panda_joint1", "elbow"]})
+    with pytest.raises(modbot.UserError, match="gripper"):  # a DoF left without an agent
+        modbot.Partition.from_agents({"A": ["panda_joint1", "panda_joint2", "panda_joint3",
+                                            "panda_joint4", "panda_joint5", "panda_joint6",
+                                            "panda_joint7"]})

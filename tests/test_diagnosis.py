@@ -297,7 +297,7 @@ def test_a_trace_shows_the_thresholds_and_the_detection(scripted_calibration, tm
     assert set(np.round(high[:, 3], 4)) <= {round(cal.thresholds_free[3], 4),
                                              round(cal.thresholds_holding[3], 4)}
     log = [text for _, text in read_text_log(out)]
-    assert any(t.startswith("diagnosis: weak at panda_joint4") for t in log), log
+    assert any(t.startswith("diagnosis: weak fault at panda_joint4") for t in log), log
     _, detected = read_series(out, "faults/detected")
     detected = np.array(detected)[:, 0]
     first = int(np.argmax(detected))

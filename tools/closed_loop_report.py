@@ -76,6 +76,12 @@ def main() -> None:
                         f"{100 * d['ci95'][1]:+.0f})")
         lines.append(f"| {system} | {fault} | " + " | ".join(text) + " |")
         summary.append(row)
+    # The per-episode successes the table comes from (compact; the full records stay in
+    # FOLDER/evaluate), and how each diagnosed episode responded.
+    episodes = {f"{system}|{fault}|{r}|seed{s}": v.astype(int).tolist()
+                for (system, fault), by in sorted(cells.items()) for r in RESPONSES
+                for s, v in sorted(by.get(r, {}).items())}
+    (args.out / "episodes.json").write_text(json.dumps(episodes) + "\n")
     (args.out / "results.md").write_text("\n".join(lines) + "\n")
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     print("\n".join(lines))

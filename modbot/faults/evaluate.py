@@ -45,7 +45,7 @@ class DiagnosisWatch:
         info["residual_threshold"] = d.holding if d.is_holding() else d.free
         if found is not None and before is None:
             where = found.joint or "the grip point"
-            info["diagnosis"] = (f"{found.fault_class} at {where}"
+            info["diagnosis"] = (f"{found.fault_class} fault at {where}"
                                  + (f" (agent {found.agent})" if found.agent else "")
                                  + f", detected at step {found.step}")
 

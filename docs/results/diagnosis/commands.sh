@@ -13,5 +13,7 @@ $M diagnose bench modbot/examples/grasp-centralized-sac --calibration $D/calibra
 $M diagnose bench --policy scripted --calibration $D/calibration-scripted-learn.json --episodes 50 --lasting --out $D/bench-scripted-lasting.json > $D/bench-scripted-lasting.txt
 wait
 $M diagnose tradeoff --policy scripted --calibration $D/calibration-scripted-learn.json --episodes 20 --out $D > $D/tradeoff-scripted.txt
-$M record --policy scripted --config learn --faults weak-joint5-mid --calibration $D/calibration-scripted-learn.json --seed 0 --out $D/trace-weak-joint5-mid.rrd > /dev/null
+# The trace screenshot of docs/diagnosis.md (needs Chromium: apt-get install chromium)
+$M record --policy scripted --config learn --faults weak-elbow-mid --calibration $D/calibration-scripted-learn.json --seed 0 --out runs/diagnosis/weak-elbow-mid.rrd > /dev/null
+tools/venv.sh python tools/trace_screenshot.py runs/diagnosis/weak-elbow-mid.rrd --out docs/images/diagnosis-trace.png --wait 60
 echo ALLDONE
