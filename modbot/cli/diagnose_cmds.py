@@ -55,12 +55,12 @@ def _bench(args: argparse.Namespace) -> dict[str, Any]:
         cells = default_cells(env)
     result = bench(policy, cal, cells, args.episodes, args.seed, progress=not args.json,
                    lasting=args.lasting, defer_steps=args.defer_steps)
-    if args.out:
-        write_json(Path(args.out), result)
-        result["out"] = args.out
     if not args.per_episode:
         for cell in result["cells"]:
             cell.pop("episodes", None)
+    if args.out:
+        write_json(Path(args.out), result)
+        result["out"] = args.out
     return result
 
 

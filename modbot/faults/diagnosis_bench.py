@@ -330,21 +330,19 @@ def plot_tradeoff(result: dict[str, Any], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     points = result["points"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    fa = [100 * p["false_alarm_rate"] for p in points]
-    for ax, key, label in ((axes[0], "detected_within_2_steps_rate",
-                            "faults detected within 2 control steps [%]"),
-                           (axes[1], "isolation_accuracy", "correct joint [%]")):
-        ys = [100 * (p[key] or 0.0) for p in points]
-        ax.plot(fa, ys, "o-")
-        for p, x, y in zip(points, fa, ys):
-            ax.annotate(f"margin {p['margin']:g}", (x, y), textcoords="offset points",
-                        xytext=(4, 4), fontsize=8)
-        ax.set_xlabel("nominal episodes with a false alarm [%]")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    fig.suptitle(f"diagnosis thresholds: {result['policy']}, {result['episodes_per_cell']} "
-                 "episodes per cell")
+    margins = [p["margin"] for p in points]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for key, label in (("false_alarm_rate", "nominal episodes with a false alarm"),
+                       ("detected_within_2_steps_rate", "faults detected within 2 control steps"),
+                       ("isolation_accuracy", "detected faults at the correct joint")):
+        ax.plot(margins, [100 * (p[key] or 0.0) for p in points], "o-", label=label)
+    ax.set_xlabel("threshold margin m (threshold = (1 + m) × nominal peak + 0.2 N·m)")
+    ax.set_ylabel("%")
+    ax.set_ylim(-3, 103)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"diagnosis thresholds: {result['policy']}, {result['episodes_per_cell']} "
+                 "episodes per cell", fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.stem + ".tmp" + out.suffix)

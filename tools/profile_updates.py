@@ -1,0 +1,49 @@
+"""Where one stacked SAC gradient step of N agents spends its time (2×64 networks, batch 256,
+LayerNorm critics, one torch thread): cProfile of `StackedSAC.train(1)` over many steps, the
+operations with the most time of their own first.
+
+    tools/venv.sh python tools/profile_updates.py [--agents 2] [--steps 300] [--top 15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import sys
+import time
+from pathlib import Path
+
+import torch as th
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_updates import learners  # noqa: E402  (the benchmark's agents and filled buffers)
+
+from modbot.train.stacked_sac import StackedSAC  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--agents", type=int, default=2, choices=[1, 2, 3])
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--top", type=int, default=15)
+    args = ap.parse_args()
+    th.set_num_threads(1)
+    stacked = StackedSAC([l.model for l in learners(args.agents, layer_norm=True)])
+    for _ in range(30):  # warm up
+        stacked.train(1)
+    start = time.perf_counter()
+    for _ in range(args.steps):
+        stacked.train(1)
+    per_step = (time.perf_counter() - start) / args.steps
+    profile = cProfile.Profile()
+    profile.enable()
+    for _ in range(args.steps):
+        stacked.train(1)
+    profile.disable()
+    print(f"{args.agents} agents: {per_step * 1e3:.2f} ms per gradient step (unprofiled)")
+    pstats.Stats(profile).sort_stats("tottime").print_stats(args.top)
+
+
+if __name__ == "__main__":
+    main()
