@@ -3,6 +3,10 @@ stacked update (modbot/train/stacked_sac.py), side by side in one process, same 
 networks (2×64, batch 256, one torch thread).
 
     tools/venv.sh python tools/bench_updates.py [--agents 1 2 3] [--steps 300] [--rounds 3]
+
+`--against CHECKOUT` instead times this checkout's stacked update against the one of another
+checkout (a `git worktree` of main before a change), both in this process, in alternating blocks
+of 50 steps: the ratio after/before per block is robust to a noisy machine.
 """
 
 from __future__ import annotations
@@ -39,8 +43,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--layer-norm", action="store_true", help="LayerNorm critics (preset learn)")
+    ap.add_argument("--against", metavar="CHECKOUT",
+                    help="another checkout's modbot/train/stacked_sac.py to compare with")
     args = ap.parse_args()
     th.set_num_threads(1)
+    if args.against:
+        against(args.against, args.agents, args.layer_norm)
+        return
     print(f"{'agents':>6} {'SB3 ms/step':>12} {'stacked ms/step':>16} {'ratio':>7}  (per gradient "
           f"step of all agents; {args.steps} steps, best of {args.rounds} rounds)")
     for n in args.agents:
@@ -58,6 +67,35 @@ def main() -> None:
                 stacked.train(1)
             best_stk = min(best_stk, (time.perf_counter() - t0) / args.steps)
         print(f"{n:>6} {best_sep * 1e3:>12.2f} {best_stk * 1e3:>16.2f} {best_stk / best_sep:>7.2f}")
+
+
+def against(checkout: str, agents: list[int], layer_norm: bool, blocks: int = 10) -> None:
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(checkout) / "modbot" / "train" / "stacked_sac.py"
+    spec = importlib.util.spec_from_file_location("stacked_sac_before", path)
+    before = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = before
+    spec.loader.exec_module(before)
+    print(f"{'agents':>6} {'before ms':>10} {'after ms':>9} {'after/before':>13}  (median of "
+          f"{blocks} alternating blocks of 50 steps; min-max of the block ratios)")
+    for n in agents:
+        old = before.StackedSAC([l.model for l in learners(n, layer_norm)])
+        new = StackedSAC([l.model for l in learners(n, layer_norm)])
+        times: dict[str, list[float]] = {"old": [], "new": []}
+        for update in (old, new):
+            update.train(20)
+        for _ in range(blocks):
+            for key, update in (("old", old), ("new", new)):
+                t0 = time.perf_counter()
+                for _ in range(50):
+                    update.train(1)
+                times[key].append((time.perf_counter() - t0) / 50)
+        ratios = sorted(b / a for a, b in zip(times["old"], times["new"]))
+        print(f"{n:>6} {np.median(times['old']) * 1e3:>10.2f} {np.median(times['new']) * 1e3:>9.2f} "
+              f"{np.median(ratios):>13.2f}  ({ratios[0]:.2f}-{ratios[-1]:.2f})")
 
 
 if __name__ == "__main__":
