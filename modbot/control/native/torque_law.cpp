@@ -111,9 +111,8 @@ struct Controller {
   double obs_gain = 0.0, obs_dt = 0.0;
   const double *obs_effort = nullptr;
   double *residual = nullptr;
-  std::vector<double> obs_rows;  // n_arm × nv, row-major: the arm rows of B(q) at the substep
-  std::vector<double> obs_dv;    // q̇ after − before the substep (nv)
-  Eigen::VectorXd obs_u, obs_v;  // τ_cmd − n − τ_f (n_arm); q̇ before the substep (nv)
+  std::vector<double> obs_dv;  // Δq̇ over the substep (less Δt·a for computed_torque), nv
+  Eigen::VectorXd obs_u;       // the torque part of the update (n_arm), see observer_before
 };
 
 pinocchio::JointModel make_joint(int type, const double *axis) {
@@ -172,47 +171,46 @@ inline void substep_torque(Controller *c, const double *kv_ref, double *tau) {
   }
 }
 
-// The observer's half before MuJoCo steps: B(q) by CRBA and τ_cmd − n − τ_f, from what
-// substep_torque left in c->q, c->v, c->a and tau (observer.py's before_substep).
+// The observer's half before MuJoCo steps: B(q) by CRBA (left in data.M, which nothing touches
+// until the next substep's CRBA) and what the update needs of the torques, from what
+// substep_torque left in c->q, c->v, c->a and tau (observer.py's before_substep, rearranged:
+// for computed_torque B·(Δq̇ − Δt·a) − Δt·(τ_cmd − τ_law), for paper_code B·Δq̇ − Δt·u).
 inline void observer_before(Controller *c, const double *kv_ref, const double *tau) {
-  const int nv = c->model.nv;
   // LOCAL: the faster of CRBA's two forms here (0.55 µs against 0.95 µs for 9 joints)
   pinocchio::crba(c->model, c->data, c->q, pinocchio::Convention::LOCAL);  // upper triangle
-  const Eigen::MatrixXd &M = c->data.M;
-  double *rows = c->obs_rows.data();  // row-major n_arm × nv
   for (int j = 0; j < c->n_arm; ++j) {
-    const int64_t k = c->arm_dof[j];
-    double *row = rows + j * nv;
-    for (int m = 0; m < k; ++m) row[m] = M(m, k);
-    for (int m = k; m < nv; ++m) row[m] = M(k, m);
     const double limit = c->obs_effort[j];
     const double commanded = tau[j] > limit ? limit : (tau[j] < -limit ? -limit : tau[j]);
-    if (c->law == 0) {  // n + τ_f = τ_law − B·a
-      double ba = 0.0;
-      for (int m = 0; m < nv; ++m) ba += row[m] * c->a[m];
-      c->obs_u[j] = commanded - tau[j] + ba;
+    if (c->law == 0) {  // n + τ_f = τ_law − B·a: the B·a part goes into the product after
+      c->obs_u[j] = commanded - tau[j];
     } else {  // n = τ_law − kv⊙(q̇_ref − q̇); the friction model as the Python controller's
+      const int64_t k = c->arm_dof[j];
       const double qd = c->v[k];
       double friction = c->viscous[j] * qd;
       if (c->coulomb[j] != 0.0) friction += c->coulomb[j] * std::tanh(qd / c->coulomb_velocity);
       c->obs_u[j] = commanded - tau[j] + (kv_ref[j] - c->kv[j] * qd) - friction;
     }
   }
-  c->obs_v = c->v;
 }
 
-// The observer's half after MuJoCo stepped: integrate r over the substep.
+// The observer's half after MuJoCo stepped: integrate r over the substep. c->v still holds q̇
+// before the substep (substep_torque refills it at the next one).
 inline void observer_after(Controller *c) {
   const int nv = c->model.nv;
-  double *dv = c->obs_dv.data();
-  for (int m = 0; m < nv; ++m) dv[m] = c->qvel[c->qvel_adr[m]] - c->obs_v[m];
-  const double *rows = c->obs_rows.data();
+  double *w = c->obs_dv.data();
+  const double dt = c->obs_dt;
+  for (int m = 0; m < nv; ++m) {
+    w[m] = c->qvel[c->qvel_adr[m]] - c->v[m];
+    if (c->law == 0) w[m] -= dt * c->a[m];
+  }
+  const Eigen::MatrixXd &M = c->data.M;
   for (int j = 0; j < c->n_arm; ++j) {
-    const double *row = rows + j * nv;
-    double bdv = 0.0;
-    for (int m = 0; m < nv; ++m) bdv += row[m] * dv[m];
+    const int64_t k = c->arm_dof[j];
+    double bw = 0.0;
+    for (int m = 0; m < k; ++m) bw += M(m, k) * w[m];
+    for (int m = k; m < nv; ++m) bw += M(k, m) * w[m];
     double &r = c->residual[j];
-    r += c->obs_gain * (bdv - c->obs_dt * (c->obs_u[j] + r));
+    r += c->obs_gain * (bw - dt * (c->obs_u[j] + r));
   }
 }
 
@@ -356,10 +354,8 @@ MODBOT_API void modbot_controller_bind_observer(void *ctx, const ModbotObserver 
   c->obs_dt = obs->dt;
   c->obs_effort = obs->effort;
   c->residual = obs->residual;
-  c->obs_rows.assign(static_cast<size_t>(c->n_arm) * c->model.nv, 0.0);
   c->obs_dv.assign(c->model.nv, 0.0);
   c->obs_u = Eigen::VectorXd::Zero(c->n_arm);
-  c->obs_v = Eigen::VectorXd::Zero(c->model.nv);
 }
 
 // ManipulatorEnv._simulate for a new arm command cmd [rad/s], compiled: ramp the reference from
