@@ -228,14 +228,13 @@ class Partition:
 
     def to_yaml(self, path: str | Path) -> Path:
         """Write the partition as YAML (atomically) and return its path."""
-        import os
-
         import yaml
+
+        from modbot.train.run_folder import write_atomic
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(yaml.safe_dump(self.spec.model_dump(mode="json", exclude_defaults=True),
-                                      sort_keys=False))
-        os.replace(tmp, path)
+        write_atomic(path, yaml.safe_dump(self.spec.model_dump(mode="json",
+                                                               exclude_defaults=True),
+                                          sort_keys=False))
         return path

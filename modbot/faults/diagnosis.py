@@ -26,7 +26,6 @@ Bad calibration files are refused with a UserError naming the file and what diff
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -77,13 +76,10 @@ def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
 
 
 def save_calibration(calibration: Calibration, path: Path) -> None:
+    from modbot.train.run_folder import write_atomic
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w") as f:
-        f.write(json.dumps(calibration.model_dump(), indent=2) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(calibration.model_dump(), indent=2) + "\n")
 
 
 def load_calibration(path: str | Path, env: ManipulatorEnv,
@@ -222,8 +218,7 @@ class Diagnoser:
         self._rest_steps = 0
         self.held_force = 0.0  # the held object's vertical force, estimated while held [N]
         self._alarm_step: int | None = None  # the first alarm, while isolation waits
-        if hasattr(self, "window"):
-            self.window.reset()
+        self.window.reset()
 
     def _agent_of(self, joint: int) -> str | None:
         return next((a for a, idx in self.groups.items() if joint in idx), None)

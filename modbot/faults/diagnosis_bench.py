@@ -281,15 +281,11 @@ def format_bench(result: dict[str, Any]) -> str:
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
     import json
-    import os
+
+    from modbot.train.run_folder import write_atomic
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w") as f:
-        f.write(json.dumps(data, indent=1, default=float) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(data, indent=1, default=float) + "\n")
 
 
 def with_margin(calibration: Calibration, margin: float) -> Calibration:

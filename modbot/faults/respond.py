@@ -76,10 +76,10 @@ def build_library(adapt_runs: list[Path], out: Path) -> PolicyLibrary:
             joint=(fault.get("params") or {}).get("joint"), agents=adaptation["trained"],
             scenario=adaptation["scenario"].get("name", "")))
     library = PolicyLibrary(entries=entries)
+    from modbot.train.run_folder import write_atomic
+
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(json.dumps(library.model_dump(), indent=2) + "\n")
-    os.replace(tmp, out)
+    write_atomic(out, json.dumps(library.model_dump(), indent=2) + "\n")
     return library
 
 

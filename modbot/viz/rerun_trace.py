@@ -40,6 +40,7 @@ class TraceRecorder:
         self.rec.save(str(path))
         self.path = Path(path)
         self.step_offset = 0
+        self.has_thresholds = False  # set once a step brings diagnosis thresholds (kept after)
         m = env.model
         # Bodies to animate: the robot's links and the cube.
         robot_bodies = sorted({int(m.geom_bodyid[g]) for g in env.index.robot_geoms})
@@ -139,8 +140,6 @@ class TraceRecorder:
         self.meta: list[np.ndarray] = []
         self.events: list[tuple[int, str]] = []
         self.detected_at: int | None = None
-        if not hasattr(self, "has_thresholds"):
-            self.has_thresholds = False
 
     def _grow(self) -> None:
         self._capacity *= 2
