@@ -10,19 +10,21 @@ import torch as th
 from modbot.train.learners import SacLearner
 from modbot.train.stacked_sac import NotStackable, StackedSAC
 
-# (model input size, actor input size or None, action size) per agent
+# (model input size, actor input size or None, action size, split-head sizes or None) per agent
 SHAPES = {
-    "two-sac": [(46, None, 4), (46, None, 4)],
-    "three-sac-local": [(27, None, 2), (27, None, 2), (35, None, 4)],
-    "joint-critic": [(50, 46, 4), (50, 46, 4)],
+    "two-sac": [(46, None, 4, None), (46, None, 4, None)],
+    "three-sac-local": [(27, None, 2, None), (27, None, 2, None), (35, None, 4, None)],
+    "joint-critic": [(50, 46, 4, None), (50, 46, 4, None)],
+    "split-head": [(46, None, 8, [4, 4])],
 }
 
 
 def _learners(shapes, layer_norm: bool, seed: int = 0) -> list[SacLearner]:
     hp = {"buffer_size": 2000, "batch_size": 64, "critic_layer_norm": layer_norm,
           "learning_rate": 1e-3}  # a larger step than usual makes any mismatch visible
-    return [SacLearner(f"a{i}", obs, act, hp, seed + 1000 * i, actor_obs_dim=actor)
-            for i, (obs, actor, act) in enumerate(shapes)]
+    return [SacLearner(f"a{i}", obs, act, hp, seed + 1000 * i, actor_obs_dim=actor,
+                       head_sizes=heads)
+            for i, (obs, actor, act, heads) in enumerate(shapes)]
 
 
 def _fill(learners, rng: np.random.Generator) -> None:
@@ -76,12 +78,76 @@ def test_stacked_update_equals_sb3s_separate_updates(shapes, layer_norm):
             pa, pb = _params(a), _params(b)
             assert list(pa) == list(pb)
             for k in pa:
-                th.testing.assert_close(pb[k], pa[k], atol=2e-5, rtol=1e-4,
+                th.testing.assert_close(pb[k], pa[k], atol=2e-6, rtol=1e-6,
                                         msg=f"step {step}: {k}")
     # The updates did move the weights (the comparison is not of untouched copies).
     moved = _params(reference[0])
     fresh = _params(_learners(SHAPES[shapes], layer_norm)[0])
     assert max(float((moved[k] - fresh[k]).abs().max()) for k in moved) > 1e-3
+
+
+@pytest.mark.parametrize("shapes", ["three-sac-local", "joint-critic", "split-head"])
+def test_stacked_acting_samples_each_agents_own_sb3_policy(shapes):
+    """`act` is SB3's squashed-Gaussian sample, tanh(mean + std · noise), of each agent's
+    current actor, with the noise from torch's generator; after updates it reads the new
+    weights without a copy."""
+    learners = _learners(SHAPES[shapes], layer_norm=True)
+    _fill(learners, np.random.default_rng(1))
+    stacked = StackedSAC([l.model for l in learners])
+    stacked.train(3, copy_out=False)
+    stacked.copy_out()
+    rng = np.random.default_rng(2)
+    inputs = [rng.normal(size=l.model.observation_space.shape[0]) for l in learners]
+    th.manual_seed(7)
+    got = stacked.act(inputs)
+    th.manual_seed(7)
+    noise = th.randn(len(learners), 1, stacked.max_act)
+    for i, (learner, x) in enumerate(zip(learners, inputs)):
+        a = learner.model.action_space.shape[0]
+        with th.no_grad():
+            mean, log_std, _ = learner.model.actor.get_action_dist_params(
+                th.as_tensor(x[None], dtype=th.float32))
+        want = th.tanh(mean + th.exp(log_std) * noise[i, :, :a])[0].numpy()
+        assert got[i].shape == (a,)
+        np.testing.assert_allclose(got[i], want, rtol=0, atol=1e-5)
+
+
+def test_stacked_sampling_draws_what_each_sb3_buffer_draws():
+    """`sample` gathers and normalizes the batch itself; with NumPy's generator in the same
+    state it gives what each agent's SB3 buffer's `sample` (sampling-time normalization of
+    the observation columns only, demonstrations mixed in) gives, stacked."""
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    from modbot.train.normalizer import ObservationNormalizer
+    from modbot.train.replay import ViewNormalization
+
+    learners = _learners(SHAPES["three-sac-local"], layer_norm=False)
+    _fill(learners, np.random.default_rng(1))
+    rng = np.random.default_rng(3)
+    norm = ObservationNormalizer(60)
+    for _ in range(50):
+        norm.update(rng.normal(2.0, 3.0, 60))
+    for i, learner in enumerate(learners):
+        size = learner.model.observation_space.shape[0]
+        indices = rng.permutation(60)[: size - 2]  # the last 2 columns pass through
+        learner.normalize_batches(ViewNormalization(lambda: norm, indices))
+        if i != 1:  # agent 1 without demonstrations
+            demo = ReplayBuffer(300, learner.model.observation_space, learner.model.action_space,
+                                device="cpu")
+            for _ in range(40):
+                demo.add(rng.normal(size=(1, size)), rng.normal(size=(1, size)),
+                         rng.uniform(-1, 1, (1, learner.model.action_space.shape[0])),
+                         np.array([1.0]), np.array([False]), [{}])
+            learner.set_demonstrations(demo, 0.25)
+    stacked = StackedSAC([l.model for l in learners])
+    for seed in range(3):
+        np.random.seed(seed)
+        want = stacked.stack([l.model.replay_buffer.sample(64) for l in learners])
+        np.random.seed(seed)
+        got = stacked.sample(64)
+        for name, a, b in zip(("obs", "act", "next obs", "reward", "done"), got, want):
+            th.testing.assert_close(a, b, rtol=0, atol=0, msg=name)
+    assert float(got[0][:, :, :20].abs().max()) <= norm.clip  # normalized, and clipped
 
 
 def test_stacked_update_refuses_what_it_does_not_compute():
@@ -92,9 +158,40 @@ def test_stacked_update_refuses_what_it_does_not_compute():
     c = SacLearner("c", 10, 2, {"buffer_size": 100, "critic_layer_norm": True}, 2)
     with pytest.raises(NotStackable, match="critic_layer_norm"):
         StackedSAC([a.model, c.model])
-    split = SacLearner("s", 10, 4, {"buffer_size": 100}, 0, head_sizes=[2, 2])
-    with pytest.raises(NotStackable, match="split heads"):
-        StackedSAC([split.model])
+    d = SacLearner("d", 10, 2, {"buffer_size": 100, "ent_coef": 0.1}, 3)
+    with pytest.raises(NotStackable, match="entropy coefficient"):
+        StackedSAC([d.model])
+
+
+def test_a_stacked_optimizer_state_of_the_earlier_format_loads_into_the_flat_adam():
+    """Format 1 (torch.optim.Adam state dicts, written before the update was written out)
+    holds the same moments per parameter, in the flat buffers' order."""
+    learners = _learners(SHAPES["two-sac"], layer_norm=True)
+    _fill(learners, np.random.default_rng(1))
+    stacked = StackedSAC([l.model for l in learners])
+    stacked.train(3)
+    state = stacked.optimizer_state()
+    params = stacked.critic_params
+    sizes = [p.numel() for p in params]
+    exp_avg = th.split(state["critic"]["exp_avg"], sizes)
+    exp_avg_sq = th.split(state["critic"]["exp_avg_sq"], sizes)
+    old = {k: state[k] for k in ("actor", "alpha")}
+    old["critic"] = {"state": {j: {"step": th.tensor(3.0), "exp_avg": m.view(p.shape),
+                                   "exp_avg_sq": v.view(p.shape)}
+                               for j, (p, m, v) in enumerate(zip(params, exp_avg, exp_avg_sq))},
+                     "param_groups": []}
+    for key in ("actor", "alpha"):
+        views = getattr(stacked, f"{key}_opt").params.views
+        parts = [th.split(state[key][f], [v.numel() for v in views]) for f in ("exp_avg", "exp_avg_sq")]
+        old[key] = {"state": {j: {"step": th.tensor(3.0), "exp_avg": parts[0][j],
+                                  "exp_avg_sq": parts[1][j]} for j in range(len(views))},
+                    "param_groups": []}
+    fresh = StackedSAC([l.model for l in _learners(SHAPES["two-sac"], layer_norm=True)])
+    fresh.load_optimizer_state(old)
+    for key in ("actor", "critic", "alpha"):
+        th.testing.assert_close(getattr(fresh, f"{key}_opt").exp_avg_sq, state[key]["exp_avg_sq"],
+                                rtol=0, atol=0)
+        assert getattr(fresh, f"{key}_opt").steps == 3
 
 
 def test_training_with_stacked_updates_trains_every_agent_and_resumes(tmp_path):
@@ -123,9 +220,9 @@ def test_training_with_stacked_updates_trains_every_agent_and_resumes(tmp_path):
     resumed = Trainer(spec2, tmp_path / "run", resume=True, progress=False)
     resumed.train(600)
     saved = th.load(ckpt / STACKED_STATE, weights_only=True)
-    step_before = saved["critic"]["state"][0]["step"]
-    assert float(resumed._stacked.critic_opt.state_dict()["state"][0]["step"]) == \
-        float(step_before) + 200  # Adam's step count continued, it did not restart
+    step_before = int(saved["critic"]["steps"])
+    assert step_before > 0
+    assert resumed._stacked.critic_opt.steps == step_before + 200  # continued, not restarted
 
 
 def test_stacked_updates_refuse_ppo_with_a_clear_error(tmp_path):

@@ -355,17 +355,19 @@ def test_resume_continues_the_recorded_run_even_if_its_scenario_files_changed(tm
     assert f"{exp}: key 'partition'" in fresh.stderr
 
 
-def test_an_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path):
+@pytest.mark.parametrize("updates", ["separate", "stacked"])
+def test_an_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path, updates):
     """Weights, optimizer states, replay buffers and random-number generators all come back, so
     that stopping at a checkpoint and resuming changes nothing (the checkpoint falls on an
-    episode boundary: 200 steps of 40-step episodes)."""
+    episode boundary: 200 steps of 40-step episodes), with SB3's updates and with the stacked
+    one (its flat Adam moments, its lazily copied weights)."""
     path = SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"
-    overrides = {"train": {"steps": 400, "checkpoint_every": 200},
+    overrides = {"train": {"steps": 400, "checkpoint_every": 200, "sac_updates": updates},
                  "evaluation": {"every": 100, "episodes": 2}}
     spec, _ = load_experiment_spec(str(path), overrides)
     Trainer(spec, tmp_path / "straight", progress=False).train(400)
-    first, _ = load_experiment_spec(str(path), {**overrides, "train": {"steps": 200,
-                                                                        "checkpoint_every": 200}})
+    first, _ = load_experiment_spec(str(path), {**overrides, "train": {
+        "steps": 200, "checkpoint_every": 200, "sac_updates": updates}})
     Trainer(first, tmp_path / "resumed", progress=False).train(200)
     Trainer(spec, tmp_path / "resumed", resume=True, progress=False).train(400)
 

@@ -31,10 +31,12 @@ class TrainSpec(StrictModel):
     # (run_dir/traces/episode_<N>.rrd); None: no traces.
     trace_every_episodes: int | None = Field(None, ge=1)
     stop_when: StopSpec | None = None  # None: train all `steps`
-    # How independent SAC agents take their gradient steps: `separate` (each its own SB3
-    # `train()`, the reference) or `stacked` (all agents in one batched update, the same
-    # computation: modbot/train/stacked_sac.py, tests/test_stacked_sac.py).
-    sac_updates: Literal["separate", "stacked"] = "separate"
+    # How independent SAC agents take their gradient steps: `stacked` (all agents in one
+    # batched, written-out update, the same computation: modbot/train/stacked_sac.py,
+    # tests/test_stacked_sac.py), `separate` (each its own SB3 `train()`, the reference), or
+    # `auto`: stacked where every learner is a SAC agent that qualifies (no PPO, no meta-agent,
+    # not adapting some agents only), else separate.
+    sac_updates: Literal["auto", "separate", "stacked"] = "auto"
 
 
 class EvalSpec(StrictModel):

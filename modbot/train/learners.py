@@ -125,6 +125,7 @@ class SacLearner(Learner):
 
     def _make_model(self, env, hp, net_arch, seed, head_sizes):
         clamp = hp.pop("target_q_clamp", None)
+        self.target_q_clamp = None if clamp is None else float(clamp)
         average_tau = hp.pop("actor_average_tau", None)
         self.train_freq = int(hp.pop("train_freq", 1))
         self.gradient_steps = int(hp.pop("gradient_steps", 1))
@@ -203,11 +204,14 @@ class SacLearner(Learner):
         return self.model.replay_buffer.size() >= self.model.batch_size
 
     def after_stacked_update(self, losses: dict[str, float]) -> None:
-        """The stacked update (outside SB3's `train()`) has copied its weights into this model:
-        its losses, and the averaged actor follows, as after SB3's own update."""
-        self._fast = None  # the weights changed
+        """The stacked update (outside SB3's `train()`, which also moves the averaged actor)
+        took gradient steps: its losses."""
         self.losses = losses
-        self.update_average(self.gradient_steps)
+
+    def weights_changed(self) -> None:
+        """The stacked update copied new weights (and their average) into this model."""
+        self._fast = None
+        self._fast_average = None
 
     def after_step(self, step: int, next_obs: np.ndarray, done: bool) -> bool:
         """Train on SAC's schedule; True when gradient steps were taken."""

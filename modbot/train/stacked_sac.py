@@ -4,10 +4,12 @@ SB3's `SAC.train` is the reference; this computes the same update for every agen
 Each agent's layers are stacked along a leading agent axis (padded to the largest input and
 action size) and every layer runs as one batched matmul, so one update of N small networks
 costs about what one SB3 update costs: the time goes to per-operation overhead, not arithmetic
-(2×64 networks at batch 256). Agent i's losses depend only on agent i's parameters, and Adam is
-elementwise, so the stacked update is the N separate updates; padded weights see zero inputs,
-get zero gradients and stay zero. `tests/test_stacked_sac.py` checks the result against SB3's
-own `train()` step by step, with the same batches and the same Gaussian noise.
+(2×64 networks at batch 256). The forward and backward passes are written out
+(modbot/train/sac_math.py: no autograd) and each optimizer is one Adam on one flat buffer.
+Agent i's losses depend only on agent i's parameters, and Adam is elementwise, so the stacked
+update is the N separate updates; padded weights see zero inputs, get zero gradients and stay
+zero. `tests/test_stacked_sac.py` checks the result against SB3's own `train()` step by step,
+with the same batches and the same Gaussian noise.
 
 The SB3 models stay the agents' public face (acting, saving, loading, inference): the stacked
 parameters are copied out into them after each update and in from them after a load.
@@ -15,19 +17,16 @@ parameters are copied out into them after each update and in from them after a l
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch as th
-import torch.nn.functional as F
 from torch import nn
 
+from modbot.train.sac_math import (FlatAdam, FlatBuffer, actor_backward, actor_forward,
+                                   critic_backward, critic_forward)
 from modbot.train.sb3_private import set_update_count, update_count
-
-LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's Actor clamps log-std to this range
-SQUASH_EPS = 1e-6  # SB3's SquashedDiagGaussianDistribution epsilon
-HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
+from modbot.train.split_policy import SplitLinear
 
 # SAC settings that must be equal across the stacked agents (they share one optimizer step).
 SHARED_SETTINGS = ("gamma", "tau", "batch_size", "target_update_interval")
@@ -61,8 +60,8 @@ def _check(models) -> _Layout:
                                "without parameters (flatten or slice)")
         if m.ent_coef_optimizer is None:
             raise NotStackable("stacked SAC needs a learned entropy coefficient (ent_coef auto)")
-        if not isinstance(policy.actor.mu, nn.Linear):
-            raise NotStackable("stacked SAC needs plain linear actor heads (not split heads)")
+        if not isinstance(policy.actor.mu, (nn.Linear, SplitLinear)):
+            raise NotStackable("stacked SAC needs linear actor heads")
         if policy.actor_kwargs["activation_fn"] is not nn.ReLU:
             raise NotStackable("stacked SAC needs ReLU activations")
         if not isinstance(m.learning_rate, float) and not isinstance(m.learning_rate, int):
@@ -86,35 +85,56 @@ def _check(models) -> _Layout:
                    layer_norm=ln.pop())
 
 
-class StackedSAC:
-    """The SAC update of `models` (SB3 SAC instances), all agents in one batched step."""
+def _heads(layer: nn.Module) -> list[nn.Linear]:
+    """A head's linear layers in output order (one, or a split head's per-cluster ones)."""
+    return list(layer.heads) if isinstance(layer, SplitLinear) else [layer]
 
-    def __init__(self, models: list):
+
+def _adam_settings(optimizer) -> dict:
+    group = optimizer.param_groups[0]
+    if group["weight_decay"] or group["amsgrad"] or group.get("maximize"):
+        raise NotStackable("stacked SAC needs plain Adam (no weight decay, AMSGrad or maximize)")
+    return {"lr": group["lr"], "betas": group["betas"], "eps": group["eps"]}
+
+
+class StackedSAC:
+    """The SAC update of `models` (SB3 SAC instances), all agents in one batched step.
+    `target_q_clamp`: bootstrapped Q-values clamped to ±bound (the original code's defect,
+    modbot/train/algorithms.py), as SB3's patched target critic does."""
+
+    def __init__(self, models: list, target_q_clamp: float | None = None,
+                 averaged_actors: list | None = None, average_tau: float | None = None):
+        """`averaged_actors` (one per model, or None) with `average_tau`: the deployed moving
+        average of each actor's weights (learners.SacLearner), kept here as one flat buffer
+        and moved by one operation per update."""
         self.models = list(models)
         self.n = len(models)
         self.layout = lay = _check(self.models)
+        self.target_q_clamp = target_q_clamp
         self.max_obs, self.max_actor, self.max_act = max(lay.obs), max(lay.actor_obs), max(lay.act)
-        n, h = self.n, lay.hidden
-        z = lambda *shape: th.zeros(*shape)  # noqa: E731
-        # Actor: hidden layers, then mean and log-std heads; weights [N, out, in].
+        n, h, a = self.n, lay.hidden, self.max_act
+        # Actor: hidden layers, then mean and log-std heads; weights [N, out, in], in the
+        # order of `actor_params` (one flat buffer: its Adam is one tensor's).
         sizes = [self.max_actor, *h]
-        self.actor_w = [z(n, b, a) for a, b in zip(sizes[:-1], sizes[1:])]
-        self.actor_b = [z(n, b) for b in h]
-        self.mu_w, self.mu_b = z(n, self.max_act, h[-1]), z(n, self.max_act)
-        self.ls_w, self.ls_b = z(n, self.max_act, h[-1]), z(n, self.max_act)
+        self.actor = FlatBuffer([(n, o, i) for i, o in zip(sizes[:-1], sizes[1:])]
+                                + [(n, o) for o in h]
+                                + [(n, a, h[-1]), (n, a), (n, a, h[-1]), (n, a)])
+        k = len(h)
+        self.actor_w, self.actor_b = self.actor.views[:k], self.actor.views[k:2 * k]
+        self.mu_w, self.mu_b, self.ls_w, self.ls_b = self.actor.views[2 * k:]
         # Critics: 2 per agent, [N·2, out, in]; input = [obs padded | action padded].
-        csizes = [self.max_obs + self.max_act, *h]
-        self.critic_w = [z(2 * n, b, a) for a, b in zip(csizes[:-1], csizes[1:])] + [z(2 * n, 1, h[-1])]
-        self.critic_b = [z(2 * n, b) for b in h] + [z(2 * n, 1)]
-        self.ln_w = [z(2 * n, b) for b in h] if lay.layer_norm else []
-        self.ln_b = [z(2 * n, b) for b in h] if lay.layer_norm else []
-        self.target = [z(2 * n, *w.shape[1:]) for w in self.critic_w]
-        self.target_b = [z(2 * n, *b.shape[1:]) for b in self.critic_b]
-        self.target_ln_w = [z(2 * n, b) for b in h] if lay.layer_norm else []
-        self.target_ln_b = [z(2 * n, b) for b in h] if lay.layer_norm else []
-        self.log_alpha = z(n)
+        csizes = [self.max_obs + a, *h, 1]
+        shapes = ([(2 * n, o, i) for i, o in zip(csizes[:-1], csizes[1:])]
+                  + [(2 * n, o) for o in csizes[1:]]
+                  + ([(2 * n, o) for o in h] * 2 if lay.layer_norm else []))
+        self.critic, self.target_net = FlatBuffer(shapes), FlatBuffer(shapes)
+        self.critic_w, self.critic_b, self.ln_w, self.ln_b = self._critic_parts(self.critic)
+        self.target, self.target_b, self.target_ln_w, self.target_ln_b = self._critic_parts(
+            self.target_net)
+        self.alpha = FlatBuffer([(n,)])
+        self.log_alpha = self.alpha.views[0]
         # Masks: the real entries of each agent's padded action and actor input.
-        self.act_mask = th.zeros(n, 1, self.max_act)
+        self.act_mask = th.zeros(n, 1, a)
         self.actor_mask = th.zeros(n, 1, self.max_actor)
         for i in range(n):
             self.act_mask[i, 0, : lay.act[i]] = 1.0
@@ -122,49 +142,79 @@ class StackedSAC:
         self.target_entropy = th.tensor([float(m.target_entropy) for m in self.models])
         # (stacked view, SB3 tensor) of every parameter, built once: the views stay valid (the
         # stacked tensors are never reallocated, SB3 loads into its tensors in place), and one
-        # foreach copy moves them all (building the pairs each update cost ~9 % of it).
+        # foreach copy moves them all.
         pairs = [pair for i in range(self.n) for pair in self._pairs(i)]
-        self._stacked_views = [a for a, _ in pairs]
-        self._sb3_tensors = [b for _, b in pairs]
+        self.average_tau = average_tau
+        self.average = None
+        if average_tau is not None:
+            self.average = FlatBuffer([tuple(v.shape) for v in self.actor.views])
+            pairs += [pair for i, actor in enumerate(averaged_actors)
+                      for pair in self._actor_pairs(i, actor, self.average.views)]
+        self._stacked_views = [s for s, _ in pairs]
+        self._sb3_tensors = [t for _, t in pairs]
         self.copy_in()
-        for t in self.actor_params + self.critic_params + [self.log_alpha]:
-            t.requires_grad_(True)
+        # Acting: NumPy views of the live actor weights ([N, in, out], float32), and the
+        # padded input; no copy after an update is needed.
+        self._np_actor = [(w.numpy().transpose(0, 2, 1), b.numpy()[:, None, :])
+                          for w, b in zip(self.actor_w, self.actor_b)]
+        self._np_heads = [(w.numpy().transpose(0, 2, 1), b.numpy()[:, None, :])
+                          for w, b in ((self.mu_w, self.mu_b), (self.ls_w, self.ls_b))]
+        self._act_input = np.zeros((n, 1, self.max_actor), dtype=np.float32)
         first = self.models[0]
-        group = first.actor.optimizer.param_groups[0]
-        adam = {k: group[k] for k in ("lr", "betas", "eps", "weight_decay", "amsgrad")}
-        alpha_group = first.ent_coef_optimizer.param_groups[0]
-        # foreach: Adam's multi-tensor form, the same arithmetic with a few calls instead of
-        # a Python loop over every tensor.
-        self.actor_opt = th.optim.Adam(self.actor_params, **adam, foreach=True)
-        self.critic_opt = th.optim.Adam(self.critic_params, **adam, foreach=True)
-        self.alpha_opt = th.optim.Adam([self.log_alpha], **{
-            k: alpha_group[k] for k in ("lr", "betas", "eps", "weight_decay", "amsgrad")},
-            foreach=True)
+        self.actor_opt = FlatAdam(self.actor, **_adam_settings(first.actor.optimizer))
+        self.critic_opt = FlatAdam(self.critic, **_adam_settings(first.critic.optimizer))
+        self.alpha_opt = FlatAdam(self.alpha, **_adam_settings(first.ent_coef_optimizer))
         self.gamma, self.tau = first.gamma, first.tau
-        self._targets = self.target + self.target_b + self.target_ln_w + self.target_ln_b
-        self._online = self.critic_params
-        self._actor_params = self.actor_params
+        self.batch_size = first.batch_size
+        # The sampled batch, stacked and padded: reused every step (NumPy views of the
+        # tensors the update reads, so one copy per field and agent and no conversions).
+        b = self.batch_size
+        self._batch = (th.zeros(n, b, self.max_obs), th.zeros(n, b, a),
+                       th.zeros(n, b, self.max_obs), th.zeros(n, b, 1), th.zeros(n, b, 1))
+        self._batch_np = [t.numpy() for t in self._batch]
+        # Per agent and column: the normalizer's mean, std and clip bound (0, 1, ∞: unchanged).
+        self._norm_stats = (np.zeros((n, 1, self.max_obs)), np.ones((n, 1, self.max_obs)),
+                            np.full((n, 1, self.max_obs), np.inf))
+
+    def _critic_parts(self, buffer: FlatBuffer):
+        """A critic buffer's views: weights, biases, LayerNorm weights and biases per layer."""
+        k, views = len(self.layout.hidden), buffer.views
+        layers = k + 1
+        ws, bs = views[:layers], views[layers:2 * layers]
+        lws = views[2 * layers:2 * layers + k] if self.layout.layer_norm else []
+        lbs = views[2 * layers + k:] if self.layout.layer_norm else []
+        return ws, bs, lws, lbs
 
     # ------------------------------------------------------------------ parameters in and out
     @property
     def actor_params(self) -> list[th.Tensor]:
-        return [*self.actor_w, *self.actor_b, self.mu_w, self.mu_b, self.ls_w, self.ls_b]
+        return list(self.actor.views)
 
     @property
     def critic_params(self) -> list[th.Tensor]:
-        return [*self.critic_w, *self.critic_b, *self.ln_w, *self.ln_b]
+        return list(self.critic.views)
+
+    def _actor_pairs(self, i: int, actor: nn.Module, views: list[th.Tensor]):
+        """(stacked view, SB3 tensor) for agent i's actor `actor`, into actor buffer `views`."""
+        k = len(self.layout.hidden)
+        ws, bs, (mu_w, mu_b, ls_w, ls_b) = views[:k], views[k:2 * k], views[2 * k:]
+        lin = _linears(actor.latent_pi)
+        pairs = [(ws[0][i, :, :self.layout.actor_obs[i]], lin[0].weight)]
+        pairs += [(w[i], l.weight) for w, l in zip(ws[1:], lin[1:])]
+        pairs += [(b[i], l.bias) for b, l in zip(bs, lin)]
+        for stacked_w, stacked_b, head in ((mu_w, mu_b, actor.mu), (ls_w, ls_b, actor.log_std)):
+            row = 0  # a split head's clusters, one after another
+            for part in _heads(head):
+                rows = slice(row, row + part.out_features)
+                pairs += [(stacked_w[i, rows], part.weight), (stacked_b[i, rows], part.bias)]
+                row += part.out_features
+        return pairs
 
     def _pairs(self, i: int):
         """(stacked tensor view, SB3 tensor) for agent i, every parameter and target."""
         lay, m = self.layout, self.models[i]
-        actor = m.policy.actor
-        lin = _linears(actor.latent_pi)
-        o, ao, a = lay.obs[i], lay.actor_obs[i], lay.act[i]
-        pairs = [(self.actor_w[0][i, :, :ao], lin[0].weight)]
-        pairs += [(w[i], l.weight) for w, l in zip(self.actor_w[1:], lin[1:])]
-        pairs += [(b[i], l.bias) for b, l in zip(self.actor_b, lin)]
-        pairs += [(self.mu_w[i, :a], actor.mu.weight), (self.mu_b[i, :a], actor.mu.bias),
-                  (self.ls_w[i, :a], actor.log_std.weight), (self.ls_b[i, :a], actor.log_std.bias)]
+        o = lay.obs[i]
+        pairs = self._actor_pairs(i, m.policy.actor, self.actor.views)
         for critic, ws, bs, lws, lbs in (
                 (m.policy.critic, self.critic_w, self.critic_b, self.ln_w, self.ln_b),
                 (m.policy.critic_target, self.target, self.target_b, self.target_ln_w,
@@ -174,7 +224,7 @@ class StackedSAC:
                 qlin = _linears(q_net)
                 first = qlin[0].weight  # [H, o + a]: observation columns, then action columns
                 pairs += [(ws[0][j, :, :o], first[:, :o]),
-                          (ws[0][j, :, self.max_obs:self.max_obs + a], first[:, o:])]
+                          (ws[0][j, :, self.max_obs:self.max_obs + lay.act[i]], first[:, o:])]
                 pairs += [(w[j], l.weight) for w, l in zip(ws[1:], qlin[1:])]
                 pairs += [(b[j], l.bias) for b, l in zip(bs, qlin)]
                 norms = [x for x in q_net if isinstance(x, nn.LayerNorm)]
@@ -196,47 +246,101 @@ class StackedSAC:
         for i, m in enumerate(self.models):
             m.log_ent_coef.data[0] = self.log_alpha[i]
 
+    # The optimizer state file: format 2 holds each flat Adam's moments; format 1 (modbot
+    # before the written-out update) held torch Adam state dicts over the same parameters in
+    # the same order, which concatenate into the flat moments.
+    STATE_FORMAT = 2
+
     def optimizer_state(self) -> dict:
-        return {"actor": self.actor_opt.state_dict(), "critic": self.critic_opt.state_dict(),
-                "alpha": self.alpha_opt.state_dict()}
+        return {"format": th.tensor(self.STATE_FORMAT), "actor": self.actor_opt.state(),
+                "critic": self.critic_opt.state(), "alpha": self.alpha_opt.state()}
 
-    def load_optimizer_state(self, state: dict) -> None:
-        self.actor_opt.load_state_dict(state["actor"])
-        self.critic_opt.load_state_dict(state["critic"])
-        self.alpha_opt.load_state_dict(state["alpha"])
+    def load_optimizer_state(self, state: dict, where: str = "the stacked optimizer state") -> None:
+        for key, opt in (("actor", self.actor_opt), ("critic", self.critic_opt),
+                         ("alpha", self.alpha_opt)):
+            part = state[key]
+            if "format" not in state:  # format 1: torch.optim.Adam.state_dict()
+                moments = [part["state"][j] for j in sorted(part["state"])]
+                part = {"steps": moments[0]["step"] if moments else th.tensor(0),
+                        "exp_avg": th.cat([s["exp_avg"].reshape(-1) for s in moments]),
+                        "exp_avg_sq": th.cat([s["exp_avg_sq"].reshape(-1) for s in moments])}
+            opt.load_state(part, f"{where}: {key}")
 
-    # ------------------------------------------------------------------ networks
-    def _actor(self, obs: th.Tensor, noise: th.Tensor):
-        """Squashed Gaussian actions and their log-probabilities, [N, B, A] and [N, B, 1]."""
-        x = obs[..., : self.max_actor] * self.actor_mask
-        for w, b in zip(self.actor_w, self.actor_b):
-            x = F.relu(th.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2)))
-        mean = th.baddbmm(self.mu_b.unsqueeze(1), x, self.mu_w.transpose(1, 2))
-        log_std = th.clamp(th.baddbmm(self.ls_b.unsqueeze(1), x, self.ls_w.transpose(1, 2)),
-                           LOG_STD_MIN, LOG_STD_MAX)
-        gaussian = mean + th.exp(log_std) * noise
-        action = th.tanh(gaussian)
-        # Normal log-density of the Gaussian action, minus tanh's log-Jacobian, real dims only.
-        log_prob = -0.5 * noise ** 2 - log_std - HALF_LOG_2PI - th.log(1 - action ** 2 + SQUASH_EPS)
-        log_prob = (log_prob * self.act_mask).sum(dim=2, keepdim=True)
-        return action * self.act_mask, log_prob
+    # ------------------------------------------------------------------ acting
+    def act(self, inputs: list[np.ndarray]) -> list[np.ndarray]:
+        """Every agent's exploring action (a squashed-Gaussian sample of its current policy,
+        as SB3's `predict(deterministic=False)`) for its model input, in one batched NumPy pass
+        over the live weights; the noise comes from torch's generator, as SB3's does."""
+        x = self._act_input
+        for i, v in enumerate(inputs):
+            k = self.layout.actor_obs[i]
+            x[i, 0, :k] = v[:k]
+        for w, b in self._np_actor:
+            x = np.matmul(x, w)
+            x += b
+            np.maximum(x, 0.0, out=x)
+        (mw, mb), (lw, lb) = self._np_heads
+        mean = np.matmul(x, mw) + mb
+        log_std = np.clip(np.matmul(x, lw) + lb, -20.0, 2.0)
+        noise = th.randn(self.n, 1, self.max_act).numpy()
+        action = np.tanh(mean + np.exp(log_std) * noise)[:, 0]
+        return [action[i, :a].astype(np.float64) for i, a in enumerate(self.layout.act)]
 
-    def _critics(self, obs: th.Tensor, action: th.Tensor, ws, bs, lws, lbs) -> th.Tensor:
-        """Both Q-values of every agent, [N, 2, B, 1]."""
-        n, batch = obs.shape[0], obs.shape[1]
-        x = th.cat([obs, action], dim=2).repeat_interleave(2, dim=0)  # [2N, B, in]
-        for layer, (w, b) in enumerate(zip(ws, bs)):
-            x = th.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2))
-            if layer < len(ws) - 1:
-                if lws:
-                    x = F.layer_norm(x, x.shape[-1:]) * lws[layer].unsqueeze(1) + lbs[layer].unsqueeze(1)
-                x = F.relu(x)
-        return x.view(n, 2, batch, 1)
-
-    # ------------------------------------------------------------------ the update
+    # ------------------------------------------------------------------ batches
     def sample(self, batch_size: int) -> tuple[th.Tensor, ...]:
-        """Each agent's batch from its own buffer (SB3's sampling), padded and stacked."""
-        return self.stack([m.replay_buffer.sample(batch_size) for m in self.models])
+        """Each agent's batch from its own SB3 buffer, drawn as SB3's `sample` draws it (the
+        same calls to NumPy's global generator, so the same transitions), gathered raw into
+        the stacked, padded batch and normalized for every agent at once (as each buffer's
+        ViewNormalization would: the same float64 arithmetic)."""
+        buffers = [m.replay_buffer for m in self.models]
+        if batch_size != self.batch_size or any(b.optimize_memory_usage or b.n_envs != 1
+                                                for b in buffers):
+            return self.stack([b.sample(batch_size) for b in buffers])
+        obs, act, nxt, rew, done = self._batch_np
+        lay = self.layout
+        for i, buf in enumerate(buffers):
+            n_demo = buf.demo_count(batch_size) if hasattr(buf, "demo_count") else 0
+            start, o = 0, lay.obs[i]
+            for source, count in ((buf, batch_size - n_demo),
+                                  (getattr(buf, "demonstrations", None), n_demo)):
+                if count == 0:
+                    continue
+                upper = source.buffer_size if source.full else source.pos
+                rows = np.random.randint(0, upper, size=count)
+                np.random.randint(0, high=1, size=(count,))  # SB3 draws the env index too
+                part = slice(start, start + count)
+                obs[i, part, :o] = source.observations[rows, 0]
+                nxt[i, part, :o] = source.next_observations[rows, 0]
+                act[i, part, : lay.act[i]] = source.actions[rows, 0]
+                rew[i, part, 0] = source.rewards[rows, 0]
+                done[i, part, 0] = source.dones[rows, 0] * (1 - source.timeouts[rows, 0])
+                start += count
+        self._normalize([getattr(b, "normalization", None) for b in buffers])
+        return self._batch
+
+    def _normalize(self, normalizations) -> None:
+        """obs and next obs of the stacked batch ← clip((x − mean) / std) in the columns each
+        agent's ViewNormalization normalizes (its observation values; not previous actions or
+        a joint critic's other actions)."""
+        mean, std, bound = self._norm_stats
+        columns = []
+        for i, norm in enumerate(normalizations):
+            stats = None if norm is None else norm.normalizer()
+            if stats is None or not stats.enabled:
+                continue
+            k = len(norm.indices)
+            mean[i, 0, :k] = stats.mean[norm.indices]
+            std[i, 0, :k] = stats.cached_std()[norm.indices]
+            bound[i, 0, :k] = stats.clip
+            columns.append(k)
+        if not columns:
+            return
+        width = max(columns)
+        for x in (self._batch_np[0], self._batch_np[2]):
+            part = x[..., :width]
+            y = (part - mean[..., :width]) / std[..., :width]
+            np.clip(y, -bound[..., :width], bound[..., :width], out=y)
+            part[...] = y
 
     def stack(self, samples) -> tuple[th.Tensor, ...]:
         """SB3 ReplayBufferSamples, one per agent → padded [N, B, ·] tensors."""
@@ -255,64 +359,90 @@ class StackedSAC:
         return obs, act, nxt, rew, done
 
     def draw_noise(self, batch_size: int) -> th.Tensor:
-        """Standard normal noise, [N, 2B, A]: each agent's for the batch, then its next states,
-        in SB3's order (agent by agent)."""
-        noise = th.zeros(self.n, 2 * batch_size, self.max_act)
-        for i, a in enumerate(self.layout.act):
-            noise[i, :batch_size, :a] = th.randn(batch_size, a)
-            noise[i, batch_size:, :a] = th.randn(batch_size, a)
-        return noise
+        """Standard normal noise, [N, 2B, A], zero in padded action entries: each agent's for
+        the batch, then for its next states."""
+        return th.randn(self.n, 2 * batch_size, self.max_act).mul_(self.act_mask)
 
-    def train(self, gradient_steps: int, batches=None, noises=None) -> dict[str, np.ndarray]:
+    # ------------------------------------------------------------------ the update
+    def _critics(self, obs, action, target: bool):
+        parts = ((self.target, self.target_b, self.target_ln_w, self.target_ln_b) if target
+                 else (self.critic_w, self.critic_b, self.ln_w, self.ln_b))
+        x = th.cat([obs, action], dim=2).repeat_interleave(2, dim=0)  # [2N, B, in]
+        return critic_forward(*parts, x, keep=not target)
+
+    @th.no_grad()
+    def train(self, gradient_steps: int, batches=None, noises=None,
+              copy_out: bool = True) -> dict[str, np.ndarray]:
         """`gradient_steps` updates of every agent, as SB3's `SAC.train` (batches and noise are
-        sampled here unless given: the equality test passes SB3's)."""
-        batch_size = self.models[0].batch_size
+        sampled here unless given: the equality test passes SB3's). `copy_out=False` leaves
+        the SB3 models behind until `copy_out()` (the trainer's loop acts with `act`)."""
+        n, batch_size = self.n, self.batch_size
         losses = {k: [] for k in ("actor_loss", "critic_loss", "ent_coef", "ent_coef_loss")}
+        target_entropy = self.target_entropy.view(-1, 1, 1)
+        first_rows = slice(0, batch_size)
         for step in range(gradient_steps):
             obs, act, nxt, rew, done = batches[step] if batches else self.sample(batch_size)
             noise = noises[step] if noises else self.draw_noise(batch_size)
+            batch_size = obs.shape[1]
+            first_rows = slice(0, batch_size)
             # The actor on the batch and on the next states in one pass (as two SB3 calls).
-            both, both_log_prob = self._actor(th.cat([obs, nxt], dim=1), noise)
-            actions_pi, log_prob = both[:, :batch_size], both_log_prob[:, :batch_size]
-            next_actions = both[:, batch_size:].detach()
-            next_log_prob = both_log_prob[:, batch_size:].detach()
+            x = th.cat([obs, nxt], dim=1)[..., : self.max_actor] * self.actor_mask
+            pi = actor_forward(self.actor_w, self.actor_b, self.mu_w, self.mu_b, self.ls_w,
+                               self.ls_b, x, noise, self.act_mask)
+            actions_pi, log_prob = pi.action[:, :batch_size], pi.log_prob[:, :batch_size]
+            next_actions, next_log_prob = pi.action[:, batch_size:], pi.log_prob[:, batch_size:]
 
-            ent_coef = th.exp(self.log_alpha.detach()).view(-1, 1, 1)
-            alpha_loss = -(self.log_alpha.view(-1, 1, 1)
-                           * (log_prob + self.target_entropy.view(-1, 1, 1)).detach()).mean(dim=(1, 2))
-            self.alpha_opt.zero_grad()
-            alpha_loss.sum().backward()
+            # Entropy coefficient: its value before this step's update serves both losses.
+            ent_coef = th.exp(self.log_alpha).view(-1, 1, 1)
+            entropy_gap = (log_prob + target_entropy).mean(dim=(1, 2))
+            alpha_loss = -(self.log_alpha * entropy_gap)
+            self.alpha_opt.grads.flat.copy_(-entropy_gap)
             self.alpha_opt.step()
 
-            with th.no_grad():
-                next_q = self._critics(nxt, next_actions, self.target, self.target_b,
-                                       self.target_ln_w, self.target_ln_b).min(dim=1).values
-                next_q = next_q - ent_coef * next_log_prob
-                target_q = rew + (1 - done) * self.gamma * next_q
-            q = self._critics(obs, act, self.critic_w, self.critic_b, self.ln_w, self.ln_b)
-            # SB3: 0.5 · Σ over the two critics of the batch-mean squared error, per agent.
-            critic_loss = 0.5 * ((q - target_q.unsqueeze(1)) ** 2).mean(dim=(2, 3)).sum(dim=1)
-            self.critic_opt.zero_grad()
-            critic_loss.sum().backward()
+            next_q = self._critics(nxt, next_actions, target=True)
+            if self.target_q_clamp is not None:
+                next_q = next_q.clamp(-self.target_q_clamp, self.target_q_clamp)
+            next_q = next_q.view(n, 2, batch_size, 1).min(dim=1).values
+            target_q = rew + (1 - done) * self.gamma * (next_q - ent_coef * next_log_prob)
+
+            # Critics: SB3's loss is 0.5 · Σ over the two critics of the batch-mean squared
+            # error, per agent; its gradient with respect to each Q-value is (q − y) / B.
+            q = self._critics(obs, act, target=False)
+            error = q.out.view(n, 2, batch_size, 1) - target_q.unsqueeze(1)
+            critic_loss = 0.5 * (error ** 2).mean(dim=(2, 3)).sum(dim=1)
+            critic_backward(self.critic_w, self.ln_w, q,
+                            (error / batch_size).view(2 * n, batch_size, 1),
+                            grads=self._critic_parts(self.critic_opt.grads))
             self.critic_opt.step()
 
-            q_pi = self._critics(obs, actions_pi, self.critic_w, self.critic_b, self.ln_w,
-                                 self.ln_b).min(dim=1).values
-            actor_loss = (ent_coef * log_prob - q_pi).mean(dim=(1, 2))
-            # Only the actor's gradients: SB3's backward also fills the critic's, which its
-            # next critic step zeroes unused; skipping them saves their weight products.
-            grads = th.autograd.grad(actor_loss.sum(), self._actor_params)
-            for param, grad in zip(self._actor_params, grads):
-                param.grad = grad
+            # Actor: mean over the batch of α·log π − min(Q1, Q2), through the updated critics;
+            # only the gradient with respect to the action flows back (not the critics').
+            q_pi = self._critics(obs, actions_pi, target=False)
+            both = q_pi.out.view(n, 2, batch_size, 1)
+            q_min, chosen = both.min(dim=1)
+            actor_loss = (ent_coef * log_prob - q_min).mean(dim=(1, 2))
+            d_q = th.zeros_like(both).scatter_(1, chosen.unsqueeze(1), -1.0 / batch_size)
+            columns = slice(self.max_obs, self.max_obs + self.max_act)
+            d_action = critic_backward(self.critic_w, self.ln_w, q_pi,
+                                       d_q.view(2 * n, batch_size, 1), input_columns=columns)
+            d_action = d_action.view(n, 2, batch_size, -1).sum(dim=1)
+            g = self.actor_opt.grads.views
+            k = len(self.actor_w)
+            actor_backward(self.actor_w, self.mu_w, self.ls_w, pi, first_rows,
+                           noise[:, :batch_size], d_action, ent_coef / batch_size,
+                           self.act_mask, (g[:k], g[k:2 * k], *g[2 * k:]))
             self.actor_opt.step()
 
-            with th.no_grad():  # Polyak, as SB3's polyak_update: mul by 1 − τ, add τ·online
-                th._foreach_mul_(self._targets, 1 - self.tau)
-                th._foreach_add_(self._targets, self._online, alpha=self.tau)
+            # Polyak, as SB3's polyak_update: mul by 1 − τ, add τ·online.
+            self.target_net.flat.mul_(1 - self.tau).add_(self.critic.flat, alpha=self.tau)
             for key, value in (("actor_loss", actor_loss), ("critic_loss", critic_loss),
                                ("ent_coef", ent_coef.view(-1)), ("ent_coef_loss", alpha_loss)):
-                losses[key].append(value.detach().numpy().copy())
-        self.copy_out()
+                losses[key].append(value)
+        if self.average is not None:  # as gradient_steps steps towards the current weights
+            weight = 1.0 - (1.0 - self.average_tau) ** gradient_steps
+            self.average.flat.lerp_(self.actor.flat, weight)
+        if copy_out:
+            self.copy_out()
         for m in self.models:
             set_update_count(m, update_count(m) + gradient_steps)
-        return {k: np.mean(v, axis=0) for k, v in losses.items()}
+        return {k: th.stack(v).mean(dim=0).numpy() for k, v in losses.items()}

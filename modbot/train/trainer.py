@@ -105,6 +105,7 @@ class Trainer:
             raise
         # After a resume's load: the stacked update copies the loaded weights in.
         self._stacked: StackedSAC | None = self._make_stacked()
+        self._stacked_stale = False  # the SB3 models lag the stacked weights
         self._tb = None
 
     # ------------------------------------------------------------------------- run folder
@@ -142,6 +143,7 @@ class Trainer:
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
         with_buffer = self.spec.train.save_replay_buffers
+        self._sync_stacked()
         for learner in self.system.learners:
             learner.save(tmp, with_buffer)
         self.system.normalizer.save(tmp / "normalizer.npz")
@@ -193,8 +195,10 @@ class Trainer:
 
     # ------------------------------------------------------------------------- stacked updates
     def _make_stacked(self) -> StackedSAC | None:
-        """One stacked update for every agent (train.sac_updates: stacked), after any load."""
-        if self.spec.train.sac_updates != "stacked" or self.frozen:
+        """One stacked update for every agent (train.sac_updates: stacked, or auto where every
+        learner qualifies), after any load."""
+        mode = self.spec.train.sac_updates
+        if mode == "separate" or self.frozen:
             return None  # adaptation trains some agents only: separate updates
         slots = self.system.slots
         learners = [s.learner for s in slots]
@@ -204,13 +208,22 @@ class Trainer:
         elif len({(l.train_freq, l.gradient_steps, l.learning_starts) for l in learners}) > 1:
             why = "every agent needs the same train_freq, gradient_steps and learning_starts"
         else:
-            try:
-                stacked = StackedSAC([l.model for l in learners])
-            except NotStackable as exc:
-                why = str(exc)
+            clamps = {l.target_q_clamp for l in learners}
+            taus = {l.average_tau for l in learners}
+            if len(clamps) > 1 or len(taus) > 1:
+                why = "every agent needs the same target_q_clamp and actor_average_tau"
+            else:
+                try:
+                    stacked = StackedSAC([l.model for l in learners], target_q_clamp=clamps.pop(),
+                                         averaged_actors=[l.averaged_actor for l in learners],
+                                         average_tau=taus.pop())
+                except NotStackable as exc:
+                    why = str(exc)
+        if why and mode == "auto":
+            return None  # SB3's own updates, agent by agent
         if why:
             raise UserError(f"experiment '{self.spec.name}': train.sac_updates: stacked: {why}. "
-                            "Use sac_updates: separate.")
+                            "Use sac_updates: separate (or auto: stacked where it applies).")
         if self._resumed_from is not None and (self._resumed_from / STACKED_STATE).is_file():
             stacked.load_optimizer_state(th.load(self._resumed_from / STACKED_STATE,
                                                  weights_only=True))
@@ -220,9 +233,32 @@ class Trainer:
         lead = self.system.slots[0].learner
         if not lead.ready(self.step):
             return
-        losses = self._stacked.train(lead.gradient_steps)
+        # The SB3 models (what saving, evaluation and deterministic actions read) are brought
+        # up to date when read (_sync_stacked), not after every step; a joint-action critic
+        # reads the others' deterministic actions every step.
+        joint = self.system.has_joint_critic
+        losses = self._stacked.train(lead.gradient_steps, copy_out=joint)
         for i, slot in enumerate(self.system.slots):
             slot.learner.after_stacked_update({k: float(v[i]) for k, v in losses.items()})
+            if joint:
+                slot.learner.weights_changed()
+        self._stacked_stale = not joint
+
+    def _sync_stacked(self) -> None:
+        """The SB3 models ← the stacked update's weights, where they have moved since."""
+        if self._stacked is not None and self._stacked_stale:
+            self._stacked.copy_out()
+            for slot in self.system.slots:
+                slot.learner.weights_changed()
+            self._stacked_stale = False
+
+    def _stacked_act(self, inputs: list[np.ndarray]) -> list[np.ndarray]:
+        """Every agent's exploring action from the stacked weights in one pass (uniform random
+        before learning_starts, as each learner's own `act`)."""
+        learners = [s.learner for s in self.system.slots]
+        if self.step < learners[0].learning_starts:
+            return [l.act(x, self.step) for l, x in zip(learners, inputs)]
+        return self._stacked.act(inputs)
 
     # ------------------------------------------------------------------------- demonstrations
     def load_demonstrations(self, update_normalizer: bool, record: bool = True) -> None:
@@ -252,6 +288,7 @@ class Trainer:
 
     def evaluate(self) -> dict[str, Any]:
         ev = self.spec.evaluation
+        self._sync_stacked()
         result = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
         self.logs.append_episodes(self.step, result["episodes"])  # for paired comparisons
         self._recent_success.append(result["success_rate"])
@@ -301,6 +338,7 @@ class Trainer:
     def trace_episode(self) -> Path:
         """One deterministic evaluation episode as a Rerun trace (traces/episode_<N>.rrd)."""
         out = self.run_dir / "traces" / f"episode_{self.episode:07d}.rrd"
+        self._sync_stacked()
         record(system_policy(self.system), out, self.eval_env, episodes=1,
                seed=self.spec.evaluation.seed)
         return out
@@ -373,9 +411,13 @@ class Trainer:
                                    if "meta" in frozen else system.meta.act(meta_obs, self.step))
                     system.meta_weights = 0.5 * (meta_action + 1.0)
                     meta_reward = 0.0
-                parts = [(s.learner.deterministic_action if s.learner.name in frozen
-                          else lambda x, _s=s: _s.learner.act(x, self.step))(
-                    system.with_actions(s, v, None)) for s, v in zip(system.slots, views)]
+                inputs = [system.with_actions(s, v, None) for s, v in zip(system.slots, views)]
+                if self._stacked is not None:  # every agent trains: one batched pass
+                    parts = self._stacked_act(inputs)
+                else:
+                    parts = [s.learner.deterministic_action(x) if s.learner.name in frozen
+                             else s.learner.act(x, self.step)
+                             for s, x in zip(system.slots, inputs)]
                 action = system.joint_action(parts)
                 stored = system.stored_views(obs, views)
                 next_obs, reward, terminated, truncated, info = env.step(action)
@@ -443,6 +485,7 @@ class Trainer:
             self.save_checkpoint()
             raise TrainingInterrupted(self.step, self.run_dir) from None
         finally:
+            self._sync_stacked()  # the models hold the final weights for whoever reads them
             bar.close()
             for s, handler in previous.items():
                 signal.signal(s, handler)

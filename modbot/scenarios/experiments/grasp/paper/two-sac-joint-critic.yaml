@@ -14,7 +14,7 @@ demonstrations:
 train:
   steps: 150000
   checkpoint_every: 10000
-  sac_updates: separate  # a joint-action critic is not stackable
+  sac_updates: separate  # SB3's own updates, as the committed results were made (stacked computes the same)
   stop_when: {success_rate: 0.8, consecutive: 5}
 evaluation:
   every: 5000
