@@ -128,7 +128,7 @@ def _as_policy(policy) -> Policy:
 
 
 def evaluate(policy, faults: str | None = None, episodes: int = 20,
-             seed: int = 1_000_000, progress: bool = False) -> dict[str, Any]:
+             seed: int = 2_000_000, progress: bool = False) -> dict[str, Any]:
     """Seeded episodes of `policy` (a TrainedPolicy, or 'scripted'), nominal or under `faults`
     (a scenario name or path): the object `modbot evaluate --json` prints. Episode i uses seed
     `seed + i`, the same for every policy and fault. Figures: `success_rate` (success at the

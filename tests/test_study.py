@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import shutil
 import signal
@@ -13,13 +14,15 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from modbot.errors import UserError
 from modbot.study.plan import load_study, plan_study
 from modbot.study.runner import run_study, study_status
-from modbot.study.stats import rank_test
+from modbot.study.stats import (difference_interval, holm, mean_interval, rank_test,
+                                seeds_for_power, success_area)
 
 CLI = [sys.executable, "-m", "modbot.cli.main"]
 
@@ -301,6 +304,52 @@ def test_report_from_the_tables(tmp_path):
     assert "| experiment | nominal | locked_joint @ panda_joint4 |" in text
     # Pooled over the two seeds' 3 final-evaluation episodes each.
     assert "| reach-two-sac | 2 |" in text and "/6 = " in text
+    # The primary measure first, then Holm-adjusted p, effect interval and power columns.
+    assert "| reach-two-sac vs reach-two-sac | mean success over 150 steps (primary) |" in text
+    assert "| Holm p | seeds for 80 % power |" in text
+    assert "95 % t-interval over seeds" in text
+    summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    assert summary["tests"] and all(t["p_holm"] >= t["p"] for t in summary["tests"])
+
+
+def test_holm_adjustment_against_a_hand_computation():
+    # Sorted 0.01, 0.03, 0.04, 0.2 → ×4, ×3, ×2, ×1 = 0.04, 0.09, 0.08, 0.2 → running max.
+    assert holm([0.01, 0.04, 0.03, 0.2]) == pytest.approx([0.04, 0.09, 0.09, 0.2])
+    # 0.5 × 2 = 1.0, then 0.9 × 1 = 0.9, raised to the running maximum 1.0; None: not a test.
+    assert holm([0.5, None, 0.9]) == pytest.approx([1.0, None, 1.0])
+    assert holm([]) == []
+
+
+def test_seed_level_intervals_equal_scipys_t_tests():
+    from scipy import stats
+
+    a, b = [0.91, 0.95, 0.99, 0.97, 0.88], [0.80, 0.93, 0.85, 0.70]
+    effect, low, high = difference_interval(a, b)
+    welch = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert effect == pytest.approx(np.mean(a) - np.mean(b))
+    assert (low, high) == pytest.approx((welch.low, welch.high))
+    mean, low, high = mean_interval(a)
+    one = stats.ttest_1samp(a, 0.0).confidence_interval(0.95)
+    assert (mean, low, high) == pytest.approx((np.mean(a), one.low, one.high))
+    assert difference_interval([1.0, math.inf], b) is None  # censored: no mean to take
+    assert mean_interval([0.5]) is None
+
+
+def test_seeds_for_power_match_the_textbook_table():
+    # Cohen's table for a two-sided two-sample t-test at α = 0.05, 80 % power: d = 0.5 → 64
+    # per group, d = 0.8 → 26, d = 1.0 → 17. Two values a side at ±1/√2 have a sample sd of 1.
+    s = 1 / math.sqrt(2)
+    for d, n in ((0.5, 64), (0.8, 26), (1.0, 17)):
+        assert seeds_for_power([d + s, d - s], [s, -s]) == n
+    assert seeds_for_power([1.0, 1.0], [1.0, 1.0]) is None  # no effect: no power to reach
+
+
+def test_success_area_against_a_hand_computation():
+    # 0 → 50 % over 5 K steps, → 100 % over the next 5 K, then held (the run's last value)
+    # to the 20 K budget: (1250 + 3750 + 10000) / 20000.
+    assert success_area([(0, 0.0), (5000, 0.5), (10000, 1.0)], 20000) == pytest.approx(0.75)
+    assert success_area([(5000, 1.0)], 10000) == pytest.approx(0.75)  # 0 before the first
+    assert success_area([(0, 0.2), (30000, 1.0)], 20000) == pytest.approx(0.2)  # past the budget
 
 
 def test_rank_test_against_hand_counts():
@@ -393,3 +442,16 @@ def test_run_order_seeds_starts_every_experiment_s_first_seed_first(tmp_path):
     assert (out_e / "results.csv").read_text() == (out_s / "results.csv").read_text()
     with pytest.raises(UserError, match="run_order"):
         load_study(str(write_study(tmp_path / "bad", run_order="random")))
+
+
+def test_shipped_tasks_of_two_same_named_studies_do_not_share_a_worker_folder():
+    """A worker's scratch folder is the task's (its fingerprint), not the study name's alone:
+    another study called the same (other settings, another output folder) once found the
+    first one's run there and refused to train."""
+    from modbot.study.tasks import _scratch
+
+    first = {"study": "tiny", "fingerprint": "a" * 64}
+    second = {"study": "tiny", "fingerprint": "b" * 64}
+    key = "work/reach-two-sac/seed0"
+    assert _scratch(first, key) != _scratch(second, key)
+    assert _scratch(first, key) == _scratch(dict(first), key)  # a rerun resumes its own

@@ -146,7 +146,9 @@ def add_train_commands(sub, emit) -> None:
     ev.add_argument("--config", default=None, help="task preset for --policy scripted")
     ev.add_argument("--faults", help="fault scenario (scenarios/faults/) name or YAML path")
     ev.add_argument("--episodes", type=count_arg, default=20)
-    ev.add_argument("--seed", type=seed_arg, default=1_000_000, help="episode i uses seed + i")
+    ev.add_argument("--seed", type=seed_arg, default=2_000_000,
+                    help="episode i uses seed + i (default 2000000: apart from the 1000000 + i "
+                         "of in-training evaluations, which select checkpoints)")
     ev.add_argument("--respond", choices=("none", "oracle", "diagnosed"),
                     help="the closed loop (docs/diagnosis.md): at the fault (oracle) or at its "
                          "detection (diagnosed) the affected agent switches to its adapted "

@@ -168,7 +168,7 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     steps = sum(e["steps"] for e in episodes)
     groups = episodes[0]["abs_action_sum"] if episodes else {}
     return {"success_rate": successes / n, "success_ci95": [low, high],
-            "mean_return": float(returns.mean()), "std_return": float(returns.std()),
+            "mean_return": float(returns.mean()), "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
             "reward_terms": {k: float(np.mean([e["reward_terms"].get(k, 0.0) for e in episodes]))
                              for k in term_names},
             "lift_height": float(np.mean([e["lift_height"] for e in episodes])),

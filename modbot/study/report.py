@@ -24,7 +24,8 @@ from modbot.errors import UserError  # noqa: E402
 from modbot.eval.rollout import wilson_interval  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.study.plan import POLICIES  # noqa: E402
-from modbot.study.stats import rank_test, sign_test, verdict  # noqa: E402
+from modbot.study.stats import (difference_interval, holm, mean_interval, rank_test,  # noqa: E402
+                                seeds_for_power, sign_test, success_area, verdict)
 from modbot.study.tables import CURVE_COLUMNS, RESULT_COLUMNS, read_csv  # noqa: E402
 
 
@@ -90,7 +91,8 @@ def _curve_panel(ax, curves: list[dict[str, str]], names: list[str], key: str,
             continue
         grid = np.unique(np.concatenate([r[:, 0] for r in runs]))
         values = np.array([np.interp(grid, r[:, 0], r[:, 1], right=r[-1, 1]) for r in runs])
-        mean, std = values.mean(0), values.std(0)
+        mean = values.mean(0)
+        std = values.std(0, ddof=1) if len(values) > 1 else np.zeros_like(mean)
         ax.plot(grid, mean, color=color, ls=line, lw=1.8, label=f"{name} ({len(runs)} seeds)")
         ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
         for r in runs:
@@ -198,7 +200,9 @@ def training_tables(train: list[dict[str, str]], names: list[str]) -> list[str]:
             f"{_k(_median([_num(r['steps_to_80']) for r in mine]))} | "
             f"{sum(r['held_80'] == 'True' for r in mine)}/{len(mine)} held | "
             f"{_pct(_median([float(r['success_rate']) for r in mine]))} | "
-            + (f"{statistics.mean(best):.1f} ± {statistics.pstdev(best):.1f} |" if best else "– |"))
+            + (f"{statistics.mean(best):.1f} ± "
+               f"{statistics.stdev(best) if len(best) > 1 else 0.0:.1f} (sample std) |"
+               if best else "– |"))
     return lines
 
 
@@ -207,38 +211,84 @@ def pooled(rows: list[dict[str, str]]) -> tuple[int, int]:
     return successes, sum(int(r["episodes"]) for r in rows)
 
 
+def run_areas(curves: list[dict[str, str]], budget: float) -> dict[tuple[str, str], float]:
+    """(experiment, seed) → its mean success over the budget (stats.success_area)."""
+    points: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for r in curves:
+        points.setdefault((r["experiment"], r["seed"]), []).append(
+            (float(r["step"]), float(r["success_rate"])))
+    return {k: a for k, v in points.items() if (a := success_area(v, budget)) is not None}
+
+
 def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
-                final: list[dict[str, str]], what: str) -> tuple[list[str], list[dict[str, Any]]]:
-    lines = ["| comparison | measure | medians | test | verdict |", "|---|---|---|---|---|"]
-    out = []
+                final: list[dict[str, str]], what: str, curves: list[dict[str, str]] = (),
+                budget: float | None = None) -> tuple[list[str], list[dict[str, Any]]]:
+    """Every declared pair on the primary measure (mean success over the budget, where the
+    study has curves and a budget) and the secondary ones; Holm's adjustment over the whole
+    family of tests in the table; per test the effect (a − b, means over seeds) with its
+    Welch interval, and the seeds per arm that 80 % power would take at the effect seen."""
+    areas = run_areas(list(curves), budget) if budget else {}
+
+    def steps_to(key):  # censored (not reached within the run): +inf
+        return lambda name: [_num(r[key]) or math.inf for r in train if r["experiment"] == name]
+
+    def success(name):
+        return [float(r["success_rate"]) for r in final if r["experiment"] == name]
+
+    def mean_return(name):  # tells apart systems that all stay at 0 % success
+        return [float(r["mean_return"]) for r in final
+                if r["experiment"] == name and r.get("mean_return") not in ("", None)]
+
+    def area(name):
+        return [a for (experiment, _), a in sorted(areas.items()) if experiment == name]
+
+    # First success is the paper's own measure (its headline: about 600 K against 2 M steps).
+    measures = ([(f"mean success over {_k(budget)} steps (primary)", area, _pct)]
+                if areas else [])
+    measures += [("steps to first success", steps_to("first_success_step"), _k),
+                 ("steps to 80 %", steps_to("steps_to_80"), _k),
+                 (f"success ({what})", success, _pct),
+                 (f"return ({what})", mean_return, lambda v: f"{v:.0f}")]
+    rows: list[tuple] = []
     for a, b in pairs:
-        def steps_to(key):  # censored (not reached within the run): +inf
-            return lambda name: [_num(r[key]) or math.inf for r in train if r["experiment"] == name]
-
-        def success(name):
-            return [float(r["success_rate"]) for r in final if r["experiment"] == name]
-
-        def mean_return(name):  # tells apart systems that all stay at 0 % success
-            return [float(r["mean_return"]) for r in final
-                    if r["experiment"] == name and r.get("mean_return") not in ("", None)]
-
-        # First success is the paper's own measure (its headline: about 600 K against 2 M steps).
-        for measure, get, fmt in (("steps to first success", steps_to("first_success_step"), _k),
-                                  ("steps to 80 %", steps_to("steps_to_80"), _k),
-                                  (f"success ({what})", success, _pct),
-                                  (f"return ({what})", mean_return, lambda v: f"{v:.0f}")):
+        for measure, get, fmt in measures:
             x, y = get(a), get(b)
             if not x or not y:
                 missing = " and ".join(n for n, v in ((a, x), (b, y)) if not v)
-                lines.append(f"| {a} vs {b} | {measure} | – | – | no finished run of {missing} yet |")
+                rows.append((a, b, measure, None, f"no finished run of {missing} yet", fmt, x, y))
                 continue
-            test = rank_test(x, y)
-            med = [statistics.median(v) if v else None for v in (x, y)]
-            shown = [("not reached" if m is not None and math.isinf(m) else fmt(m)) for m in med]
-            lines.append(f"| {a} vs {b} | {measure} | {shown[0]} vs {shown[1]} | "
-                         f"rank test, {test['method']} | {verdict(test)} |")
-            out.append({"a": a, "b": b, "measure": measure, **test, "verdict": verdict(test)})
+            rows.append((a, b, measure, rank_test(x, y), None, fmt, x, y))
+    adjusted = holm([row[3]["p"] if row[3] else None for row in rows])
+    lines = ["| comparison | measure | medians | effect a − b (95 % CI over seeds) | p (rank "
+             "test) | Holm p | seeds for 80 % power | verdict |",
+             "|---|---|---|---|---|---|---|---|"]
+    out = []
+    for (a, b, measure, test, why, fmt, x, y), p_holm in zip(rows, adjusted):
+        if test is None:
+            lines.append(f"| {a} vs {b} | {measure} | – | – | – | – | – | {why} |")
+            continue
+        med = [statistics.median(v) for v in (x, y)]
+        shown = [("not reached" if math.isinf(m) else fmt(m)) for m in med]
+        diff = difference_interval(x, y)
+        effect = ("– (a run did not reach it)" if diff is None and not all(map(math.isfinite, x + y))
+                  else "–" if diff is None else
+                  f"{_signed(diff[0], fmt)} ({_signed(diff[1], fmt)} to {_signed(diff[2], fmt)})")
+        need = seeds_for_power(x, y)
+        corrected = {**test, "p": p_holm}
+        verdict_text = verdict(corrected) + (" after Holm" if p_holm is not None else "")
+        lines.append(f"| {a} vs {b} | {measure} | {shown[0]} vs {shown[1]} | {effect} | "
+                     f"{test['p']:.3f} ({test['method']}) | {p_holm:.3f} | "
+                     f"{'–' if need is None else ('> 10,000' if need > 10_000 else need)} | "
+                     f"{verdict_text} |")
+        out.append({"a": a, "b": b, "measure": measure, **test, "p_holm": p_holm,
+                    "effect": None if diff is None else diff[0],
+                    "effect_ci95": None if diff is None else list(diff[1:]),
+                    "seeds_for_80_power": need, "verdict": verdict_text})
     return lines, out
+
+
+def _signed(value: float, fmt) -> str:
+    return ("−" if value < 0 else "+") + fmt(abs(value))
 
 
 def _lowest(values: list[float | None]) -> float | None:
@@ -352,15 +402,23 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     if final:
         plot_success(final, names, out / "success.png", what)
         files.append(str(out / "success.png"))
-        lines += [f"## Success: {what}", "", "| experiment | seeds | per seed | pooled (95 % CI) |",
-                  "|---|---|---|---|"]
+        lines += [f"## Success: {what}", "", "| experiment | seeds | per seed | mean over seeds "
+                  "(95 % t-interval over seeds) | episodes pooled (95 % Wilson CI) |",
+                  "|---|---|---|---|---|"]
         for name in names:
             mine = [r for r in final if r["experiment"] == name]
             k, n = pooled(mine)
             lo, hi = wilson_interval(k, n)
+            seed_level = mean_interval([float(r["success_rate"]) for r in mine])
             lines.append(f"| {name} | {len(mine)} | "
                          + ", ".join(f"{float(r['success_rate']):.0%}" for r in mine)
-                         + f" | {k}/{n} = {k / n:.0%} ({lo:.0%}–{hi:.0%}) |")
+                         + (" | – " if seed_level is None else
+                            f" | {seed_level[0]:.0%} ({max(0, seed_level[1]):.0%}–"
+                            f"{min(1, seed_level[2]):.0%}) ")
+                         + f"| {k}/{n} = {k / n:.0%} ({lo:.0%}–{hi:.0%}) |")
+        lines += ["", "The seed-level interval is the one a claim about the systems (not about "
+                  "these policies) needs: the pooled one treats every episode of every policy "
+                  "as independent, which the seeds are not.", ""]
         lines += ["", "![success per seed](success.png)", ""]
     sweeps = list(dict.fromkeys(r["sweep"] for r in results if r["kind"] == "sweep"))
     for sweep in sweeps:
@@ -384,9 +442,17 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
         lines += ["", f"![fault sweep {sweep}]({path.name})", ""]
     tests = []
     if study.get("compare"):
-        table, tests = comparisons(study["compare"], train, final, what)
-        lines += ["## Comparisons", "", "Two-sided exact rank (Mann–Whitney) tests over seeds; "
-                  "a run that never reached first success (or 80 %) counts as slower than every "
+        budget = study.get("steps") or max((float(r["step"]) for r in curves), default=None)
+        table, tests = comparisons(study["compare"], train, final, what, curves, budget)
+        lines += ["## Comparisons", "", "Primary measure (fixed before the runs): each run's "
+                  "mean success over the study's budget (the area under its success curve "
+                  "over the budget; after a run's last evaluation, its last value: the stop "
+                  "rule ends a run that held the goal). Two-sided exact rank (Mann–Whitney) "
+                  "tests over seeds, Holm-adjusted over every test in the table; effects are "
+                  "differences of means over seeds with Welch t-intervals; the seeds for 80 % "
+                  "power are those a two-sample t-test at α = 0.05 would need per arm if the "
+                  "effect seen were the true one. "
+                  "A run that never reached first success (or 80 %) counts as slower than every "
                   "run that did. First success: the first in-training evaluation with a "
                   "successful episode (the paper's measure). "
                   "\"No difference detectable\" means the seeds are too few for any outcome "

@@ -86,3 +86,98 @@ def sign_test(wins: int, losses: int) -> dict[str, Any]:
         return {"p": 1.0, "min_p": 1.0, "discordant": (wins, losses)}
     tail = sum(math.comb(n, i) for i in range(min(wins, losses) + 1)) / 2 ** n
     return {"p": min(1.0, 2 * tail), "min_p": min(1.0, 2 / 2 ** n), "discordant": (wins, losses)}
+
+
+# ---------------------------------------------------------------------------- seed-level figures
+def holm(p_values: list[float | None]) -> list[float | None]:
+    """Holm's step-down adjustment of a family of p-values (None: no test, left out): the
+    adjusted p of the i-th smallest of m is max over j ≤ i of min(1, (m − j + 1) · p_(j)).
+    Rejecting where it is ≤ α keeps the family-wise error rate at α."""
+    order = sorted((p, i) for i, p in enumerate(p_values) if p is not None)
+    m = len(order)
+    out: list[float | None] = [None] * len(p_values)
+    running = 0.0
+    for rank, (p, i) in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p))
+        out[i] = running
+    return out
+
+
+def _finite(values) -> np.ndarray | None:
+    x = np.asarray(values, float)
+    return x if len(x) and np.isfinite(x).all() else None
+
+
+def mean_interval(values: list[float], level: float = 0.95) -> tuple[float, float, float] | None:
+    """The mean of per-seed values and its t-interval over seeds (sample standard deviation,
+    n − 1 degrees of freedom): (mean, low, high). None below 2 values or with a censored one."""
+    from scipy import stats
+
+    x = _finite(values)
+    if x is None or len(x) < 2:
+        return None
+    half = stats.t.ppf(0.5 + level / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+    return float(x.mean()), float(x.mean() - half), float(x.mean() + half)
+
+
+def difference_interval(a: list[float], b: list[float], level: float = 0.95
+                        ) -> tuple[float, float, float] | None:
+    """mean(a) − mean(b) and its Welch t-interval over seeds (unequal variances): (effect,
+    low, high). None with fewer than 2 seeds a side or a censored value (a run that never
+    reached the goal has no finite value to average)."""
+    from scipy import stats
+
+    x, y = _finite(a), _finite(b)
+    if x is None or y is None or len(x) < 2 or len(y) < 2:
+        return None
+    vx, vy = x.var(ddof=1) / len(x), y.var(ddof=1) / len(y)
+    effect = float(x.mean() - y.mean())
+    if vx + vy == 0:
+        return effect, effect, effect
+    dof = (vx + vy) ** 2 / (vx ** 2 / (len(x) - 1) + vy ** 2 / (len(y) - 1))
+    half = stats.t.ppf(0.5 + level / 2, dof) * math.sqrt(vx + vy)
+    return effect, effect - half, effect + half
+
+
+def seeds_for_power(a: list[float], b: list[float], alpha: float = 0.05, power: float = 0.8,
+                    limit: int = 10_000) -> int | None:
+    """Seeds per arm a two-sided two-sample t-test needs for `power` at level `alpha` if the
+    true effect were the one seen (the difference of means over the pooled sample standard
+    deviation), from the noncentral t distribution; None where the effect is 0 or undefined,
+    `limit` + 1 beyond `limit`. The rank test the report runs needs about 5 % more at normal
+    data (its asymptotic efficiency, 3/π)."""
+    from scipy import stats
+
+    x, y = _finite(a), _finite(b)
+    if x is None or y is None or len(x) < 2 or len(y) < 2:
+        return None
+    pooled = math.sqrt(((len(x) - 1) * x.var(ddof=1) + (len(y) - 1) * y.var(ddof=1))
+                       / (len(x) + len(y) - 2))
+    effect = abs(x.mean() - y.mean())
+    if effect == 0 or pooled == 0:
+        return None if effect == 0 else 2
+    d = effect / pooled
+    for n in range(2, limit + 1):
+        dof = 2 * n - 2
+        critical = stats.t.ppf(1 - alpha / 2, dof)
+        shift = d * math.sqrt(n / 2)
+        achieved = stats.nct.sf(critical, dof, shift) + stats.nct.cdf(-critical, dof, shift)
+        if achieved >= power:
+            return n
+    return limit + 1
+
+
+def success_area(points: list[tuple[float, float]], budget: float) -> float | None:
+    """The area under a run's success curve over [0, budget] steps, over the budget: its mean
+    success over the budget, in [0, 1] (trapezoids between evaluations; after the run's last
+    evaluation, its last value: a run the stop rule ended had held the goal at consecutive
+    evaluations). `points`: (step, success rate) of its evaluations."""
+    pts = sorted((float(s), float(v)) for s, v in points if float(s) <= budget)
+    if not pts or budget <= 0:
+        return None
+    if pts[0][0] > 0:
+        pts.insert(0, (0.0, 0.0))  # before its first evaluation: nothing learned yet
+    if pts[-1][0] < budget:
+        pts.append((float(budget), pts[-1][1]))
+    steps, values = np.array(pts).T
+    return float(np.sum(np.diff(steps) * (values[1:] + values[:-1]) / 2) / budget)

@@ -40,8 +40,11 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- training
 def _scratch(task: dict[str, Any], key: str) -> Path:
-    """A worker-local folder for `key` of a shipped task."""
-    return Path(tempfile.gettempdir()) / "modbot-study" / task["study"] / key
+    """A worker-local folder for `key` of a shipped task, under the task's fingerprint: a rerun
+    of the same task on this worker resumes its folder, while another study of the same name
+    (other settings, another output folder) gets folders of its own."""
+    return (Path(tempfile.gettempdir()) / "modbot-study" / task["study"]
+            / task["fingerprint"][:16] / key)
 
 
 def _train(task: dict[str, Any]) -> dict[str, Any]:

@@ -52,7 +52,8 @@ def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None,
             stop = min(s.max() for s, _ in curves)  # the span every seed covers
             grid = grid[grid <= stop]
             values = np.array([np.interp(grid, s, v) for s, v in curves])
-            mean, std = values.mean(axis=0), values.std(axis=0)
+            mean = values.mean(axis=0)  # ± the sample standard deviation over seeds
+            std = values.std(axis=0, ddof=1) if len(values) > 1 else np.zeros_like(mean)
             scale = 100.0 if key == success else 1.0
             line, = ax.plot(grid, mean * scale, label=f"{name} ({len(runs)} seed"
                             f"{'s' if len(runs) > 1 else ''})")
