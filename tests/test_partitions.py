@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import numpy as np
@@ -78,6 +79,21 @@ def test_bad_hyperparameter_name_lists_the_valid_ones(tmp_path):
 
     with pytest.raises(UserError, match="Did you mean 'learning_rate'"):
         resolve_hyperparameters("sac", "faithful", {"learnig_rate": 1e-3}, "agents.A")
+
+
+def test_every_preset_value_satisfies_its_rule():
+    """The presets themselves pass the checks a user's values get (hyperparameters.RULES),
+    and every key a preset sets has a rule."""
+    from modbot.train.algorithms import ALGORITHMS, resolve_hyperparameters
+    from modbot.train.hyperparameters import RULES, valid
+
+    for name, entry in ALGORITHMS.items():
+        for preset, values in entry.presets.items():
+            for key, value in values.items():
+                assert key in RULES[name] and valid(RULES[name][key], value), (name, preset, key)
+            assert resolve_hyperparameters(name, preset, dict(values), "t") == values
+    with pytest.raises(UserError, match="batch_size: 512 is more than buffer_size 100"):
+        resolve_hyperparameters("sac", "learn", {"batch_size": 512, "buffer_size": 100}, "t")
 
 
 def test_experiment_with_unknown_partition(tmp_path):
@@ -288,14 +304,21 @@ def test_a_reward_weight_on_a_term_the_env_does_not_pay_is_an_error(tmp_path):
 
 
 @pytest.mark.parametrize("key, value, fragment", [
-    ("learning_rate", "3e-4", "a number"), ("learning_rate", -1e-3, "≥ 0"),
-    ("gamma", float("nan"), "finite"), ("batch_size", 256.5, "whole number"),
+    ("learning_rate", "3e-4", "a number"), ("learning_rate", -1e-3, "0 < x"),
+    ("gamma", float("nan"), "0 ≤ x ≤ 1"), ("batch_size", 256.5, "whole number"),
     ("net_arch", [64, 0], "layer sizes"), ("net_arch", "64,64", "layer sizes"),
+    # issue 27's members: strings are no bools, bools no counts, no zero sizes, γ ≤ 1
+    ("critic_layer_norm", "false", "true or false"), ("ent_coef", "banana", "'auto'"),
+    ("ent_coef", "auto_-1", "'auto_"), ("train_freq", 0, "1 ≤ x"), ("gamma", 7, "≤ 1"),
+    ("batch_size", 0, "1 ≤ x"), ("buffer_size", 0, "1 ≤ x"), ("gradient_steps", True, "whole"),
+    ("target_q_clamp", 0, "0 < x"), ("optimize_memory_usage", True, "unknown"),
 ])
 def test_hyperparameter_values_of_the_wrong_kind_are_errors(key, value, fragment):
     from modbot.train.algorithms import resolve_hyperparameters
 
-    with pytest.raises(UserError, match=rf"agents\.A: hyper-parameter {key}:.*{fragment}"):
+    pattern = (rf"agents\.A: unknown sac hyper-parameter '{key}'" if fragment == "unknown"
+               else rf"agents\.A: hyper-parameter {key}:.*{re.escape(fragment)}")
+    with pytest.raises(UserError, match=pattern):
         resolve_hyperparameters("sac", "faithful", {key: value}, "agents.A")
     assert resolve_hyperparameters("sac", "faithful", {"learning_rate": 1e-3},
                                    "agents.A")["learning_rate"] == 1e-3

@@ -455,3 +455,33 @@ def test_shipped_tasks_of_two_same_named_studies_do_not_share_a_worker_folder():
     key = "work/reach-two-sac/seed0"
     assert _scratch(first, key) != _scratch(second, key)
     assert _scratch(first, key) == _scratch(dict(first), key)  # a rerun resumes its own
+
+
+def test_a_study_folder_reads_the_same_from_any_folder_and_never_loses_its_tables(tmp_path):
+    """Issue 27, class 1: the folder once recorded its study file as typed (relative); from
+    another folder holding a file of that name, `status` planned that other study and `report`
+    rewrote results.csv as an empty table. Now the folder plans from its own copy."""
+    here = tmp_path / "here"
+    write_study(here, seeds=(0,), steps=100)
+    subprocess.run(CLI + ["study", "run", "tiny.yaml", "--out", "out"], cwd=here, check=True,
+                   capture_output=True)
+    results = (here / "out" / "results.csv").read_text()
+    assert results.count("\n") > 1
+    elsewhere = tmp_path / "elsewhere"
+    other = write_study(elsewhere, name="tiny", seeds=(5, 6, 7), steps=100)
+    assert other.name == "tiny.yaml"  # the same relative name, another study
+    status = subprocess.run(CLI + ["study", "status", str(here / "out"), "--json"], cwd=elsewhere,
+                            capture_output=True, text=True)
+    assert status.returncode == 0, status.stderr
+    assert [r["task"] for r in json.loads(status.stdout)["runs"]] == ["train/reach-two-sac/seed0"]
+    report = subprocess.run(CLI + ["study", "report", str(here / "out")], cwd=elsewhere,
+                            capture_output=True, text=True)
+    assert report.returncode == 0, report.stderr
+    assert (here / "out" / "results.csv").read_text() == results
+    # A journal that lost lines would shrink the tables: refused, the tables kept.
+    (here / "out" / "tasks.jsonl").write_text("")
+    refused = subprocess.run(CLI + ["study", "report", str(here / "out")], cwd=elsewhere,
+                             capture_output=True, text=True)
+    assert refused.returncode != 0 and "Traceback" not in refused.stderr
+    assert "the tables are kept" in refused.stderr
+    assert (here / "out" / "results.csv").read_text() == results

@@ -51,8 +51,10 @@ def safe_file_name(text: str) -> str:
 class StrictModel(BaseModel):
     """Base of every config object: unknown keys are errors, values are immutable."""
 
-    # No NaN or infinity in any number: a NaN weight would make every return NaN.
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    # No NaN or infinity in any number: a NaN weight would make every return NaN. Strict types:
+    # YAML's `"false"` stays a string (not a true bool), `true` is no seed and `3.5` no count;
+    # a whole number is still a valid float.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
 def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] | None:

@@ -4,9 +4,9 @@ What the names refer to is checked by modbot.study.plan, which loads them."""
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, Strict, field_validator, model_validator
 
 from modbot.spec.base import SafeName, Seed, StrictModel
 from modbot.spec.experiment import StopSpec
@@ -38,7 +38,7 @@ class StudySpec(StrictModel):
     sweeps: list[str] = Field([], max_length=100)
     # Pairs of experiment names the report tests against each other (steps to 80 %, final
     # success): e.g. [[grasp-two-sac, grasp-centralized-sac]].
-    compare: list[tuple[str, str]] = Field([], max_length=1000)
+    compare: list[Annotated[tuple[str, str], Strict(False)]] = Field([], max_length=1000)  # YAML lists
     # The order training runs start in: 'experiments' (each experiment with all its seeds, in
     # the listed order) or 'seeds' (every experiment's first seed, then every second seed, ...),
     # so that a study cut short holds paired comparisons over its first seeds. Not part of any

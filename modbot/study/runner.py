@@ -49,7 +49,10 @@ def _record_study(spec, source: Path, out: Path, backend: str) -> None:
 
     write_atomic(out / "study.yaml", source.read_text())
     write_atomic(out / "study.json", json.dumps(
-        {"study": spec.model_dump(mode="json"), "source": str(source), "backend": backend,
+        # The source absolute (a relative one named another file from another folder); the
+        # folder's own copy, study.yaml, is what its later commands plan from.
+        {"study": spec.model_dump(mode="json"), "source": str(Path(source).resolve()),
+         "backend": backend,
          "versions": versions(), "command": " ".join(["modbot", *sys.argv[1:]])},
         indent=2) + "\n")
 
@@ -265,8 +268,20 @@ def _planned(out: Path, work: Path | None = None):
     except (OSError, ValueError) as exc:
         raise UserError(f"{out} is not a study output folder (no readable study.json: {exc}); "
                         "run `modbot study run` first.") from None
-    source = Path(info.get("source", ""))
-    spec, path = load_study(str(source if source.is_file() else out / "study.yaml"))
+    if not isinstance(info, dict):
+        raise UserError(f"{out / 'study.json'}: not a study record (a JSON object); run "
+                        "`modbot study run` again into a new folder.")
+    copy = out / "study.yaml"
+    if not copy.is_file():
+        raise UserError(f"{out} is not a study output folder (no study.yaml, the copy of its "
+                        "study file); run `modbot study run` first.")
+    spec, _ = load_study(str(copy.resolve()))
+    # Relative experiment and sweep files sit beside the original study file: plan beside it
+    # where it still exists (recorded absolute), else beside the folder's copy. Never from a
+    # path relative to the current folder, which could name another study.
+    source = info.get("source")
+    original = Path(source) if isinstance(source, str) and Path(source).is_absolute() else None
+    path = original if original is not None and original.is_file() else copy.resolve()
     return spec, plan_study(spec, path, out, Path(work or out / "work"))
 
 
@@ -276,7 +291,22 @@ def refresh_tables(out: Path) -> list[str]:
 
     out = Path(out)
     spec, tasks = _planned(out)
-    return write_tables(spec.name, tasks, read_tasks_journal(out), out)
+    done = read_tasks_journal(out)
+    finished = sum(t.id in done for t in tasks)
+    if finished < _table_rows(out / "results.csv"):
+        raise UserError(f"{out / 'results.csv'} holds {_table_rows(out / 'results.csv')} results, "
+                        f"but the journal and the study's plan give only {finished}: the tables "
+                        "are kept as they are (is this folder's study.yaml or journal not the one "
+                        "that made them?).")
+    return write_tables(spec.name, tasks, done, out)
+
+
+def _table_rows(path: Path) -> int:
+    try:
+        with path.open() as f:
+            return max(0, sum(1 for line in f if line.strip()) - 1)
+    except (OSError, UnicodeDecodeError):
+        return 0
 
 
 def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:

@@ -10,8 +10,6 @@ set) deploys a moving average of the actor's weights (learners.SacLearner).
 
 from __future__ import annotations
 
-import inspect
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,11 +18,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from modbot.errors import UserError, did_you_mean
 from modbot.spec.partition import ALGORITHM_NAMES
-
-# Keys that modbot's runner reads itself (not SB3 constructor arguments), by algorithm.
-RUNNER_KEYS = {"sac": ("net_arch", "target_q_clamp", "critic_layer_norm", "actor_average_tau"),
-               "ppo": ("net_arch",)}
-
+from modbot.train.hyperparameters import RULES, valid
 
 @dataclass(frozen=True)
 class AlgorithmEntry:
@@ -33,9 +27,7 @@ class AlgorithmEntry:
     presets: dict[str, dict[str, Any]]
 
     def valid_keys(self) -> list[str]:
-        params = inspect.signature(self.cls.__init__).parameters
-        return sorted(set(params) - {"self", "policy", "env", "_init_setup_model"}
-                      | set(RUNNER_KEYS[self.name]))
+        return sorted(RULES[self.name])
 
 
 ALGORITHMS: dict[str, AlgorithmEntry] = {
@@ -81,7 +73,8 @@ assert set(ALGORITHMS) == set(ALGORITHM_NAMES), "modbot.spec.partition.ALGORITHM
 
 def resolve_hyperparameters(algorithm: str, preset: str, overrides: dict[str, Any],
                             where: str) -> dict[str, Any]:
-    """Preset + overrides, checked against the SB3 constructor's parameter names."""
+    """Preset + overrides, each override checked against its rule (modbot/train/hyperparameters.py:
+    a type and a range per key, strict)."""
     if algorithm not in ALGORITHMS:
         raise UserError(f"{where}: unknown algorithm '{algorithm}'. "
                         f"{did_you_mean(algorithm, list(ALGORITHMS))}")
@@ -89,38 +82,16 @@ def resolve_hyperparameters(algorithm: str, preset: str, overrides: dict[str, An
     if preset not in entry.presets:
         raise UserError(f"{where}: unknown {algorithm} preset '{preset}'. "
                         f"{did_you_mean(preset, list(entry.presets))}")
-    valid = entry.valid_keys()
-    defaults = entry.presets[preset]
+    rules = RULES[algorithm]
     for key, value in overrides.items():
-        if key not in valid:
+        if key not in rules:
             raise UserError(f"{where}: unknown {algorithm} hyper-parameter '{key}'. "
-                            f"{did_you_mean(key, valid)}")
-        _check_value(key, value, defaults.get(key), where)
-        if key == "actor_average_tau" and value is not None and (
-                isinstance(value, bool) or not isinstance(value, (int, float))
-                or not 0.0 < value <= 1.0):
-            raise UserError(f"{where}: hyper-parameter actor_average_tau: {value!r} should be a "
-                            "number in (0, 1] (the average's step towards the current weights "
-                            "after each gradient step), or null for no average.")
-    return {**defaults, **overrides}
-
-
-def _check_value(key: str, value: Any, default: Any, where: str) -> None:
-    """A value of the kind the preset's own value is: a number for a number (finite; not
-    negative, since no SB3 rate, size, coefficient or count here is), a list of positive
-    whole numbers for a layer list. Values of keys the preset leaves out are SB3's to check."""
-    bad = None
-    number = isinstance(default, (int, float)) and not isinstance(default, bool)
-    if number:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            bad = f"a number, like the preset's {default!r}"
-        elif not math.isfinite(value) or value < 0:
-            bad = "a finite number ≥ 0"
-        elif isinstance(default, int) and not isinstance(value, int):
-            bad = f"a whole number, like the preset's {default!r}"
-    elif isinstance(default, list) and key == "net_arch":
-        if not (isinstance(value, list) and value and all(
-                isinstance(v, int) and not isinstance(v, bool) and 0 < v <= 100_000 for v in value)):
-            bad = "a list of layer sizes, whole numbers ≥ 1"
-    if bad:
-        raise UserError(f"{where}: hyper-parameter {key}: {value!r} should be {bad}.")
+                            f"{did_you_mean(key, sorted(rules))}")
+        if not valid(rules[key], value):
+            raise UserError(f"{where}: hyper-parameter {key}: {value!r} should be "
+                            f"{rules[key].describe()}.")
+    out = {**entry.presets[preset], **overrides}
+    if algorithm == "sac" and out["batch_size"] > out["buffer_size"]:
+        raise UserError(f"{where}: hyper-parameter batch_size: {out['batch_size']} is more than "
+                        f"buffer_size {out['buffer_size']}: no batch could ever be drawn.")
+    return out
