@@ -203,3 +203,18 @@ def test_count_flags_take_1_to_a_billion(args):
     proc = run(*args, check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "must be from 1 to" in proc.stderr
+
+
+@pytest.mark.parametrize("command", [
+    ["train", "reach-two-sac", "--steps", "10"],
+    ["faults", "sweep", "--policy", "scripted", "--sweep", "bench"],
+    ["study", "run", "smoke"],
+    ["demo"],
+])
+def test_an_output_folder_that_is_a_plain_file_is_a_user_error(command, tmp_path):
+    """Issue 27, class 4: `--out` naming an existing plain file gave a FileExistsError
+    traceback; every command now says which path, in one line, and changes nothing."""
+    taken = tmp_path / "taken"
+    taken.write_text("mine\n")
+    _assert_user_error(run(*command, "--out", str(taken), check=False), str(taken))
+    assert taken.read_text() == "mine\n"

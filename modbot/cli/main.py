@@ -206,6 +206,13 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `modbot faults list | head`
         sys.stderr.close()
         return 0
+    except (FileExistsError, NotADirectoryError, IsADirectoryError, PermissionError) as exc:
+        # A path the user named (an --out that is a plain file, a folder where a file goes, a
+        # folder they may not write): theirs to fix, in one line, whichever command met it.
+        where = exc.filename if exc.filename is not None else "a path"
+        print(f"modbot: error: {where}: {exc.strerror or exc} (an output path must be a folder "
+              "you can write, or not exist yet; an input, a file you can read)", file=sys.stderr)
+        return 2
     return 0
 
 
