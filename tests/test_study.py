@@ -463,8 +463,9 @@ def test_a_study_folder_reads_the_same_from_any_folder_and_never_loses_its_table
     rewrote results.csv as an empty table. Now the folder plans from its own copy."""
     here = tmp_path / "here"
     write_study(here, seeds=(0,), steps=100)
-    subprocess.run(CLI + ["study", "run", "tiny.yaml", "--out", "out"], cwd=here, check=True,
-                   capture_output=True)
+    ran = subprocess.run(CLI + ["study", "run", "tiny.yaml", "--out", "out", "--workers",
+                                "100000"], cwd=here, check=True, capture_output=True, text=True)
+    assert "--workers 100000 capped at the 4 tasks to run" in ran.stderr  # not 100000 processes
     results = (here / "out" / "results.csv").read_text()
     assert results.count("\n") > 1
     elsewhere = tmp_path / "elsewhere"

@@ -110,6 +110,9 @@ def _run_locked(spec, path: Path, tasks: list[Task], out: Path, work: Path, back
     failures: dict[str, str] = {}
     started = time.monotonic()
     if todo:
+        capped = None
+        if workers is not None and workers > len(todo):  # a process per task at most
+            capped, workers = workers, len(todo)
         runner = _make_backend(backend, workers, address, ship)
         bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="task",
                    desc=f"study {spec.name}", disable=not (progress and sys.stderr.isatty()),
@@ -118,7 +121,8 @@ def _run_locked(spec, path: Path, tasks: list[Task], out: Path, work: Path, back
             (lambda text: print(f"modbot: {text}", file=sys.stderr, flush=True)) if progress
             else (lambda text: None))
         say(f"study {spec.name}: {len(todo)} of {len(tasks)} tasks to run on {backend} "
-            f"({runner_workers(runner, workers)}) → {out}")
+            f"({runner_workers(runner, workers)}) → {out}"
+            + (f"; --workers {capped} capped at the {len(todo)} tasks to run" if capped else ""))
         def tables() -> None:  # after every finished task: a study read mid-way is current
             write_tables(spec.name, tasks, done, out)
 
