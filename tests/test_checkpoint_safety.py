@@ -176,3 +176,49 @@ def test_a_replay_buffer_of_another_shape_is_refused_on_resume(tiny_run, tmp_pat
                             timeout=300)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "A.replay.npz" in result.stderr and "does not fit agent 'A'" in result.stderr
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_non_finite_weights_are_refused_not_evaluated(tmp_path, value):
+    """Issue 27, class 3: a checkpoint with a NaN or infinite weight crashed `evaluate` (and
+    exported to ONNX silently, a policy of NaN actions). Refused where the file is read."""
+    run, model = _run_copy(tmp_path)
+    with zipfile.ZipFile(model) as z:
+        policy = th.load(io.BytesIO(z.read("policy.pth")), weights_only=True)
+    key = next(k for k in policy if k.startswith("actor.") and k.endswith("weight"))
+    policy[key].view(-1)[3] = value
+    buffer = io.BytesIO()
+    th.save(policy, buffer)
+    _rewrite(model, "policy.pth", buffer.getvalue())
+    result = _evaluate(run)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "A.zip" in result.stderr and f"policy: {key} holds NaN or infinite" in result.stderr
+    exported = subprocess.run(CLI + ["export", str(run), "--out", str(tmp_path / "onnx")],
+                              capture_output=True, text=True, timeout=300)
+    assert exported.returncode == 2 and "NaN or infinite" in exported.stderr
+    assert not (tmp_path / "onnx").exists() or not list((tmp_path / "onnx").glob("*.onnx"))
+
+
+@pytest.mark.parametrize("damage", ["text weights", "position far out"])
+def test_text_values_and_a_far_out_position_in_a_replay_buffer_are_clear_errors(tiny_run, tmp_path, damage):
+    import numpy as np
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+    (latest / "manifest.json").unlink()  # past the manifest: the reader itself must refuse
+    path = latest / "A.replay.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    if damage == "text weights":
+        arrays["rewards"] = np.array(["x"] * len(arrays["rewards"]))
+        fragment = "rewards holds <U1 values, not numbers"
+    else:
+        arrays["pos"] = np.array(10**9)
+        fragment = "position 1000000000 does not fit"
+    np.savez(path, **arrays)
+    result = subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
+                                   "--resume", "--json"], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "A.replay.npz" in result.stderr and fragment in result.stderr

@@ -50,8 +50,27 @@ def read_model_file(path: Path) -> tuple[dict[str, Any], dict[str, th.Tensor], d
         raise UserError(f"{path}: not a zip file ({exc}); the checkpoint is damaged.") from None
     except OSError as exc:
         raise UserError(f"{path}: cannot be read ({exc}).") from None
+    for name, value in [*params.items(), ("pytorch_variables", variables)]:
+        _check_finite(value, f"{path}: entry {name}")
     plain = {k: v for k, v in data.items() if isinstance(v, (int, float, str, bool))}
     return params, variables, plain
+
+
+def _check_finite(value: Any, where: str, key: str = "") -> None:
+    """Every tensor in a (nested) state dict is a number tensor with finite values: a NaN or
+    infinite weight would make every action NaN (and an exported ONNX policy with it)."""
+    if isinstance(value, th.Tensor):
+        if value.is_complex():
+            raise UserError(f"{where}: {key or 'a tensor'} is not a real number tensor.")
+        if value.is_floating_point() and not bool(th.isfinite(value).all()):
+            raise UserError(f"{where}: {key or 'a tensor'} holds NaN or infinite values; the "
+                            "checkpoint is damaged (or training diverged before it was saved).")
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, where, f"{key}.{k}" if key else str(k))
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_finite(v, where, f"{key}[{i}]")
 
 
 MANIFEST = "manifest.json"
@@ -96,10 +115,11 @@ def verify_manifest(folder: Path) -> None:
                             f"from {MANIFEST}); the checkpoint is damaged or was edited.")
 
 
-def read_npz(path: Path, keys: tuple[str, ...], what: str) -> dict:
+def read_npz(path: Path, keys: tuple[str, ...], what: str, text: tuple[str, ...] = ()) -> dict:
     """The arrays `keys` of an NPZ file (the one reader of modbot's NPZ files: normalizers,
     replay buffers, random-number states), never unpickling; a missing, damaged or foreign file
-    is a UserError that names it and says what it should have been."""
+    is a UserError that names it and says what it should have been. Every array but those in
+    `text` must be numbers (bool, integer or float), floats finite."""
     import zipfile
 
     import numpy as np
@@ -113,9 +133,18 @@ def read_npz(path: Path, keys: tuple[str, ...], what: str) -> dict:
             if missing:
                 raise UserError(f"{path}: not {what}: no {', '.join(missing)} in it "
                                 f"(it holds {', '.join(z.files) or 'nothing'}).")
-            return {k: np.array(z[k]) for k in keys}
+            out = {k: np.array(z[k]) for k in keys}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise UserError(f"{path}: not {what}, or damaged ({exc}).") from None
+    for key, value in out.items():
+        if key in text:
+            continue
+        if value.dtype.kind not in "biuf":
+            raise UserError(f"{path}: {key} holds {value.dtype} values, not numbers; not {what}, "
+                            "or damaged.")
+        if value.dtype.kind == "f" and not np.isfinite(value).all():
+            raise UserError(f"{path}: {key} holds NaN or infinite values; not {what}, or damaged.")
+    return out
 
 
 RANDOM_STATE = "random_state.npz"
@@ -138,7 +167,7 @@ def load_random_state(path: Path, system) -> None:
     import numpy as np
 
     z = read_npz(path, ("torch", "numpy_rest", "numpy_kind", "numpy_keys", "numpy_gauss",
-                        "learners"), "a random-number state")
+                        "learners"), "a random-number state", text=("numpy_kind", "learners"))
     try:
         th.set_rng_state(th.from_numpy(z["torch"].copy()))
         pos, has_gauss = (int(v) for v in z["numpy_rest"])

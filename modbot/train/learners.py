@@ -256,7 +256,13 @@ class SacLearner(Learner):
                                     f"'{self.name}''s buffer {target.shape}; the checkpoint "
                                     "belongs to another experiment or is damaged.")
                 target[: len(values)] = values
-            buf.pos, buf.full = int(data["pos"]), bool(data["full"])
+            pos, stored = data["pos"], len(data["observations"])
+            if pos.shape != () or not 0 <= int(pos) <= len(buf.observations) or (
+                    not bool(data["full"]) and int(pos) != stored):
+                raise UserError(f"{path}: position {pos.tolist()!r} does not fit its "
+                                f"{stored} stored transitions in agent '{self.name}''s buffer of "
+                                f"{len(buf.observations)}; the checkpoint is damaged.")
+            buf.pos, buf.full = int(pos), bool(data["full"])
 
     def _load_average(self, folder: Path) -> None:
         if self.averaged_actor is None:
