@@ -136,7 +136,7 @@ def difference_interval(a: list[float], b: list[float], level: float = 0.95
         return effect, effect, effect
     dof = (vx + vy) ** 2 / (vx ** 2 / (len(x) - 1) + vy ** 2 / (len(y) - 1))
     half = stats.t.ppf(0.5 + level / 2, dof) * math.sqrt(vx + vy)
-    return effect, effect - half, effect + half
+    return effect, float(effect - half), float(effect + half)
 
 
 def seeds_for_power(a: list[float], b: list[float], alpha: float = 0.05, power: float = 0.8,
