@@ -166,7 +166,7 @@ def train_experiment(experiment: str | Path, out: str | Path, steps: int | None 
     with `load_policy(out)`."""
     from modbot.spec.base import deep_merge
     from modbot.spec.experiment import load_experiment_spec
-    from modbot.train.launch import train_run
+    from modbot.faults.randomized import train_run_with_faults as train_run
 
     changes: dict[str, Any] = dict(overrides or {})
     if seed is not None:

@@ -32,7 +32,12 @@ TINY = {"train": {"steps": 600, "checkpoint_every": 600},
 
 def _train(path, out, overrides=TINY, steps=None):
     spec, _ = load_experiment_spec(str(path), overrides)
-    trainer = Trainer(spec, out, progress=False)
+    if spec.train.faults is not None:  # fault-randomized training builds its own envs
+        from modbot.faults.randomized import fault_trainer
+
+        trainer = fault_trainer(spec, out, progress=False)
+    else:
+        trainer = Trainer(spec, out, progress=False)
     return trainer, trainer.train(steps or spec.train.steps)
 
 

@@ -13,7 +13,7 @@ from modbot.errors import UserError
 
 def _train(args: argparse.Namespace) -> dict[str, Any]:
     from modbot.spec.experiment import load_experiment_spec
-    from modbot.train.launch import train_run
+    from modbot.faults.randomized import train_run_with_faults as train_run
     from modbot.train.trainer import TrainingInterrupted
 
     overrides: dict[str, Any] = {}

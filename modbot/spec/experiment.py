@@ -22,6 +22,27 @@ class StopSpec(StrictModel):
     consecutive: int = Field(5, ge=1)
 
 
+class WeightedScenario(StrictModel):
+    name: str = Field(min_length=1)  # a fault scenario (scenarios/faults/) or a YAML path
+    weight: float = Field(1.0, gt=0)  # relative: the weights need not add up to 1
+
+
+class TrainFaultsSpec(StrictModel):
+    """Fault-randomized training (modbot/faults/randomized.py): each training episode runs one
+    scenario, drawn by weight, with probability `probability`, else it is nominal."""
+
+    scenario: str | list[WeightedScenario]
+    probability: float = Field(0.5, ge=0, le=1)
+    # Curriculum: the probability grows linearly from 0 over the first `ramp_steps` env steps.
+    ramp_steps: int | None = Field(None, ge=1)
+    # The scripted expert's demonstrations: recorded nominal, or under the same fault draws.
+    demonstrations: Literal["nominal", "faulted"] = "nominal"
+
+    def model_post_init(self, context: Any) -> None:
+        if isinstance(self.scenario, list) and not self.scenario:
+            raise ValueError("scenario: an empty list (name one scenario, or a list of them)")
+
+
 class TrainSpec(StrictModel):
     steps: int = Field(2_000_000, ge=1)  # env steps (control steps)
     checkpoint_every: int = Field(60_000, ge=1)  # env steps between checkpoints
@@ -37,6 +58,8 @@ class TrainSpec(StrictModel):
     # `auto`: stacked where every learner is a SAC agent that qualifies (no PPO, no meta-agent,
     # not adapting some agents only), else separate.
     sac_updates: Literal["auto", "separate", "stacked"] = "auto"
+    # Faults during training (TrainFaultsSpec); None: every training episode is nominal.
+    faults: TrainFaultsSpec | None = None
 
 
 class EvalSpec(StrictModel):

@@ -49,7 +49,7 @@ def _scratch(task: dict[str, Any], key: str) -> Path:
 
 def _train(task: dict[str, Any]) -> dict[str, Any]:
     from modbot.spec.experiment import load_experiment_spec
-    from modbot.train.launch import train_run
+    from modbot.faults.randomized import train_run_with_faults as train_run
     from modbot.train.runs import copy_policy, read_metrics, run_figures, run_finished
 
     p = task["payload"]

@@ -16,15 +16,22 @@ def train_run(spec: ExperimentSpec, out: Path, resume: bool, progress: bool = Tr
     as its config.yaml recorded it (experiment, env, partition), not as the scenario files read
     now; only the step budget may grow. Raises TrainingInterrupted (checkpoint saved) on
     SIGINT / SIGTERM."""
-    from modbot.train.runs import system_from_config
     from modbot.train.trainer import Trainer
 
-    system = None
-    if resume:
-        system, stored = system_from_config(out)
-        if stored.name != spec.name:
-            raise UserError(f"--resume: {out} holds a run of '{stored.name}', not '{spec.name}'.")
-        spec = stored.model_copy(update={"train": stored.train.model_copy(
-            update={"steps": spec.train.steps})})
+    spec, system = run_to_train(spec, out, resume)
     trainer = Trainer(spec, out, resume=resume, progress=progress, system=system)
     return trainer.train(spec.train.steps)
+
+
+def run_to_train(spec: ExperimentSpec, out: Path, resume: bool):
+    """(spec, system or None): on resume, the run as its config.yaml recorded it, with the new
+    step budget, and its system."""
+    from modbot.train.runs import system_from_config
+
+    if not resume:
+        return spec, None
+    system, stored = system_from_config(out)
+    if stored.name != spec.name:
+        raise UserError(f"--resume: {out} holds a run of '{stored.name}', not '{spec.name}'.")
+    return stored.model_copy(update={"train": stored.train.model_copy(
+        update={"steps": spec.train.steps})}), system

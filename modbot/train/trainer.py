@@ -67,12 +67,24 @@ class Trainer:
                  progress: bool = True, system: LearningSystem | None = None,
                  train_env=None, eval_env=None, frozen: frozenset[str] = frozenset(),
                  extra_config: dict[str, Any] | None = None, demonstration_env=None,
-                 adapting: bool = False):
+                 adapting: bool = False, extra_evaluations: dict[str, Any] | None = None,
+                 on_episode_start=None):
+        """`extra_evaluations`: name → env, each scored beside the nominal evaluation on the
+        same episode seeds (metrics columns success_rate_<name>, eval_return_<name>);
+        `on_episode_start(step)`: called before each training episode's reset (a curriculum
+        reads the step there). Fault-randomized training (train.faults) gets both from
+        modbot.faults.randomized.train_run_with_faults."""
         self.spec, self.run_dir, self.progress = spec, Path(run_dir), progress
         th.set_num_threads(1)  # one torch thread per training process: faster here
         th.manual_seed(spec.seed)
         self.system = system or build_system(spec)
+        if spec.train.faults is not None and train_env is None:
+            raise UserError(f"experiment '{spec.name}': train.faults: fault-randomized training "
+                            "starts from modbot.faults.randomized.train_run_with_faults (as "
+                            "`modbot train` and studies do), which builds its envs.")
         self.train_env = train_env or self.system.env
+        self.extra_evaluations = dict(extra_evaluations or {})
+        self.on_episode_start = on_episode_start
         # The evaluation env: the run's own env spec (as recorded, on --resume too) unless
         # the experiment names another evaluation preset.
         self.eval_env = eval_env or make_env(
@@ -316,6 +328,10 @@ class Trainer:
                     learner.deploy_average = True
             row["success_rate_current_actor"] = current["success_rate"]
             row["eval_return_current_actor"] = current["mean_return"]
+        for name, env in self.extra_evaluations.items():  # e.g. faulted, on the same seeds
+            other = evaluate_system(self.system, env, ev.episodes, ev.seed)
+            row[f"success_rate_{name}"] = other["success_rate"]
+            row[f"eval_return_{name}"] = other["mean_return"]
         for k, v in sorted(result["reward_terms"].items()):
             row[f"term_{k}"] = v
         for learner in self.system.learners:
@@ -390,6 +406,8 @@ class Trainer:
                 last_eval = self.evaluate()
             if frozen:
                 system.normalizer.enabled_updates = False
+            if self.on_episode_start is not None:
+                self.on_episode_start(self.step)
             obs, _ = env.reset(seed=spec.seed * 1_000_003 + self.episode)
             system.reset_episode()
             episode_return, episode_step = 0.0, 0
@@ -459,6 +477,8 @@ class Trainer:
                     every = spec.train.trace_every_episodes
                     if every and self.episode % every == 0:
                         self.trace_episode()
+                    if self.on_episode_start is not None:
+                        self.on_episode_start(self.step)
                     obs, _ = env.reset(seed=spec.seed * 1_000_003 + self.episode)
                     system.reset_episode()
                     episode_return, episode_step = 0.0, 0
