@@ -159,16 +159,24 @@ def test_a_damaged_normalizer_is_a_clear_error(tmp_path, damage, fragment):
     assert "normalizer.npz" in result.stderr and fragment in result.stderr
 
 
-def test_a_replay_buffer_of_another_shape_is_refused_on_resume(tiny_run, tmp_path):
+def _replay_of_a_copy(tiny_run, tmp_path):
+    """A copy of the run without its manifest (so the reader itself must refuse), the path of
+    agent A's replay buffer in its latest checkpoint, and its arrays."""
     import numpy as np
 
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
     latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
-    (latest / "manifest.json").unlink()  # past the manifest: the reader itself must refuse
+    (latest / "manifest.json").unlink()
     path = latest / "A.replay.npz"
     with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
+        return run, path, {k: z[k] for k in z.files}
+
+
+def test_a_replay_buffer_of_another_shape_is_refused_on_resume(tiny_run, tmp_path):
+    import numpy as np
+
+    run, path, arrays = _replay_of_a_copy(tiny_run, tmp_path)
     arrays["observations"] = arrays["observations"][..., :5]
     np.savez(path, **arrays)
     result = subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
@@ -203,13 +211,7 @@ def test_non_finite_weights_are_refused_not_evaluated(tmp_path, value):
 def test_text_values_and_a_far_out_position_in_a_replay_buffer_are_clear_errors(tiny_run, tmp_path, damage):
     import numpy as np
 
-    run = tmp_path / "run"
-    shutil.copytree(tiny_run, run)
-    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
-    (latest / "manifest.json").unlink()  # past the manifest: the reader itself must refuse
-    path = latest / "A.replay.npz"
-    with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
+    run, path, arrays = _replay_of_a_copy(tiny_run, tmp_path)
     if damage == "text weights":
         arrays["rewards"] = np.array(["x"] * len(arrays["rewards"]))
         fragment = "rewards holds <U1 values, not numbers"
