@@ -126,6 +126,29 @@ def test_local_view_holds_own_joints_hand_and_object():
     np.testing.assert_array_equal(b[-4:], previous[:4])
 
 
+def test_a_local_view_observes_its_own_joints_residuals_and_a_full_one_all():
+    """The fault-aware observation (task preset learn_aware): the momentum observer's
+    residual of each arm joint is in the observation; a `local` agent sees its own joints'
+    residuals only (the running estimate of what changed at its joints), a `full` one all."""
+    env = make_env("learn_aware")
+    spec = PartitionSpec.model_validate({"name": "x", "agents": {
+        "A": {"joints": list(PANDA_ACTIONS[:4]), "observe": "local"},
+        "B": {"joints": list(PANDA_ACTIONS[4:]), "observe": "full"}}})
+    partition = build_partition(spec, PANDA_ACTIONS, "test")
+    views = build_views(spec, partition, env.observation_slices, env.robot.arm_joints)
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):  # residuals away from 0
+        obs, *_ = env.step(env.action_space.sample() * 0 + 0.5)
+    slices = {s.name: s.as_slice() for s in env.observation_slices}
+    residual = obs[slices["residual"]]
+    assert residual.shape == (7,) and np.abs(residual).max() > 0
+    a, b = views["A"](obs, np.zeros(8)), views["B"](obs, np.zeros(8))
+    assert b.size == obs.size
+    assert a.size == 3 * 4 + 23 + 4  # own sin, cos, velocity; hand + cube; own 4 residuals
+    np.testing.assert_array_equal(a[-4:], residual[:4])
+    assert not set(map(float, residual[4:])) & set(map(float, a[12:]))  # no other joint's
+
+
 HAS_CC = shutil.which("cc") is not None or shutil.which("gcc") is not None
 STEPS = [pytest.param("compiled", marks=pytest.mark.skipif(
     not HAS_CC, reason="no C compiler: the PettingZoo view runs its Python step here")), "python"]

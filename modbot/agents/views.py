@@ -1,7 +1,8 @@
 """Agents stage: what each agent observes, as index arrays into the env's observation.
 
-`full` is the paper's (all values). `local` keeps the agent's own joints (sin, cos, velocity),
-the finger positions if it drives the gripper, the hand state and the object; optionally the
+`full` is the paper's (all values). `local` keeps the agent's own joints (sin, cos, velocity,
+and the momentum observer's residual where the task observes it), the finger positions if it
+drives the gripper, the hand state, the object and the task's other extras; optionally the
 other agents' previous actions are appended.
 """
 
@@ -62,9 +63,18 @@ def build_views(spec: PartitionSpec, partition: Partition, observation_slices,
                      for n in ("joint_sin", "joint_cos", "joint_vel")]
             if "gripper" in agent_spec.joints and "finger_pos" in slices:
                 parts.append(np.arange(slices["finger_pos"].start, slices["finger_pos"].stop))
-            # Hand and object: everything after the finger positions.
+            # Hand, object and the task's extras: everything after the finger positions, but
+            # of the per-joint residuals (the fault-aware observation) only its own joints'.
             first = slices["hand_pos"].start
-            parts.append(np.arange(first, total))
+            after = np.arange(first, total)
+            if "residual" in slices:
+                r = slices["residual"]
+                after = after[(after < r.start) | (after >= r.stop)]
+                parts.append(np.concatenate([after[after < r.start],
+                                             r.start + np.array(own, dtype=int),
+                                             after[after >= r.stop]]))
+            else:
+                parts.append(after)
             idx = np.concatenate(parts)
         prev = (np.setdiff1d(np.arange(len(partition.action_names)), partition.cluster(agent))
                 if agent_spec.observe_previous_actions else np.zeros(0, dtype=int))
