@@ -218,3 +218,29 @@ def test_an_output_folder_that_is_a_plain_file_is_a_user_error(command, tmp_path
     taken.write_text("mine\n")
     _assert_user_error(run(*command, "--out", str(taken), check=False), str(taken))
     assert taken.read_text() == "mine\n"
+
+
+@pytest.mark.parametrize("old, new, fragment", [
+    ('<origin xyz="0.5 0 0"', '<origin xyz="nan 0 0"', "origin xyz: expected 3 finite numbers"),
+    ('effort="50.0"', 'effort="lots"', "limit effort: expected 1 numbers"),
+    ('<mass value="2.0"', '<mass value="inf"', "mass: expected 1 finite numbers"),
+])
+def test_a_urdf_with_a_non_number_is_a_user_error_naming_the_file(data_dir, tmp_path, old, new,
+                                                                   fragment):
+    """Issue 27, classes 6-7: a NaN origin reached Pinocchio (its ValueError, a traceback), and
+    the messages of links' and joints' numbers did not name the file."""
+    text = (data_dir / "two_link.urdf").read_text()
+    assert old in text
+    path = tmp_path / "bad.urdf"
+    path.write_text(text.replace(old, new, 1))
+    _assert_user_error(run("robot", "show", "--urdf", str(path), check=False), str(path),
+                       fragment)
+
+
+def test_resume_below_the_checkpoint_and_the_expert_on_reach_are_user_errors(tiny_run):
+    exp = os.path.join(os.path.dirname(__file__), "..", "scenarios", "experiments",
+                       "reach-two-sac.yaml")
+    _assert_user_error(run("train", exp, "--steps", "100", "--out", str(tiny_run), "--resume",
+                           check=False), "--steps 100 is below the 600 steps")
+    _assert_user_error(run("bench", "env", "--config", "reach", check=False),
+                       "the scripted expert solves the grasp_lift task, not 'reach'")

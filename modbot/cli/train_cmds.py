@@ -52,6 +52,8 @@ def ci_text(figures: dict[str, Any]) -> str:
 
 def _train_text(r: dict[str, Any]) -> str:
     ev = r["final_evaluation"]
+    if ev is None:  # a resumed run already at its budget: nothing was trained
+        return f"{r['run_dir']} is already at {r['steps']} steps: nothing to train"
     return (f"trained {r['steps']} steps ({r['episodes']} episodes) in {r['run_dir']}\n"
             f"final evaluation: success rate {ev['success_rate']:.0%} "
             f"(95 % CI {ci_text(ev)}), "

@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from modbot.envs.manipulator import ManipulatorEnv
+from modbot.errors import UserError
 
 PHASES = ("approach", "descend", "close", "lift")
 
@@ -56,12 +57,14 @@ class ScriptedExpert:
 
     def __init__(self, env: ManipulatorEnv, gains: ExpertGains | None = None):
         base = env.unwrapped
+        # The user's choice of preset (a command's --config, an experiment's env): theirs to fix.
         if base.spec_config.task != "grasp_lift":
-            raise ValueError(f"the scripted expert solves the grasp_lift task, not "
+            raise UserError(f"the scripted expert solves the grasp_lift task, not "
                              f"'{base.spec_config.task}' (preset '{base.spec_config.preset}'); "
                              "use a grasp_lift preset (default, paper, paper_code, learn)")
         if not base.robot.has_gripper:
-            raise ValueError("the scripted expert solves grasp_lift and needs a gripper")
+            raise UserError("the scripted expert solves grasp_lift and needs a gripper; robot "
+                            f"'{base.spec_config.robot}' has none")
         self.gains = gains or ExpertGains()
         self.robot = base.robot
         self.slices = {s.name: s.as_slice() for s in base.observation_slices}

@@ -100,7 +100,13 @@ def _floats(text: str | None, n: int, default: float, where: str) -> np.ndarray:
         raise UserError(f"{where}: expected {n} numbers, got '{text}'.") from None
     if values.size != n:
         raise UserError(f"{where}: expected {n} numbers, got '{text}'.")
+    if not np.isfinite(values).all():  # Pinocchio and MuJoCo would fail on them far from here
+        raise UserError(f"{where}: expected {n} finite numbers, got '{text}'.")
     return values
+
+
+def _number(text: str | None, default: float, where: str) -> float:
+    return float(_floats(text, 1, default, where)[0])
 
 
 def _origin(elem: ET.Element | None, where: str) -> tuple[np.ndarray, np.ndarray]:
@@ -111,24 +117,28 @@ def _origin(elem: ET.Element | None, where: str) -> tuple[np.ndarray, np.ndarray
 
 
 def _geometry(elem: ET.Element, urdf_path: Path, where: str) -> Geometry | None:
-    xyz, rpy = _origin(elem.find("origin"), where)
+    where_file = f"{urdf_path}: {where}"
+    xyz, rpy = _origin(elem.find("origin"), where_file)
     geom = elem.find("geometry")
     if geom is None or len(geom) == 0:
         raise UserError(f"{urdf_path}: {where} has no <geometry>.")
     shape = geom[0]
     if shape.tag == "box":
-        return Geometry("box", xyz, rpy, _floats(shape.get("size"), 3, 0.0, f"{where} box size"))
+        return Geometry("box", xyz, rpy,
+                        _floats(shape.get("size"), 3, 0.0, f"{where_file} box size"))
     if shape.tag == "sphere":
-        return Geometry("sphere", xyz, rpy, np.array([float(shape.get("radius", 0.0))]))
+        return Geometry("sphere", xyz, rpy, np.array([_number(shape.get("radius"), 0.0,
+                                                              f"{where_file} sphere radius")]))
     if shape.tag == "cylinder":
-        size = np.array([float(shape.get("radius", 0.0)), float(shape.get("length", 0.0))])
+        size = np.array([_number(shape.get("radius"), 0.0, f"{where_file} cylinder radius"),
+                         _number(shape.get("length"), 0.0, f"{where_file} cylinder length")])
         return Geometry("cylinder", xyz, rpy, size)
     if shape.tag == "mesh":
         uri = shape.get("filename")
         if not uri:
             raise UserError(f"{urdf_path}: {where} mesh has no filename.")
         mesh_path = resolve_package_uri(uri, urdf_path)
-        scale = _floats(shape.get("scale"), 3, 1.0, f"{where} mesh scale")
+        scale = _floats(shape.get("scale"), 3, 1.0, f"{where_file} mesh scale")
         return Geometry("mesh", xyz, rpy, np.zeros(0), mesh_path, scale)
     raise UserError(f"{urdf_path}: {where} has unknown geometry <{shape.tag}>; "
                     "valid: box, sphere, cylinder, mesh.")
@@ -139,10 +149,10 @@ def _inertial(elem: ET.Element | None, where: str) -> Inertial | None:
         return None
     xyz, rpy = _origin(elem.find("origin"), where)
     mass_el, inertia_el = elem.find("mass"), elem.find("inertia")
-    mass = float(mass_el.get("value", 0.0)) if mass_el is not None else 0.0
+    mass = _number(mass_el.get("value"), 0.0, f"{where} mass") if mass_el is not None else 0.0
     keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-    inertia = np.array([float(inertia_el.get(k, 0.0)) if inertia_el is not None else 0.0
-                        for k in keys])
+    inertia = np.array([_number(inertia_el.get(k), 0.0, f"{where} inertia {k}")
+                        if inertia_el is not None else 0.0 for k in keys])
     return Inertial(mass, xyz, rpy, inertia)
 
 
@@ -168,7 +178,8 @@ def load_urdf(path: str | os.PathLike) -> UrdfRobot:
                         if (g := _geometry(v, path, f"{where} visual")) is not None)
         collisions = tuple(g for c in el.findall("collision")
                            if (g := _geometry(c, path, f"{where} collision")) is not None)
-        links[name] = Link(name, _inertial(el.find("inertial"), where), visuals, collisions)
+        links[name] = Link(name, _inertial(el.find("inertial"), f"{path}: {where}"), visuals,
+                           collisions)
 
     joints: dict[str, Joint] = {}
     for el in root_el.findall("joint"):
@@ -183,9 +194,10 @@ def load_urdf(path: str | os.PathLike) -> UrdfRobot:
         for role, link in (("parent", parent), ("child", child)):
             if link not in links:
                 raise UserError(f"{path}: {where} names {role} link '{link}', which is not defined.")
-        xyz, rpy = _origin(el.find("origin"), where)
+        xyz, rpy = _origin(el.find("origin"), f"{path}: {where}")
         axis_el = el.find("axis")
-        axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, 0.0, where)
+        axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, 0.0,
+                       f"{path}: {where} axis")
         if axis_el is None:
             axis = np.array([1.0, 0.0, 0.0])
         if jtype in MOVABLE_TYPES + ("continuous",) and np.linalg.norm(axis) < 1e-12:
@@ -194,17 +206,17 @@ def load_urdf(path: str | os.PathLike) -> UrdfRobot:
         limit = el.find("limit")
         dyn = el.find("dynamics")
         mimic = el.find("mimic")
-        lower = float(limit.get("lower", 0.0)) if limit is not None else 0.0
-        upper = float(limit.get("upper", 0.0)) if limit is not None else 0.0
+        def value(el, key: str) -> float:  # an attribute of <limit> or <dynamics>, or 0
+            return 0.0 if el is None else _number(el.get(key), 0.0, f"{path}: {where} {el.tag} {key}")
+
+        lower, upper = value(limit, "lower"), value(limit, "upper")
         if jtype in MOVABLE_TYPES and limit is None:
             raise UserError(f"{path}: {where} ({jtype}) has no <limit>; URDF requires one.")
         joints[name] = Joint(
             name=name, type=jtype, parent=parent, child=child, xyz=xyz, rpy=rpy, axis=axis,
             lower=lower, upper=upper,
-            velocity=float(limit.get("velocity", 0.0)) if limit is not None else 0.0,
-            effort=float(limit.get("effort", 0.0)) if limit is not None else 0.0,
-            damping=float(dyn.get("damping", 0.0)) if dyn is not None else 0.0,
-            friction=float(dyn.get("friction", 0.0)) if dyn is not None else 0.0,
+            velocity=value(limit, "velocity"), effort=value(limit, "effort"),
+            damping=value(dyn, "damping"), friction=value(dyn, "friction"),
             mimic=mimic.get("joint") if mimic is not None else None,
         )
 

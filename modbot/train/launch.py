@@ -33,5 +33,23 @@ def run_to_train(spec: ExperimentSpec, out: Path, resume: bool):
     system, stored = system_from_config(out)
     if stored.name != spec.name:
         raise UserError(f"--resume: {out} holds a run of '{stored.name}', not '{spec.name}'.")
+    reached = _checkpoint_step(out)
+    if reached is not None and spec.train.steps < reached:
+        raise UserError(f"--resume: --steps {spec.train.steps} is below the {reached} steps the "
+                        f"latest checkpoint of {out} has trained; give --steps ≥ {reached} "
+                        "(the budget only grows on resume).")
     return stored.model_copy(update={"train": stored.train.model_copy(
         update={"steps": spec.train.steps})}), system
+
+
+def _checkpoint_step(out: Path) -> int | None:
+    """The step of the run's latest checkpoint (None where it cannot tell: the trainer's own
+    load then names what is wrong)."""
+    import json
+
+    try:
+        latest = (out / "checkpoints" / "latest").read_text().strip()
+        step = json.loads((out / "checkpoints" / latest / "state.json").read_text())["step"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return step if isinstance(step, int) and not isinstance(step, bool) else None
