@@ -244,3 +244,18 @@ def test_resume_below_the_checkpoint_and_the_expert_on_reach_are_user_errors(tin
                            check=False), "--steps 100 is below the 600 steps")
     _assert_user_error(run("bench", "env", "--config", "reach", check=False),
                        "the scripted expert solves the grasp_lift task, not 'reach'")
+
+
+def test_a_section_given_as_a_list_is_refused_even_beside_a_flag(tmp_path):
+    """Issue 27, class 7: `train: []` was replaced by the `--steps` override's mapping and
+    trained; now the file's value is kept and refused."""
+    path = tmp_path / "e.yaml"
+    path.write_text("name: x\npartition: two-sac\ntrain: []\n")
+    _assert_user_error(run("train", str(path), "--steps", "10", "--out", str(tmp_path / "o"),
+                           check=False), str(path), "key 'train'")
+
+
+def test_an_unknown_experiment_in_a_study_suggests_nested_names(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("name: s\nexperiments: [grasp/two-sack]\nseeds: [0]\n")
+    _assert_user_error(run("study", "plan", str(path), check=False), "Did you mean 'grasp/two-sac'")

@@ -151,7 +151,9 @@ def resolve_scenario(name_or_path: str | os.PathLike, folder: str) -> Path:
         candidate = root / folder / f"{name_or_path}.yaml"
         if candidate.is_file():
             return candidate
-    names = sorted({p.stem for root in roots for p in (root / folder).glob("*.yaml")})
+    # Every name, nested ones too (grasp/two-sac), so that the suggestion can be one of them.
+    names = sorted({p.relative_to(root / folder).with_suffix("").as_posix()
+                    for root in roots for p in (root / folder).rglob("*.yaml")})
     where = ", ".join(str(root / folder) for root in roots)
     raise UserError(f"No {folder} scenario '{name_or_path}' (looked in {where}). "
                     f"{did_you_mean(str(name_or_path), names)}")
@@ -163,6 +165,8 @@ def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]
     for key, value in override.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
             out[key] = deep_merge(out[key], value)
+        elif isinstance(value, dict) and out.get(key) is not None:
+            continue  # the base's value is not a mapping: kept, so that validation names it
         else:
             out[key] = value
     return out
