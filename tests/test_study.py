@@ -486,3 +486,23 @@ def test_a_study_folder_reads_the_same_from_any_folder_and_never_loses_its_table
     assert refused.returncode != 0 and "Traceback" not in refused.stderr
     assert "the tables are kept" in refused.stderr
     assert (here / "out" / "results.csv").read_text() == results
+
+
+@pytest.mark.parametrize("damage", ["id a list", "result a string", "journal a folder"])
+def test_a_study_folder_with_a_damaged_journal_is_a_clear_error(tmp_path, damage):
+    """Issue 27, class 3: journal fields of the wrong type (and a journal that is a directory)
+    gave Python tracebacks; now one line naming the file."""
+    study = write_study(tmp_path / "src")
+    out = tmp_path / "out"
+    out.mkdir()
+    shutil.copy(study, out / "study.yaml")
+    (out / "study.json").write_text(json.dumps({"source": str(study.resolve())}))
+    good = {"id": "train/reach-two-sac/seed0", "fingerprint": "f", "result": {}, "kind": "train"}
+    if damage == "journal a folder":
+        (out / "tasks.jsonl").mkdir()
+    else:
+        bad = {**good, "id": ["x"]} if damage == "id a list" else {**good, "result": "done"}
+        (out / "tasks.jsonl").write_text(json.dumps(bad) + "\n" + json.dumps(good) + "\n")
+    proc = subprocess.run(CLI + ["study", "status", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert "tasks.jsonl" in proc.stderr

@@ -200,7 +200,8 @@ def _check_settings(spec: SweepSpec, out: Path) -> None:
 
 
 def read_journal(path: Path, repair: bool = True, required: tuple[str, ...] = ("policy", "key"),
-                 what: str = "cell") -> list[dict[str, Any]]:
+                 what: str = "cell", types: dict[str, type] | None = None
+                 ) -> list[dict[str, Any]]:
     """The finished records in `path` (a sweep's cells.jsonl, a study's tasks.jsonl), each a
     JSON object with the `required` keys. A torn last line (an interrupted write) is left out
     with a note, and dropped from the file where `repair` (a run about to redo that `what`);
@@ -219,6 +220,10 @@ def read_journal(path: Path, repair: bool = True, required: tuple[str, ...] = ("
             row = json.loads(line)
             if not isinstance(row, dict) or any(k not in row for k in required):
                 raise ValueError(f"not a {what} record")
+            for key, kind in (types or {}).items():  # e.g. an id that is a list
+                if not isinstance(row[key], kind):
+                    raise ValueError(f"its {key} is {type(row[key]).__name__}, not "
+                                     f"{kind.__name__}")
         except ValueError as exc:
             if number == len(lines):  # torn by an interruption
                 if not repair:

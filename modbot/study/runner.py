@@ -30,7 +30,7 @@ def read_tasks_journal(out: Path, repair: bool = False) -> dict[str, dict[str, A
     from modbot.faults.sweep import read_journal
 
     rows = read_journal(out / JOURNAL, repair=repair, required=("id", "fingerprint", "result"),
-                        what="task")
+                        what="task", types={"id": str, "fingerprint": str, "result": dict})
     return {row["id"]: row for row in rows}
 
 
