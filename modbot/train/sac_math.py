@@ -112,7 +112,7 @@ class CriticPass:
     """What a critic forward pass keeps for its backward pass."""
     inputs: list[th.Tensor]  # each layer's input (the first: the critic input)
     normed: list[th.Tensor]  # LayerNorm's output before its affine part
-    stats: list[tuple[th.Tensor, th.Tensor]]  # LayerNorm's mean and 1/std
+    rstd: list[th.Tensor]  # LayerNorm's 1/std (its backward needs no mean)
     out: th.Tensor  # [2N, B, 1]
 
 
@@ -120,20 +120,20 @@ def critic_forward(weights, biases, norm_w, norm_b, x: th.Tensor, keep: bool = T
     """Q-values [2N, B, 1] of the stacked critics at inputs x [2N, B, in] (Linear → LayerNorm
     → ReLU per hidden layer when norm weights are given, Linear → ReLU otherwise)."""
     last = len(weights) - 1
-    inputs, normed, stats = [x], [], []
+    inputs, normed, rstds = [x], [], []
     for layer, (w, b) in enumerate(zip(weights, biases)):
         z = th.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2))
         if layer == last:
             break
         if norm_w:
-            y, mean, rstd = layer_norm(z)
+            y, _, rstd = layer_norm(z)
             if keep:
                 normed.append(y)
-                stats.append((mean, rstd))
+                rstds.append(rstd)
             z = th.addcmul(norm_b[layer].unsqueeze(1), y, norm_w[layer].unsqueeze(1))
         x = th.relu(z)
         inputs.append(x)
-    return CriticPass(inputs, normed, stats, z) if keep else z
+    return CriticPass(inputs, normed, rstds, z) if keep else z
 
 
 def critic_backward(weights, norm_w, cache: CriticPass, d_out: th.Tensor,
@@ -154,7 +154,7 @@ def critic_backward(weights, norm_w, cache: CriticPass, d_out: th.Tensor,
                     th.sum(d * cache.normed[layer], dim=1, out=gnw[layer])
                     th.sum(d, dim=1, out=gnb[layer])
                 d = layer_norm_backward(d * norm_w[layer].unsqueeze(1), cache.normed[layer],
-                                        cache.stats[layer][1])
+                                        cache.rstd[layer])
         if grads is not None:
             th.bmm(d.transpose(1, 2), x, out=gw[layer])
             th.sum(d, dim=1, out=gb[layer])

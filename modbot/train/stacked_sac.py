@@ -299,10 +299,10 @@ class StackedSAC:
         obs, act, nxt, rew, done = self._batch_np
         lay = self.layout
         for i, buf in enumerate(buffers):
-            n_demo = buf.demo_count(batch_size) if hasattr(buf, "demo_count") else 0
+            n_demo = buf.demo_count(batch_size)  # a ModbotReplayBuffer: learners.SacLearner
             start, o = 0, lay.obs[i]
             for source, count in ((buf, batch_size - n_demo),
-                                  (getattr(buf, "demonstrations", None), n_demo)):
+                                  (buf.demonstrations, n_demo)):
                 if count == 0:
                     continue
                 upper = source.buffer_size if source.full else source.pos
@@ -315,7 +315,7 @@ class StackedSAC:
                 rew[i, part, 0] = source.rewards[rows, 0]
                 done[i, part, 0] = source.dones[rows, 0] * (1 - source.timeouts[rows, 0])
                 start += count
-        self._normalize([getattr(b, "normalization", None) for b in buffers])
+        self._normalize([b.normalization for b in buffers])
         return self._batch
 
     def _normalize(self, normalizations) -> None:
