@@ -100,6 +100,18 @@ def _load(kind: str, path: Path, env) -> None:
         from modbot.spec.robot import load_robot_spec
 
         build_robot(load_robot_spec(str(path)))
+    elif kind == "modules":  # a module file, put into an assembly in its own slot
+        from modbot.robot.chain import build_robot
+        from modbot.spec.modules import load_module_file
+        from modbot.spec.robot import RobotSpec
+
+        _, module = load_module_file(str(path))
+        assembly = {"arm": {"arm_module": str(path), "tool": "panda_hand"},
+                    "tool": {"arm": "panda_arm", "tool": str(path)},
+                    "link": {"arm": "panda_arm", "tool": "panda_hand",
+                             "links": [{"module": str(path), "at": "panda_joint4"}]}}[module.kind]
+        assembly = {("arm" if k == "arm_module" else k): v for k, v in assembly.items()}
+        build_robot(RobotSpec(name="fuzz", assembly=assembly))
     elif kind == "partitions":
         from modbot.agents.partition import build_partition, load_partition_spec
 

@@ -12,9 +12,10 @@ from functools import cached_property
 import numpy as np
 
 from modbot.errors import UserError, did_you_mean
+from modbot.robot.assembly import Assembly, build_assembly
 from modbot.robot.sources import resolve_urdf
 from modbot.robot.urdf import MOVABLE_TYPES, Joint, UrdfRobot, load_urdf
-from modbot.spec.robot import RobotSpec
+from modbot.spec.robot import DEFAULT_URDF, RobotSpec
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,7 @@ class Robot:
     arm_joints: tuple[str, ...]
     gripper_joints: tuple[str, ...]
     tip_link: str
+    assembly: Assembly | None = None  # the modules it is made of, if it is an assembly
 
     @property
     def name(self) -> str:
@@ -161,7 +163,19 @@ def build_robot(spec: RobotSpec) -> Robot:
 
 
 def _build_robot(spec: RobotSpec) -> Robot:
-    urdf = load_urdf(resolve_urdf(spec.urdf))
+    assembly = None
+    arm_joints, gripper_joints, tip_link = spec.arm_joints, spec.gripper_joints, spec.tip_link
+    if spec.assembly is not None:
+        assembly = build_assembly(spec.assembly, spec.name, spec._source)
+        urdf = assembly.urdf
+        tool = [m for m in assembly.modules if m.kind == "tool"]
+        if arm_joints is None:  # the modules say which joints are the arm's and the fingers'
+            arm_joints = list(assembly.module("arm").joints)
+            gripper_joints = list(tool[0].joints) if tool else None
+        if tip_link is None:  # the tool's root link is the hand frame, else the flange
+            tip_link = tool[0].links[0] if tool else assembly.flange
+    else:
+        urdf = load_urdf(resolve_urdf(spec.urdf or DEFAULT_URDF))
     unsupported = [j.name for j in urdf.joints.values() if j.type in ("continuous", "floating",
                                                                       "planar")]
     if unsupported:
@@ -170,17 +184,17 @@ def _build_robot(spec: RobotSpec) -> Robot:
     movable = [j.name for j in urdf.joints.values() if _movable(j)]
     if not movable:
         raise UserError(f"{urdf.path}: no revolute or prismatic joint: nothing to control.")
-    for key, names in (("arm_joints", spec.arm_joints), ("gripper_joints", spec.gripper_joints)):
+    for key, names in (("arm_joints", arm_joints), ("gripper_joints", gripper_joints)):
         for name in names or ():
             if name not in movable:
                 raise UserError(f"robot '{spec.name}': {key} names '{name}', which is not a "
                                 f"movable joint of {urdf.path.name}. {did_you_mean(name, movable)}")
 
-    if spec.arm_joints is None and spec.gripper_joints is None:
+    if arm_joints is None and gripper_joints is None:
         arm, gripper, tip = _detect_chain(urdf)
     else:
-        gripper = list(spec.gripper_joints or [])
-        arm = list(spec.arm_joints) if spec.arm_joints else [n for n in movable if n not in gripper]
+        gripper = list(gripper_joints or [])
+        arm = list(arm_joints) if arm_joints else [n for n in movable if n not in gripper]
         tip = urdf.joints[arm[-1]].child
         # The arm must be one path from the root: each joint's parent link descends from the last.
         path = [j.name for j in urdf.joint_path(tip) if _movable(j)]
@@ -191,16 +205,16 @@ def _build_robot(spec: RobotSpec) -> Robot:
             tip = urdf.joints[gripper[0]].parent
     if not arm:
         raise UserError(f"{urdf.path}: no serial arm chain found below the root link.")
-    if spec.tip_link is not None:
-        if spec.tip_link not in urdf.links:
-            raise UserError(f"robot '{spec.name}': tip_link '{spec.tip_link}' is not a link. "
-                            f"{did_you_mean(spec.tip_link, list(urdf.links))}")
-        tip = spec.tip_link
+    if tip_link is not None:
+        if tip_link not in urdf.links:
+            raise UserError(f"robot '{spec.name}': tip_link '{tip_link}' is not a link. "
+                            f"{did_you_mean(tip_link, list(urdf.links))}")
+        tip = tip_link
     for name in arm + gripper:
         joint = urdf.joints[name]
         if joint.effort <= 0:
             raise UserError(f"{urdf.path}: joint '{name}' has effort limit {joint.effort}; "
                             "a torque-controlled joint needs a positive <limit effort>.")
-    robot = Robot(spec, urdf, tuple(arm), tuple(gripper), tip)
+    robot = Robot(spec, urdf, tuple(arm), tuple(gripper), tip, assembly)
     robot.q0  # validate the start pose early
     return robot

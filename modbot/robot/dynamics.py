@@ -48,7 +48,12 @@ class PinocchioRobot:
 
 def build_pinocchio(robot: Robot) -> PinocchioRobot:
     """Pinocchio model of `robot`'s URDF; joints outside the arm + gripper are locked at 0."""
-    model = pin.buildModelFromUrdf(str(robot.urdf.path))
+    if robot.assembly is not None:  # one tree of modules, written back as URDF
+        from modbot.robot.assembly import to_urdf_xml
+
+        model = pin.buildModelFromXML(to_urdf_xml(robot.urdf))
+    else:
+        model = pin.buildModelFromUrdf(str(robot.urdf.path))
     extra = [name for name in model.names[1:] if name not in robot.joint_names]
     if extra:
         lock_ids = [model.getJointId(n) for n in extra]

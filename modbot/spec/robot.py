@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from pydantic import Field, PrivateAttr
+from pydantic import Field, PrivateAttr, model_validator
 
 from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
+from modbot.spec.modules import AssemblySpec
 
 
 class GripperSpec(StrictModel):
@@ -18,12 +19,17 @@ class GripperSpec(StrictModel):
     force_limit: float = Field(40.0, gt=0)  # per finger [N]; the Panda hand gives 70 N continuous
 
 
+DEFAULT_URDF = "example-robot-data:panda_description/urdf/panda.urdf"
+
+
 class RobotSpec(StrictModel):
     """A serial-chain manipulator built from a URDF. Every key has a sensible default."""
 
     name: str = "panda"
-    # `example-robot-data:<path inside its robots/ folder>` or a file path.
-    urdf: str = Field("example-robot-data:panda_description/urdf/panda.urdf", min_length=1)
+    # `example-robot-data:<path inside its robots/ folder>` or a file path; None → the Panda
+    # (DEFAULT_URDF) unless the robot is an `assembly` of modules (scenarios/modules/).
+    urdf: str | None = Field(None, min_length=1)
+    assembly: AssemblySpec | None = None
     _source: str | None = PrivateAttr(None)  # the robot file it was read from, for errors
     # Overrides of the automatic chain detection (root → tip order for the arm).
     arm_joints: list[str] | None = None
@@ -38,6 +44,15 @@ class RobotSpec(StrictModel):
     joint_frictionloss: float | list[float] | None = 0.0  # Coulomb [N·m]
     armature: float = Field(0.0, ge=0)  # rotor inertia [kg·m²], same in MuJoCo and Pinocchio
     gripper: GripperSpec = GripperSpec()
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "RobotSpec":
+        if self.assembly is not None and self.urdf is not None:
+            raise ValueError("give either 'urdf' or 'assembly', not both")
+        if self.assembly is not None and self.gripper_joints is not None:
+            raise ValueError("an assembly's gripper joints are its tool module's "
+                             "'finger_joints'; remove 'gripper_joints'")
+        return self
 
 
 def load_robot_spec(name_or_path: str) -> RobotSpec:
