@@ -28,20 +28,24 @@ PARAMS = {  # the parameters each fault needs in these tests
     "gripper_failure": {"mode": "stuck_open"},
     "swapped_module": {"joint": "panda_joint4", "mass_scale": 1.5, "length_scale": 1.1},
     "payload": {"mass": 1.0},
+    "module_swap": {"at": "panda_joint4", "module": "link-20cm"},
 }
+# A fault that needs another robot than the preset's: a module swap needs an assembly.
+ROBOTS = {"module_swap": "panda_ext"}
 
 
 def test_every_fault_has_test_parameters():
     assert set(PARAMS) == set(FAULTS)
 
 
-def _env(preset: str, backend: str = "auto"):
-    return make_env(load_env_spec(preset, {"controller": {"backend": backend}}))
+def _env(preset: str, backend: str = "auto", robot: str | None = None):
+    overrides = {"controller": {"backend": backend}, **({"robot": robot} if robot else {})}
+    return make_env(load_env_spec(preset, overrides))
 
 
 def injected(fault: str, onset: int = 0, params: dict | None = None, preset: str = "paper",
              backend: str = "auto"):
-    env = _env(preset, backend)
+    env = _env(preset, backend, ROBOTS.get(fault))
     scenario = FaultScenario.model_validate({"name": "t", "faults": [
         {"type": fault, "params": params or PARAMS[fault], "onset_step": onset}]})
     check_scenario(scenario, env, "test")
@@ -75,7 +79,7 @@ def test_inactive_fault_is_bit_identical(fault, backend):
     env, base = injected(fault, onset=400, backend=backend)
     assert base.controller.compiled == (backend == "native")
     with_fault = rollout(env, 120)
-    plain = rollout(_env("paper", backend), 120)
+    plain = rollout(_env("paper", backend, ROBOTS.get(fault)), 120)
     for a, b in zip(with_fault, plain):
         np.testing.assert_array_equal(a, b)
 
@@ -258,7 +262,11 @@ def test_info_reports_fault_onsets():
 
 @pytest.mark.parametrize("path", sorted(SCENARIOS_DIR.glob("faults/*.yaml")), ids=lambda p: p.stem)
 def test_shipped_scenarios_load_and_run(path):
-    base = make_env("default")
+    import yaml
+
+    types = {f["type"] for f in yaml.safe_load(path.read_text())["faults"]}
+    robots = {ROBOTS[t] for t in types if t in ROBOTS}
+    base = make_env(load_env_spec("default", {"robot": robots.pop()} if robots else None))
     env = FaultInjector(base, load_scenario(str(path), base), seed=0)
     env.reset(seed=0)
     for _ in range(20):
@@ -332,7 +340,8 @@ def test_faults_declare_the_dofs_they_affect():
     names = {s.name for s in make_env("paper").action_slices}
     expected = {"action_delay": None, "observation_delay": None, "payload": None,
                 "agent_dropout": set(PARAMS["agent_dropout"]["dofs"]),
-                "gripper_failure": {"gripper"}}
+                "gripper_failure": {"gripper"},
+                "module_swap": None}  # without the robot's DoF order: the whole robot
     for fault, params in PARAMS.items():
         declared = FAULTS[fault].affected_dofs(params)
         assert declared == expected.get(fault, {params.get("joint")}), fault
@@ -382,5 +391,5 @@ def test_a_fault_leaves_the_robot_exactly_as_it_found_it(fault):
     for k in before:
         np.testing.assert_array_equal(after[k], before[k], err_msg=k)
     structural = {"locked_joint", "swapped_module", "payload", "gripper_failure", "weak_motor",
-                  "free_joint", "torque_limit"}
+                  "free_joint", "torque_limit", "module_swap"}
     assert (len(changed) > 0) == (fault in structural), (fault, changed)

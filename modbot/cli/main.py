@@ -43,6 +43,12 @@ def _robot_text(r: dict[str, Any]) -> str:
     for j in r["joints"]:
         lines.append(f"  {j['name']:<24} {j['type']:<10} {j['lower']:>8.3f} {j['upper']:>8.3f} "
                      f"{j['velocity']:>7.2f} {j['effort']:>7.1f}")
+    if r["modules"]:
+        lines += ["", f"  {'module':<20} {'kind':<5} {'mass [kg]':>9}  joints it carries / place"]
+        for m in r["modules"]:
+            where = f"before {m['before_joint']}" if m["before_joint"] else ", ".join(m["joints"])
+            lines.append(f"  {m['slot'] + ' ' + m['name']:<20} {m['kind']:<5} {m['mass']:>9.3f}  "
+                         f"{where}  ({m['file']})")
     c = r["dynamics_check"]
     lines += ["", f"  arm joints:     {', '.join(r['arm_joints'])}",
               f"  gripper joints: {', '.join(r['gripper_joints']) or '(none)'}",

@@ -26,15 +26,15 @@ def affected_agents(system: LearningSystem, scenario: FaultScenario) -> set[str]
     affects (Fault.affected_dofs); a fault on the whole robot affects every learner."""
     dofs: set[str] = set()
     everything = False
+    names = system.partition.action_names
     for entry in scenario.faults:
         declared = FAULTS[entry.type].affected_dofs(
             {**entry.params, **({"joint": entry.randomize["joint"]} if "joint" in entry.randomize
-                                else {})})
+                                else {})}, tuple(names))
         if declared is None:
             everything = True
         else:
             dofs |= declared
-    names = system.partition.action_names
     out = set()
     for slot in system.slots:
         owned = {names[i] for i in slot.action_indices}

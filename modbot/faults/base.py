@@ -48,10 +48,13 @@ class Fault:
         return names.index(joint)
 
     @classmethod
-    def affected_dofs(cls, params: dict[str, Any]) -> set[str] | None:
+    def affected_dofs(cls, params: dict[str, Any],
+                      dof_order: tuple[str, ...] | None = None) -> set[str] | None:
         """The DoFs (action names) this fault acts on, from its (unvalidated) parameters, a
         randomized joint's choices included; None: the whole robot (a delay, a payload).
-        Adaptation retrains the agents whose cluster holds one of them."""
+        `dof_order`: the robot's DoF names root → tip, then the gripper, for a fault whose
+        reach depends on where it sits (a module swap). Adaptation retrains the agents whose
+        cluster holds one of them."""
         joints = params.get("joint")
         if joints is None:
             return None

@@ -236,7 +236,7 @@ class AgentDropout(Fault):
         mode: Literal["zeros", "repeat"] = "zeros"
 
     @classmethod
-    def affected_dofs(cls, params):
+    def affected_dofs(cls, params, dof_order=None):
         return set(params.get("dofs", []))
 
     def start(self):
@@ -267,7 +267,7 @@ class GripperFailure(Fault):
         scale: float = Field(0.2, ge=0.0, le=1.0)  # weak: fraction of the force limit
 
     @classmethod
-    def affected_dofs(cls, params):
+    def affected_dofs(cls, params, dof_order=None):
         return {"gripper"}
 
     def start(self):
@@ -385,7 +385,9 @@ class Payload(Fault):
         mujoco.mj_setConst(m, mujoco.MjData(m))
 
 
+from modbot.faults.module_swap import ModuleSwap  # noqa: E402 - after the Fault classes
+
 FAULTS: dict[str, type[Fault]] = {cls.name: cls for cls in (
     LockedJoint, FreeJoint, WeakMotor, TorqueLimit, IntermittentMotor, EncoderNoise, EncoderBias,
     EncoderStuck, EncoderDropout, ActionDelay, ObservationDelay, AgentDropout, GripperFailure,
-    SwappedModule, Payload)}
+    SwappedModule, Payload, ModuleSwap)}

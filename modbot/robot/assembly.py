@@ -18,6 +18,7 @@ import numpy as np
 from modbot.errors import UserError, did_you_mean
 from modbot.robot.sources import ERD_PREFIX, resolve_urdf
 from modbot.robot.urdf import MOVABLE_TYPES, Geometry, Inertial, Joint, Link, UrdfRobot, load_urdf
+from modbot.spec.robot import RobotSpec
 from modbot.spec.modules import AssemblySpec, LinkModule, Placement, ToolModule, load_module
 
 
@@ -174,7 +175,7 @@ def _insert_link(i: int, name: str, at: str, direction, arm_joints: tuple[str, .
     else:
         d = joint.axis  # no offset to extend: along the joint's axis
     d = d / np.linalg.norm(d)
-    link_name = f"{Path(name).stem}_before_{at}"
+    link_name = f"extension_before_{at}"  # by place, not module: a swap keeps the bodies' names
     L, m, r = module.length, module.mass, module.radius
     inertia = (np.array(module.inertia) if module.inertia is not None
                else _cylinder_inertia(m, r, L, d))
@@ -239,6 +240,28 @@ def build_assembly(spec: AssemblySpec, name: str, source: str | None) -> Assembl
     urdf = UrdfRobot(name, path, dict(b.links), dict(b.joints), arm_urdf.root,
                      {k: tuple(v) for k, v in children.items()})
     return Assembly(tuple(placed), urdf, flange)
+
+
+def swap_module(spec: RobotSpec, at: str | None, module: str) -> RobotSpec:
+    """`spec` with one module taken out and `module` put in its place: the link module before
+    arm joint `at`, or the tool where `at` is None (a reconfiguration of the assembly)."""
+    if spec.assembly is None:
+        raise UserError(f"robot '{spec.name}' is one URDF, not an assembly of modules: it has no "
+                        "module to swap (give it an 'assembly' in its robot file).")
+    assembly = spec.assembly
+    if at is None:
+        new = assembly.model_copy(update={"tool": module})
+    else:
+        places = [link.at for link in assembly.links]
+        if at not in places:
+            raise UserError(f"robot '{spec.name}' has no link module before joint '{at}'; its "
+                            f"link modules sit before {places or 'no joint'}.")
+        links = [link.model_copy(update={"module": module}) if link.at == at else link
+                 for link in assembly.links]
+        new = assembly.model_copy(update={"links": links})
+    out = spec.model_copy(update={"assembly": new})
+    out._source = spec._source
+    return out
 
 
 def _origin(parent: ET.Element, xyz, rpy) -> None:

@@ -19,9 +19,17 @@ def robot_report(spec: RobotSpec, states: int = 100, seed: int = 0) -> dict[str,
     joints = [{"name": j.name, "type": j.type, "lower": j.lower, "upper": j.upper,
                "velocity": j.velocity, "effort": j.effort}
               for j in robot.urdf.joints.values() if j.type != "fixed"]
+    modules = []
+    if robot.assembly is not None:
+        modules = [{"slot": m.slot, "name": m.name, "kind": m.kind, "file": str(m.source),
+                    "joints": list(m.joints), "before_joint": m.at,
+                    "mass": round(sum(robot.urdf.links[n].inertial.mass for n in m.links
+                                      if robot.urdf.links[n].inertial is not None), 6)}
+                   for m in robot.assembly.modules]
     return {
         "name": robot.name,
-        "urdf": str(robot.urdf.path),
+        "modules": modules,  # [] for a robot that is one URDF
+        "urdf": str(robot.urdf.path),  # the robot file, for an assembly
         "joints": joints,
         "arm_joints": list(robot.arm_joints),
         "gripper_joints": list(robot.gripper_joints),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from pydantic import Field, PrivateAttr, model_validator
 
 from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
@@ -55,8 +57,28 @@ class RobotSpec(StrictModel):
         return self
 
 
+def _module_path(value, folder: Path):
+    """A module given by a relative path is read beside the robot file (from any folder)."""
+    if isinstance(value, str) and (value.endswith((".yaml", ".yml")) or "/" in value) \
+            and not Path(value).expanduser().is_absolute():
+        return str((folder / value).resolve())
+    return value
+
+
 def load_robot_spec(name_or_path: str) -> RobotSpec:
     path = resolve_scenario(name_or_path, "robots")
-    spec = validate(RobotSpec, read_yaml(path), str(path))
+    data = read_yaml(path)
+    assembly = data.get("assembly")
+    if isinstance(assembly, dict):
+        assembly = dict(assembly)
+        for key in ("arm", "tool"):
+            if key in assembly:
+                assembly[key] = _module_path(assembly[key], path.parent)
+        if isinstance(assembly.get("links"), list):
+            assembly["links"] = [
+                {**link, "module": _module_path(link.get("module"), path.parent)}
+                if isinstance(link, dict) else link for link in assembly["links"]]
+        data = {**data, "assembly": assembly}
+    spec = validate(RobotSpec, data, str(path))
     spec._source = str(path)
     return spec
