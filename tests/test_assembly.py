@@ -259,3 +259,15 @@ def test_urdf_and_assembly_together_are_refused(tmp_path):
     path.write_text(yaml.safe_dump({"name": "both", "urdf": str(PANDA_URDF),
                                     "assembly": {"arm": "panda_arm"}}))
     _user_error(path, "both.yaml", "'urdf' or 'assembly'")
+
+
+def test_the_shipped_ur5_policy_grasps_from_any_folder(tmp_path):
+    """The shipped two-agent UR5 policy (100 % on 50 episodes when shipped) still grasps, read
+    from its own folder with another current folder."""
+    from modbot.spec.base import PACKAGE_EXAMPLES
+
+    proc = subprocess.run(CLI + ["evaluate", str(PACKAGE_EXAMPLES / "grasp-ur5-two-sac"),
+                                 "--episodes", "10", "--json"], capture_output=True, text=True,
+                          timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["success_rate"] >= 0.7

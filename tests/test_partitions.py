@@ -19,20 +19,25 @@ from modbot.spec.experiment import load_experiment_spec
 
 PANDA_ACTIONS = tuple(f"panda_joint{i}" for i in range(1, 8)) + ("gripper",)
 PARTITIONS = sorted(SCENARIOS_DIR.glob("partitions/*.yaml"))
+# The DoFs of the other arms' partitions (ur5-*, xarm7-*), named by their file's prefix.
+ACTIONS = {"ur5": ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+                   "wrist_2_joint", "wrist_3_joint", "gripper"),
+           "xarm7": tuple(f"joint{i}" for i in range(1, 8)) + ("gripper",)}
 
 
 @pytest.mark.parametrize("path", PARTITIONS, ids=lambda p: p.stem)
 def test_split_then_merge_gives_the_action_back(path):
+    actions = ACTIONS.get(path.stem.split("-")[0], PANDA_ACTIONS)
     spec, source = load_partition_spec(str(path))
-    partition = build_partition(spec, PANDA_ACTIONS, source)
+    partition = build_partition(spec, actions, source)
     rng = np.random.default_rng(0)
     for _ in range(20):
-        action = rng.uniform(-1, 1, len(PANDA_ACTIONS))
+        action = rng.uniform(-1, 1, len(actions))
         parts = partition.split(action)
         np.testing.assert_array_equal(partition.merge(parts), action)
     # Disjoint and complete.
     all_indices = np.concatenate(partition.indices)
-    assert sorted(all_indices.tolist()) == list(range(len(PANDA_ACTIONS)))
+    assert sorted(all_indices.tolist()) == list(range(len(actions)))
 
 
 def _partition(tmp_path, text: str):
