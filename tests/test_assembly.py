@@ -98,9 +98,11 @@ def test_an_extension_link_moves_every_joint_after_it_by_its_length(tmp_path):
     mujoco.mj_forward(model, data)
     gap = np.linalg.norm(data.xpos[model.body("panda_link4").id] - data.xpos[model.body("panda_link3").id])
     assert gap == pytest.approx(0.0825 + 0.10, abs=1e-9)  # panda.urdf's 8.25 cm + the module's 10
-    total = lambda r: sum(build_pinocchio(r).model.inertias[i].mass
-                          for i in range(1, build_pinocchio(r).model.njoints))
-    assert total(longer) - total(panda) == pytest.approx(0.6, abs=1e-9)
+    def total_mass(robot):
+        model = build_pinocchio(robot).model
+        return sum(model.inertias[i].mass for i in range(1, model.njoints))
+
+    assert total_mass(longer) - total_mass(panda) == pytest.approx(0.6, abs=1e-9)
     check = robot_report(longer.spec, states=20)["dynamics_check"]
     assert check["max_mass_matrix_error"] < 1e-9 and check["max_bias_error"] < 1e-8
 

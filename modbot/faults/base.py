@@ -60,6 +60,12 @@ class Fault:
             return None
         return set(joints) if isinstance(joints, list) else {joints}
 
+    @classmethod
+    def check_robot(cls, params: FaultParams, robot, where: str) -> None:
+        """At load time, after the parameters validate: raise a UserError (naming `where`) if
+        this robot cannot take the fault. Joint names are checked for every fault already; a
+        module swap also needs an assembly with a link module at `at`."""
+
     # ---- hooks (defaults do nothing)
     def start(self) -> None:
         """At onset."""

@@ -15,7 +15,6 @@ from functools import lru_cache
 from typing import Any
 
 import mujoco
-import numpy as np
 from pydantic import Field
 
 from modbot.errors import UserError
@@ -79,15 +78,15 @@ class ModuleSwap(Fault):
 
     def start(self):
         env, p = self.env, self.params
-        robot = env.robot
-        self.check_robot(p, robot, "fault 'module_swap'")
+        robot = env.robot  # checked by check_robot when the scenario was loaded
         new_robot, new_model = _swapped_world(
             robot.spec.model_dump_json(), p.at, p.module,
             env.spec_config.scene.model_dump_json(), float(env.model.opt.timestep))
         m = env.model
         bodies = [m.body(name).id for name in _robot_body_names(m, robot)]
         new_bodies = [new_model.body(m.body(b).name).id for b in bodies]
-        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in set(bodies)]
+        body_set = set(bodies)
+        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in body_set]
         new_geoms = [new_model.geom(m.geom(g).name).id for g in geoms]
         self.saved = {f: getattr(m, f)[bodies].copy() for f in BODY_FIELDS}
         self.saved_geoms = {f: getattr(m, f)[geoms].copy() for f in GEOM_FIELDS}

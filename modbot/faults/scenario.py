@@ -88,8 +88,7 @@ def check_scenario(scenario: FaultScenario, env: ManipulatorEnv, source: str) ->
                     if getattr(p, field) not in names:
                         raise UserError(f"{where}.params.joint: unknown joint "
                                         f"'{getattr(p, field)}'. {did_you_mean(p.joint, names)}")
-            if hasattr(cls, "check_robot"):  # a fault that needs a certain robot (a module swap)
-                cls.check_robot(p, env.robot, f"{where}.params")
+            cls.check_robot(p, env.robot, f"{where}.params")
 
 
 def load_scenario(name_or_path: str, env: ManipulatorEnv) -> FaultScenario:

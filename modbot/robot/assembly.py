@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from modbot.errors import UserError, did_you_mean
 from modbot.robot.sources import ERD_PREFIX, resolve_urdf
@@ -47,16 +48,6 @@ class Assembly:
                 return m
         raise KeyError(slot)
 
-    def joints_in_or_after(self, slot: str, joint_order: tuple[str, ...]) -> tuple[str, ...]:
-        """The joints (in `joint_order`, root → tip, then fingers) that a change of the module in
-        `slot` moves or replaces: its own joints, and every joint distal to it."""
-        m = self.module(slot)
-        if m.kind == "arm":
-            return joint_order
-        if m.kind == "tool":
-            return tuple(j for j in joint_order if j in m.joints)
-        return joint_order[joint_order.index(m.at):]
-
 
 def _subtree(urdf: UrdfRobot, link: str) -> tuple[list[str], list[str]]:
     """Links at and below `link`, and the joints below it."""
@@ -67,38 +58,6 @@ def _subtree(urdf: UrdfRobot, link: str) -> tuple[list[str], list[str]]:
         links += sub_links
         joints += sub_joints
     return links, joints
-
-
-def _rpy_matrix(rpy) -> np.ndarray:
-    r, p, y = rpy
-    rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
-    ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
-    rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
-    return rz @ ry @ rx  # URDF: fixed axes X, then Y, then Z
-
-
-def _matrix_rpy(R: np.ndarray) -> np.ndarray:
-    pitch = np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))
-    return np.array([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
-
-
-def _z_to(d: np.ndarray) -> np.ndarray:
-    """A rotation taking +z to the unit vector d (Rodrigues)."""
-    z = np.array([0.0, 0.0, 1.0])
-    axis, c = np.cross(z, d), float(np.dot(z, d))
-    s = float(np.linalg.norm(axis))
-    if s < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    k = axis / s
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * K + (1 - c) * K @ K
-
-
-def _cylinder_inertia(mass: float, radius: float, length: float, d: np.ndarray) -> np.ndarray:
-    """A solid cylinder's inertia about its centre, axis d (ixx, iyy, izz, ixy, ixz, iyz) [kg·m²]."""
-    dd = np.outer(d, d)
-    I = mass * radius**2 / 2 * dd + mass * (3 * radius**2 + length**2) / 12 * (np.eye(3) - dd)
-    return np.array([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
 
 
 def _module_urdf(path: Path, source: str) -> UrdfRobot:
@@ -165,7 +124,7 @@ def _insert_link(i: int, name: str, at: str, direction, arm_joints: tuple[str, .
         raise UserError(f"{where}: key 'assembly.{slot}.at': '{at}' is not a joint of the arm; "
                         f"valid: {', '.join(arm_joints)}. {did_you_mean(at, list(arm_joints))}")
     joint = b.joints[at]
-    R = _rpy_matrix(joint.rpy)
+    R = pin.rpy.rpyToMatrix(*joint.rpy)
     if direction is not None:
         d = np.asarray(direction, dtype=float)
         if np.linalg.norm(d) < 1e-9:
@@ -177,9 +136,14 @@ def _insert_link(i: int, name: str, at: str, direction, arm_joints: tuple[str, .
     d = d / np.linalg.norm(d)
     link_name = f"extension_before_{at}"  # by place, not module: a swap keeps the bodies' names
     L, m, r = module.length, module.mass, module.radius
-    inertia = (np.array(module.inertia) if module.inertia is not None
-               else _cylinder_inertia(m, r, L, d))
-    shape = Geometry("cylinder", L / 2 * d, _matrix_rpy(_z_to(d)), np.array([r, L]))
+    # The tube's frame: z along d (Pinocchio's cylinder inertia is about z).
+    R_tube = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), d).matrix()
+    if module.inertia is not None:
+        inertia = np.array(module.inertia)
+    else:
+        I = R_tube @ pin.Inertia.FromCylinder(m, r, L).inertia @ R_tube.T
+        inertia = np.array([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
+    shape = Geometry("cylinder", L / 2 * d, pin.rpy.matrixToRpy(R_tube), np.array([r, L]))
     b.add(UrdfRobot(link_name, path, {link_name: Link(
         link_name, Inertial(m, L / 2 * d, np.zeros(3), inertia), (shape,), (shape,))}, {},
         link_name, {link_name: ()}), [link_name], [], name)
