@@ -3,6 +3,7 @@ task on three arms, module swaps and the agents a swap reaches, and bad assembli
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
@@ -273,3 +274,46 @@ def test_the_shipped_ur5_policy_grasps_from_any_folder(tmp_path):
                           timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["success_rate"] >= 0.7
+
+
+def test_training_can_draw_a_module_swap_per_episode(tmp_path):
+    """A swap as a design change for training: train.faults draws it per episode, and every
+    evaluation also scores the policy on the swapped robot (the faulted columns)."""
+    task = yaml.safe_load(_shipped("tasks/learn.yaml").read_text())
+    task.update({"preset": "learn_ext", "robot": "panda_ext"})
+    (tmp_path / "task.yaml").write_text(yaml.safe_dump(task))
+    experiment = tmp_path / "exp.yaml"
+    experiment.write_text(yaml.safe_dump({
+        "name": "ext-swap", "env": "task.yaml", "partition": "two-sac", "seed": 0,
+        "train": {"steps": 200, "checkpoint_every": 200,
+                  "faults": {"scenario": "swap-link-20cm", "probability": 1.0}},
+        "evaluation": {"every": 200, "episodes": 1}}))
+    r = subprocess.run(CLI + ["train", str(experiment), "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    with (tmp_path / "run" / "metrics.csv").open() as f:
+        first = next(csv.DictReader(f))
+    # The same untrained policy on the same seed, on the robot as built and as swapped.
+    assert float(first["eval_return_faulted"]) != float(first["eval_return"])
+
+
+def test_an_assembly_exported_as_urdf_is_the_same_robot(tmp_path):
+    """`robot show --urdf-out` writes the composed tree as one URDF; read back by modbot's
+    parser (MuJoCo) and Pinocchio's, as any user URDF is, it has the assembly's dynamics."""
+    out = tmp_path / "ur5_hand.urdf"
+    r = subprocess.run(CLI + ["robot", "show", "--robot", "ur5_hand", "--states", "2",
+                              "--urdf-out", str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assembled = build_robot(load_robot_spec("ur5_hand"))
+    exported = build_robot(RobotSpec(name="exported", urdf=str(out), q0=None))
+    assert exported.joint_names == assembled.joint_names and exported.tip_link == "panda_hand"
+    q = np.concatenate([assembled.q0, [0.01, 0.03]])
+    np.testing.assert_allclose(build_pinocchio(exported).mass_matrix(q),
+                               build_pinocchio(assembled).mass_matrix(q), atol=1e-12)
+    np.testing.assert_allclose(_mujoco_mass_matrix(exported, q), _mujoco_mass_matrix(assembled, q),
+                               atol=1e-12)
+    bad = subprocess.run(CLI + ["robot", "show", "--robot", "ur5_hand", "--urdf-out",
+                                             str(tmp_path / "no" / "x.urdf")],
+                                      capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--urdf-out" in bad.stderr
+    assert "Traceback" not in bad.stderr

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any, Callable
 
 from modbot.cli import count_arg, seed_arg
@@ -29,12 +30,19 @@ def _robot_show(args: argparse.Namespace) -> None:
     from modbot.spec.robot import RobotSpec, load_robot_spec
 
     if args.urdf:
-        from pathlib import Path
-
         spec = RobotSpec(name=Path(args.urdf).stem, urdf=args.urdf, q0=None)
     else:
         spec = load_robot_spec(args.robot)
-    _emit(robot_report(spec, states=args.states), args.json, _robot_text)
+    if args.urdf_out and not Path(args.urdf_out).expanduser().resolve().parent.is_dir():
+        raise UserError(f"--urdf-out {args.urdf_out}: the folder it goes in does not exist.")
+    report = robot_report(spec, states=args.states)
+    if args.urdf_out:  # the robot as one URDF (an assembly's composed tree), for other tools
+        from modbot.robot.assembly import to_urdf_xml
+        from modbot.robot.chain import build_robot
+        from modbot.train.run_folder import write_atomic
+
+        write_atomic(Path(args.urdf_out).expanduser(), to_urdf_xml(build_robot(spec).urdf))
+    _emit(report, args.json, _robot_text)
 
 
 def _robot_text(r: dict[str, Any]) -> str:
@@ -134,6 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
         dest="action", required=True, metavar="ACTION")
     show = robot.add_parser("show", help="joints, chain, gripper, Pinocchio vs MuJoCo check")
     show.add_argument("--urdf", help="a URDF file (default: the robot spec --robot)")
+    show.add_argument("--urdf-out", metavar="FILE",
+                      help="also write the robot as one URDF file (an assembly's composed tree)")
     show.add_argument("--robot", default="panda",
                       help="robot spec name in scenarios/robots/ or a YAML path (default: panda)")
     show.add_argument("--states", type=count_arg, default=100, help="random states for the check")
