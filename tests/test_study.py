@@ -506,3 +506,36 @@ def test_a_study_folder_with_a_damaged_journal_is_a_clear_error(tmp_path, damage
     proc = subprocess.run(CLI + ["study", "status", str(out)], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     assert "tasks.jsonl" in proc.stderr
+
+
+def test_a_study_benchmarks_the_diagnosis_of_each_trained_run(tmp_path):
+    """`diagnosis:` adds one task per trained run: thresholds calibrated on the run's own
+    nominal episodes, then the bench on a scenario's cell; its figures land in results.csv and
+    the report, and a rerun does nothing more."""
+    study = write_study(tmp_path / "study", seeds=(0,), steps=200, sweeps=[], evaluation=None,
+                        diagnosis={"calibration_episodes": 2, "episodes": 3,
+                                   "faults": "weak-elbow"})
+    first = run_study(str(study), tmp_path / "out", workers=1, progress=False)
+    assert first["tasks"] == first["finished"] == 2 and not first["failed"]
+    row = journal(tmp_path / "out")["diagnose/reach-two-sac/seed0"]
+    cells = [c["cell"] for c in row["result"]["cells"]]
+    assert cells == ["nominal", "weak-elbow"]
+    assert row["result"]["episodes"] == 3 and row["result"]["calibration"]["episodes"] == 2
+    with (tmp_path / "out" / "results.csv").open() as f:
+        diagnosis = [r for r in csv.DictReader(f) if r["kind"] == "diagnose"]
+    assert len(diagnosis) == 1 and diagnosis[0]["condition"] == "diagnosis"
+    assert diagnosis[0]["false_alarm_rate"] != ""  # the nominal cell's rate, 0 to 1
+    assert 0.0 <= float(diagnosis[0]["false_alarm_rate"]) <= 1.0
+    lines = (tmp_path / "out" / "tasks.jsonl").read_text().count("\n")
+    run_study(str(study), tmp_path / "out", workers=1, progress=False)
+    assert (tmp_path / "out" / "tasks.jsonl").read_text().count("\n") == lines  # nothing rerun
+    report = subprocess.run(CLI + ["study", "report", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=300)
+    assert report.returncode == 0, report.stderr
+    assert "## Fault diagnosis" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_a_study_diagnosis_with_an_unknown_scenario_names_the_key(tmp_path):
+    study = write_study(tmp_path / "study", diagnosis={"faults": "weak-elbo"})
+    with pytest.raises(UserError, match=r"diagnosis\.faults.*weak-elbow"):
+        plan_study(*load_study(str(study)), tmp_path / "out", tmp_path / "work")

@@ -39,9 +39,11 @@ def _study_plan(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _plan_text(r: dict[str, Any]) -> str:
+    from modbot.study.plan import TASK_KINDS
+
     kinds = [t["kind"] for t in r["tasks"]]
     lines = [f"study {r['study']} ({r['source']}): {len(kinds)} tasks: "
-             + ", ".join(f"{kinds.count(k)} {k}" for k in ("train", "evaluate", "sweep")
+             + ", ".join(f"{kinds.count(k)} {k}" for k in TASK_KINDS
                          if k in kinds)]
     lines += ["training runs, in the order they start:"]
     lines += [f"  {t['id']} ({t['steps']:,} steps at most)" for t in r["tasks"]

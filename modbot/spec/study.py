@@ -20,6 +20,19 @@ class StudyEvaluation(StrictModel):
     seed: Seed = 3_000_000  # episode i uses seed + i, the same for every run
 
 
+class StudyDiagnosis(StrictModel):
+    """The fault diagnosis benchmark of each trained run (docs/diagnosis.md): thresholds
+    calibrated on the run's own nominal episodes, then `modbot diagnose bench`'s cells."""
+
+    calibration_episodes: int = Field(50, ge=1, le=100_000)
+    calibration_seed: Seed = 10_000  # as `modbot diagnose calibrate`
+    episodes: int = Field(50, ge=1, le=100_000)  # per cell
+    seed: Seed = 0  # as `modbot diagnose bench`
+    # A fault scenario (scenarios/faults/ name or YAML path): its cell and a nominal one; None:
+    # the default grid of `modbot diagnose bench` (every arm joint × fault, payloads, ...).
+    faults: str | None = None
+
+
 class StudySpec(StrictModel):
     name: SafeName
     description: str = ""
@@ -33,6 +46,7 @@ class StudySpec(StrictModel):
     # Replaces each experiment's train.stop_when (e.g. {success_rate: 0.8, consecutive: 2}).
     stop_when: StopSpec | None = None
     evaluation: StudyEvaluation | None = None
+    diagnosis: StudyDiagnosis | None = None  # also benchmark the fault diagnosis on each run
     # Fault sweeps (scenarios/sweeps/ names or YAML paths) run on every trained run: each
     # cell of each sweep is one task.
     sweeps: list[str] = Field([], max_length=100)

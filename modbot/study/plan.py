@@ -15,13 +15,14 @@ from modbot.spec.experiment import (ExperimentSpec, load_env_for, load_experimen
                                     load_experiment_spec)
 from modbot.spec.study import StudySpec
 
+TASK_KINDS = ("train", "evaluate", "sweep", "diagnose")
 POLICIES = "policies"  # small copies of the trained runs, under the study's output folder
 
 
 @dataclass(frozen=True)
 class Task:
     id: str  # e.g. "train/grasp-two-sac/seed0"
-    kind: str  # train | evaluate | sweep
+    kind: str  # one of TASK_KINDS
     experiment: str  # the experiment's name
     seed: int
     payload: dict[str, Any]  # what modbot.study.tasks.execute needs (plain, picklable data)
@@ -120,6 +121,22 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
                 order=len(tasks), needs=train.id,
                 payload={"policy_dir": train.payload["policy_dir"], **ev},
                 fingerprint=fingerprint("evaluate", ev, train.fingerprint)))
+    if spec.diagnosis is not None:
+        diag = spec.diagnosis.model_dump()
+        if diag["faults"] is not None:
+            try:  # a relative path beside the study file; a name must exist
+                diag["faults"] = str(resolve_scenario(_beside(source, diag["faults"]), "faults"))
+            except UserError as err:
+                raise UserError(f"{source}: key 'diagnosis.faults': {err}") from None
+            # The scenario's text, not its path, determines the result.
+            scenario_text = Path(diag["faults"]).read_text()
+        for name, seed, train in trains:
+            tasks.append(Task(
+                id=f"diagnose/{name}/seed{seed}", kind="diagnose", experiment=name, seed=seed,
+                order=len(tasks), needs=train.id,
+                payload={"policy_dir": train.payload["policy_dir"], **diag},
+                fingerprint=fingerprint("diagnose", {**diag, "faults": (
+                    scenario_text if diag["faults"] is not None else None)}, train.fingerprint)))
     for j, reference in enumerate(spec.sweeps):
         try:
             sweep, _ = load_sweep(_beside(source, reference))

@@ -440,6 +440,7 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
                 row.append(f"{k / n:.0%} ({lo:.0%}–{hi:.0%})")
             lines.append(f"| {name} | " + " | ".join(row) + " |")
         lines += ["", f"![fault sweep {sweep}]({path.name})", ""]
+    lines += _diagnosis_section([r for r in results if r["kind"] == "diagnose"], names)
     tests = []
     if study.get("compare"):
         budget = study.get("steps") or max((float(r["step"]) for r in curves), default=None)
@@ -464,3 +465,27 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
                                                  indent=2, default=str) + "\n")
     files = [str(out / "report.md"), str(out / "summary.json")] + files
     return {"study": study["name"], "files": files}
+
+
+def _diagnosis_section(rows: list[dict[str, str]], names: list[str]) -> list[str]:
+    """The fault diagnosis benchmark of each run (study key `diagnosis`, docs/diagnosis.md)."""
+    if not rows:
+        return []
+    keys = ("detection_rate", "median_delay_steps", "isolation_accuracy", "agent_accuracy",
+            "false_alarm_rate")
+    rate = lambda v: "–" if v in ("", None) else f"{float(v):.0%}"  # noqa: E731
+    steps = lambda v: "–" if v in ("", None) else f"{float(v):g}"  # noqa: E731
+    shown = {"median_delay_steps": steps}
+    lines = ["## Fault diagnosis", "",
+             "Each run's thresholds were calibrated on its own nominal episodes; detection, "
+             "delay (control steps from the first step the fault removes > 1 N·m), isolation "
+             "(the right joint) and agent rates are pooled over the fault cells' effective "
+             "episodes, false alarms over the nominal cell's (`modbot diagnose bench`).", "",
+             "| experiment | seed | detection | median delay [steps] | correct joint | "
+             "correct agent | false alarms |", "|---|---|---|---|---|---|---|"]
+    for name in names:
+        for r in (r for r in rows if r["experiment"] == name):
+            lines.append(f"| {name} | {r['seed']} | "
+                         + " | ".join(shown.get(k, rate)(r[k]) for k in keys) + " |")
+    return lines + [""]
+

@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
-from modbot.study.plan import Task, load_study, plan_study, start_order
+from modbot.study.plan import TASK_KINDS, Task, load_study, plan_study, start_order
 from modbot.train.run_folder import hold_folder, release_folder, write_atomic
 
 JOURNAL = "tasks.jsonl"
@@ -64,6 +64,9 @@ def _message(row: dict[str, Any]) -> str:
         text = f"{f['steps']:,} steps, success {f['final_success']:.0%}"
         if f["steps_to_80"] is not None:
             text += f", 80 % at {f['steps_to_80']:,}"
+    elif row["kind"] == "diagnose":
+        rate = r["detection_rate"]
+        text = f"detection {'–' if rate is None else f'{rate:.0%}'} over {len(r['cells'])} cells"
     else:
         text = f"success {r['success_rate']:.0%} over {r['episodes']} episodes"
     return f"done {row['id']}: {text} ({row['wall_s'] / 60:.1f} min)"
@@ -341,7 +344,7 @@ def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
         runs.append(entry)
     counts = {kind: {"finished": sum(t.id in done for t in tasks if t.kind == kind),
                      "total": sum(t.kind == kind for t in tasks)}
-              for kind in ("train", "evaluate", "sweep")}
+              for kind in TASK_KINDS if kind != "diagnose" or any(t.kind == kind for t in tasks)}
     return {"study": spec.name, "out": str(out), "runs": runs, "tasks": counts}
 
 

@@ -1,8 +1,8 @@
 """Studies: the finished tasks as tidy tables in the output folder.
 
 * results.csv (and results.parquet: pyarrow comes with rerun-sdk): one row per trained run
-  (its last in-training evaluation and its learning figures), per final evaluation and per
-  sweep cell. Only what the seeds determine: the same study gives the same file on any backend.
+  (its last in-training evaluation and its learning figures), per final evaluation, per
+  sweep cell and per diagnosis benchmark. Only what the seeds determine: the same study gives the same file on any backend.
 * curves.csv: every in-training evaluation of every run.
 * timing.csv: wall time, host and backend of each task (what differs between machines).
 """
@@ -22,7 +22,10 @@ RESULT_COLUMNS = (
     "study", "task", "kind", "experiment", "seed", "sweep", "condition", "fault", "joints",
     "severity", "episodes", "steps", "success_rate", "success_ci_low", "success_ci_high",
     "mean_return", "lift_height", "grasp_rate", "first_success_step", "steps_to_80", "held_80",
-    "min_after_80", "best_success", "max_train_episode_return", "stopped_early")
+    "min_after_80", "best_success", "max_train_episode_return", "stopped_early",
+    # diagnosis rows (pooled over the fault cells; false alarms from the nominal cell)
+    "detection_rate", "median_delay_steps", "isolation_accuracy", "agent_accuracy",
+    "false_alarm_rate")
 CURVE_COLUMNS = ("study", "experiment", "seed", "step", "success_rate", "success_ci_low",
                  "success_ci_high", "eval_return", "max_train_episode_return")
 TIMING_COLUMNS = ("task", "kind", "wall_s", "training_wall_s", "host", "backend")
@@ -41,6 +44,12 @@ def result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
                 **{k: f[k] for k in ("first_success_step", "steps_to_80", "held_80",
                                      "min_after_80", "best_success", "max_train_episode_return",
                                      "stopped_early")}}
+    if task.kind == "diagnose":
+        overall = r["overall"]
+        return {**base, "condition": "diagnosis", "episodes": r["episodes"],
+                **{k: r[k] for k in ("detection_rate", "median_delay_steps",
+                                     "isolation_accuracy", "false_alarm_rate")},
+                "agent_accuracy": overall.get("agent_accuracy")}
     out = {**base, "episodes": r["episodes"], "success_rate": r["success_rate"],
            "success_ci_low": r["success_ci95"][0], "success_ci_high": r["success_ci95"][1],
            "mean_return": r["mean_return"], "lift_height": r["lift_height"],

@@ -32,7 +32,8 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
     th.set_num_threads(1)  # one torch thread per worker: one core each
     started = time.monotonic()
     kind = task["kind"]
-    result = {"train": _train, "evaluate": _evaluate, "sweep": _sweep_cell}[kind](task)
+    result = {"train": _train, "evaluate": _evaluate, "sweep": _sweep_cell,
+              "diagnose": _diagnose}[kind](task)
     return {"id": task["id"], "kind": kind, "fingerprint": task["fingerprint"],
             "result": result, "wall_s": time.monotonic() - started,
             "host": socket.gethostname(), "pid": os.getpid()}
@@ -152,3 +153,28 @@ def _sweep_cell(task: dict[str, Any]) -> dict[str, Any]:
     forget_policies(keep=4)  # a long-lived worker sees many runs' policies
     row.pop("policy_path")
     return row
+
+
+# ----------------------------------------------------------------------------- diagnosis
+def _diagnose(task: dict[str, Any]) -> dict[str, Any]:
+    """Calibrate the diagnosis on the run's own nominal episodes, then run the bench: the
+    figures of `modbot diagnose bench --json`, per-episode records left out."""
+    from modbot.faults.diagnosis_bench import bench, calibrate, default_cells
+    from modbot.faults.scenario import load_scenario
+    from modbot.train.policy import policy_from_run
+
+    p = task["payload"]
+    policy = policy_from_run(str(_policy_dir(task, p["policy_dir"])))
+    env = policy.env.unwrapped
+    calibration = calibrate(policy, p["calibration_episodes"], p["calibration_seed"],
+                            progress=False)
+    if p["faults"] is not None:
+        scenario = load_scenario(p["faults"], env)
+        cells = [{"name": "nominal", "faults": []},
+                 {"name": scenario.name, "faults": [f.model_dump() for f in scenario.faults]}]
+    else:
+        cells = default_cells(env)
+    result = bench(policy, calibration, cells, p["episodes"], p["seed"], progress=False)
+    for cell in result["cells"]:
+        cell.pop("episodes", None)
+    return {**result, "episodes": p["episodes"]}
