@@ -488,7 +488,8 @@ def test_a_study_folder_reads_the_same_from_any_folder_and_never_loses_its_table
     assert (here / "out" / "results.csv").read_text() == results
 
 
-@pytest.mark.parametrize("damage", ["id a list", "result a string", "journal a folder"])
+@pytest.mark.parametrize("damage", ["id a list", "result a string", "journal a folder",
+                                    "result without its figures"])
 def test_a_study_folder_with_a_damaged_journal_is_a_clear_error(tmp_path, damage):
     """Issue 27, class 3: journal fields of the wrong type (and a journal that is a directory)
     gave Python tracebacks; now one line naming the file."""
@@ -502,10 +503,16 @@ def test_a_study_folder_with_a_damaged_journal_is_a_clear_error(tmp_path, damage
         (out / "tasks.jsonl").mkdir()
     else:
         bad = {**good, "id": ["x"]} if damage == "id a list" else {**good, "result": "done"}
+        if damage == "result without its figures":
+            bad = good
         (out / "tasks.jsonl").write_text(json.dumps(bad) + "\n" + json.dumps(good) + "\n")
-    proc = subprocess.run(CLI + ["study", "status", str(out)], capture_output=True, text=True)
+    # A result of the right type without its fields: only the tables (report) read them.
+    command = "report" if damage == "result without its figures" else "status"
+    proc = subprocess.run(CLI + ["study", command, str(out)], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     assert "tasks.jsonl" in proc.stderr
+    if damage == "result without its figures":
+        assert "train/reach-two-sac/seed0" in proc.stderr and not (out / "results.csv").exists()
 
 
 def test_a_study_benchmarks_the_diagnosis_of_each_trained_run(tmp_path):

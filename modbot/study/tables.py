@@ -60,6 +60,16 @@ def result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
             "joints": "+".join(r["joints"]), "severity": r["severity"]}
 
 
+def _readable(study: str, task: Task, row: dict[str, Any]) -> bool:
+    try:
+        result_row(study, task, row)
+        if task.kind == "train":
+            [dict(point) for point in row["result"]["curve"]]
+        return True
+    except (KeyError, TypeError, ValueError, IndexError):
+        return False
+
+
 def _csv(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
@@ -72,9 +82,17 @@ def _csv(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
 def write_tables(study: str, tasks: list[Task], done: dict[str, dict[str, Any]], out: Path
                  ) -> list[str]:
     finished = [(t, done[t.id]) for t in tasks if t.id in done]
-    results = [result_row(study, t, row) for t, row in finished]
-    curves = [{"study": study, "experiment": t.experiment, "seed": t.seed, **point}
-              for t, row in finished if t.kind == "train" for point in row["result"]["curve"]]
+    try:
+        results = [result_row(study, t, row) for t, row in finished]
+        curves = [{"study": study, "experiment": t.experiment, "seed": t.seed, **point}
+                  for t, row in finished if t.kind == "train" for point in row["result"]["curve"]]
+    except (KeyError, TypeError, ValueError, IndexError) as exc:  # a journal row edited or cut
+        bad = next(t.id for t, row in finished if not _readable(study, t, row))
+        from modbot.errors import UserError
+
+        raise UserError(f"{out / 'tasks.jsonl'}: the result of task '{bad}' lacks a field or has "
+                        f"one of the wrong type ({type(exc).__name__}: {exc}); remove its line "
+                        "to run that task again. The tables are kept as they were.") from None
     timing = [{"task": t.id, "kind": t.kind, "wall_s": row["wall_s"],
                "training_wall_s": (row["result"]["training_wall_s"]["wall_s"]
                                    if t.kind == "train" else None),
