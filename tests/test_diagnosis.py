@@ -265,6 +265,43 @@ def test_closed_loop_without_an_entry_falls_back_and_bad_libraries_are_refused(
         evaluate_response(parent, "weak-elbow", "diagnosed", 1, 0, lib, progress=False)
 
 
+def test_a_sweep_runs_the_closed_loop_on_the_episodes_evaluate_does(adapted_library, tmp_path):
+    """`faults sweep --respond`: each response's rows beside the plain run's in one folder, on
+    the same seeded episodes as `modbot evaluate --respond` (episode for episode)."""
+    import yaml
+
+    from modbot.faults.respond import evaluate_response
+    from modbot.faults.sweep import load_sweep, run_sweep
+
+    parent, root = adapted_library
+    lib, cal = root / "lib" / "library.json", root / "cal.json"
+    grid = tmp_path / "elbow.yaml"
+    grid.write_text(yaml.safe_dump({
+        "name": "elbow", "preset": "learn", "episodes": 2, "seed": 50,
+        "cells": [{"type": "weak_motor", "joints": ["panda_joint4"], "param": "scale",
+                   "values": [0.25]}]}))
+    spec, _ = load_sweep(str(grid))
+    out = tmp_path / "sweep"
+    rows = {}
+    for response in ("none", "oracle", "diagnosed"):
+        for row in run_sweep(spec, [str(parent)], out, progress=False, respond=response,
+                             library=str(lib), calibration=str(cal)):
+            rows[(response, row["key"])] = row
+    cell = "weak_motor scale=0.25 @ panda_joint4"
+    assert rows[("oracle", cell)]["policy"].endswith("(oracle)")
+    assert rows[("none", cell)]["switched_episodes"] is None
+    assert rows[("oracle", cell)]["switched_episodes"] == 2
+    assert rows[("oracle", "nominal")]["switched_episodes"] == 0  # no fault, no switch
+    for response in ("oracle", "diagnosed"):
+        direct = evaluate_response(parent, "weak-elbow", response, 2, 50, lib, cal,
+                                   progress=False)
+        assert rows[(response, cell)]["episode_success"] == [
+            bool(e["success"]) for e in direct["episodes"]]
+    with pytest.raises(UserError, match="needs --calibration"):
+        run_sweep(spec, [str(parent)], tmp_path / "other", progress=False,
+                  respond="diagnosed", library=str(lib))
+
+
 def test_the_residual_is_an_optional_observation_and_needs_the_observer():
     plain = make_env("learn").unwrapped
     env = make_env(load_env_spec("learn", {"observation": {"extras": ["residual"]}})).unwrapped

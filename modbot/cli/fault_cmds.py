@@ -39,8 +39,10 @@ def _faults_sweep(args: argparse.Namespace) -> dict[str, Any]:
         raise UserError(f"--workers must be at least 1, got {args.workers}.")
     spec, _ = load_sweep(args.sweep)
     out = Path(args.out or f"runs/sweeps/{spec.name}")
+    absolute = lambda path: None if path is None else str(Path(path).resolve())  # noqa: E731
     rows = run_sweep(spec, policies, out, args.workers, progress=not args.json,
-                     trace_cells=tuple(args.trace or ()))
+                     trace_cells=tuple(args.trace or ()), respond=args.respond,
+                     library=absolute(args.library), calibration=absolute(args.calibration))
     files = ["results.csv", "results.md", "degradation.png", "heatmap.png"]
     if (out / "results_by_experiment.csv").is_file():  # several seeds of one experiment
         files.insert(2, "results_by_experiment.csv")
@@ -151,5 +153,12 @@ def add_fault_commands(sub, emit) -> None:
     sweep.add_argument("--trace", action="append", metavar="CELL",
                        help="also record this cell's first episode as a Rerun trace (the cell "
                             "key as in results.csv, e.g. 'locked_joint @ panda_joint6'); repeatable")
+    sweep.add_argument("--respond", choices=("none", "oracle", "diagnosed"), default="none",
+                       help="each run's closed loop, as `modbot evaluate --respond`: rows "
+                            "labelled '<run> (<respond>)' beside the others in --out")
+    sweep.add_argument("--library", help="policy library of `modbot diagnose library` "
+                                         "(for --respond oracle|diagnosed)")
+    sweep.add_argument("--calibration", help="thresholds of `modbot diagnose calibrate` "
+                                             "(for --respond diagnosed)")
     sweep.add_argument("--json", action="store_true", help="print one JSON object")
     sweep.set_defaults(func=lambda a: emit(_faults_sweep(a), a.json, _sweep_text))

@@ -124,7 +124,12 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
         scenario = FaultScenario.model_validate(job["cell"]["scenario"])
         check_scenario(scenario, env, job["cell"]["key"])
         env = FaultInjector(env, scenario, seed=job["seed"])
-    episodes = [run_episode(env, policy, job["seed"] + i) for i in range(job["episodes"])]
+    respond = job.get("respond") or "none"
+    responder = None
+    if respond != "none":  # the closed loop: the diagnosed (or oracle) agent switches
+        responder = _responder(policy, env, job)
+    acting = policy if responder is None else responder.policy()
+    episodes = [run_episode(env, acting, job["seed"] + i) for i in range(job["episodes"])]
     if job.get("trace_dir"):  # a selected cell: its first episode as a Rerun trace
         _trace_cell(policy, env, job)
     if env is not policy.env:
@@ -138,7 +143,23 @@ def run_cell(job: dict[str, Any]) -> dict[str, Any]:
                                  "grasp_rate", "max_tracking_error", "recovery_time",
                                  "recovered_fraction")},
             # Per episode (seed `seed + i`, the same in every cell and policy): paired comparisons.
-            "episode_success": [bool(e["success"]) for e in episodes]}
+            "episode_success": [bool(e["success"]) for e in episodes],
+            "respond": respond,
+            "switched_episodes": None if responder is None else len(
+                [sw for sw in responder.switches if sw["entry"] is not None])}
+
+
+def _responder(policy, env, job: dict[str, Any]):
+    """The closed loop of `modbot evaluate --respond` around a swept run's policy."""
+    from modbot.faults.diagnosis import load_calibration
+    from modbot.faults.diagnosis_bench import _partition
+    from modbot.faults.respond import RespondingPolicy, load_library
+
+    calibration = None if job.get("calibration") is None else load_calibration(
+        job["calibration"], policy.env.unwrapped, _partition(policy))
+    library = None if job.get("library") is None else load_library(job["library"])
+    return RespondingPolicy(policy, Path(job["policy"]), job["respond"], env, library,
+                            calibration)
 
 
 def _trace_cell(policy, env, job: dict[str, Any]) -> None:
@@ -243,13 +264,31 @@ def read_journal(path: Path, repair: bool = True, required: tuple[str, ...] = ("
 
 
 def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
-              progress: bool = True, trace_cells: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+              progress: bool = True, trace_cells: tuple[str, ...] = (),
+              respond: str = "none", library: str | None = None,
+              calibration: str | None = None) -> list[dict[str, Any]]:
+    """Every (policy, cell) of the sweep into `out`. `respond` (none | oracle | diagnosed, with
+    a `library` and for `diagnosed` a `calibration`): each run's closed loop, as `modbot
+    evaluate --respond`; its rows are labelled '<run> (<respond>)', so that the responses of one
+    run sit side by side in one folder on the same seeded episodes."""
     from modbot.envs import make_env
 
+    if respond != "none" and "scripted" in policies:
+        raise UserError("--respond switches a trained run's agents; the scripted expert has "
+                        "none: sweep it without --respond.")
+    labels = policy_labels(policies)
+    if respond != "none":
+        from modbot.train.policy import policy_from_run
+
+        for p in policies:  # refuse a missing library or calibration here, not in every worker
+            checked = policy_from_run(p)
+            _responder(checked, checked.env, {"policy": p, "respond": respond,
+                                              "library": library, "calibration": calibration})
+        labels = {p: (f"{label} ({respond})", f"{name} ({respond})")
+                  for p, (label, name) in labels.items()}
     out.mkdir(parents=True, exist_ok=True)
     arm_joints = make_env(spec.preset).robot.arm_joints
     cells = expand(spec, arm_joints)
-    labels = policy_labels(policies)
     done_path = out / "cells.jsonl"
     _check_settings(spec, out)
     done: dict[tuple[str, str], dict[str, Any]] = {
@@ -262,6 +301,7 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
     jobs = [{"policy": p, "policy_label": labels[p][0], "experiment": labels[p][1],
              "preset": spec.preset, "cell": c,
              "episodes": spec.episodes, "seed": spec.seed,
+             "respond": respond, "library": library, "calibration": calibration,
              "trace_dir": str(out / "traces") if c["key"] in trace_cells else None}
             for p in policies for c in cells if (labels[p][0], c["key"]) not in done]
     bar = tqdm(total=len(policies) * len(cells), initial=len(policies) * len(cells) - len(jobs),
