@@ -259,3 +259,16 @@ def test_an_unknown_experiment_in_a_study_suggests_nested_names(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("name: s\nexperiments: [grasp/two-sack]\nseeds: [0]\n")
     _assert_user_error(run("study", "plan", str(path), check=False), "Did you mean 'grasp/two-sac'")
+
+
+def test_a_bad_experiment_file_is_refused_before_torch_is_imported(tmp_path):
+    """Issue 27: `modbot train` validates the YAML first; torch and SB3 (about a second of
+    imports) load only for a file that will train."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nenv: learn\npartition: two-sac\ntrain: {stepz: 3}\n")
+    probe = ("import sys; from modbot.cli.main import main; rc = main(['train', sys.argv[1]]); "
+             "print(rc, 'torch' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", probe, str(bad)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.stdout.split() == ["2", "False"], proc.stdout + proc.stderr
+    assert "train.stepz" in proc.stderr and "steps" in proc.stderr

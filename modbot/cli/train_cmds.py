@@ -13,8 +13,6 @@ from modbot.errors import UserError
 
 def _train(args: argparse.Namespace) -> dict[str, Any]:
     from modbot.spec.experiment import load_experiment_spec
-    from modbot.faults.randomized import train_run_with_faults as train_run
-    from modbot.train.trainer import TrainingInterrupted
 
     overrides: dict[str, Any] = {}
     if args.seed is not None:
@@ -22,6 +20,9 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
     if args.steps is not None:
         overrides.setdefault("train", {})["steps"] = args.steps
     spec, _ = load_experiment_spec(args.experiment, overrides)
+    # Only now torch and SB3 (a second of imports): a bad YAML file is refused without them.
+    from modbot.faults.randomized import train_run_with_faults as train_run
+    from modbot.train.trainer import TrainingInterrupted
     out = Path(args.out) if args.out else Path("runs") / spec.name / f"seed{spec.seed}"
     try:
         return train_run(spec, out, resume=args.resume, progress=not args.json)
