@@ -317,3 +317,53 @@ def test_an_assembly_exported_as_urdf_is_the_same_robot(tmp_path):
                                       capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--urdf-out" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def _robot(tmp_path, name, **assembly):
+    data = {"name": name, "assembly": {"arm": "ur5", "tool": "panda_hand", **assembly},
+            "q0": [-0.2539, -1.5157, 2.2027, -2.3809, -1.5389, -1.0373]}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return build_robot(load_robot_spec(str(path))), path
+
+
+def test_a_reconfiguration_reaches_the_joints_from_the_first_changed_module(tmp_path):
+    from modbot.robot.assembly import changed_dofs
+
+    plain, _ = _robot(tmp_path, "plain")
+    at_wrist, _ = _robot(tmp_path, "wrist", links=[{"module": "link-10cm", "at": "wrist_1_joint"}])
+    longer, _ = _robot(tmp_path, "longer", links=[{"module": "link-20cm", "at": "wrist_1_joint"}])
+    both, _ = _robot(tmp_path, "both", links=[{"module": "link-10cm", "at": "elbow_joint"},
+                                              {"module": "link-10cm", "at": "wrist_1_joint"}])
+    wrist = ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint", "gripper")
+    assert changed_dofs(plain, plain) == ()
+    assert changed_dofs(plain, at_wrist) == wrist  # a link put in
+    assert changed_dofs(at_wrist, longer) == wrist  # a link swapped for another
+    assert changed_dofs(at_wrist, both) == ("elbow_joint",) + wrist
+    assert changed_dofs(plain, build_robot(load_robot_spec("ur5"))) == plain.arm_joints  # no
+    # assembly to compare with (and no gripper): every joint
+
+
+def test_adapt_on_a_reconfigured_assembly_trains_only_the_agents_after_the_change(tmp_path):
+    """A link inserted before the wrist of the shipped UR5 policy's robot: a change of bodies,
+    so a new robot file rather than a fault; `adapt --robot` retrains only the wrist agent."""
+    from modbot.spec.base import PACKAGE_EXAMPLES
+
+    _, path = _robot(tmp_path, "ur5_hand_ext",
+                     links=[{"module": "link-10cm", "at": "wrist_1_joint"}])
+    r = subprocess.run(CLI + ["adapt", str(PACKAGE_EXAMPLES / "grasp-ur5-two-sac"), "--robot",
+                              str(path), "--steps", "300", "--evaluate-every", "300",
+                              "--eval-episodes", "1", "--out", str(tmp_path / "adapted"),
+                              "--json"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["trained"] == ["B"] and result["frozen"] == ["A"]
+    assert result["reached_dofs"] == ["wrist_1_joint", "wrist_2_joint", "wrist_3_joint", "gripper"]
+    # The adapted run lives on the new assembly: its own folder says so.
+    config = yaml.safe_load((tmp_path / "adapted" / "config.yaml").read_text())
+    assert config["env"]["robot"]["name"] == "ur5_hand_ext"
+    bad = subprocess.run(CLI + ["adapt", str(PACKAGE_EXAMPLES / "grasp-two-sac"), "--robot",
+                                "ur5_hand", "--steps", "10"], capture_output=True, text=True,
+                         timeout=300)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert "panda_joint1" in bad.stderr and "shoulder_pan_joint" in bad.stderr

@@ -65,13 +65,14 @@ def _adapt(args: argparse.Namespace) -> dict[str, Any]:
     return adapt(Path(args.run_dir), args.faults, args.steps, args.agents,
                  Path(args.out) if args.out else None, progress=not args.json,
                  evaluate_every=args.evaluate_every, eval_episodes=args.eval_episodes,
-                 replay=args.replay, demonstrations=args.demonstrations)
+                 replay=args.replay, demonstrations=args.demonstrations, robot=args.robot)
 
 
 def _adapt_text(r: dict[str, Any]) -> str:
     ev = r["final_evaluation"]
     return (f"adapted {', '.join(r['trained'])} (frozen: {', '.join(r['frozen']) or 'none'}) "
-            f"under {r['faults']} for {r['steps']} steps in {r['run_dir']}\n"
+            f"under {' and '.join(x for x in (r['faults'], r.get('robot')) if x)} for "
+            f"{r['steps']} steps in {r['run_dir']}\n"
             f"success rate under the fault: {ev['success_rate']:.0%} "
             f"(95 % CI {ci_text(ev)})")
 
@@ -120,7 +121,10 @@ def add_fault_commands(sub, emit) -> None:
 
     ad = sub.add_parser("adapt", help="fine-tune a trained run under a fault scenario")
     ad.add_argument("run_dir")
-    ad.add_argument("--faults", required=True, help="fault scenario name or YAML path")
+    ad.add_argument("--faults", help="fault scenario name or YAML path")
+    ad.add_argument("--robot", help="another assembly of the run's robot (a robot file: a "
+                                    "reconfiguration, docs/modules.md); with --agents affected, "
+                                    "the agents of the joints in or after the changed module")
     ad.add_argument("--steps", type=count_arg, required=True)
     ad.add_argument("--agents", choices=("affected", "all"), default="affected",
                     help="train only the agents whose cluster holds a faulty DoF, or all")

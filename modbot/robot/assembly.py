@@ -206,6 +206,30 @@ def build_assembly(spec: AssemblySpec, name: str, source: str | None) -> Assembl
     return Assembly(tuple(placed), urdf, flange)
 
 
+def changed_dofs(old, new) -> tuple[str, ...]:
+    """The DoFs (arm joints root → tip, then 'gripper') that a change of assembly from robot
+    `old` to robot `new` (both `Robot`s) reaches: every joint in or after the first changed
+    module. A robot that is no assembly cannot be compared module by module: all of them."""
+    dofs = tuple(new.arm_joints) + (("gripper",) if new.has_gripper else ())
+    a, b = old.spec.assembly, new.spec.assembly
+    if a is None or b is None or old.assembly.module("arm").source != \
+            new.assembly.module("arm").source:
+        return dofs
+    def links(robot):  # the link module before each joint, by its file
+        return {m.at: m.source for m in robot.assembly.modules if m.kind == "link"}
+
+    def tool(robot):
+        placed = [m.source for m in robot.assembly.modules if m.kind == "tool"]
+        return placed, robot.spec.assembly.tool_mount
+
+    before, after = links(old), links(new)
+    moved = [j for j in dofs if j != "gripper" and before.get(j) != after.get(j)]
+    reached = dofs[dofs.index(moved[0]):] if moved else ()
+    if tool(old) != tool(new) and "gripper" not in reached:
+        reached += ("gripper",)
+    return reached
+
+
 def swap_module(spec: RobotSpec, at: str | None, module: str) -> RobotSpec:
     """`spec` with one module taken out and `module` put in its place: the link module before
     arm joint `at`, or the tool where `at` is None (a reconfiguration of the assembly)."""

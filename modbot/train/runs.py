@@ -34,26 +34,31 @@ def latest_checkpoint(run_dir: Path) -> Path:
     return folder
 
 
-def system_from_config(run_dir: Path) -> tuple[LearningSystem, ExperimentSpec]:
+def system_from_config(run_dir: Path, robot: dict[str, Any] | None = None
+                       ) -> tuple[LearningSystem, ExperimentSpec]:
     """The learning system a run folder's config.yaml records (its experiment, env and
     partition as they were resolved when it started), with fresh weights: what `--resume`
-    continues, whatever `scenarios/` holds now."""
+    continues, whatever `scenarios/` holds now. `robot` (a robot spec, dumped): the same
+    system on another robot, e.g. a reconfigured assembly."""
     config = read_run_config(run_dir)
     source = str(Path(run_dir) / "config.yaml")
     for key in ("experiment", "env", "partition"):
         if not isinstance(config, dict) or not isinstance(config.get(key), dict):
             raise UserError(f"{source}: no '{key}' section; is it a modbot run folder?")
     spec = validate(ExperimentSpec, config["experiment"], f"{source} (experiment)")
-    env_spec = validate(EnvSpec, config["env"], f"{source} (env)")
+    env_data = config["env"] if robot is None else {**config["env"], "robot": robot}
+    env_spec = validate(EnvSpec, env_data, f"{source} (env)")
     partition = validate(PartitionSpec, config["partition"], f"{source} (partition)")
     return LearningSystem(spec, make_env(env_spec), partition, source), spec
 
 
-def system_from_run(run_dir: Path) -> tuple[LearningSystem, ExperimentSpec]:
-    """The learning system of a run, with the weights and normalizer of its latest checkpoint."""
+def system_from_run(run_dir: Path, robot: dict[str, Any] | None = None
+                    ) -> tuple[LearningSystem, ExperimentSpec]:
+    """The learning system of a run, with the weights and normalizer of its latest checkpoint
+    (on another `robot`, see system_from_config, where its joints are the run's)."""
     from modbot.train.normalizer import ObservationNormalizer
 
-    system, spec = system_from_config(run_dir)
+    system, spec = system_from_config(run_dir, robot)
     folder = latest_checkpoint(run_dir)
     verify_manifest(folder)
     for learner in system.learners:
