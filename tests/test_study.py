@@ -266,6 +266,20 @@ def test_study_errors_name_the_file_and_key(tmp_path):
     assert time.monotonic() - start < 60
 
 
+@pytest.mark.parametrize("address", ["ray://localhost:99999", "ray://:10001", "head-node",
+                                     "ray://head:port"])
+def test_a_malformed_ray_address_is_refused_before_anything_is_written(tmp_path, address):
+    """Issue 27, class 5: a port out of range or an address without one made Ray retry for
+    minutes, after the study had written its folder."""
+    study = write_study(tmp_path / "study")
+    cli = subprocess.run(CLI + ["study", "run", str(study), "--backend", "ray", "--address",
+                                address, "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, timeout=120)
+    assert cli.returncode == 2 and "Traceback" not in cli.stderr, cli.stderr
+    assert "valid forms: auto, HOST:PORT, ray://HOST:PORT" in cli.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_plan_lists_the_tasks_without_running_them(tmp_path):
     study = write_study(tmp_path / "study", seeds=(3, 4))
     cli = subprocess.run(CLI + ["study", "plan", str(study), "--out", str(tmp_path / "o"),

@@ -146,6 +146,17 @@ def _import_ray(private: bool):
     return ray
 
 
+def check_address(address: str) -> None:
+    """A Ray address modbot can use: 'auto', HOST:PORT or ray://HOST:PORT, a port in 1-65535;
+    anything else is refused before the study writes anything (Ray would retry for minutes)."""
+    if address == "auto":
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise UserError(f"--address {address!r}: valid forms: auto, HOST:PORT, ray://HOST:PORT "
+                        "(a port in 1-65535, e.g. ray://head-node:10001).")
+
+
 def _probe(address: str, timeout_s: float = 5.0) -> None:
     """A clear error within seconds where HOST:PORT (or ray://HOST:PORT) does not answer; Ray
     itself retries for minutes. `auto` (the cluster this machine belongs to) is Ray's to find."""

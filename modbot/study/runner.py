@@ -75,6 +75,10 @@ def _message(row: dict[str, Any]) -> str:
 def run_study(source: str, out: Path | None = None, backend: str = "local",
               workers: int | None = None, address: str | None = None, work: Path | None = None,
               storage: str = "shared", progress: bool = True) -> dict[str, Any]:
+    if address is not None:
+        from modbot.study.backends import check_address
+
+        check_address(address)
     spec, path = load_study(source)
     # Absolute: a worker may run in another folder (a Ray worker does).
     out = Path(out or Path("runs") / "studies" / spec.name).absolute()
