@@ -230,7 +230,7 @@ class Partition:
         """Write the partition as YAML (atomically) and return its path."""
         import yaml
 
-        from modbot.train.run_folder import write_atomic
+        from modbot.files import write_atomic
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -12,13 +12,13 @@ faulted episode per policy, and says how to open them.
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 from typing import Any
 
 from modbot.errors import UserError
 from modbot.spec.base import PACKAGE_EXAMPLES
+from modbot.files import atomic_path
 
 DECENTRALIZED = PACKAGE_EXAMPLES / "grasp-two-sac"
 CENTRALIZED = PACKAGE_EXAMPLES / "grasp-centralized-sac"
@@ -52,10 +52,9 @@ def _plot(rows: list[dict[str, Any]], out: Path) -> None:
     ax.legend(fontsize=8, ncol=len(policies), loc="upper center")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    tmp = out.with_name(out.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=100)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
-    os.replace(tmp, out)
 
 
 def run_demo(out_dir: Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]:

@@ -9,7 +9,7 @@ faults → studies → entry points.
 from __future__ import annotations
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors",),  # UserError, did_you_mean: used everywhere
+    ("errors", "markdown", "files"),  # UserError, Markdown tables, atomic writes, journals, locks
     ("spec", "compiled"),  # YAML → validated specs; the build cache of the compiled parts
     ("robot",),  # URDF → canonical joint order, Pinocchio model
     ("sim",),  # robot + scene → MuJoCo world, index maps, robot report

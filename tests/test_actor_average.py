@@ -96,7 +96,7 @@ def test_training_is_unchanged_and_the_current_weights_are_scored_beside_the_ave
         assert a["A/critic_loss"] == p["A/critic_loss"]
     assert rows_avg[0]["eval_return"] == rows_plain[0]["eval_return"]  # no update yet
     assert rows_avg[-1]["eval_return"] != rows_plain[-1]["eval_return"]  # the average deployed
-    # The learning figures of the current weights (tools/bench_learn.py --column) are the plain
+    # The learning figures of the current weights (modbot bench learn --column) are the plain
     # run's figures; a run without an average has no such column.
     current = run_figures(tmp_path / "averaged", column="success_rate_current_actor")
     reference = run_figures(tmp_path / "plain")

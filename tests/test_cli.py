@@ -185,6 +185,19 @@ def test_evaluate_a_folder_that_is_not_a_run(tmp_path):
     _assert_user_error(run("evaluate", str(tmp_path), check=False), "not a modbot run folder")
 
 
+def test_faults_compare_of_a_folder_that_is_not_a_sweep(tmp_path):
+    _assert_user_error(run("faults", "compare", str(tmp_path), "--a", "x", "--b", "y",
+                           check=False), "has no cells.jsonl")
+
+
+def test_a_benchmark_command_takes_its_own_flags_and_refuses_bad_ones():
+    # `modbot bench NAME` hands the rest to the benchmark's own parser (modbot/bench/).
+    ok = run("bench", "updates", "--help")
+    assert ok.stdout.startswith("usage: modbot bench updates") and "--layer-norm" in ok.stdout
+    bad = run("bench", "updates", "--agents", "9", check=False)
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr and "Traceback" not in bad.stderr
+
+
 @pytest.mark.parametrize("seed", ["-1", "4294967296", "x"])
 def test_seed_flags_outside_0_to_2_32_are_usage_errors(seed):
     for command in (["simulate", "--policy", "zero"], ["demo"]):

@@ -17,7 +17,7 @@ import pytest
 
 from modbot.envs import make_env
 from modbot.errors import UserError
-from modbot.eval.rollout import run_episode, scripted_policy
+from modbot.eval.rollout import scripted_policy
 from modbot.faults.diagnosis import load_calibration, save_calibration
 from modbot.faults.diagnosis_bench import bench, calibrate
 from modbot.faults.scenario import FaultInjector

@@ -60,14 +60,23 @@ def _delete(doc, path):
     return doc
 
 
-def mutate(text: str, rng: random.Random) -> bytes:
-    kind = rng.choice(["value", "value", "value", "delete", "rename", "shape", "cut", "bytes"])
+def damage_bytes(kind: str, text: str, rng: random.Random) -> bytes | None:
+    """`cut`: the text cut short (a write interrupted); `bytes`: one byte that is not UTF-8;
+    any other kind: None (a change to the document, made by the caller)."""
     if kind == "cut":
         return text[: rng.randrange(len(text))].encode()
     if kind == "bytes":
         raw = bytearray(text.encode())
         raw[rng.randrange(len(raw))] = 0xFF
         return bytes(raw)
+    return None
+
+
+def mutate(text: str, rng: random.Random) -> bytes:
+    kind = rng.choice(["value", "value", "value", "delete", "rename", "shape", "cut", "bytes"])
+    damaged = damage_bytes(kind, text, rng)
+    if damaged is not None:
+        return damaged
     doc = yaml.safe_load(text)
     paths = [p for p, _ in _paths(doc) if p]
     if not paths:

@@ -11,6 +11,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -49,7 +50,19 @@ def journal(out: Path) -> dict[str, dict]:
 
 
 def test_study_runs_locally_and_on_ray_with_the_same_tables(tmp_path):
-    study = write_study(tmp_path / "study")
+    # A study name of its own: shipped tasks train in a worker-local scratch folder keyed by
+    # the study's name and fingerprint (tasks._scratch), which outlives the test and which a
+    # later run of the same study would resume: a finished run of older code would be reused.
+    name = f"tiny-{os.getpid()}-{time.monotonic_ns()}"
+    scratch = Path(tempfile.gettempdir()) / "modbot-study" / name
+    try:
+        _local_ray_and_shipped_give_the_same_tables(tmp_path, write_study(tmp_path / "study",
+                                                                          name=name))
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _local_ray_and_shipped_give_the_same_tables(tmp_path, study):
     local = run_study(str(study), tmp_path / "local", backend="local", workers=2, progress=False)
     # 2 seeds × (train, evaluate, nominal cell, locked cell)
     assert local["tasks"] == local["finished"] == 8 and not local["failed"]
@@ -394,6 +407,33 @@ def test_sign_test_against_hand_counts():
     assert sign_test(3, 1)["p"] == pytest.approx(2 * 5 / 16)
     assert sign_test(2, 2)["p"] == 1.0 and sign_test(0, 0)["p"] == 1.0
     assert sign_test(10, 0)["min_p"] == pytest.approx(2 / 1024)
+
+
+def test_rank_test_agrees_with_the_exact_mann_whitney_test_and_is_seeded_beyond_exact():
+    from scipy.stats import mannwhitneyu
+
+    rng = np.random.default_rng(3)
+    for n, m in [(5, 5), (3, 7), (8, 6)]:
+        a, b = rng.normal(0, 1, n), rng.normal(0.8, 1, m)  # continuous: no ties
+        assert rank_test(a, b)["p"] == pytest.approx(
+            mannwhitneyu(a, b, method="exact").pvalue, abs=1e-12)
+    # 20 vs 20 seeds: C(40, 20) splits, so Monte-Carlo with a fixed seed: the same p each time.
+    a, b = rng.normal(0, 1, 20), rng.normal(0.5, 1, 20)
+    first, again = rank_test(a, b, draws=2000), rank_test(a, b, draws=2000)
+    assert first["method"].startswith("Monte-Carlo") and first["p"] == again["p"]
+    assert first["p"] == pytest.approx(mannwhitneyu(a, b).pvalue, abs=0.05)
+
+
+def test_wilson_interval_against_the_score_formula():
+    from modbot.eval.rollout import wilson_interval
+
+    z = 1.959963984540054  # the 97.5 % normal quantile
+    for k, n in [(8, 10), (0, 20), (100, 100), (37, 50)]:
+        p = k / n
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+        assert wilson_interval(k, n) == pytest.approx((centre - half, centre + half), abs=1e-9)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
 def test_report_shows_an_averaged_actor_beside_the_current_weights(tmp_path):

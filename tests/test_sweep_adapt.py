@@ -306,15 +306,17 @@ def test_a_weak_motor_cell_at_a_fixed_scale_runs_and_plots(tmp_path):
     assert (tmp_path / "out" / "degradation.png").is_file()
 
 
-def test_compare_sweep_reads_a_torn_journal_without_changing_it(tmp_path):
+def test_faults_compare_reads_a_torn_journal_without_changing_it(tmp_path):
     from modbot.spec.base import PACKAGE
 
     journal = (PACKAGE.parent / "docs" / "results" / "sweep-grasp-learn" / "cells.jsonl").read_text()
     (tmp_path / "cells.jsonl").write_text(journal + journal.splitlines()[0][:40])  # torn line
     before = (tmp_path / "cells.jsonl").read_bytes()
-    r = subprocess.run([sys.executable, str(PACKAGE.parent / "tools" / "compare_sweep.py"),
+    r = subprocess.run([sys.executable, "-m", "modbot.cli.main", "faults", "compare",
                         str(tmp_path), "--a", "grasp-two-sac", "--b", "grasp-centralized-sac",
-                        "--draws", "200"], capture_output=True, text=True, timeout=300)
+                        "--draws", "200", "--out", str(tmp_path / "paired.md")],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "leaving out its unfinished last line" in r.stderr and "Cells whose interval" in r.stdout
     assert (tmp_path / "cells.jsonl").read_bytes() == before  # a reader changes nothing
+    assert "Made by: `modbot faults compare" in (tmp_path / "paired.md").read_text()

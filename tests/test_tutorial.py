@@ -4,7 +4,6 @@ run of a new partition."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import nbformat

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from modbot.markdown import markdown_table
 from modbot.errors import UserError
 from modbot.train.runs import read_metrics, read_run_config
 
@@ -152,27 +153,25 @@ def report(args: argparse.Namespace) -> None:
     for fault, by_label in curves.items():
         labels = sorted(by_label, key=lambda l: ("none" in l, l))
         steps = sorted(set().union(*(t for tables in by_label.values() for t in tables)))
-        lines += [f"### {fault}", "",
-                  "| adaptation steps | " + " | ".join(
-                      f"{l}, {len(by_label[l])} seeds" for l in labels) + " |",
-                  "|---|" + "---|" * len(labels)]
-        for s in steps:
-            cells = [_cell([t[s] for t in by_label[l] if s in t]) if any(s in t for t in by_label[l])
-                     else "–" for l in labels]
-            lines.append(f"| {s:,} | " + " | ".join(cells) + " |")
+        lines += [f"### {fault}", ""] + markdown_table(
+            ["adaptation steps", *(f"{l}, {len(by_label[l])} seeds" for l in labels)],
+            ([f"{s:,}", *(_cell([t[s] for t in by_label[l] if s in t])
+                          if any(s in t for t in by_label[l]) else "–" for l in labels)]
+             for s in steps))
         lines.append("")
         # The end of adaptation, less noisy than one evaluation: each seed's mean over the last
         # three evaluation points, and the first step at which each seed reached 80 %.
         last = steps[-3:]
         lines += [f"End of adaptation (mean of the evaluations at {', '.join(f'{s:,}' for s in last)} "
-                  "steps, per parent seed) and the first evaluation at ≥ 80 %:", "",
-                  "| curve | per seed | mean | first ≥ 80 % (per seed) |", "|---|---|---|---|"]
+                  "steps, per parent seed) and the first evaluation at ≥ 80 %:", ""]
+        table = []
         for l in labels:
             ends = [float(np.mean([t[s] for s in last if s in t])) for t in by_label[l]]
             first = [next((f"{s:,}" for s in steps if t.get(s, 0) >= 0.8), "never")
                      for t in by_label[l]]
-            lines.append(f"| {l} | {', '.join(f'{e:.0%}' for e in ends)} | {np.mean(ends):.0%} "
-                         f"| {', '.join(first)} |")
+            table.append([l, ", ".join(f"{e:.0%}" for e in ends), f"{np.mean(ends):.0%}",
+                          ", ".join(first)])
+        lines += markdown_table(["curve", "per seed", "mean", "first ≥ 80 % (per seed)"], table)
         lines.append("")
         summary[fault] = {l: {str(s): [t[s] for t in by_label[l] if s in t] for s in steps}
                           for l in labels}

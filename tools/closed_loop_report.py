@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from modbot.markdown import markdown_table
+
 RESPONSES = ("none", "oracle", "diagnosed")
 PAIRS = (("diagnosed", "oracle"), ("diagnosed", "none"), ("oracle", "none"))
 
@@ -54,9 +56,7 @@ def main() -> None:
     args = parser.parse_args()
     cells = load(args.folder)
     args.out.mkdir(parents=True, exist_ok=True)
-    lines = ["| system | fault | none | oracle | diagnosed | diagnosed − oracle | "
-             "diagnosed − none |", "|---|---|---|---|---|---|---|"]
-    summary = []
+    table, summary = [], []
     for (system, fault), by in sorted(cells.items()):
         if not all(r in by for r in RESPONSES):
             continue
@@ -74,8 +74,10 @@ def main() -> None:
             d = row[f"{a}_minus_{b}"]
             text.append(f"{100 * d['mean']:+.0f} ({100 * d['ci95'][0]:+.0f}, "
                         f"{100 * d['ci95'][1]:+.0f})")
-        lines.append(f"| {system} | {fault} | " + " | ".join(text) + " |")
+        table.append([system, fault, *text])
         summary.append(row)
+    lines = markdown_table(["system", "fault", "none", "oracle", "diagnosed",
+                            "diagnosed − oracle", "diagnosed − none"], table)
     # The per-episode successes the table comes from (compact; the full records stay in
     # FOLDER/evaluate), and how each diagnosed episode responded.
     episodes = {f"{system}|{fault}|{r}|seed{s}": v.astype(int).tolist()

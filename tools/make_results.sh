@@ -41,19 +41,19 @@ done
 # 5. Learned grasp-and-lift (task preset `learn`, docs/training.md): 3 seeds each of grasp/two-sac
 #    and grasp/centralized-sac (runs/bench1, one process per core) and grasp/three-sac
 #    (runs/bench3, capped at 60 K steps this session); trained by
-#      tools/venv.sh python tools/bench_learn.py grasp/two-sac grasp/centralized-sac --seeds 0 1 2 --out runs/bench1
-#      tools/venv.sh python tools/bench_learn.py grasp/three-sac --steps 60000 --seeds 0 1 2 --workers 1 --out runs/bench3
-$P tools/bench_learn.py --report runs/bench1/grasp-two-sac/seed{0,1,2} \
+#      tools/venv.sh modbot bench learn grasp/two-sac grasp/centralized-sac --seeds 0 1 2 --out runs/bench1
+#      tools/venv.sh modbot bench learn grasp/three-sac --steps 60000 --seeds 0 1 2 --workers 1 --out runs/bench3
+$M bench learn --report runs/bench1/grasp-two-sac/seed{0,1,2} \
   runs/bench1/grasp-centralized-sac/seed{0,1,2} --out "$R/grasp-learn"
 if compgen -G "runs/bench3/grasp-three-sac/seed*" >/dev/null; then
-  $P tools/bench_learn.py --report runs/bench3/grasp-three-sac/seed* --out "$R/grasp-learn-three-sac"
+  $M bench learn --report runs/bench3/grasp-three-sac/seed* --out "$R/grasp-learn-three-sac"
 fi
 
 # 6. Ablation at a fixed 50 K-step budget: each switch removed from grasp/two-sac, 3 seeds
-#    (runs/bench2, `tools/bench_learn.py grasp/ablation/no-demos grasp/ablation/no-layer-norm
+#    (runs/bench2, `modbot bench learn grasp/ablation/no-demos grasp/ablation/no-layer-norm
 #    grasp/ablation/paper-timing grasp/ablation/paper-updates --seeds 0 1 2 --workers 1 --out runs/bench2`);
 #    the reference with every switch is grasp/two-sac itself (runs/bench1), read up to 50 K.
-$P tools/bench_learn.py --report runs/bench1/grasp-two-sac/seed{0,1,2} runs/bench2/*/seed* \
+$M bench learn --report runs/bench1/grasp-two-sac/seed{0,1,2} runs/bench2/*/seed* \
   --at 50000 --out "$R/grasp-ablation"
 
 # 7. Faults on the learned grasp-and-lift policies, 3 seeds each, paired comparisons per cell.
@@ -62,8 +62,8 @@ GRASP=(runs/bench1/grasp-two-sac/seed{0,1,2} runs/bench1/grasp-centralized-sac/s
 $M faults sweep "${GRASP[@]}" --policy scripted --sweep grasp --workers 2 --out "$R/sweep-grasp-learn"
 $M faults sweep "${GRASP[@]}" --policy scripted --sweep grasp-onset --workers 2 --out "$R/sweep-grasp-onset"
 for s in sweep-grasp-learn sweep-grasp-onset; do
-  $P tools/compare_sweep.py "$R/$s" --a grasp-two-sac --b grasp-centralized-sac --out "$R/$s/paired.md"
-  $P tools/compare_sweep.py "$R/$s" --a grasp-three-sac --b grasp-centralized-sac \
+  $M faults compare "$R/$s" --a grasp-two-sac --b grasp-centralized-sac --out "$R/$s/paired.md"
+  $M faults compare "$R/$s" --a grasp-three-sac --b grasp-centralized-sac \
     --out "$R/$s/paired-three-sac.md"
 done
 

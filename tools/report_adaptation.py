@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from modbot.markdown import markdown_table
 from modbot.train.runs import read_metrics, read_run_config
 
 if __name__ == "__main__":
@@ -38,10 +39,9 @@ if __name__ == "__main__":
     seeds = {len(tables) for tables in modes.values()}
     pooled = max(seeds) > 1
     steps = sorted(set().union(*(t for tables in modes.values() for t in tables)))
-    print("| adaptation steps | " + " | ".join(
-        f"{label}{f', {len(tables)} seeds' if pooled else ''}" for label, tables in modes.items())
-        + " |")
-    print("|---|" + "---|" * len(modes))
+    header = ["adaptation steps", *(f"{label}{f', {len(tables)} seeds' if pooled else ''}"
+                                    for label, tables in modes.items())]
+    rows = []
     for s in steps:
         cells = []
         for tables in modes.values():
@@ -54,7 +54,8 @@ if __name__ == "__main__":
             if len(points) > 1:
                 text += f" ({success.min():.0%}–{success.max():.0%})"
             cells.append(f"{text}, return {np.mean([p[1] for p in points]):.0f}")
-        print(f"| {s:,}{' (unadapted)' if s == 0 else ''} | " + " | ".join(cells) + " |")
+        rows.append([f"{s:,}{' (unadapted)' if s == 0 else ''}", *cells])
+    print("\n".join(markdown_table(header, rows)))
     print(f"\nSuccess rate and mean return of the deterministic policy under `{faults.pop()}` "
           f"({'/'.join(map(str, sorted(episodes)))} seeded evaluation episodes each"
           + ("; mean over the parent runs' seeds, min–max in brackets" if pooled else "") + ").")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from modbot.markdown import markdown_table
 from modbot.train.evaluation import evaluate_system
 from modbot.train.runs import read_metrics, system_from_run
 
@@ -38,20 +39,19 @@ def main() -> None:
     parser.add_argument("runs", nargs="+")
     parser.add_argument("--episodes", type=int, default=20)
     args = parser.parse_args()
-    print("| experiment | seed | steps | best eval (step: return, success) | last eval | "
-          "first success | max training return¹ | fresh evaluation² |")
-    print("|---|---|---|---|---|---|---|---|")
+    rows = []
     for run in args.runs:
         s = summarize(Path(run), args.episodes)
         b, l, f = s["best"], s["last"], s["fresh"]
         lo, hi = f["success_ci95"]
         first_success = "none" if s["first_success"] is None else f"{s['first_success']:,}"
-        print(f"| {s['experiment']} | {s['seed']} | {s['steps']:,} | {b[0]:,}: {b[1]:.0f}, "
-              f"{b[2]:.0%} | {l[1]:.0f}, {l[2]:.0%} | "
-              f"{first_success} | "
-              f"{s['max_train_return']:.0f}{'' if s['table1_exact'] else '³'} | "
-              f"{f['success_rate']:.0%} ({lo:.0%}–{hi:.0%}), "
-              f"return {f['mean_return']:.0f} |")
+        rows.append([s["experiment"], s["seed"], f"{s['steps']:,}",
+                     f"{b[0]:,}: {b[1]:.0f}, {b[2]:.0%}", f"{l[1]:.0f}, {l[2]:.0%}", first_success,
+                     f"{s['max_train_return']:.0f}{'' if s['table1_exact'] else '³'}",
+                     f"{f['success_rate']:.0%} ({lo:.0%}–{hi:.0%}), return {f['mean_return']:.0f}"])
+    print("\n".join(markdown_table(
+        ["experiment", "seed", "steps", "best eval (step: return, success)", "last eval",
+         "first success", "max training return¹", "fresh evaluation²"], rows)))
     print(f"\n¹ Table 1's statistic (the maximum of single training episodes' returns, stochastic "
           f"policy), for comparison only. ² {args.episodes} seeded episodes of the deterministic "
           "policy of the latest checkpoint, with the preset's start noise, 95 % Wilson interval. "

@@ -20,8 +20,9 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+from modbot.markdown import markdown_table
 from modbot.study.stats import mean_interval
-from modbot.train.run_folder import write_atomic
+from modbot.files import write_atomic
 
 CLASSES = (("nominal", lambda key, fault: key == "nominal"),
            ("locked", lambda key, fault: fault == "locked_joint" and "+" not in key),
@@ -84,19 +85,18 @@ def main() -> None:
     parser.add_argument("sources", nargs="+", help="LABEL=FOLDER (a study or a sweep folder)")
     parser.add_argument("--out", type=Path, required=True, help="folder for table.md and table.csv")
     args = parser.parse_args()
-    lines = ["| robot | experiment | seeds | " + " | ".join(n for n, _ in CLASSES) + " |",
-             "|---|---|---|" + "---|" * len(CLASSES)]
-    flat = []
+    table, flat = [], []
     for source in args.sources:
         label, _, folder = source.partition("=")
         for experiment, seeds in _figures(_rows(Path(folder))).items():
             if not seeds:
                 continue
             per_class = {n: [f[n] for f in seeds.values()] for n, _ in CLASSES}
-            lines.append(f"| {label} | {experiment} | {', '.join(map(str, seeds))} | "
-                         + " | ".join(_cell(per_class[n]) for n, _ in CLASSES) + " |")
+            table.append([label, experiment, ", ".join(map(str, seeds)),
+                          *(_cell(per_class[n]) for n, _ in CLASSES)])
             flat += [{"robot": label, "experiment": experiment, "seed": seed, "class": n,
                       "success": f[n]} for seed, f in seeds.items() for n, _ in CLASSES]
+    lines = markdown_table(["robot", "experiment", "seeds", *(n for n, _ in CLASSES)], table)
     args.out.mkdir(parents=True, exist_ok=True)
     text = ("Mean success over each fault class's cells, per training seed, then the mean over "
             "seeds with its 95 % t-interval (20 episodes per cell).\n\n" + "\n".join(lines) + "\n")

@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from modbot.control.torque import DEFAULT_KV_COMPUTED_TORQUE  # noqa: E402
+from modbot.markdown import markdown_table  # noqa: E402
 from modbot.envs import make_env  # noqa: E402
 from modbot.spec.env import load_env_spec  # noqa: E402
 
@@ -91,14 +92,13 @@ def main() -> None:
              "Do not edit by hand.", "",
              "t90: time for the joint velocity to reach 90 % of the step; first-order ideal "
              "2.303/kv. peak τ: largest |applied torque| / effort limit over all joints. "
-             "coupling: largest velocity of the other joints [rad/s].", "",
-             "| law | kv | joint | t90 [ms] | ideal [ms] | overshoot | peak τ/limit | coupling [rad/s] |",
-             "|---|---|---|---|---|---|---|---|"]
-    for law, kv, joint, t90, ideal, over, peak, coupling in rows:
-        t90_text = f"{t90 * 1e3:.0f}" if np.isfinite(t90) else "not reached"
-        ideal_text = f"{ideal * 1e3:.0f}" if np.isfinite(ideal) else "–"
-        lines.append(f"| {law} | {kv} | {joint} | {t90_text} | {ideal_text} | {over:.1%} | "
-                     f"{peak:.2f} | {coupling:.3f} |")
+             "coupling: largest velocity of the other joints [rad/s].", ""]
+    lines += markdown_table(
+        ["law", "kv", "joint", "t90 [ms]", "ideal [ms]", "overshoot", "peak τ/limit",
+         "coupling [rad/s]"],
+        ([law, kv, joint, f"{t90 * 1e3:.0f}" if np.isfinite(t90) else "not reached",
+          f"{ideal * 1e3:.0f}" if np.isfinite(ideal) else "–", f"{over:.1%}", f"{peak:.2f}",
+          f"{coupling:.3f}"] for law, kv, joint, t90, ideal, over, peak, coupling in rows))
     lines += ["", "![step responses](controller_step_response.png)", ""]
     (DOCS / "controller_tuning.md").write_text("\n".join(lines))
     print("\n".join(lines))

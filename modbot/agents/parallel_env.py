@@ -55,7 +55,7 @@ class ModbotParallelEnv(ParallelEnv):
                                for a, w in self.reward_weights.items() if w)
         self.possible_agents = list(self.partition.agents)
         self.agents: list[str] = []
-        # Hot path (tools/bench_train.py): the env observes into the head of `_buffer`, the
+        # Hot path (modbot bench train): the env observes into the head of `_buffer`, the
         # agents' joint action is assembled in its tail (it is the previous action every view
         # may observe), and one gather copies out every agent's view.
         n_obs, n_act = self.env.observation_space.shape[0], len(action_names)
@@ -66,7 +66,7 @@ class ModbotParallelEnv(ParallelEnv):
         self._targets = tuple((agent, as_slice(idx))
                               for agent, idx in zip(self.partition.agents, self.partition.indices))
         # The same step compiled (parallel_step.c), where it builds: a fifth of the overhead.
-        # compiled=False runs the Python twin (tests and tools/bench_train.py compare them).
+        # compiled=False runs the Python twin (tests and modbot bench train compare them).
         self._compiled = load_extension("modbot_parallel_step") if compiled else None
         targets = tuple((agent, target, *_start_length(target)) for agent, target in self._targets)
         views = tuple((agent, np.ascontiguousarray(self._index[s], dtype=np.intp))

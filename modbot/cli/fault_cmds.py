@@ -104,6 +104,31 @@ def _record_text(r: dict[str, Any]) -> str:
             + f" ({wins} successes) to {r['out']}\nopen it with: tools/venv.sh rerun {r['out']}")
 
 
+def _faults_compare(args) -> dict:
+    """Per cell, the difference in success of --a and --b on the same episode seeds, with a
+    95 % bootstrap interval over training seeds and episodes (modbot/faults/compare.py)."""
+    import dataclasses
+    import sys
+    from pathlib import Path
+
+    from modbot.errors import UserError
+    from modbot.faults.compare import compare, comparison_table
+    from modbot.files import read_journal
+    from modbot.files import write_atomic
+
+    path = Path(args.sweep) / "cells.jsonl"
+    if not path.is_file():
+        raise UserError(f"{args.sweep} has no cells.jsonl (is it a sweep's output folder?)")
+    rows = read_journal(path, repair=False)  # decoding errors name the file and line
+    cells, overall = compare(rows, args.a, args.b, args.draws)
+    table = comparison_table(cells, overall, args.a, args.b)
+    if args.out:
+        command = "modbot " + " ".join(sys.argv[1:])
+        write_atomic(Path(args.out), f"{table}\n\nMade by: `{command}`\n")
+    return {"a": args.a, "b": args.b, "table": table,
+            "overall": dataclasses.asdict(overall), "cells": [dataclasses.asdict(c) for c in cells]}
+
+
 def add_fault_commands(sub, emit) -> None:
     rec = sub.add_parser("record", help="record episodes as a Rerun trace (.rrd)")
     rec.add_argument("run_dir", nargs="?", help="a run folder of modbot train")
@@ -166,3 +191,12 @@ def add_fault_commands(sub, emit) -> None:
                                              "(for --respond diagnosed)")
     sweep.add_argument("--json", action="store_true", help="print one JSON object")
     sweep.set_defaults(func=lambda a: emit(_faults_sweep(a), a.json, _sweep_text))
+    fcmp = faults.add_parser("compare", help="paired comparison of two experiments over a "
+                                             "sweep's cells (bootstrap over training seeds)")
+    fcmp.add_argument("sweep", help="a sweep's output folder (with cells.jsonl)")
+    fcmp.add_argument("--a", required=True, help="experiment name (as in results.csv)")
+    fcmp.add_argument("--b", required=True, help="the other experiment")
+    fcmp.add_argument("--draws", type=count_arg, default=10_000, help="bootstrap draws")
+    fcmp.add_argument("--out", help="also write the table here (Markdown)")
+    fcmp.add_argument("--json", action="store_true", help="print one JSON object")
+    fcmp.set_defaults(func=lambda a: emit(_faults_compare(a), a.json, lambda r: r["table"]))

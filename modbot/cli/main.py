@@ -39,7 +39,7 @@ def _robot_show(args: argparse.Namespace) -> None:
     if args.urdf_out:  # the robot as one URDF (an assembly's composed tree), for other tools
         from modbot.robot.assembly import to_urdf_xml
         from modbot.robot.chain import build_robot
-        from modbot.train.run_folder import write_atomic
+        from modbot.files import write_atomic
 
         write_atomic(Path(args.urdf_out).expanduser(), to_urdf_xml(build_robot(spec).urdf))
     _emit(report, args.json, _robot_text)
@@ -120,18 +120,6 @@ def _simulate_text(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-# ----------------------------------------------------------------------------- bench env
-def _bench_env(args: argparse.Namespace) -> None:
-    from modbot.bench.env_bench import (bench_env, bench_observer, format_bench,
-                                        format_observer_bench)
-
-    if args.observer:
-        _emit(bench_observer(args.config, rounds=args.rounds), args.json, format_observer_bench)
-        return
-    _emit(bench_env(args.config, rounds=args.rounds, breakdown=args.breakdown), args.json,
-          format_bench)
-
-
 # ----------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -166,20 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.set_defaults(func=_simulate)
 
-    bench = sub.add_parser("bench", help="benchmarks").add_subparsers(
-        dest="action", required=True, metavar="ACTION")
-    benv = bench.add_parser("env", help="env step vs raw mj_step, reset time")
-    benv.add_argument("--config", default="default", help="task preset or YAML path")
-    benv.add_argument("--rounds", type=count_arg, default=5, help="interleaved timing rounds")
-    benv.add_argument("--breakdown", action="store_true",
-                      help="also time each part of an env step (physics, controller, "
-                           "observation, reward, the rest)")
-    benv.add_argument("--observer", action="store_true",
-                      help="instead: the momentum observer's cost, env steps with it against "
-                           "without, paired per control step (use --config learn for 25 Hz)")
-    benv.add_argument("--json", action="store_true", help="print one JSON object")
-    benv.set_defaults(func=_bench_env)
-
+    from modbot.cli.bench_cmds import add_bench_commands
     from modbot.cli.diagnose_cmds import add_diagnose_commands
     from modbot.cli.fault_cmds import add_fault_commands
     from modbot.cli.study_cmds import add_study_commands
@@ -189,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_fault_commands(sub, _emit)
     add_diagnose_commands(sub, _emit)
     add_study_commands(sub, _emit)
+    add_bench_commands(sub, _emit)
 
     demo = sub.add_parser("demo", help="modbot's main job: the shipped grasp-and-lift policies "
                                        "(decentralized, centralized) and the scripted expert, "
@@ -210,9 +186,16 @@ def _demo(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    from modbot.cli.bench_cmds import BENCHMARKS, run_benchmark
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if len(argv) >= 2 and argv[0] == "bench" and argv[1] in BENCHMARKS:
+        # A benchmark parses its own flags (--help included): hand it the rest untouched.
+        args = argparse.Namespace(func=lambda _: run_benchmark(argv[1], argv[2:]))
+    else:
+        args = build_parser().parse_args(argv)
     try:
-        args.func(args)
+        code = args.func(args)
     except UserError as exc:
         print(f"modbot: error: {exc}", file=sys.stderr)
         return 2
@@ -229,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"modbot: error: {where}: {exc.strerror or exc} (an output path must be a folder "
               "you can write, or not exist yet; an input, a file you can read)", file=sys.stderr)
         return 2
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 def run() -> None:

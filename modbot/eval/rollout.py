@@ -10,7 +10,6 @@ recorder is one too) and the demo. A policy is anything with
 
 from __future__ import annotations
 
-import math
 import sys
 from typing import Any, Callable
 
@@ -143,15 +142,15 @@ def run_episodes(env, policy: Policy, episodes: int, seed: int, progress: bool =
                           disable=not (progress and sys.stderr.isatty()), leave=False)]
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """The Wilson score interval of a success rate (scipy's `binomtest(...).proportion_ci`),
+    (0, 1) for no episodes."""
+    from scipy import stats
+
     if n == 0:
         return 0.0, 1.0
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    ci = stats.binomtest(int(successes), int(n)).proportion_ci(level, method="wilson")
+    return max(0.0, float(ci.low)), min(1.0, float(ci.high))
 
 
 def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from modbot.errors import UserError
+from modbot.markdown import markdown_table
 
 
 @dataclass(frozen=True)
@@ -112,14 +113,14 @@ def comparison_table(cells: list[CellComparison], overall: CellComparison, a: st
                      ) -> str:
     lines = [f"Paired comparison, {a} (A) against {b} (B): success on the same episode seeds, "
              "mean over each experiment's training seeds (min–max over seeds); difference A − B "
-             "with a 95 % bootstrap interval over training seeds and episodes.", "",
-             "| cell | A success | B success | A − B | 95 % CI | |", "|---|---|---|---|---|---|"]
-    for c in [overall, *cells]:
-        mark = ("**A more robust**" if c.ci95[0] > 0 else "**B more robust**" if c.ci95[1] < 0
-                else "")
-        lines.append(f"| {c.key} | {c.a_success:.0%} ({c.a_range[0]:.0%}–{c.a_range[1]:.0%}) | "
-                     f"{c.b_success:.0%} ({c.b_range[0]:.0%}–{c.b_range[1]:.0%}) | "
-                     f"{c.difference:+.0%} | {c.ci95[0]:+.0%} to {c.ci95[1]:+.0%} | {mark} |")
+             "with a 95 % bootstrap interval over training seeds and episodes.", ""]
+    lines += markdown_table(
+        ["cell", "A success", "B success", "A − B", "95 % CI", ""],
+        ([c.key, f"{c.a_success:.0%} ({c.a_range[0]:.0%}–{c.a_range[1]:.0%})",
+          f"{c.b_success:.0%} ({c.b_range[0]:.0%}–{c.b_range[1]:.0%})", f"{c.difference:+.0%}",
+          f"{c.ci95[0]:+.0%} to {c.ci95[1]:+.0%}",
+          "**A more robust**" if c.ci95[0] > 0 else "**B more robust**" if c.ci95[1] < 0 else ""]
+         for c in [overall, *cells]))
     named = [c for c in cells if c.excludes_zero]
     lines += ["", f"Cells whose interval excludes 0: {len(named)} of {len(cells)}"
               + (": " + ", ".join(f"{c.key} ({c.difference:+.0%})" for c in named) if named else ".")]

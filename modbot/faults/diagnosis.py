@@ -76,7 +76,7 @@ def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
 
 
 def save_calibration(calibration: Calibration, path: Path) -> None:
-    from modbot.train.run_folder import write_atomic
+    from modbot.files import write_atomic
 
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, json.dumps(calibration.model_dump(), indent=2) + "\n")

@@ -282,7 +282,7 @@ def format_bench(result: dict[str, Any]) -> str:
 def write_json(path: Path, data: dict[str, Any]) -> None:
     import json
 
-    from modbot.train.run_folder import write_atomic
+    from modbot.files import write_atomic
 
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, json.dumps(data, indent=1, default=float) + "\n")
@@ -341,9 +341,8 @@ def plot_tradeoff(result: dict[str, Any], out: Path) -> None:
                  "episodes per cell", fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    import os
+    from modbot.files import atomic_path
 
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)

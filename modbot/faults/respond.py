@@ -76,7 +76,7 @@ def build_library(adapt_runs: list[Path], out: Path) -> PolicyLibrary:
             joint=(fault.get("params") or {}).get("joint"), agents=adaptation["trained"],
             scenario=adaptation["scenario"].get("name", "")))
     library = PolicyLibrary(entries=entries)
-    from modbot.train.run_folder import write_atomic
+    from modbot.files import write_atomic
 
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, json.dumps(library.model_dump(), indent=2) + "\n")

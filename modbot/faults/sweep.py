@@ -21,7 +21,6 @@ from __future__ import annotations
 import itertools
 import json
 import multiprocessing as mp
-import os
 import sys
 from collections import Counter
 from pathlib import Path
@@ -31,6 +30,7 @@ from tqdm import tqdm
 
 from modbot.errors import UserError, did_you_mean
 from modbot.faults.library import FAULTS
+from modbot.files import append_record, read_journal, write_atomic  # noqa: F401  (read_journal: also this module's API)
 from modbot.faults.tables import write_tables
 from modbot.spec.base import read_yaml, resolve_scenario, safe_file_name, validate
 from modbot.spec.faults import CellSpec, SweepSpec  # noqa: F401  (the sweep schema)
@@ -215,52 +215,7 @@ def _check_settings(spec: SweepSpec, out: Path) -> None:
                             "finished cells would be mixed with new ones. Use another --out, "
                             "or the same settings.")
     else:
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(mine, indent=2) + "\n")
-        os.replace(tmp, path)
-
-
-def read_journal(path: Path, repair: bool = True, required: tuple[str, ...] = ("policy", "key"),
-                 what: str = "cell", types: dict[str, type] | None = None
-                 ) -> list[dict[str, Any]]:
-    """The finished records in `path` (a sweep's cells.jsonl, a study's tasks.jsonl), each a
-    JSON object with the `required` keys. A torn last line (an interrupted write) is left out
-    with a note, and dropped from the file where `repair` (a run about to redo that `what`);
-    a bad line before it is an error naming the line."""
-    if not path.exists():
-        return []
-    try:
-        lines = path.read_text().splitlines()
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{path}: not a journal of finished {what}s ({exc}).") from None
-    rows = []
-    for number, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-            if not isinstance(row, dict) or any(k not in row for k in required):
-                raise ValueError(f"not a {what} record")
-            for key, kind in (types or {}).items():  # e.g. an id that is a list
-                if not isinstance(row[key], kind):
-                    raise ValueError(f"its {key} is {type(row[key]).__name__}, not "
-                                     f"{kind.__name__}")
-        except ValueError as exc:
-            if number == len(lines):  # torn by an interruption
-                if not repair:
-                    print(f"modbot: {path}: leaving out its unfinished last line ({exc}).",
-                          file=sys.stderr)
-                    break
-                print(f"modbot: {path}: dropping its unfinished last line ({exc}); that {what} "
-                      "is run again.", file=sys.stderr)
-                tmp = path.with_suffix(".jsonl.tmp")
-                tmp.write_text("".join(l + "\n" for l in lines[:number - 1]))
-                os.replace(tmp, path)
-                break
-            raise UserError(f"{path}: line {number} is not a {what} record ({exc}); remove the "
-                            f"line or the file to redo those {what}s.") from None
-        rows.append(row)
-    return rows
+        write_atomic(path, json.dumps(mine, indent=2) + "\n")
 
 
 def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
@@ -309,9 +264,7 @@ def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
                disable=not (progress and sys.stderr.isatty()))
     with done_path.open("a") as log:
         def record(row):
-            log.write(json.dumps(row) + "\n")
-            log.flush()
-            os.fsync(log.fileno())  # a finished cell survives an interruption
+            append_record(log, row)  # a finished cell survives an interruption
             done[(row["policy"], row["key"])] = row
             bar.update(1)
 

@@ -5,12 +5,14 @@ table in `results.md`: their success rates pooled per cell (mean, and the range 
 from __future__ import annotations
 
 import csv
-import os
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from modbot.markdown import markdown_table
+from modbot.files import atomic_path
 
 FIELDS = ["policy", "experiment", "fault", "joints", "severity", "episodes", "success_rate",
           "success_ci_low", "success_ci_high", "mean_return", "lift_height", "grasp_rate",
@@ -51,10 +53,8 @@ def has_several_seeds(rows: list[dict[str, Any]]) -> bool:
 
 
 def _write_atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         write(f)
-    os.replace(tmp, path)
 
 
 def _csv(rows: list[dict[str, Any]], fields: list[str], extra) -> Any:
@@ -71,23 +71,19 @@ def write_tables(rows: list[dict[str, Any]], out: Path) -> None:
     _write_atomic(out / "results.csv", _csv(rows, FIELDS, lambda r: {
         "experiment": experiment_of(r), "success_ci_low": r["success_ci95"][0],
         "success_ci_high": r["success_ci95"][1]}))
-    lines = ["| policy | fault | joints | success | 95 % CI | return | lift [m] |",
-             "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lo, hi = r["success_ci95"]
-        lines.append(f"| {r['policy']} | {r['fault']} | {'+'.join(r['joints']) or '–'} | "
-                     f"{r['success_rate']:.0%} | {lo:.0%}–{hi:.0%} | {r['mean_return']:.0f} | "
-                     f"{r['lift_height']:.3f} |")
+    lines = markdown_table(
+        ["policy", "fault", "joints", "success", "95 % CI", "return", "lift [m]"],
+        ([r["policy"], r["fault"], "+".join(r["joints"]) or "–", f"{r['success_rate']:.0%}",
+          f"{r['success_ci95'][0]:.0%}–{r['success_ci95'][1]:.0%}", f"{r['mean_return']:.0f}",
+          f"{r['lift_height']:.3f}"] for r in rows))
     if has_several_seeds(rows):
         pooled = pool_seeds(rows)
         _write_atomic(out / "results_by_experiment.csv", _csv(pooled, POOLED_FIELDS,
                                                               lambda r: {}))
         lines += ["", "Pooled over each experiment's seeds (mean success; min–max over seeds):",
-                  "", "| experiment | seeds | fault | joints | success | over seeds | return |",
-                  "|---|---|---|---|---|---|---|"]
-        for r in pooled:
-            lines.append(f"| {r['experiment']} | {r['seeds']} | {r['fault']} | "
-                         f"{'+'.join(r['joints']) or '–'} | {r['success_rate']:.0%} | "
-                         f"{r['success_min']:.0%}–{r['success_max']:.0%} | "
-                         f"{r['mean_return']:.0f} |")
+                  ""] + markdown_table(
+            ["experiment", "seeds", "fault", "joints", "success", "over seeds", "return"],
+            ([r["experiment"], r["seeds"], r["fault"], "+".join(r["joints"]) or "–",
+              f"{r['success_rate']:.0%}", f"{r['success_min']:.0%}–{r['success_max']:.0%}",
+              f"{r['mean_return']:.0f}"] for r in pooled))
     _write_atomic(out / "results.md", lambda f: f.write("\n".join(lines) + "\n"))

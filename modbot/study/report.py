@@ -21,12 +21,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from modbot.errors import UserError  # noqa: E402
+from modbot.files import atomic_path, write_atomic  # noqa: E402
+from modbot.markdown import markdown_table  # noqa: E402
 from modbot.eval.rollout import wilson_interval  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.study.plan import POLICIES  # noqa: E402
 from modbot.study.stats import (difference_interval, holm, mean_interval, rank_test,  # noqa: E402
                                 seeds_for_power, sign_test, success_area, verdict)
-from modbot.study.tables import CURVE_COLUMNS, RESULT_COLUMNS, read_csv  # noqa: E402
+from modbot.study.tables import (CURVE_COLUMNS, LATER_RESULT_COLUMNS, RESULT_COLUMNS,  # noqa: E402
+                                 read_csv)
 
 
 def _num(text: str) -> float | None:
@@ -44,10 +47,9 @@ def _pct(x: float | None) -> str:
 
 
 def _save(fig, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def _experiments(rows: list[dict[str, str]]) -> list[str]:
@@ -175,35 +177,35 @@ def _median(values: list[float | None]) -> float | None:
 
 
 def training_tables(train: list[dict[str, str]], names: list[str]) -> list[str]:
-    lines = ["| experiment | seed | steps | first success | 80 % (2 evals) | held ≥ 80 % | "
-             "last evaluation (95 % CI) | max training-episode return (paper's Table 1 "
-             "statistic) |", "|---|---|---|---|---|---|---|---|"]
+    rows = []
     for name in names:
         mine = [r for r in train if r["experiment"] == name]
         for r in mine:
             held = {"True": "yes", "False": f"no (min {_pct(_num(r['min_after_80']))})",
                     "": "–"}[r["held_80"]]
-            lines.append(
-                f"| {name} | {r['seed']} | {_k(_num(r['steps']))} | "
-                f"{_k(_num(r['first_success_step']))} | {_k(_num(r['steps_to_80']))} | {held} | "
+            rows.append([
+                name, r["seed"], _k(_num(r["steps"])), _k(_num(r["first_success_step"])),
+                _k(_num(r["steps_to_80"])), held,
                 f"{float(r['success_rate']):.0%} ({float(r['success_ci_low']):.0%}–"
-                f"{float(r['success_ci_high']):.0%}) | "
-                + (f"{float(r['max_train_episode_return']):.1f} |" if r["max_train_episode_return"]
-                   else "– |"))
+                f"{float(r['success_ci_high']):.0%})",
+                f"{float(r['max_train_episode_return']):.1f}" if r["max_train_episode_return"]
+                else "–"])
         best = [_num(r["max_train_episode_return"]) for r in mine]
         best = [b for b in best if b is not None]
         reached = sum(r["steps_to_80"] != "" for r in mine)
-        lines.append(
-            f"| **{name}** | {reached}/{len(mine)} reached 80 % | "
-            f"{_k(_median([_num(r['steps']) for r in mine]))} | "
-            f"{_k(_median([_num(r['first_success_step']) for r in mine]))} | "
-            f"{_k(_median([_num(r['steps_to_80']) for r in mine]))} | "
-            f"{sum(r['held_80'] == 'True' for r in mine)}/{len(mine)} held | "
-            f"{_pct(_median([float(r['success_rate']) for r in mine]))} | "
-            + (f"{statistics.mean(best):.1f} ± "
-               f"{statistics.stdev(best) if len(best) > 1 else 0.0:.1f} (sample std) |"
-               if best else "– |"))
-    return lines
+        rows.append([
+            f"**{name}**", f"{reached}/{len(mine)} reached 80 %",
+            _k(_median([_num(r["steps"]) for r in mine])),
+            _k(_median([_num(r["first_success_step"]) for r in mine])),
+            _k(_median([_num(r["steps_to_80"]) for r in mine])),
+            f"{sum(r['held_80'] == 'True' for r in mine)}/{len(mine)} held",
+            _pct(_median([float(r["success_rate"]) for r in mine])),
+            f"{statistics.mean(best):.1f} ± {statistics.stdev(best) if len(best) > 1 else 0.0:.1f}"
+            " (sample std)" if best else "–"])
+    return markdown_table(
+        ["experiment", "seed", "steps", "first success", "80 % (2 evals)", "held ≥ 80 %",
+         "last evaluation (95 % CI)",
+         "max training-episode return (paper's Table 1 statistic)"], rows)
 
 
 def pooled(rows: list[dict[str, str]]) -> tuple[int, int]:
@@ -259,13 +261,10 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
                 continue
             rows.append((a, b, measure, rank_test(x, y), None, fmt, x, y))
     adjusted = holm([row[3]["p"] if row[3] else None for row in rows])
-    lines = ["| comparison | measure | medians | effect a − b (95 % CI over seeds) | p (rank "
-             "test) | Holm p | seeds for 80 % power | verdict |",
-             "|---|---|---|---|---|---|---|---|"]
-    out = []
+    table, out = [], []
     for (a, b, measure, test, why, fmt, x, y), p_holm in zip(rows, adjusted):
         if test is None:
-            lines.append(f"| {a} vs {b} | {measure} | – | – | – | – | – | {why} |")
+            table.append([f"{a} vs {b}", measure, "–", "–", "–", "–", "–", why])
             continue
         med = [statistics.median(v) for v in (x, y)]
         shown = [("not reached" if math.isinf(m) else fmt(m)) for m in med]
@@ -276,15 +275,17 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
         need = seeds_for_power(x, y)
         corrected = {**test, "p": p_holm}
         verdict_text = verdict(corrected) + (" after Holm" if p_holm is not None else "")
-        lines.append(f"| {a} vs {b} | {measure} | {shown[0]} vs {shown[1]} | {effect} | "
-                     f"{test['p']:.3f} ({test['method']}) | {p_holm:.3f} | "
-                     f"{'–' if need is None else ('> 10,000' if need > 10_000 else need)} | "
-                     f"{verdict_text} |")
+        table.append([f"{a} vs {b}", measure, f"{shown[0]} vs {shown[1]}", effect,
+                      f"{test['p']:.3f} ({test['method']})", f"{p_holm:.3f}",
+                      "–" if need is None else ("> 10,000" if need > 10_000 else need),
+                      verdict_text])
         out.append({"a": a, "b": b, "measure": measure, **test, "p_holm": p_holm,
                     "effect": None if diff is None else diff[0],
                     "effect_ci95": None if diff is None else list(diff[1:]),
                     "seeds_for_80_power": need, "verdict": verdict_text})
-    return lines, out
+    return markdown_table(["comparison", "measure", "medians",
+                           "effect a − b (95 % CI over seeds)", "p (rank test)", "Holm p",
+                           "seeds for 80 % power", "verdict"], table), out
 
 
 def _signed(value: float, fmt) -> str:
@@ -323,25 +324,28 @@ def averaged_actor_section(folder: Path, train: list[dict[str, str]], names: lis
     lines = ["## Averaged actor against the current weights", "",
              "Each evaluation also scored the current (not averaged) weights on the same "
              "episodes (`actor_average_tau`, docs/training.md); training is the same for both, "
-             "so each row is a paired comparison within one run.", "",
-             "| experiment | seed | 80 % (2 evals): average / current | held ≥ 80 %: average | "
-             "held ≥ 80 %: current | lowest after the first single ≥ 80 %: average / current | "
-             "last evaluation: average / current |", "|---|---|---|---|---|---|---|"]
+             "so each row is a paired comparison within one run.", ""]
+    table = []
     for name in names:
         mine = [(r, a, c) for r, _, a, c in pairs if r["experiment"] == name]
         for r, a, c in mine:
-            lines.append(f"| {name} | {r['seed']} | {_k(a['steps_to_80'])} / {_k(c['steps_to_80'])} "
-                         f"| {held(a)} | {held(c)} | {_pct(a['min_after_first_80'])} / "
-                         f"{_pct(c['min_after_first_80'])} | {_pct(a['final_success'])} / "
-                         f"{_pct(c['final_success'])} |")
+            table.append([name, r["seed"], f"{_k(a['steps_to_80'])} / {_k(c['steps_to_80'])}",
+                          held(a), held(c),
+                          f"{_pct(a['min_after_first_80'])} / {_pct(c['min_after_first_80'])}",
+                          f"{_pct(a['final_success'])} / {_pct(c['final_success'])}"])
         if mine:
-            lines.append(f"| **{name}** | {len(mine)} seeds | "
-                         f"{_k(_median([a['steps_to_80'] for _, a, _ in mine]))} / "
-                         f"{_k(_median([c['steps_to_80'] for _, _, c in mine]))} | "
-                         f"{sum(bool(a['held_80']) for _, a, _ in mine)}/{len(mine)} held | "
-                         f"{sum(bool(c['held_80']) for _, _, c in mine)}/{len(mine)} held | "
-                         f"{_pct(_lowest([a['min_after_first_80'] for _, a, _ in mine]))} / "
-                         f"{_pct(_lowest([c['min_after_first_80'] for _, _, c in mine]))} | |")
+            table.append([
+                f"**{name}**", f"{len(mine)} seeds",
+                f"{_k(_median([a['steps_to_80'] for _, a, _ in mine]))} / "
+                f"{_k(_median([c['steps_to_80'] for _, _, c in mine]))}",
+                f"{sum(bool(a['held_80']) for _, a, _ in mine)}/{len(mine)} held",
+                f"{sum(bool(c['held_80']) for _, _, c in mine)}/{len(mine)} held",
+                f"{_pct(_lowest([a['min_after_first_80'] for _, a, _ in mine]))} / "
+                f"{_pct(_lowest([c['min_after_first_80'] for _, _, c in mine]))}", ""])
+    lines += markdown_table(
+        ["experiment", "seed", "80 % (2 evals): average / current", "held ≥ 80 %: average",
+         "held ≥ 80 %: current", "lowest after the first single ≥ 80 %: average / current",
+         "last evaluation: average / current"], table)
     wins = sum(bool(a["held_80"]) and not c["held_80"] for _, _, a, c in pairs)
     losses = sum(bool(c["held_80"]) and not a["held_80"] for _, _, a, c in pairs)
     test = sign_test(wins, losses)
@@ -358,7 +362,7 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     folder = Path(folder)
     out = Path(out or folder)
     out.mkdir(parents=True, exist_ok=True)
-    results = read_csv(folder / "results.csv", RESULT_COLUMNS)
+    results = read_csv(folder / "results.csv", RESULT_COLUMNS, later=LATER_RESULT_COLUMNS)
     curves = read_csv(folder / "curves.csv", CURVE_COLUMNS)
     try:
         info = json.loads((folder / "study.json").read_text())
@@ -402,20 +406,20 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     if final:
         plot_success(final, names, out / "success.png", what)
         files.append(str(out / "success.png"))
-        lines += [f"## Success: {what}", "", "| experiment | seeds | per seed | mean over seeds "
-                  "(95 % t-interval over seeds) | episodes pooled (95 % Wilson CI) |",
-                  "|---|---|---|---|---|"]
+        table = []
         for name in names:
             mine = [r for r in final if r["experiment"] == name]
             k, n = pooled(mine)
             lo, hi = wilson_interval(k, n)
             seed_level = mean_interval([float(r["success_rate"]) for r in mine])
-            lines.append(f"| {name} | {len(mine)} | "
-                         + ", ".join(f"{float(r['success_rate']):.0%}" for r in mine)
-                         + (" | – " if seed_level is None else
-                            f" | {seed_level[0]:.0%} ({max(0, seed_level[1]):.0%}–"
-                            f"{min(1, seed_level[2]):.0%}) ")
-                         + f"| {k}/{n} = {k / n:.0%} ({lo:.0%}–{hi:.0%}) |")
+            table.append([name, len(mine), ", ".join(f"{float(r['success_rate']):.0%}" for r in mine),
+                          "–" if seed_level is None else
+                          f"{seed_level[0]:.0%} ({max(0, seed_level[1]):.0%}–"
+                          f"{min(1, seed_level[2]):.0%})",
+                          f"{k}/{n} = {k / n:.0%} ({lo:.0%}–{hi:.0%})"])
+        lines += [f"## Success: {what}", ""] + markdown_table(
+            ["experiment", "seeds", "per seed", "mean over seeds (95 % t-interval over seeds)",
+             "episodes pooled (95 % Wilson CI)"], table)
         lines += ["", "The seed-level interval is the one a claim about the systems (not about "
                   "these policies) needs: the pooled one treats every episode of every policy "
                   "as independent, which the seeds are not.", ""]
@@ -426,10 +430,10 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
         path = out / f"heatmap_{safe_file_name(sweep)}.png"
         keys = plot_heatmap(cells, names, sweep, path)
         files.append(str(path))
-        lines += [f"## Fault sweep `{sweep}`", "", "Success rate, seeds pooled (95 % CI):", "",
-                  "| experiment | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys)]
+        lines += [f"## Fault sweep `{sweep}`", "", "Success rate, seeds pooled (95 % CI):", ""]
+        table = []
         for name in names:
-            row = []
+            row = [name]
             for key in keys:
                 mine = [r for r in cells if r["experiment"] == name and r["condition"] == key]
                 if not mine:
@@ -438,7 +442,8 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
                 k, n = pooled(mine)
                 lo, hi = wilson_interval(k, n)
                 row.append(f"{k / n:.0%} ({lo:.0%}–{hi:.0%})")
-            lines.append(f"| {name} | " + " | ".join(row) + " |")
+            table.append(row)
+        lines += markdown_table(["experiment", *keys], table)
         lines += ["", f"![fault sweep {sweep}]({path.name})", ""]
     lines += _diagnosis_section([r for r in results if r["kind"] == "diagnose"], names)
     tests = []
@@ -460,8 +465,8 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
                   "to reach p ≤ 0.05. Return: the mean return of each seed's final-evaluation "
                   "episodes; it tells apart systems that all stay at 0 % success (it is not the "
                   "paper's Table 1 statistic).", ""] + table + [""]
-    (out / "report.md").write_text("\n".join(lines) + "\n")
-    (out / "summary.json").write_text(json.dumps({"study": study["name"], "tests": tests},
+    write_atomic(out / "report.md", "\n".join(lines) + "\n")
+    write_atomic(out / "summary.json", json.dumps({"study": study["name"], "tests": tests},
                                                  indent=2, default=str) + "\n")
     files = [str(out / "report.md"), str(out / "summary.json")] + files
     return {"study": study["name"], "files": files}
@@ -480,12 +485,10 @@ def _diagnosis_section(rows: list[dict[str, str]], names: list[str]) -> list[str
              "Each run's thresholds were calibrated on its own nominal episodes; detection, "
              "delay (control steps from the first step the fault removes > 1 N·m), isolation "
              "(the right joint) and agent rates are pooled over the fault cells' effective "
-             "episodes, false alarms over the nominal cell's (`modbot diagnose bench`).", "",
-             "| experiment | seed | detection | median delay [steps] | correct joint | "
-             "correct agent | false alarms |", "|---|---|---|---|---|---|---|"]
-    for name in names:
-        for r in (r for r in rows if r["experiment"] == name):
-            lines.append(f"| {name} | {r['seed']} | "
-                         + " | ".join(shown.get(k, rate)(r[k]) for k in keys) + " |")
+             "episodes, false alarms over the nominal cell's (`modbot diagnose bench`).",
+             ""] + markdown_table(
+                 ["experiment", "seed", "detection", "median delay [steps]", "correct joint",
+                  "correct agent", "false alarms"],
+                 ([name, r["seed"], *(shown.get(k, rate)(r[k]) for k in keys)]
+                  for name in names for r in rows if r["experiment"] == name))
     return lines + [""]
-

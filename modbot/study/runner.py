@@ -21,13 +21,13 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
 from modbot.study.plan import TASK_KINDS, Task, load_study, plan_study, start_order
-from modbot.train.run_folder import hold_folder, release_folder, write_atomic
+from modbot.files import append_record, hold_folder, release_folder, write_atomic
 
 JOURNAL = "tasks.jsonl"
 
 
 def read_tasks_journal(out: Path, repair: bool = False) -> dict[str, dict[str, Any]]:
-    from modbot.faults.sweep import read_journal
+    from modbot.files import read_journal
 
     rows = read_journal(out / JOURNAL, repair=repair, required=("id", "fingerprint", "result"),
                         what="task", types={"id": str, "fingerprint": str, "result": dict})
@@ -254,9 +254,7 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
                     unpack(data, dest)
                     runner.put_policy(str(dest), data)
                 payload["backend"] = runner.name
-                journal.write(json.dumps(payload) + "\n")
-                journal.flush()
-                os.fsync(journal.fileno())  # a finished task survives a killed driver
+                append_record(journal, payload)  # a finished task survives a killed driver
                 done[tid] = payload
                 (out / "failures" / (safe_file_name(tid) + ".txt")).unlink(missing_ok=True)
                 on_done()
@@ -323,6 +321,7 @@ def _table_rows(path: Path) -> int:
 def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
     """Where a study stands, from its folder (also while it runs): each training task's state
     (finished, training with its last evaluation, or waiting) and counts of the other tasks."""
+    from modbot.study.tables import checked_result
     from modbot.train.runs import read_metrics
 
     out = Path(out)
@@ -334,8 +333,8 @@ def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
         entry = {"task": t.id, "state": "waiting", "step": None, "success_rate": None,
                  "steps": t.payload["steps"]}
         if t.id in done:
-            f = done[t.id]["result"]["figures"]
-            entry.update(state="finished", step=f["steps"], success_rate=f["final_success"])
+            row = checked_result(spec.name, t, done[t.id], out / JOURNAL)
+            entry.update(state="finished", step=row["steps"], success_rate=row["success_rate"])
         else:
             try:
                 last = read_metrics(Path(t.payload["run_dir"]))[-1]

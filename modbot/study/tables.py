@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import csv
 import io
-import os
+import math
 from pathlib import Path
 from typing import Any
 
+from modbot.errors import UserError
+
 from modbot.study.plan import Task
-from modbot.train.run_folder import write_atomic
+from modbot.files import atomic_path, write_atomic
 
 RESULT_COLUMNS = (
     "study", "task", "kind", "experiment", "seed", "sweep", "condition", "fault", "joints",
@@ -26,12 +28,68 @@ RESULT_COLUMNS = (
     # diagnosis rows (pooled over the fault cells; false alarms from the nominal cell)
     "detection_rate", "median_delay_steps", "isolation_accuracy", "agent_accuracy",
     "false_alarm_rate")
-CURVE_COLUMNS = ("study", "experiment", "seed", "step", "success_rate", "success_ci_low",
-                 "success_ci_high", "eval_return", "max_train_episode_return")
+# Columns added after study folders were first written: a table without them still reads (as
+# empty cells), so that a study run by an older modbot reports with this one.
+LATER_RESULT_COLUMNS = ("detection_rate", "median_delay_steps", "isolation_accuracy",
+                        "agent_accuracy", "false_alarm_rate")
+CURVE_KEYS = ("step", "success_rate", "success_ci_low", "success_ci_high", "eval_return",
+              "max_train_episode_return")
+CURVE_COLUMNS = ("study", "experiment", "seed", *CURVE_KEYS)
 TIMING_COLUMNS = ("task", "kind", "wall_s", "training_wall_s", "host", "backend")
 
 
+# What each column holds: the journal's results are checked against this before a table or a
+# status line is made from them (a hand-edited or damaged journal is an error naming its task,
+# not a traceback deep in a formatter or in pyarrow).
+TEXT_COLUMNS = ("study", "task", "kind", "experiment", "sweep", "condition", "fault", "joints")
+FLAG_COLUMNS = ("held_80", "stopped_early")
+
+
+def _check_value(key: str, value: Any) -> None:
+    if value is None:
+        return
+    if key in TEXT_COLUMNS:
+        ok = isinstance(value, str)
+    elif key in FLAG_COLUMNS:
+        ok = isinstance(value, bool)
+    else:  # a number: no bool, no text, finite
+        ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+              and math.isfinite(value))
+    if not ok:
+        raise ValueError(f"its {key} is {value!r}")
+
+
 def result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
+    """The row of results.csv of one finished task, its fields type-checked."""
+    out = _result_row(study, task, row)
+    for key, value in out.items():
+        _check_value(key, value)
+    return out
+
+
+def curve_points(row: dict[str, Any]) -> list[dict[str, Any]]:
+    """A training task's evaluations (the rows of curves.csv), type-checked."""
+    points = [dict(point) for point in row["result"]["curve"]]
+    for point in points:
+        for key in CURVE_KEYS:
+            _check_value(key, point[key])
+    return points
+
+
+def checked_result(study: str, task: Task, row: dict[str, Any], journal: Path) -> dict[str, Any]:
+    """`result_row`, or a UserError naming the journal and the task whose result is damaged."""
+    try:
+        out = result_row(study, task, row)
+        if task.kind == "train":
+            curve_points(row)
+        return out
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise UserError(f"{journal}: the result of task '{task.id}' lacks a field or has one of "
+                        f"the wrong type ({type(exc).__name__}: {exc}); remove its line to run "
+                        "that task again.") from None
+
+
+def _result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
     r = row["result"]
     base = {"study": study, "task": task.id, "kind": task.kind, "experiment": task.experiment,
             "seed": task.seed}
@@ -60,14 +118,10 @@ def result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
             "joints": "+".join(r["joints"]), "severity": r["severity"]}
 
 
-def _readable(study: str, task: Task, row: dict[str, Any]) -> bool:
-    try:
-        result_row(study, task, row)
-        if task.kind == "train":
-            [dict(point) for point in row["result"]["curve"]]
-        return True
-    except (KeyError, TypeError, ValueError, IndexError):
-        return False
+def _number(value: Any) -> float | None:
+    # wall times are a record, not a result: a damaged one is left empty, not refused
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return value if ok else None
 
 
 def _csv(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
@@ -83,18 +137,13 @@ def write_tables(study: str, tasks: list[Task], done: dict[str, dict[str, Any]],
                  ) -> list[str]:
     finished = [(t, done[t.id]) for t in tasks if t.id in done]
     try:
-        results = [result_row(study, t, row) for t, row in finished]
-        curves = [{"study": study, "experiment": t.experiment, "seed": t.seed, **point}
-                  for t, row in finished if t.kind == "train" for point in row["result"]["curve"]]
-    except (KeyError, TypeError, ValueError, IndexError) as exc:  # a journal row edited or cut
-        bad = next(t.id for t, row in finished if not _readable(study, t, row))
-        from modbot.errors import UserError
-
-        raise UserError(f"{out / 'tasks.jsonl'}: the result of task '{bad}' lacks a field or has "
-                        f"one of the wrong type ({type(exc).__name__}: {exc}); remove its line "
-                        "to run that task again. The tables are kept as they were.") from None
-    timing = [{"task": t.id, "kind": t.kind, "wall_s": row["wall_s"],
-               "training_wall_s": (row["result"]["training_wall_s"]["wall_s"]
+        results = [checked_result(study, t, row, out / "tasks.jsonl") for t, row in finished]
+    except UserError as exc:
+        raise UserError(f"{exc} The tables are kept as they were.") from None
+    curves = [{"study": study, "experiment": t.experiment, "seed": t.seed, **point}
+              for t, row in finished if t.kind == "train" for point in curve_points(row)]
+    timing = [{"task": t.id, "kind": t.kind, "wall_s": _number(row.get("wall_s")),
+               "training_wall_s": (_number((row["result"].get("training_wall_s") or {}).get("wall_s"))
                                    if t.kind == "train" else None),
                "host": row.get("host"), "backend": row.get("backend")} for t, row in finished]
     write_atomic(out / "results.csv", _csv(RESULT_COLUMNS, results))
@@ -108,25 +157,26 @@ def write_tables(study: str, tasks: list[Task], done: dict[str, dict[str, Any]],
         return files
     columns = {k: [r.get(k) for r in results] for k in RESULT_COLUMNS}
     columns["severity"] = [None if v is None else float(v) for v in columns["severity"]]
-    tmp = out / "results.parquet.tmp"
-    pq.write_table(pa.table(columns), tmp)
-    os.replace(tmp, out / "results.parquet")
+    with atomic_path(out / "results.parquet") as tmp:
+        pq.write_table(pa.table(columns), tmp)
     return files + [str(out / "results.parquet")]
 
 
-def read_csv(path: Path, columns: tuple[str, ...]) -> list[dict[str, str]]:
-    """A study table, with (at least) `columns`."""
-    from modbot.errors import UserError
-
+def read_csv(path: Path, columns: tuple[str, ...], later: tuple[str, ...] = ()
+             ) -> list[dict[str, str]]:
+    """A study table, with (at least) `columns`; those of `later` (added by a later version)
+    read as empty where the table lacks them."""
     if not path.is_file():
         raise UserError(f"{path.parent} is not a study output folder (no {path.name}); run "
                         "`modbot study run` first.")
     try:
         with path.open(newline="") as f:
             reader = csv.DictReader(f)
-            missing = [c for c in columns if c not in (reader.fieldnames or [])]
+            have = reader.fieldnames or []
+            missing = [c for c in columns if c not in have and c not in later]
             if missing:
                 raise UserError(f"{path}: not a study table: no column {', '.join(missing)}.")
-            return list(reader)
+            absent = {c: "" for c in later if c not in have}
+            return [{**row, **absent} for row in reader]
     except (UnicodeDecodeError, csv.Error) as exc:
         raise UserError(f"{path}: not a CSV table ({exc}).") from None

@@ -19,10 +19,10 @@ from pathlib import Path
 from typing import Any
 
 from modbot.errors import UserError
+from modbot.files import write_atomic
+from modbot.study.tables import CURVE_KEYS  # the columns of curves.csv a run gives
 
 MARKER = "study_task.json"  # in a run folder: the fingerprint of the task that trains it
-CURVE_KEYS = ("step", "success_rate", "success_ci_low", "success_ci_high", "eval_return",
-              "max_train_episode_return")
 
 
 def execute(task: dict[str, Any]) -> dict[str, Any]:
@@ -78,9 +78,8 @@ def _train(task: dict[str, Any]) -> dict[str, Any]:
         shutil.rmtree(run_dir)
     if not run_finished(run_dir, spec.train.steps):
         run_dir.mkdir(parents=True, exist_ok=True)
-        tmp = marker.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]}) + "\n")
-        os.replace(tmp, marker)
+        write_atomic(marker, json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]})
+                     + "\n")
         train_run(spec, run_dir, resume=resume, progress=False)
     figures = run_figures(run_dir)
     wall = {k: figures.pop(k) for k in ("wall_s", "wall_s_to_80")}

@@ -24,6 +24,7 @@ import numpy as np
 
 from modbot.errors import UserError
 from modbot.train.system import LearningSystem
+from modbot.files import write_atomic
 
 OPSET = 17
 
@@ -122,9 +123,7 @@ def export_onnx(system: LearningSystem, out: Path, label: str) -> dict[str, Any]
 
     def write(model, name: str) -> None:
         path = out / name
-        tmp = path.with_suffix(".onnx.tmp")
-        tmp.write_bytes(model.SerializeToString())
-        tmp.replace(path)
+        write_atomic(path, model.SerializeToString())
         files.append(str(path))
 
     doc = (f"modbot policy '{label}': inputs observation [batch, {obs_dim}], previous_action "

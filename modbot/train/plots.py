@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections import defaultdict
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import numpy as np  # noqa: E402
 
 from modbot.errors import UserError  # noqa: E402
 from modbot.train.runs import read_metrics, read_run_config  # noqa: E402
+from modbot.files import atomic_path  # noqa: E402
 
 
 def _curve(rows, key):
@@ -26,10 +26,9 @@ def _save(fig, out: Path) -> None:
     """Written beside `out` and renamed: a figure is whole or absent."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-    fig.savefig(tmp, dpi=100)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=100)
     plt.close(fig)
-    os.replace(tmp, out)
 
 
 def plot_runs(run_dirs: list[Path], out: Path, title: str | None = None,

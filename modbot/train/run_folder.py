@@ -7,24 +7,21 @@
   paired comparisons between runs need).
 
 A resumed run cuts both logs back to its checkpoint's step, so that the rows it writes again are
-not duplicated. `.lock`: held by the process that trains in the folder (`hold_folder`), so that
-no second process writes it at the same time.
+not duplicated. `.lock`: held by the process that trains in the folder (`modbot.files.hold_folder`),
+so that no second process writes it at the same time. Every write goes through modbot/files.py.
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import os
 import platform
 import sys
 from importlib import metadata
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-from modbot.errors import UserError
-
-LOCK = ".lock"  # held by the one process that writes the folder (a training, a study driver)
+from modbot.files import LOCK, append_record, atomic_path, hold_folder, release_folder, write_atomic  # noqa: F401
 
 PACKAGES = ("modbot", "mujoco", "pin", "torch", "stable-baselines3", "gymnasium", "numpy",
             "example-robot-data", "pydantic")
@@ -40,45 +37,6 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
-
-
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def hold_folder(folder: Path, what: str) -> IO[str] | None:
-    """Claim `folder` for this process: an exclusive lock on `folder/.lock`, held while the
-    returned file stays open (and released by the kernel when the process ends, however it
-    ends). A second process that would write the same folder (two studies on one --out, a
-    `modbot train --resume` on a run a study is training) gets a UserError instead of
-    interleaving its writes with the first one's. `what` names the work in that message.
-    Platforms without `fcntl` (Windows) get no lock (None)."""
-    try:
-        import fcntl
-    except ImportError:
-        return None
-    folder.mkdir(parents=True, exist_ok=True)
-    handle = (folder / LOCK).open("a+")
-    try:
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.seek(0)
-        holder = handle.read().strip() or "another process"
-        handle.close()
-        raise UserError(f"{folder} is in use by {holder}; wait for it to end or stop it (kill "
-                        f"-TERM <pid> saves and stops), then run {what} again.") from None
-    handle.seek(0)
-    handle.truncate()
-    handle.write(f"pid {os.getpid()} ({' '.join(['modbot', *sys.argv[1:]])[:200]})\n")
-    handle.flush()
-    return handle
-
-
-def release_folder(handle: IO[str] | None) -> None:
-    if handle is not None and not handle.closed:
-        handle.close()  # closing the file releases the lock
 
 
 class RunLogs:
@@ -104,10 +62,9 @@ class RunLogs:
 
     def append_episodes(self, step: int, episodes: list[dict[str, Any]]) -> None:
         with self.evaluations_path.open("a") as f:
-            f.write(json.dumps({"step": step, "seeds": [e["seed"] for e in episodes],
-                                "success": [bool(e["success"]) for e in episodes],
-                                "return": [round(float(e["return"]), 4) for e in episodes]})
-                    + "\n")
+            append_record(f, {"step": step, "seeds": [e["seed"] for e in episodes],
+                              "success": [bool(e["success"]) for e in episodes],
+                              "return": [round(float(e["return"]), 4) for e in episodes]})
 
     def truncate(self, step: int) -> list[float]:
         """Drop what was logged after `step` (the checkpoint a run resumes from); returns the
@@ -132,9 +89,7 @@ class RunLogs:
         return [float(r["success_rate"]) for r in keep]
 
     def _write_metrics(self, fields: list[str], rows: list[dict[str, Any]]) -> None:
-        tmp = self.metrics_path.with_name(METRICS + ".tmp")
-        with tmp.open("w", newline="") as f:
+        with atomic_path(self.metrics_path) as tmp, tmp.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=fields)
             writer.writeheader()
             writer.writerows(rows)
-        os.replace(tmp, self.metrics_path)

@@ -112,7 +112,7 @@ class LearningSystem:
         self._slot_action_indices = np.concatenate([s.action_indices for s in self.slots])
         self._batched: tuple[tuple, BatchedActors | None] = ((), None)
         self._compiled: tuple[tuple, CompiledActors | None] = ((), None)
-        self.use_compiled_actors = True  # False: the NumPy path (tools/bench_faults.py compares)
+        self.use_compiled_actors = True  # False: the NumPy path (modbot bench faults compares)
 
     def _build_slots(self, source: str) -> list[Slot]:
         ps, part, seed = self.partition_spec, self.partition, self.spec.seed

@@ -34,6 +34,7 @@ from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.policy import system_policy
+from modbot.files import fsync_folder
 from modbot.train.run_folder import (RunLogs, hold_folder, release_folder, versions,
                                      write_atomic)
 from modbot.train.stacked_sac import NotStackable, StackedSAC
@@ -173,6 +174,7 @@ class Trainer:
         write_manifest(tmp)  # last: sizes and hashes of everything above
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
+        fsync_folder(root)  # the renamed checkpoint is on disk before `latest` names it
         write_atomic(root / "latest", final.name + "\n")
         kept = sorted(p for p in root.glob("step_*") if p.is_dir() and not p.name.endswith(".tmp"))
         for old in kept[: -self.spec.train.keep_checkpoints]:

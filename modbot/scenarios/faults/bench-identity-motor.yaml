@@ -1,4 +1,4 @@
-# For tools/bench_faults.py: the motor-fault path (the motor map composed every control step)
+# For modbot bench faults: the motor-fault path (the motor map composed every control step)
 # with nominal physics, so that its timing is the hook's own cost and nothing else.
 name: bench-identity-motor
 description: Joint 3's motor at scale 1.0 from the start (nominal physics through the motor-fault path).

@@ -1,4 +1,4 @@
-# The sweep of tools/bench_faults.py: 4 joints × {locked, free, k = 0.5} + nominal, 16 episodes per cell.
+# The sweep of modbot bench faults: 4 joints × {locked, free, k = 0.5} + nominal, 16 episodes per cell.
 name: bench
 description: Four joints × {locked, free, k = 0.5}, 16 episodes per cell (benchmark).
 preset: default

@@ -1,7 +1,7 @@
 """Where a training step's time goes: cProfile of a real training run (acting, env steps,
 storing, gradient steps, evaluations), sorted by cumulative or own time.
 
-    tools/venv.sh python tools/profile_train.py [--experiment grasp/averaged/two-sac]
+    tools/venv.sh modbot bench profile-train [--experiment grasp/averaged/two-sac]
         [--steps 3000] [--every 1500] [--sort cumulative|tottime] [--top 45]
 
 `--every`: the evaluation interval of the profiled run (the experiment's own episode count);
@@ -21,14 +21,14 @@ from modbot.spec.experiment import load_experiment_spec
 from modbot.train.trainer import Trainer
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--experiment", default="grasp/averaged/two-sac")
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--every", type=int, default=1500)
     ap.add_argument("--sort", choices=["cumulative", "tottime"], default="cumulative")
     ap.add_argument("--top", type=int, default=45)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     spec, _ = load_experiment_spec(args.experiment, {
         "train": {"steps": args.steps, "checkpoint_every": 10**9, "stop_when": None},
         "evaluation": {"every": args.every}})

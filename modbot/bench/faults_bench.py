@@ -1,6 +1,6 @@
 """Benchmark fault evaluation, side by side in one run (see docs/benchmarks.md).
 
-    tools/venv.sh python tools/bench_faults.py [--run RUN_DIR] [--json]
+    tools/venv.sh modbot bench faults [--run RUN_DIR] [--json]
 
 1. A sweep (`scenarios/sweeps/bench.yaml`, scripted expert) with 2 worker processes against 1:
    episodes per second, and their ratio.
@@ -193,8 +193,8 @@ def _format_inference(i: dict) -> str:
             f"ratio {i['ratio']:.2f}; NumPy actors: ratio {i['numpy_actors_ratio']:.2f}")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--run", help="a trained run for the inference benchmark")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--inference-only", action="store_true", help="skip the sweep timings")
@@ -202,7 +202,7 @@ def main() -> None:
                         help="only: evaluation of --run under these fault scenarios against the "
                              "plain env step (the issue's ≤ 1.5× goal); without names: "
                              + ", ".join(FAULT_CASES))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.faults is not None:
         r = bench_fault_evaluation(args.run or "modbot/examples/grasp-two-sac",
                                    args.faults or list(FAULT_CASES))

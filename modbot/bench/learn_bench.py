@@ -3,11 +3,11 @@ then print per seed: steps to first success, steps to 80 % success (the first of
 evaluations at ≥ 80 %), whether it held ≥ 80 % at every later evaluation, the final success
 rate with its 95 % Wilson interval, and wall time; and the median over seeds.
 
-    tools/venv.sh python tools/bench_learn.py grasp/two-sac grasp/centralized-sac --seeds 0 1 2
-    tools/venv.sh python tools/bench_learn.py grasp/two-sac --seeds 0 --steps 50000 --workers 1
-    tools/venv.sh python tools/bench_learn.py --report runs/bench_learn/grasp-two-sac/seed*
-    tools/venv.sh python tools/bench_learn.py --report RUN_DIR... --at 50000 --out DIR
-    tools/venv.sh python tools/bench_learn.py --report RUN_DIR... --column success_rate_current_actor
+    tools/venv.sh modbot bench learn grasp/two-sac grasp/centralized-sac --seeds 0 1 2
+    tools/venv.sh modbot bench learn grasp/two-sac --seeds 0 --steps 50000 --workers 1
+    tools/venv.sh modbot bench learn --report runs/bench_learn/grasp-two-sac/seed*
+    tools/venv.sh modbot bench learn --report RUN_DIR... --at 50000 --out DIR
+    tools/venv.sh modbot bench learn --report RUN_DIR... --column success_rate_current_actor
 
 Runs go to `--out/<experiment name>/seed<S>` (log in train.log); a finished run is reported,
 not retrained; an interrupted one resumes from its checkpoint. The experiments' own evaluation
@@ -28,6 +28,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from modbot.errors import UserError
+from modbot.markdown import markdown_table
 from modbot.spec.experiment import load_experiment_spec
 from modbot.train.plots import plot_average_against_current, plot_runs
 from modbot.train.runs import SUCCESS_COLUMNS, read_metrics
@@ -67,34 +68,32 @@ def _median(values):
 
 
 def table(results: list[dict]) -> str:
-    lines = ["| experiment | seed | steps | first success | 80 % (2 evals) | held ≥ 80 % after "
-             "| final success (95 % CI) | best | wall to 80 % | wall total |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
     by_exp: dict[str, list[dict]] = {}
     for r in results:
         by_exp.setdefault(r["experiment"], []).append(r)
+    rows = []
     for name, runs in by_exp.items():
         for r in sorted(runs, key=lambda r: r["seed"]):
             held = "–" if r["held_80"] is None else (
                 "yes" if r["held_80"] else f"no (min {r['min_after_80']:.0%})")
             lo, hi = r["final_ci95"]
-            lines.append(f"| {name} | {r['seed']} | {_k(r['steps'])} | {_k(r['first_success_step'])} "
-                         f"| {_k(r['steps_to_80'])} | {held} | {r['final_success']:.0%} "
-                         f"({lo:.0%}–{hi:.0%}) | {r['best_success']:.0%} "
-                         f"| {_min(r['wall_s_to_80'])} | {_min(r['wall_s'])} |")
+            rows.append([name, r["seed"], _k(r["steps"]), _k(r["first_success_step"]),
+                         _k(r["steps_to_80"]), held, f"{r['final_success']:.0%} ({lo:.0%}–{hi:.0%})",
+                         f"{r['best_success']:.0%}", _min(r["wall_s_to_80"]), _min(r["wall_s"])])
         reached = sum(r["steps_to_80"] is not None for r in runs)
         # Median steps to 80 %: over the seeds that reached it (how many is stated).
-        lines.append(
-            f"| **{name} median** | {reached}/{len(runs)} reached 80 % | "
-            f"{_k(_median([r['steps'] for r in runs]))} "
-            f"| {_k(_median([r['first_success_step'] for r in runs]))} "
-            f"| {_k(_median([r['steps_to_80'] for r in runs]))} "
-            f"| {sum(bool(r['held_80']) for r in runs)}/{len(runs)} held "
-            f"| {_median([r['final_success'] for r in runs]):.0%} | "
-            f"{_median([r['best_success'] for r in runs]):.0%} "
-            f"| {_min(_median([r['wall_s_to_80'] for r in runs]))} "
-            f"| {_min(_median([r['wall_s'] for r in runs]))} |")
-    return "\n".join(lines)
+        rows.append([f"**{name} median**", f"{reached}/{len(runs)} reached 80 %",
+                     _k(_median([r["steps"] for r in runs])),
+                     _k(_median([r["first_success_step"] for r in runs])),
+                     _k(_median([r["steps_to_80"] for r in runs])),
+                     f"{sum(bool(r['held_80']) for r in runs)}/{len(runs)} held",
+                     f"{_median([r['final_success'] for r in runs]):.0%}",
+                     f"{_median([r['best_success'] for r in runs]):.0%}",
+                     _min(_median([r["wall_s_to_80"] for r in runs])),
+                     _min(_median([r["wall_s"] for r in runs]))])
+    return "\n".join(markdown_table(
+        ["experiment", "seed", "steps", "first success", "80 % (2 evals)", "held ≥ 80 % after",
+         "final success (95 % CI)", "best", "wall to 80 %", "wall total"], rows))
 
 
 def report(run_dirs: list[Path], out: Path | None, at: int | None = None,
@@ -104,7 +103,7 @@ def report(run_dirs: list[Path], out: Path | None, at: int | None = None,
     print(text)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        command = "tools/venv.sh python " + " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]])
+        command = "modbot " + " ".join(sys.argv[1:])
         (out / "summary.md").write_text(f"{text}\n\nMade by: `{command}`\n")
         (out / "summary.json").write_text(json.dumps(results, indent=2))
         plot_runs(run_dirs, out / "curves.png", title="learning curves (thin: each seed)",
@@ -117,8 +116,8 @@ def report(run_dirs: list[Path], out: Path | None, at: int | None = None,
     return results
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("experiments", nargs="*", help="experiment names or YAML paths")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--steps", type=int, default=None, help="env steps (default: the experiment's)")

@@ -2,7 +2,7 @@
 stacked update (modbot/train/stacked_sac.py), side by side in one process, same batch size and
 networks (2×64, batch 256, one torch thread).
 
-    tools/venv.sh python tools/bench_updates.py [--agents 1 2 3] [--steps 300] [--rounds 3]
+    tools/venv.sh modbot bench updates [--agents 1 2 3] [--steps 300] [--rounds 3]
 
 `--against CHECKOUT` instead times this checkout's stacked update against the one of another
 checkout (a `git worktree` of main before a change), both in this process, in alternating blocks
@@ -38,15 +38,15 @@ def learners(n: int, layer_norm: bool) -> list[SacLearner]:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], choices=[1, 2, 3])
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--layer-norm", action="store_true", help="LayerNorm critics (preset learn)")
     ap.add_argument("--against", metavar="CHECKOUT",
                     help="another checkout's modbot/train/stacked_sac.py to compare with")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     th.set_num_threads(1)
     if args.against:
         against(args.against, args.agents, args.layer_norm)

@@ -2,7 +2,7 @@
 storing, gradient steps, evaluations at the experiment's own cadence), this checkout against
 another one (a `git worktree` of main before a change), in fresh processes, alternating.
 
-    tools/venv.sh python tools/bench_throughput.py --against ../wt-before \\
+    tools/venv.sh modbot bench throughput --against ../wt-before \\
         [--experiment grasp/averaged/two-sac] [--steps 5000] [--rounds 2]
 
 Each run trains `--steps` steps from scratch in a temporary folder on one torch thread: the
@@ -21,7 +21,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # this checkout: modbot/bench/ → the root
 
 CHILD = r"""
 import json, sys, tempfile, time
@@ -54,13 +54,13 @@ def run(checkout: Path, experiment: str, steps: int) -> dict:
     return result
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--against", required=True, type=Path, help="the other checkout")
     ap.add_argument("--experiment", default="grasp/averaged/two-sac")
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--rounds", type=int, default=2)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     sides = {"before": args.against.resolve(), "after": ROOT}
     print(f"{args.experiment}, {args.steps} steps per run (training loop wall time, "
           "evaluations included)")

@@ -2,7 +2,7 @@
 updates) on 1 worker and on 2 workers of the local backend (and on a private 2-CPU Ray
 instance unless --no-ray), side by side in one run, with this machine's own 2-process ceiling.
 
-    tools/venv.sh python tools/bench_study.py [--steps 2000] [--no-ray] [--json]
+    tools/venv.sh modbot bench study [--steps 2000] [--no-ray] [--json]
 
 Goal (issue: studies): 2 workers take ≤ 0.6× the time of 1 where the machine has two free cores.
 Each configuration runs the whole study from an empty folder, as a user's `modbot study run`
@@ -41,12 +41,12 @@ def timed_study(study: Path, out: Path, backend: str, workers: int) -> float:
     return time.perf_counter() - start
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=2000, help="env steps per training task")
     ap.add_argument("--no-ray", action="store_true", help="local backend only")
     ap.add_argument("--json", action="store_true")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         study = study_file(tmp, args.steps)

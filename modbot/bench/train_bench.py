@@ -1,7 +1,7 @@
 """Benchmark training: partitioned env vs plain env, the multi-agent runner vs SB3 alone, and the
 wall time of 100 K steps of faithful SAC, each measured side by side in this one run.
 
-    tools/venv.sh python tools/bench_train.py [--sac-steps 100000] [--partition-only] [--json]
+    tools/venv.sh modbot bench train [--sac-steps 100000] [--partition-only] [--json]
 
 1. Env step of a 3-cluster partitioned env (modbot's PettingZoo view: split, merge, per-agent
    observation views, rewards) against the plain env, on the same random actions, interleaved
@@ -115,13 +115,13 @@ def bench_faithful_sac(steps: int) -> dict:
             "wall_s_per_100k": wall * 100_000 / steps}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--sac-steps", type=int, default=100_000)
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--partition-only", action="store_true",
                         help="only the partitioned-env measurement (a minute)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.partition_only:
         p = bench_partitioned_env()
         print(json.dumps(p) if args.json else _format_partitioned(p))

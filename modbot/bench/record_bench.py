@@ -1,7 +1,7 @@
 """Benchmark: recording an episode as a Rerun trace against evaluating it without recording,
 side by side in one run (see docs/benchmarks.md).
 
-    tools/venv.sh python tools/bench_record.py [--episodes 5]
+    tools/venv.sh modbot bench record [--episodes 5]
 
 Both sides run the same seeded episodes of the shipped decentralized policy and of the scripted
 expert; the recording side also writes them to one .rrd (in a temporary folder), its setup (the
@@ -39,10 +39,10 @@ def bench(policy, episodes: int, rounds: int = 5) -> dict:
             "overhead": t_rec / t_eval - 1.0}
 
 
-if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=5)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     for label, policy in (("scripted expert, grasp and lift (600 steps)", scripted_policy()),
                           ("shipped reach-two-sac (40 steps)",
                            policy_from_run(PACKAGE_EXAMPLES / "reach-two-sac"))):
@@ -50,3 +50,7 @@ if __name__ == "__main__":
         print(f"{label}: evaluation {r['eval_s'] / r['episodes'] * 1e3:.0f} ms/episode, "
               f"with recording {r['record_s'] / r['episodes'] * 1e3:.0f} ms/episode: "
               f"overhead {r['overhead']:+.0%}")
+
+
+if __name__ == "__main__":
+    main()

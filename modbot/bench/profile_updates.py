@@ -2,7 +2,7 @@
 LayerNorm critics, one torch thread): cProfile of `StackedSAC.train(1)` over many steps, the
 operations with the most time of their own first.
 
-    tools/venv.sh python tools/profile_updates.py [--agents 2] [--steps 300] [--top 15] [--torch]
+    tools/venv.sh modbot bench profile-updates [--agents 2] [--steps 300] [--top 15] [--torch]
 
 `--torch`: torch's own profiler instead, per aten operation (matmuls against elementwise
 passes, with input shapes), where cProfile sees only the Python calls.
@@ -13,25 +13,21 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
-import sys
 import time
-from pathlib import Path
 
 import torch as th
 
-sys.path.insert(0, str(Path(__file__).parent))
-from bench_updates import learners  # noqa: E402  (the benchmark's agents and filled buffers)
-
-from modbot.train.stacked_sac import StackedSAC  # noqa: E402
+from modbot.bench.updates_bench import learners  # the benchmark's agents and filled buffers
+from modbot.train.stacked_sac import StackedSAC
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: list[str] | None = None, prog: str | None = None) -> None:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("--agents", type=int, default=2, choices=[1, 2, 3])
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--top", type=int, default=15)
     ap.add_argument("--torch", action="store_true", help="torch.profiler per aten operation")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     th.set_num_threads(1)
     stacked = StackedSAC([l.model for l in learners(args.agents, layer_norm=True)])
     for _ in range(30):  # warm up
