@@ -63,3 +63,18 @@ def test_a_folder_lock_is_exclusive_and_a_lock_that_is_a_folder_is_a_user_error(
     (tmp_path / "other" / ".lock").mkdir(parents=True)
     with pytest.raises(UserError, match=r"\.lock is not a file"):
         hold_folder(tmp_path / "other", "modbot study run")
+
+
+def test_a_study_table_written_before_later_columns_existed_still_reads(tmp_path):
+    # Study folders written before the diagnosis columns (docs/results/studies/fast-sac, say)
+    # must still report: the later columns read as empty, a missing older one is refused.
+    from modbot.study.tables import LATER_RESULT_COLUMNS, RESULT_COLUMNS, read_csv
+
+    old = [c for c in RESULT_COLUMNS if c not in LATER_RESULT_COLUMNS]
+    path = tmp_path / "results.csv"
+    path.write_text(",".join(old) + "\n" + ",".join("1" for _ in old) + "\n")
+    rows = read_csv(path, RESULT_COLUMNS, later=LATER_RESULT_COLUMNS)
+    assert rows[0]["detection_rate"] == "" and rows[0]["success_rate"] == "1"
+    path.write_text(",".join(old[1:]) + "\n")
+    with pytest.raises(UserError, match="no column study"):
+        read_csv(path, RESULT_COLUMNS, later=LATER_RESULT_COLUMNS)
