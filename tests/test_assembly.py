@@ -3,10 +3,12 @@ task on three arms, module swaps and the agents a swap reaches, and bad assembli
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
+import os
 import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import mujoco
@@ -14,6 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
+from modbot.cli.main import main
 from modbot.envs import make_env
 from modbot.robot.chain import build_robot
 from modbot.robot.dynamics import build_pinocchio
@@ -23,7 +26,21 @@ from modbot.sim.world import build_world
 from modbot.spec.robot import RobotSpec, load_robot_spec
 from modbot.spec.scene import SceneSpec
 
-CLI = [sys.executable, "-m", "modbot.cli.main"]
+
+
+def cli(args: list, cwd=None) -> subprocess.CompletedProcess:
+    """`modbot ARGS` through the CLI's own main in this process (exit code, stdout, stderr; an
+    exception other than a user error fails the test as a traceback would): a process per call
+    cost a torch import each. `cwd`: the current folder to run it from."""
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main([str(a) for a in args])
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 PANDA_URDF = example_robot_data_dir() / "robots/panda_description/urdf/panda.urdf"
 
 
@@ -186,20 +203,17 @@ def test_adapt_after_a_module_swap_trains_only_the_wrist_agent(tmp_path):
     faults.write_text(yaml.safe_dump({"name": "swap-wrist-link", "faults": [{
         "type": "module_swap", "params": {"at": "wrist_1_joint", "module": "link-20cm"}}]}))
     run = tmp_path / "run"
-    r = subprocess.run(CLI + ["train", str(experiment), "--out", str(run)], capture_output=True,
-                       text=True, timeout=600)
+    r = cli(["train", str(experiment), "--out", str(run)])
     assert r.returncode == 0, r.stderr
-    r = subprocess.run(CLI + ["adapt", str(run), "--faults", str(faults), "--steps", "200",
-                              "--out", str(tmp_path / "adapted"), "--json"],
-                       capture_output=True, text=True, timeout=600)
+    r = cli(["adapt", str(run), "--faults", str(faults), "--steps", "200",
+                              "--out", str(tmp_path / "adapted"), "--json"])
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
     assert result["trained"] == ["B"] and result["frozen"] == ["A"]  # wrist 1-3 + gripper: B
 
 
 def _user_error(path, *fragments):
-    proc = subprocess.run(CLI + ["robot", "show", "--robot", str(path), "--states", "2"],
-                          capture_output=True, text=True, timeout=120)
+    proc = cli(["robot", "show", "--robot", str(path), "--states", "2"])
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
     for fragment in fragments:
@@ -269,9 +283,8 @@ def test_the_shipped_ur5_policy_grasps_from_any_folder(tmp_path):
     from its own folder with another current folder."""
     from modbot.spec.base import PACKAGE_EXAMPLES
 
-    proc = subprocess.run(CLI + ["evaluate", str(PACKAGE_EXAMPLES / "grasp-ur5-two-sac"),
-                                 "--episodes", "10", "--json"], capture_output=True, text=True,
-                          timeout=600, cwd=tmp_path)
+    proc = cli(["evaluate", str(PACKAGE_EXAMPLES / "grasp-ur5-two-sac"),
+                                 "--episodes", "10", "--json"], cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["success_rate"] >= 0.7
 
@@ -288,8 +301,7 @@ def test_training_can_draw_a_module_swap_per_episode(tmp_path):
         "train": {"steps": 200, "checkpoint_every": 200,
                   "faults": {"scenario": "swap-link-20cm", "probability": 1.0}},
         "evaluation": {"every": 200, "episodes": 1}}))
-    r = subprocess.run(CLI + ["train", str(experiment), "--out", str(tmp_path / "run")],
-                       capture_output=True, text=True, timeout=600)
+    r = cli(["train", str(experiment), "--out", str(tmp_path / "run")])
     assert r.returncode == 0, r.stderr
     with (tmp_path / "run" / "metrics.csv").open() as f:
         first = next(csv.DictReader(f))
@@ -301,8 +313,8 @@ def test_an_assembly_exported_as_urdf_is_the_same_robot(tmp_path):
     """`robot show --urdf-out` writes the composed tree as one URDF; read back by modbot's
     parser (MuJoCo) and Pinocchio's, as any user URDF is, it has the assembly's dynamics."""
     out = tmp_path / "ur5_hand.urdf"
-    r = subprocess.run(CLI + ["robot", "show", "--robot", "ur5_hand", "--states", "2",
-                              "--urdf-out", str(out)], capture_output=True, text=True, timeout=120)
+    r = cli(["robot", "show", "--robot", "ur5_hand", "--states", "2",
+                              "--urdf-out", str(out)])
     assert r.returncode == 0, r.stderr
     assembled = build_robot(load_robot_spec("ur5_hand"))
     exported = build_robot(RobotSpec(name="exported", urdf=str(out), q0=None))
@@ -312,9 +324,8 @@ def test_an_assembly_exported_as_urdf_is_the_same_robot(tmp_path):
                                build_pinocchio(assembled).mass_matrix(q), atol=1e-12)
     np.testing.assert_allclose(_mujoco_mass_matrix(exported, q), _mujoco_mass_matrix(assembled, q),
                                atol=1e-12)
-    bad = subprocess.run(CLI + ["robot", "show", "--robot", "ur5_hand", "--urdf-out",
-                                             str(tmp_path / "no" / "x.urdf")],
-                                      capture_output=True, text=True, timeout=120)
+    bad = cli(["robot", "show", "--robot", "ur5_hand", "--urdf-out",
+                                             str(tmp_path / "no" / "x.urdf")])
     assert bad.returncode == 2 and "--urdf-out" in bad.stderr
     assert "Traceback" not in bad.stderr
 
@@ -351,10 +362,10 @@ def test_adapt_on_a_reconfigured_assembly_trains_only_the_agents_after_the_chang
 
     _, path = _robot(tmp_path, "ur5_hand_ext",
                      links=[{"module": "link-10cm", "at": "wrist_1_joint"}])
-    r = subprocess.run(CLI + ["adapt", str(PACKAGE_EXAMPLES / "grasp-ur5-two-sac"), "--robot",
+    r = cli(["adapt", str(PACKAGE_EXAMPLES / "grasp-ur5-two-sac"), "--robot",
                               str(path), "--steps", "300", "--evaluate-every", "300",
                               "--eval-episodes", "1", "--out", str(tmp_path / "adapted"),
-                              "--json"], capture_output=True, text=True, timeout=600)
+                              "--json"])
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
     assert result["trained"] == ["B"] and result["frozen"] == ["A"]
@@ -362,8 +373,7 @@ def test_adapt_on_a_reconfigured_assembly_trains_only_the_agents_after_the_chang
     # The adapted run lives on the new assembly: its own folder says so.
     config = yaml.safe_load((tmp_path / "adapted" / "config.yaml").read_text())
     assert config["env"]["robot"]["name"] == "ur5_hand_ext"
-    bad = subprocess.run(CLI + ["adapt", str(PACKAGE_EXAMPLES / "grasp-two-sac"), "--robot",
-                                "ur5_hand", "--steps", "10"], capture_output=True, text=True,
-                         timeout=300)
+    bad = cli(["adapt", str(PACKAGE_EXAMPLES / "grasp-two-sac"), "--robot",
+                                "ur5_hand", "--steps", "10"])
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "panda_joint1" in bad.stderr and "shoulder_pan_joint" in bad.stderr

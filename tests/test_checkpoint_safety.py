@@ -5,6 +5,7 @@ checkpoint is a clear error."""
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
 import json
 import pickle
@@ -17,6 +18,7 @@ from pathlib import Path
 import pytest
 import torch as th
 
+from modbot.cli.main import main
 from modbot.spec.base import PACKAGE_EXAMPLES
 
 CLI = [sys.executable, "-m", "modbot.cli.main"]
@@ -49,8 +51,13 @@ def _rewrite(zip_path: Path, name: str, content: bytes) -> None:
 
 
 def _evaluate(run: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(CLI + ["evaluate", str(run), "--episodes", "1", "--json"],
-                          capture_output=True, text=True, timeout=300)
+    """`modbot evaluate RUN` in this process (the CLI's own main: its exit code and output; an
+    exception other than a user error would fail the test as a traceback would). A process per
+    call cost a torch import each."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["evaluate", str(run), "--episodes", "1", "--json"])
+    return subprocess.CompletedProcess([], code, out.getvalue(), err.getvalue())
 
 
 def test_a_pickle_in_the_data_entry_is_never_decoded(tmp_path):

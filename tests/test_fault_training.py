@@ -6,20 +6,20 @@ training starts."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
-import subprocess
-import sys
+import io
 
 import numpy as np
 import pytest
 
+from modbot.cli.main import main
 from modbot.envs import make_env
 from modbot.errors import UserError
 from modbot.faults.randomized import FaultRandomizer, train_run_with_faults
 from modbot.spec.experiment import load_experiment_spec
 from modbot.train.trainer import Trainer
 
-CLI = [sys.executable, "-m", "modbot.cli.main"]
 OVERRIDES = {"train": {"steps": 400, "checkpoint_every": 200},
              "evaluation": {"every": 200, "episodes": 2}}
 
@@ -112,8 +112,9 @@ def test_bad_fault_training_settings_are_refused_before_training(tmp_path, fault
         "name": "x", "env": "reach", "partition": "reach-two-sac",
         "train": {"steps": 100, "checkpoint_every": 100, "faults": faults},
         "evaluation": {"every": 100, "episodes": 1}}))
-    proc = subprocess.run(CLI + ["train", str(experiment), "--out", str(tmp_path / "run")],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
-    assert fragment in proc.stderr, proc.stderr
+    # The CLI's own main, in this process: any exception but a user error fails the test.
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["train", str(experiment), "--out", str(tmp_path / "run")])
+    assert code == 2 and fragment in err.getvalue(), err.getvalue()
     assert not (tmp_path / "run" / "metrics.csv").exists()  # nothing trained

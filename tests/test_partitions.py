@@ -350,3 +350,31 @@ def test_hyperparameter_values_of_the_wrong_kind_are_errors(key, value, fragment
         resolve_hyperparameters("sac", "faithful", {key: value}, "agents.A")
     assert resolve_hyperparameters("sac", "faithful", {"learning_rate": 1e-3},
                                    "agents.A")["learning_rate"] == 1e-3
+
+
+def test_the_training_system_weighs_each_agents_terms_as_the_parallel_env_does():
+    """One per-agent reward (agents.partition.weighted_reward) for the training system's
+    transitions and its demonstrations: Σ_k w_k·term_k, computed here from the terms alone."""
+    from modbot.agents.partition import weighted_reward
+    from modbot.train.system import build_system
+
+    spec, _ = load_experiment_spec("three-sac")
+    system = build_system(spec)
+    weighted = [s for s in system.slots if s.reward_weights]
+    assert weighted, "three-sac weighs some agent's terms: the case this test is about"
+    env = system.env
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        _, reward, _, _, info = env.step(rng.uniform(-1, 1, env.action_space.shape[0]))
+        terms = info["reward_terms"]
+        for slot in system.slots:
+            expected = sum(v * slot.reward_weights.get(k, 1.0) for k, v in terms.items())
+            assert system.agent_reward(slot, reward, terms) == pytest.approx(expected, abs=1e-9)
+    # The same formula over a demonstration's arrays (one value per transition).
+    terms = {k: rng.normal(size=5) for k in env.reward_term_names}
+    rewards = sum(terms.values())
+    for slot in weighted:
+        np.testing.assert_allclose(
+            weighted_reward(rewards, terms, slot.reward_weights),
+            sum(v * slot.reward_weights.get(k, 1.0) for k, v in terms.items()), atol=1e-12)

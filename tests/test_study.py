@@ -307,6 +307,31 @@ def test_plan_lists_the_tasks_without_running_them(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_a_plan_loads_each_experiment_once_and_gives_what_a_load_per_seed_gives(tmp_path):
+    """Planning reads each experiment once (seeds differ only in the experiment's seed): its
+    tasks, payloads and fingerprints (which a resumed study matches against its journal) are
+    those of loading the experiment for every seed; a study at the schema's 10 000 seeds plans
+    (in about a second here, where rereading took a minute)."""
+    from modbot.study.plan import _load_experiment, fingerprint
+
+    spec, path = load_study("powered")
+    tasks = [t for t in plan_study(spec, path, tmp_path, tmp_path / "work") if t.kind == "train"]
+    assert len(tasks) == len(spec.experiments) * len(spec.seeds)  # experiments × seeds, in order
+    for i in range(len(spec.experiments)):
+        for j in (0, 7, len(spec.seeds) - 1):
+            task = tasks[i * len(spec.seeds) + j]
+            experiment, where, resolved = _load_experiment(spec, path, i, spec.seeds[j])
+            assert task.id == f"train/{experiment.name}/seed{spec.seeds[j]}"
+            assert task.fingerprint == fingerprint("train", resolved)
+            assert task.payload["experiment_path"] == where
+            assert task.payload["steps"] == experiment.train.steps
+    big = yaml.safe_load(path.read_text())
+    big.update(seeds=list(range(10_000)), experiments=big["experiments"][:1], compare=[])
+    (tmp_path / "big.yaml").write_text(yaml.safe_dump(big))
+    spec, path = load_study(str(tmp_path / "big.yaml"))
+    assert len(plan_study(spec, path, tmp_path, tmp_path / "work")) == 2 * 10_000
+
+
 def test_report_from_the_tables(tmp_path):
     study = write_study(tmp_path / "study", seeds=(0, 1), steps=150,
                         compare=[["reach-two-sac", "reach-two-sac"]])

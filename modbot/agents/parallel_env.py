@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from modbot.agents.partition import build_partition
+from modbot.agents.partition import build_partition, weighted_reward
 from modbot.agents.views import build_views, gather_layout
 from modbot.compiled import load_extension
 from modbot.envs import make_env
@@ -51,6 +51,7 @@ class ModbotParallelEnv(ParallelEnv):
                                  self.env.robot.arm_joints)
         self.reward_weights = {a: dict(partition_spec.agents[a].reward_terms)
                                for a in self.partition.agents}
+        # partition.weighted_reward, laid out for the compiled step: (agent, ((term, w − 1), ...))
         self._weighted = tuple((a, tuple((k, float(wk) - 1.0) for k, wk in w.items() if wk != 1.0))
                                for a, w in self.reward_weights.items() if w)
         self.possible_agents = list(self.partition.agents)
@@ -124,14 +125,11 @@ class ModbotParallelEnv(ParallelEnv):
         reward, terminated, truncated, info = self._plan.step(joint)
         agents = self.agents
         rewards = dict.fromkeys(agents, reward)
-        if self._weighted:  # reward + Σ (wₖ − 1)·termₖ over the agent's weighted terms
+        if self._weighted:  # the agents that weigh their own terms (the compiled step: the same)
             terms = info["reward_terms"]
-            for agent, extra in self._weighted:
+            for agent, _ in self._weighted:
                 if agent in rewards:
-                    r = reward
-                    for term, dw in extra:
-                        r += dw * terms.get(term, 0.0)
-                    rewards[agent] = r
+                    rewards[agent] = weighted_reward(reward, terms, self.reward_weights[agent])
         observations = self._observations()
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)

@@ -77,3 +77,16 @@ def build_partition(spec: PartitionSpec, action_names: tuple[str, ...], source: 
     indices = tuple(np.array([action_names.index(j) for j in spec.agents[a].joints], dtype=int)
                     for a in agents)
     return Partition(tuple(action_names), agents, indices)
+
+
+def weighted_reward(reward, terms, weights):
+    """An agent's reward, the one formula (the training system, its demonstrations, the
+    PettingZoo view and its compiled step all give this): the env's shared reward, plus
+    (w_k − 1)·term_k for each term the agent weighs by w_k ≠ 1 (partition key `reward_terms`;
+    a term it does not list weighs 1, a term the step did not report counts 0). Since the
+    reward is the sum of its terms, that is Σ_k w_k·term_k. Scalars, or arrays (a
+    demonstration's rewards and terms)."""
+    for term, weight in weights.items():
+        if weight != 1.0:
+            reward = reward + (float(weight) - 1.0) * terms.get(term, 0.0)
+    return reward

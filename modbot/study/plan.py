@@ -91,8 +91,13 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
     names: dict[str, int] = {}
     trains: list[tuple[str, int, Task]] = []
     for i in range(len(spec.experiments)):
+        # Loaded and validated once: the seeds differ only in the experiment's own `seed`
+        # (a study of 10 000 seeds once reread each experiment's files per seed: a minute).
+        first, path, first_resolved = _load_experiment(spec, source, i, spec.seeds[0])
         for seed in spec.seeds:
-            experiment, path, resolved = _load_experiment(spec, source, i, seed)
+            experiment = first.model_copy(update={"seed": seed})
+            resolved = {**first_resolved,
+                        "experiment": {**first_resolved["experiment"], "seed": seed}}
             if names.setdefault(experiment.name, i) != i:
                 raise UserError(f"{source}: experiments {names[experiment.name]} and {i} are both "
                                 f"named '{experiment.name}'; their run folders would be one.")

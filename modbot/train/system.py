@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from modbot.agents.partition import Partition, PartitionSpec, build_partition
+from modbot.agents.partition import Partition, PartitionSpec, build_partition, weighted_reward
 from modbot.errors import UserError, did_you_mean
 from modbot.agents.views import ObservationView, build_views
 from modbot.envs import make_env
@@ -181,8 +181,7 @@ class LearningSystem:
         """Give each learner its own cut of the demonstrations (demonstrations.agent_buffer)."""
         for slot in self.slots:
             model = slot.learner.model
-            rewards = (demos.rewards if not slot.reward_weights else
-                       sum(v * slot.reward_weights.get(k, 1.0) for k, v in demos.terms.items()))
+            rewards = weighted_reward(demos.rewards, demos.terms, slot.reward_weights)
             buffer = agent_buffer(demos, slot.view.buffer_indices, slot.action_indices,
                                   slot.critic_extra, rewards, model.observation_space,
                                   model.action_space)
@@ -269,9 +268,7 @@ class LearningSystem:
         self.meta_weights = np.ones(len(self.slots))
 
     def agent_reward(self, slot: Slot, reward: float, terms: dict[str, float]) -> float:
-        if not slot.reward_weights:
-            return reward
-        return float(sum(v * slot.reward_weights.get(k, 1.0) for k, v in terms.items()))
+        return float(weighted_reward(reward, terms, slot.reward_weights))
 
 
 def build_system(spec: ExperimentSpec, env_spec: EnvSpec | None = None) -> LearningSystem:
