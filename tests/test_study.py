@@ -332,6 +332,26 @@ def test_a_plan_loads_each_experiment_once_and_gives_what_a_load_per_seed_gives(
     assert len(plan_study(spec, path, tmp_path, tmp_path / "work")) == 2 * 10_000
 
 
+def test_a_committed_study_folder_still_matches_its_plan():
+    """The journal of a study run by an earlier modbot (docs/results/studies/arms-ur5) matches
+    the plan this modbot makes of its study file, task by task: so it resumes and reports as
+    finished. A setting added later must leave fingerprints as they were at its neutral value
+    (study/plan.py NEUTRAL_SETTINGS); one that does not fails here."""
+    from modbot.spec.base import PACKAGE
+
+    folder = PACKAGE.parent / "docs" / "results" / "studies" / "arms-ur5"
+    spec, path = load_study(str(folder / "study.yaml"))
+    planned = {t.id: t.fingerprint for t in plan_study(spec, path, folder, folder / "work")}
+    rows = [json.loads(line) for line in (folder / "tasks.jsonl").read_text().splitlines()]
+    assert len(rows) == len(planned) == 288
+    assert [r["id"] for r in rows if planned[r["id"]] != r["fingerprint"]] == []
+    # ... and a setting away from its neutral value is part of the fingerprint.
+    changed, _ = load_study(str(folder / "study.yaml"))
+    changed = changed.model_copy(update={"overrides": {"env_overrides": {"reward": {"lift_height": 1.0}}}})
+    other = {t.id: t.fingerprint for t in plan_study(changed, path, folder, folder / "work")}
+    assert other["train/grasp-ur5-two-sac/seed0"] != planned["train/grasp-ur5-two-sac/seed0"]
+
+
 def test_report_from_the_tables(tmp_path):
     study = write_study(tmp_path / "study", seeds=(0, 1), steps=150,
                         compare=[["reach-two-sac", "reach-two-sac"]])
@@ -625,3 +645,12 @@ def test_a_study_diagnosis_with_an_unknown_scenario_names_the_key(tmp_path):
     study = write_study(tmp_path / "study", diagnosis={"faults": "weak-elbo"})
     with pytest.raises(UserError, match=r"diagnosis\.faults.*weak-elbow"):
         plan_study(*load_study(str(study)), tmp_path / "out", tmp_path / "work")
+
+
+def test_study_overrides_of_the_wrong_shape_are_refused_not_dropped(tmp_path):
+    # `env` is a preset name: a mapping merged onto it once vanished silently (the study ran
+    # with the preset's own reward); now it is an error naming the key and both values.
+    study = write_study(tmp_path / "s", overrides={"env": {"reward": {"lift_height": 1.0}}})
+    spec, path = load_study(str(study))
+    with pytest.raises(UserError, match=r"key 'env'.*'reach', with the mapping"):
+        plan_study(spec, path, tmp_path / "o", tmp_path / "o" / "work")

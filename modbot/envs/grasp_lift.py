@@ -72,6 +72,10 @@ class GraspLiftEnv(ManipulatorEnv):
             terms["lift_vel"] = w.lift_vel * r_vel
             terms["lift_grip"] = w.lift_grip * grip_reward(a_grip, closing=True)
             terms["grasp"] = w.grasp * float(self._grasp)
+            if w.lift_height and self._grasp:  # a named switch, off in the paper's presets
+                lift = self.cube_position[2] - self.cube_start[2]  # [m]
+                goal = self.spec_config.success.lift_height
+                terms["lift_height"] = w.lift_height * min(1.0, max(0.0, lift / goal))
             terms["success"] = w.success * float(success)
         else:
             terms["reach_dist"] = w.reach_dist * r_dist

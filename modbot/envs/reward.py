@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 GRASP_LIFT_TERMS = ("reach_dist", "reach_vel", "reach_grip", "lift_dist", "lift_vel", "lift_grip",
-                    "grasp", "success")
+                    "grasp", "lift_height", "success")
 REACH_TERMS = ("reach_dist", "success")
 
 

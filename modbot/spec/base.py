@@ -159,6 +159,18 @@ def resolve_scenario(name_or_path: str | os.PathLike, folder: str) -> Path:
                     f"{did_you_mean(str(name_or_path), names)}")
 
 
+class MergeConflict:
+    """A mapping merged onto a value that is not one (`train: []` in a file under a `--steps`
+    flag, `env: learn` under study overrides `{env: {...}}`): neither may win silently, so the
+    merge leaves this, which no schema accepts, and validation names the key and both values."""
+
+    def __init__(self, base: Any, override: dict[str, Any]):
+        self.base, self.override = base, override
+
+    def __repr__(self) -> str:
+        return f"{self.base!r}, with the mapping {self.override!r} merged onto it"
+
+
 def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
     """`override` on top of `base`, recursively for nested mappings."""
     out = dict(base)
@@ -166,7 +178,7 @@ def deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]
         if isinstance(value, dict) and isinstance(out.get(key), dict):
             out[key] = deep_merge(out[key], value)
         elif isinstance(value, dict) and out.get(key) is not None:
-            continue  # the base's value is not a mapping: kept, so that validation names it
+            out[key] = MergeConflict(out[key], value)
         else:
             out[key] = value
     return out

@@ -75,6 +75,10 @@ class RewardSpec(StrictModel):
     lift_vel: float = 1.0
     lift_grip: float = 0.1  # the paper: 0.1; the original code: 0.5
     grasp: float = 0.5
+    # modbot's, not the paper's (0 there and in every shipped preset): a dense height term in
+    # the lift phase, w · clip(lift / success.lift_height, 0, 1) while grasped, for the
+    # grasp-and-hold plateau where the sparse success bonus is the only reward for height.
+    lift_height: float = Field(0.0, ge=0)
     success: float = 2.0
     dist_sharpness: float = Field(10.0, gt=0)  # r_dist = 1 − tanh(dist_sharpness · d) [1/m]
     vel_sharpness: float = Field(10.0, gt=0)  # r_vel = 1 − tanh(vel_sharpness · Σ|twist| / 6)

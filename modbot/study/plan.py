@@ -39,6 +39,26 @@ def start_order(task: Task) -> tuple[bool, int, int]:
     return task.kind == "train", task.start_rank, task.order
 
 
+# Settings added after study folders were first written, with the value that means "as before":
+# left out of a training task's fingerprint at that value, so that an off-by-default switch added
+# to modbot does not make every existing study's finished tasks look changed (a study folder
+# resumes across modbot versions; tests/test_study.py holds a committed study's journal to this).
+NEUTRAL_SETTINGS: dict[tuple[str, ...], Any] = {
+    ("env", "reward", "lift_height"): 0.0,
+}
+
+
+def _without_neutral(resolved: dict[str, Any]) -> dict[str, Any]:
+    out = json.loads(json.dumps(resolved, default=str))  # a deep copy of plain data
+    for path, neutral in NEUTRAL_SETTINGS.items():
+        node = out
+        for key in path[:-1]:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict) and path[-1] in node and node[path[-1]] == neutral:
+            del node[path[-1]]
+    return out
+
+
 def fingerprint(*parts: Any) -> str:
     text = json.dumps(parts, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
@@ -80,7 +100,7 @@ def _load_experiment(spec: StudySpec, source: Path, i: int, seed: int
         raise UserError(f"{source}: key 'experiments.{i}' ({spec.experiments[i]!r}): {err}") from None
     resolved = {"experiment": experiment.model_dump(mode="json"),
                 "env": env.model_dump(mode="json"), "partition": partition.model_dump(mode="json")}
-    return experiment, path, resolved
+    return experiment, path, _without_neutral(resolved)
 
 
 def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Task]:
