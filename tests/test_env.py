@@ -236,3 +236,32 @@ def test_grasp_task_needs_a_gripper(tmp_path):
     path.write_text("task: grasp_lift\nrobot: ur5\n")
     with pytest.raises(UserError, match="needs one.*reach"):
         make_env(str(path))
+
+
+def test_the_lift_height_switch_pays_for_height_while_grasped_and_is_off_by_default():
+    """reward.lift_height (modbot's, 0 in every preset): w · clip(lift / success.lift_height,
+    0, 1) in the lift phase while grasped, recomputed here from info's lift and grasp."""
+    spec = load_env_spec("learn")
+    assert spec.reward.lift_height == 0.0
+    on = make_env(spec.model_copy(update={"reward": spec.reward.model_copy(
+        update={"lift_height": 1.5})}))
+    off = make_env(spec)
+    goal = spec.success.lift_height
+    for env, weight in ((on, 1.5), (off, 0.0)):
+        expert = ScriptedExpert(env)
+        obs, _ = env.reset(seed=0)
+        paid = []
+        for _ in range(env.episode_steps):
+            grasped_before = env.is_grasped()  # the term reads the grasp of the step's start
+            obs, reward, terminated, truncated, info = env.step(expert.act(obs))
+            term = info["reward_terms"]["lift_height"]
+            assert reward == pytest.approx(sum(info["reward_terms"].values()), abs=1e-12)
+            if info["phase"] == "lift" and grasped_before:
+                expected = weight * min(1.0, max(0.0, info["lift"] / goal))
+                assert term == pytest.approx(expected, abs=1e-9)
+            else:
+                assert term == 0.0
+            paid.append(term)
+            if terminated or truncated:
+                break
+        assert (max(paid) == pytest.approx(weight)) if weight else max(paid) == 0.0
