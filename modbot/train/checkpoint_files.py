@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -179,3 +180,45 @@ def load_random_state(path: Path, system) -> None:
     for learner in system.learners:
         if learner.name in learners and hasattr(learner, "rng"):
             learner.rng.bit_generator.state = learners[learner.name]
+
+
+def _count(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+# state.json of a checkpoint: each field and what it must hold (None allowed where optional).
+STATE_FIELDS: dict[str, tuple[Any, bool, str]] = {
+    "step": (_count, False, "a step count (an integer ≥ 0)"),
+    "episode": (_count, False, "an episode count (an integer ≥ 0)"),
+    "first_success_step": (_count, True, "a step count or null"),
+    "wall_s": (lambda v: _finite(v) and v >= 0, True, "seconds (a number ≥ 0)"),
+    "stopped_early": (lambda v: isinstance(v, bool), True, "true or false"),
+    "recent_train_returns": (lambda v: isinstance(v, list) and all(map(_finite, v)), True,
+                             "a list of finite numbers"),
+    "max_train_return": (_finite, True, "a finite number or null"),
+}
+
+
+def read_state(folder: Path) -> dict[str, Any]:
+    """A checkpoint's state.json, every field checked (a damaged or hand-edited one is an error
+    naming the file and the field, not a traceback inside a resumed training)."""
+    path = Path(folder) / "state.json"
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: not a checkpoint state ({exc}).") from None
+    if not isinstance(state, dict):
+        raise UserError(f"{path}: not a checkpoint state (a JSON object).")
+    for key, (ok, optional, what) in STATE_FIELDS.items():
+        if key not in state:
+            if optional:
+                continue
+            raise UserError(f"{path}: no field '{key}' ({what}).")
+        value = state[key]
+        if not ((optional and value is None) or ok(value)):
+            raise UserError(f"{path}: field '{key}' is {value!r}; it must be {what}.")
+    return state

@@ -28,8 +28,8 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.envs import make_env
 from modbot.spec.experiment import ExperimentSpec
-from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, save_random_state,
-                                           verify_manifest, write_manifest)
+from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, read_state,
+                                           save_random_state, verify_manifest, write_manifest)
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
@@ -185,10 +185,7 @@ class Trainer:
         if not (folder / "state.json").is_file():
             raise UserError(f"checkpoint {folder} is incomplete (no state.json).")
         verify_manifest(folder)
-        try:
-            state = json.loads((folder / "state.json").read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise UserError(f"{folder / 'state.json'}: not a checkpoint state ({exc}).") from None
+        state = read_state(folder)
         with_buffer = self.spec.train.save_replay_buffers
         for learner in self.system.learners:
             if not (folder / f"{learner.name}.zip").is_file():
