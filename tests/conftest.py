@@ -30,3 +30,19 @@ def default_env():
     env = make_env("default")
     yield env
     env.close()
+
+
+@pytest.fixture(scope="module")
+def reach_run_200_steps(tmp_path_factory) -> Path:
+    """A real run folder: two SAC agents trained 200 steps on reach, one checkpoint (each test
+    module that asks gets its own, so that none sees another's damage)."""
+    from modbot.spec.base import SCENARIOS_DIR
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.train.trainer import Trainer
+
+    out = tmp_path_factory.mktemp("reach-run") / "run"
+    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"),
+                                   {"train": {"steps": 200, "checkpoint_every": 200},
+                                    "evaluation": {"every": 200, "episodes": 1}})
+    Trainer(spec, out, progress=False).train(200)
+    return out

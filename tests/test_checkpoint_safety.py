@@ -102,17 +102,8 @@ def test_a_damaged_checkpoint_is_a_clear_error(tmp_path, damage):
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    from modbot.spec.base import SCENARIOS_DIR
-    from modbot.spec.experiment import load_experiment_spec
-    from modbot.train.trainer import Trainer
-
-    out = tmp_path_factory.mktemp("manifest") / "run"
-    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"),
-                                   {"train": {"steps": 200, "checkpoint_every": 200},
-                                    "evaluation": {"every": 200, "episodes": 1}})
-    Trainer(spec, out, progress=False).train(200)
-    return out
+def tiny_run(reach_run_200_steps):
+    return reach_run_200_steps  # conftest.py: two SAC agents, 200 steps, one checkpoint
 
 
 @pytest.mark.parametrize("damage, fragment", [

@@ -31,17 +31,8 @@ STRANGE = [None, True, -1, 2**70, math.nan, "x", [], {}, [1, "a"]]
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory) -> Path:
-    from modbot.spec.base import SCENARIOS_DIR
-    from modbot.spec.experiment import load_experiment_spec
-    from modbot.train.trainer import Trainer
-
-    out = tmp_path_factory.mktemp("fuzz") / "run"
-    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "reach-two-sac.yaml"),
-                                   {"train": {"steps": 200, "checkpoint_every": 200},
-                                    "evaluation": {"every": 200, "episodes": 1}})
-    Trainer(spec, out, progress=False).train(200)
-    return out
+def tiny_run(reach_run_200_steps) -> Path:
+    return reach_run_200_steps  # conftest.py: two SAC agents, 200 steps, one checkpoint
 
 
 def _latest(run: Path) -> Path:
