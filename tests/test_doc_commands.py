@@ -38,7 +38,9 @@ def _documented() -> tuple[set[tuple[str, ...]], set[str]]:
         for snippet in _snippets(doc.read_text()):
             snippet = snippet.replace("\\", " ")
             for match in COMMAND.finditer(snippet):
-                commands.add(tuple(match.group(1).split()))
+                tokens = tuple(match.group(1).split())
+                if tokens[0] not in ("...", "…"):  # `modbot ...`: any command, a placeholder
+                    commands.add(tokens)
             tools.update(TOOL.findall(snippet))
     return commands, tools
 
