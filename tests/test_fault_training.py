@@ -88,7 +88,7 @@ def test_fault_randomized_training_evaluates_faulted_and_resumes_exactly(tmp_pat
 
 def test_a_trainer_without_the_fault_envs_refuses_the_key(tmp_path):
     spec, _ = load_experiment_spec("reach-two-sac", {"train": {"faults": {"scenario": "weak-joint3"}}})
-    with pytest.raises(UserError, match="train.faults: fault-randomized training starts from"):
+    with pytest.raises(UserError, match="key 'train.faults': fault-randomized training starts from"):
         Trainer(spec, tmp_path / "run", progress=False)
 
 

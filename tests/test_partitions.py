@@ -378,3 +378,22 @@ def test_the_training_system_weighs_each_agents_terms_as_the_parallel_env_does()
         np.testing.assert_allclose(
             weighted_reward(rewards, terms, slot.reward_weights),
             sum(v * slot.reward_weights.get(k, 1.0) for k, v in terms.items()), atol=1e-12)
+
+
+def test_an_unknown_key_in_an_agent_lists_the_agent_keys(tmp_path):
+    # A key inside one agent's mapping (agents.A.…) once listed no valid keys at all.
+    path = tmp_path / "p.yaml"
+    path.write_text("name: p\nagents:\n  A: {joints: [panda_joint1], algorithm: sac, bogus: 1}\n")
+    with pytest.raises(UserError, match=r"unknown key 'agents\.A\.bogus'\. Valid choices: "
+                                        r"algorithm, .*joints"):
+        load_partition_spec(str(path))
+
+
+def test_demonstrations_on_a_ppo_partition_name_the_experiment_file(tmp_path):
+    from modbot.train.system import build_system
+
+    path = tmp_path / "e.yaml"
+    path.write_text("name: e\nenv: learn\npartition: two-ppo\ndemonstrations: {episodes: 2}\n")
+    spec, _ = load_experiment_spec(str(path))
+    with pytest.raises(UserError, match=rf"^{re.escape(str(path))}: key 'demonstrations'"):
+        build_system(spec)

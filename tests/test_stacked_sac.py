@@ -235,5 +235,5 @@ def test_stacked_updates_refuse_ppo_with_a_clear_error(tmp_path):
                     "train: {steps: 100, checkpoint_every: 100, sac_updates: stacked}\n"
                     "evaluation: {every: 100, episodes: 1}\n")
     spec, _ = load_experiment_spec(str(path))
-    with pytest.raises(UserError, match="sac_updates: stacked: every learner must be SAC"):
+    with pytest.raises(UserError, match=r"key 'train.sac_updates' \(stacked\): every learner must be SAC"):
         Trainer(spec, tmp_path / "run", progress=False)

@@ -61,6 +61,13 @@ def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] |
     """The pydantic model class that owns the key at `loc` (for listing valid keys)."""
     current: Any = model
     for part in loc[:-1]:
+        origin, args = getattr(current, "__origin__", None), getattr(current, "__args__", ())
+        if origin is dict and len(args) == 2:  # agents.A.…: the mapping's value type
+            current = args[1]
+            continue
+        if origin in (list, tuple) and args:  # seeds.0.…: the item type
+            current = args[0]
+            continue
         if isinstance(part, int) or not (isinstance(current, type)
                                           and issubclass(current, BaseModel)):
             continue
@@ -68,10 +75,11 @@ def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] |
         if field is None:
             return None
         current = field.annotation
-        # Unwrap Optional[...] / X | None.
-        for arg in getattr(current, "__args__", ()) or ():
-            if isinstance(arg, type) and issubclass(arg, BaseModel):
-                current = arg
+        # Unwrap Optional[...] / X | None (not a mapping's or a list's own arguments).
+        if getattr(current, "__origin__", None) not in (dict, list, tuple):
+            for arg in getattr(current, "__args__", ()) or ():
+                if isinstance(arg, type) and issubclass(arg, BaseModel):
+                    current = arg
     if isinstance(current, type) and issubclass(current, BaseModel):
         return current
     return None
@@ -85,7 +93,8 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel], source
         if err["type"] == "extra_forbidden":
             owner = _model_at(model, loc)
             valid = list(owner.model_fields) if owner else []
-            lines.append(f"unknown key '{key}'. {did_you_mean(str(loc[-1]), valid)}")
+            lines.append(f"unknown key '{key}'." + (f" {did_you_mean(str(loc[-1]), valid)}"
+                                                     if valid else ""))
         elif err["type"] == "string_pattern_mismatch" and err.get("ctx", {}).get(
                 "pattern") == SAFE_NAME_PATTERN:
             lines.append(f"key '{key}': {err.get('input')!r} is not a safe name (modbot makes "

@@ -113,6 +113,10 @@ class ExperimentSpec(StrictModel):
     seed: Seed = 0
     _source: str | None = PrivateAttr(None)  # the file it was read from, for errors and paths
 
+    def where(self) -> str:
+        """What an error about this experiment names first: its file, else its name."""
+        return self._source or f"experiment {self.name!r}"
+
     def reference(self, key: str, value: str) -> str:
         """A name or path this experiment's `key` refers to: a relative YAML path is taken
         relative to the experiment file's folder where the file is there (else as given)."""

@@ -94,7 +94,7 @@ class LearningSystem:
                                                                  slot.view.indices))
         if spec.demonstrations is not None and (partition_spec.meta is not None or any(
                 not s.learner.stores_raw_observations for s in self.slots)):
-            raise UserError(f"experiment '{spec.name}': demonstrations are mixed into SAC "
+            raise UserError(f"{spec.where()}: key 'demonstrations': they are mixed into SAC "
                             f"replay batches; {partition_source} has a PPO learner or a "
                             "meta-agent, which learn on-policy. Remove `demonstrations:` or "
                             "use SAC agents only.")

@@ -80,7 +80,7 @@ class Trainer:
         th.manual_seed(spec.seed)
         self.system = system or build_system(spec)
         if spec.train.faults is not None and train_env is None:
-            raise UserError(f"experiment '{spec.name}': train.faults: fault-randomized training "
+            raise UserError(f"{spec.where()}: key 'train.faults': fault-randomized training "
                             "starts from modbot.faults.randomized.train_run_with_faults (as "
                             "`modbot train` and studies do), which builds its envs.")
         self.train_env = train_env or self.system.env
@@ -233,7 +233,7 @@ class Trainer:
         if why and mode == "auto":
             return None  # SB3's own updates, agent by agent
         if why:
-            raise UserError(f"experiment '{self.spec.name}': train.sac_updates: stacked: {why}. "
+            raise UserError(f"{self.spec.where()}: key 'train.sac_updates' (stacked): {why}. "
                             "Use sac_updates: separate (or auto: stacked where it applies).")
         if self._resumed_from is not None and (self._resumed_from / STACKED_STATE).is_file():
             stacked.load_optimizer_state(th.load(self._resumed_from / STACKED_STATE,
