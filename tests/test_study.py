@@ -502,7 +502,7 @@ def test_report_shows_an_averaged_actor_beside_the_current_weights(tmp_path):
 def test_one_driver_per_output_folder(tmp_path):
     """A second `modbot study run` on an output folder a driver holds is refused before it
     hands out any task (it would run the same tasks again, two trainings in one folder)."""
-    from modbot.train.run_folder import hold_folder, release_folder
+    from modbot.files import hold_folder, release_folder
 
     study = write_study(tmp_path / "s", seeds=(0,))
     out = tmp_path / "out"

@@ -510,7 +510,7 @@ def test_a_run_folder_is_written_by_one_process_at_a_time(tmp_path):
     with pytest.raises(UserError, match=f"{run} is in use by pid {os.getpid()}"):
         Trainer(spec, run, resume=True, progress=False)
     holder = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time; from pathlib import Path; from modbot.train.run_folder import "
+        "import sys, time; from pathlib import Path; from modbot.files import "
         f"hold_folder; h = hold_folder(Path({str(tmp_path / 'other')!r}), 'x'); "
         "print('held', flush=True); time.sleep(60)")], stdout=subprocess.PIPE, text=True)
     try:

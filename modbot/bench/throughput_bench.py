@@ -21,11 +21,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+from modbot.errors import UserError
+
 ROOT = Path(__file__).resolve().parents[2]  # this checkout: modbot/bench/ → the root
 
 CHILD = r"""
 import json, sys, tempfile, time
 from pathlib import Path
+
+from modbot.errors import UserError
 import torch as th
 from modbot.spec.experiment import load_experiment_spec
 from modbot.train.trainer import Trainer
@@ -47,10 +51,10 @@ def run(checkout: Path, experiment: str, steps: int) -> dict:
     out = subprocess.run([sys.executable, "-c", CHILD, experiment, str(steps)], env=env,
                          cwd=checkout, capture_output=True, text=True, check=False)
     if out.returncode:
-        sys.exit(f"{checkout}: the training run failed:\n{out.stderr[-3000:]}")
+        raise UserError(f"{checkout}: the training run failed:\n{out.stderr[-3000:]}")
     result = json.loads(out.stdout.strip().splitlines()[-1])
     if not result["module"].startswith(str(checkout)):
-        sys.exit(f"{checkout}: the run imported modbot from {result['module']}")
+        raise UserError(f"{checkout}: the run imported modbot from {result['module']}")
     return result
 
 

@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from modbot.errors import UserError, did_you_mean
 from modbot.faults.library import FAULTS
-from modbot.files import append_record, read_journal, write_atomic  # noqa: F401  (read_journal: also this module's API)
+from modbot.files import append_record, read_journal, write_atomic
 from modbot.faults.tables import write_tables
 from modbot.spec.base import read_yaml, resolve_scenario, safe_file_name, validate
 from modbot.spec.faults import CellSpec, SweepSpec  # noqa: F401  (the sweep schema)

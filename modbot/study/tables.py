@@ -45,6 +45,12 @@ TEXT_COLUMNS = ("study", "task", "kind", "experiment", "sweep", "condition", "fa
 FLAG_COLUMNS = ("held_80", "stopped_early")
 
 
+def _is_number(value: Any) -> bool:
+    """A finite number: no bool, no text."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
 def _check_value(key: str, value: Any) -> None:
     if value is None:
         return
@@ -52,9 +58,8 @@ def _check_value(key: str, value: Any) -> None:
         ok = isinstance(value, str)
     elif key in FLAG_COLUMNS:
         ok = isinstance(value, bool)
-    else:  # a number: no bool, no text, finite
-        ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
-              and math.isfinite(value))
+    else:
+        ok = _is_number(value)
     if not ok:
         raise ValueError(f"its {key} is {value!r}")
 
@@ -120,8 +125,7 @@ def _result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
 
 def _number(value: Any) -> float | None:
     # wall times are a record, not a result: a damaged one is left empty, not refused
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    return value if ok else None
+    return value if _is_number(value) else None
 
 
 def _csv(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:

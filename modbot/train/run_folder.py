@@ -21,7 +21,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from modbot.files import LOCK, append_record, atomic_path, hold_folder, release_folder, write_atomic  # noqa: F401
+from modbot.files import append_record, atomic_path, write_atomic
 
 PACKAGES = ("modbot", "mujoco", "pin", "torch", "stable-baselines3", "gymnasium", "numpy",
             "example-robot-data", "pydantic")

@@ -34,9 +34,8 @@ from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.policy import system_policy
-from modbot.files import fsync_folder
-from modbot.train.run_folder import (RunLogs, hold_folder, release_folder, versions,
-                                     write_atomic)
+from modbot.files import fsync_folder, hold_folder, release_folder, write_atomic
+from modbot.train.run_folder import RunLogs, versions
 from modbot.train.stacked_sac import NotStackable, StackedSAC
 from modbot.spec.experiment import load_env_for
 from modbot.train.system import LearningSystem, build_system
