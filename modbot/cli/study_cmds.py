@@ -34,7 +34,8 @@ def _study_plan(args: argparse.Namespace) -> dict[str, Any]:
     tasks.sort(key=start_order)  # the order the runner hands them out in
     return {"study": spec.name, "source": str(path),
             "tasks": [{"id": t.id, "kind": t.kind, "needs": t.needs,
-                       **({"steps": t.payload["steps"]} if t.kind == "train" else {})}
+                       **({"after": list(t.after)} if t.after else {}),
+                       **({"steps": t.payload["steps"]} if t.kind in ("train", "adapt") else {})}
                       for t in tasks]}
 
 

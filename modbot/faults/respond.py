@@ -55,8 +55,10 @@ def _relative(path: Path, folder: Path) -> str:
     return os.path.relpath(path.resolve(), folder.resolve())
 
 
-def build_library(adapt_runs: list[Path], out: Path) -> PolicyLibrary:
-    """A library of `modbot adapt` run folders, written to `out` (JSON, atomically)."""
+def build_library(adapt_runs: list[Path], out: Path, parent: Path | None = None) -> PolicyLibrary:
+    """A library of `modbot adapt` run folders, written to `out` (JSON, atomically). `parent`:
+    the folder of their parent's policy, where it is not the one their configs record (a study
+    adapts from a run's folder, then evaluates the run's policy copy)."""
     entries = []
     for run in adapt_runs:
         config = run / "config.yaml"
@@ -67,11 +69,11 @@ def build_library(adapt_runs: list[Path], out: Path) -> PolicyLibrary:
         except (OSError, yaml.YAMLError, KeyError, IndexError, TypeError):
             raise UserError(f"{run}: not a run folder of `modbot adapt` (its config.yaml has no "
                             "'adaptation' with a fault scenario).") from None
-        parent = Path(adaptation["parent_run"])
-        if not parent.is_absolute() and not parent.is_dir():
-            parent = run.parent / parent
+        recorded = Path(adaptation["parent_run"])
+        if not recorded.is_absolute() and not recorded.is_dir():
+            recorded = run.parent / recorded
         entries.append(LibraryEntry(
-            run=_relative(run, out.parent), parent=_relative(parent, out.parent),
+            run=_relative(run, out.parent), parent=_relative(parent or recorded, out.parent),
             fault_class=CLASS_OF_FAULT.get(fault["type"], fault["type"]),
             joint=(fault.get("params") or {}).get("joint"), agents=adaptation["trained"],
             scenario=adaptation["scenario"].get("name", "")))
@@ -193,10 +195,11 @@ class RespondingPolicy:
 
 def evaluate_response(run_dir: str | Path, faults: str, response: Response, episodes: int,
                       seed: int, library: str | Path | None = None,
-                      calibration: str | Path | None = None,
+                      calibration: str | Path | Calibration | None = None,
                       progress: bool = True) -> dict[str, Any]:
     """`modbot evaluate RUN --faults S --respond R`: the run's policy under the fault scenario
-    with response R, on the seeded episodes every response shares."""
+    with response R, on the seeded episodes every response shares. `calibration`: a file of
+    `modbot diagnose calibrate`, or one made in this process for this run."""
     from modbot.eval.rollout import run_episodes
     from modbot.faults.diagnosis import load_calibration
     from modbot.faults.diagnosis_bench import _partition
@@ -206,8 +209,9 @@ def evaluate_response(run_dir: str | Path, faults: str, response: Response, epis
 
     parent = policy_from_run(run_dir)
     env = FaultInjector(parent.env, load_scenario(faults, parent.env), seed=seed)
-    cal = None if calibration is None else load_calibration(calibration, parent.env.unwrapped,
-                                                            _partition(parent))
+    cal = calibration
+    if isinstance(calibration, (str, Path)):
+        cal = load_calibration(calibration, parent.env.unwrapped, _partition(parent))
     lib = None if library is None else load_library(library)
     responder = RespondingPolicy(parent, Path(run_dir), response, env, lib, cal)
     switches_per_episode = []

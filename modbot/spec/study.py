@@ -1,12 +1,13 @@
 """Config stage: a study = experiments × seeds, trained (with an optional early stop), then
-optionally evaluated and swept under faults (`scenarios/studies/*.yaml`; docs/studies.md).
-What the names refer to is checked by modbot.study.plan, which loads them."""
+optionally evaluated, swept under faults, re-adapted under faults and run in the closed loop
+(`scenarios/studies/*.yaml`; docs/studies.md). What the names refer to is checked by
+modbot.study.plan, which loads them."""
 
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, Strict, field_validator, model_validator
+from pydantic import AfterValidator, Field, Strict, field_validator, model_validator
 
 from modbot.spec.base import SafeName, Seed, StrictModel
 from modbot.spec.experiment import StopSpec
@@ -33,6 +34,47 @@ class StudyDiagnosis(StrictModel):
     faults: str | None = None
 
 
+def _no_repeats(values: list) -> list:
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        raise ValueError(f"given twice: {twice}")
+    return values
+
+
+Distinct = AfterValidator(_no_repeats)  # a list whose entries are each given once
+
+
+class StudyAdaptation(StrictModel):
+    """Re-adaptation of each trained run under each fault scenario (`modbot adapt`, from the
+    run's policy copy): each fault × each agents mode is one task. A one-agent run has one mode
+    (its only agent is the affected one): `affected` where listed, else `all`."""
+
+    # fault scenario names or YAML paths (relative: beside the study file)
+    faults: Annotated[list[str], Distinct] = Field(min_length=1, max_length=100)
+    agents: Annotated[list[Literal["affected", "all"]], Distinct] = Field(
+        ["affected"], min_length=1, max_length=2)
+    steps: int = Field(10_000, ge=1, le=10**8)  # env steps of each adaptation
+    replay: Literal["fresh", "keep"] = "fresh"  # keep: the run's own replay buffers
+    demonstrations: Literal["none", "nominal", "faulted"] = "none"
+    evaluate_every: int | None = Field(None, ge=1, le=10**8)  # default: as `modbot adapt`
+    eval_episodes: int | None = Field(None, ge=1, le=100_000)
+
+
+class StudyClosedLoop(StrictModel):
+    """The closed loop (docs/diagnosis.md §5): each trained run under each fault scenario with
+    each response (`modbot evaluate --respond`), on the same seeded episodes for every response.
+    The policy library is the run's own `affected` adaptations (`adaptation:`); the diagnosis is
+    calibrated on the run's own nominal episodes."""
+
+    faults: Annotated[list[str], Distinct] = Field(min_length=1, max_length=100)
+    responses: Annotated[list[Literal["none", "oracle", "diagnosed"]], Distinct] = Field(
+        ["none", "oracle", "diagnosed"], min_length=1, max_length=3)
+    episodes: int = Field(50, ge=1, le=100_000)
+    seed: Seed = 0  # episode i uses seed + i, the same for every run and response
+    calibration_episodes: int = Field(50, ge=1, le=100_000)
+    calibration_seed: Seed = 10_000  # as `modbot diagnose calibrate`
+
+
 class StudySpec(StrictModel):
     name: SafeName
     description: str = ""
@@ -50,6 +92,8 @@ class StudySpec(StrictModel):
     # Fault sweeps (scenarios/sweeps/ names or YAML paths) run on every trained run: each
     # cell of each sweep is one task.
     sweeps: list[str] = Field([], max_length=100)
+    adaptation: StudyAdaptation | None = None  # re-adapt each run under faults
+    closed_loop: StudyClosedLoop | None = None  # respond to faults: none / oracle / diagnosed
     # Pairs of experiment names the report tests against each other (steps to 80 %, final
     # success): e.g. [[grasp-two-sac, grasp-centralized-sac]].
     compare: list[Annotated[tuple[str, str], Strict(False)]] = Field([], max_length=1000)  # YAML lists
@@ -74,4 +118,9 @@ class StudySpec(StrictModel):
             twice = sorted({v for v in values if values.count(v) > 1})
             if twice:
                 raise ValueError(f"{key}: given twice: {twice}")
+        responds = self.closed_loop is not None and set(self.closed_loop.responses) - {"none"}
+        if responds and (self.adaptation is None or "affected" not in self.adaptation.agents):
+            raise ValueError("closed_loop: the responses oracle and diagnosed switch to the "
+                             "run's adaptations, so the study needs `adaptation:` with "
+                             "'affected' among its `agents` (or only `responses: [none]`)")
         return self

@@ -1,5 +1,6 @@
 """Studies: a study file → validated spec → the list of tasks (training runs, evaluations,
-sweep cells), each with a fingerprint of everything that determines its result."""
+sweep cells, diagnosis benchmarks, adaptations under faults, closed-loop evaluations), each with
+a fingerprint of everything that determines its result."""
 
 from __future__ import annotations
 
@@ -15,7 +16,10 @@ from modbot.spec.experiment import (ExperimentSpec, load_env_for, load_experimen
                                     load_experiment_spec)
 from modbot.spec.study import StudySpec
 
-TASK_KINDS = ("train", "evaluate", "sweep", "diagnose")
+TASK_KINDS = ("train", "evaluate", "sweep", "diagnose", "adapt", "respond")
+# Kinds that need more than their training task's policy copy, so cannot yet be shipped to
+# workers without the driver's disk (Ray --storage ship).
+SHARED_DISK_KINDS = ("adapt", "respond")
 POLICIES = "policies"  # small copies of the trained runs, under the study's output folder
 
 
@@ -28,6 +32,7 @@ class Task:
     payload: dict[str, Any]  # what modbot.study.tasks.execute needs (plain, picklable data)
     fingerprint: str  # SHA-256 of what determines the result (no paths, no machine)
     needs: str | None = None  # the training task whose policy it uses
+    after: tuple[str, ...] = ()  # further tasks it waits for (a closed loop: the adaptations)
     order: int = 0  # its place in the study's tables
     start_rank: int = 0  # when a training run starts, before those of higher rank (run_order)
     meta: dict[str, Any] = field(default_factory=dict)  # table columns known before it runs
@@ -129,6 +134,7 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
                          "run_dir": str(work / where), "policy_dir": str(out / POLICIES / where),
                          "steps": experiment.train.steps},
                 fingerprint=fingerprint("train", resolved),
+                meta={"agents": len(resolved["partition"]["agents"])},
                 start_rank=(spec.seeds.index(seed) * len(spec.experiments) + i
                             if spec.run_order == "seeds" else len(tasks)))
             tasks.append(task)
@@ -183,4 +189,76 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
                     payload={"job": job},
                     fingerprint=fingerprint("sweep", settings, cell, train.fingerprint),
                     meta={"sweep": sweep.name}))
+    adapts = _adaptation_tasks(spec, source, out, work, trains, tasks)
+    _closed_loop_tasks(spec, source, trains, adapts, tasks)
     return tasks
+
+
+def _scenario(source: Path, key: str, reference: str) -> tuple[str, str, str]:
+    """(path, label, text) of a fault scenario a study names; its text, not its path, is what
+    determines a result."""
+    try:
+        path = resolve_scenario(_beside(source, reference), "faults")
+    except UserError as err:
+        raise UserError(f"{source}: key '{key}' ({reference!r}): {err}") from None
+    return str(path), Path(path).stem, Path(path).read_text()
+
+
+def _adaptation_tasks(spec: StudySpec, source: Path, out: Path, work: Path,
+                      trains: list[tuple[str, int, Task]], tasks: list[Task]
+                      ) -> dict[tuple[str, int], list[Task]]:
+    """One `modbot adapt` per trained run × fault × agents mode; returns each run's
+    `affected` adaptations (the closed loop's library)."""
+    library: dict[tuple[str, int], list[Task]] = {}
+    if spec.adaptation is None:
+        return library
+    settings = spec.adaptation.model_dump(exclude={"faults", "agents"})
+    scenarios = [_scenario(source, f"adaptation.faults.{k}", f)
+                 for k, f in enumerate(spec.adaptation.faults)]
+    for name, seed, train in trains:
+        one_agent = train.meta["agents"] == 1
+        modes = spec.adaptation.agents
+        if one_agent:  # its only agent is the affected one: one mode, not two equal runs
+            modes = ["affected"] if "affected" in modes else modes[:1]
+        for path, label, text in scenarios:
+            for mode in modes:
+                where = Path("adapt") / name / f"seed{seed}" / f"{label}-{mode}"
+                parent = (train.payload["run_dir"] if settings["replay"] == "keep"
+                          else train.payload["policy_dir"])  # keep: the buffers of the run
+                task = Task(
+                    id=f"adapt/{name}/seed{seed}/{label}/{mode}", kind="adapt", experiment=name,
+                    seed=seed, order=len(tasks), needs=train.id,
+                    payload={"parent": parent, "faults": path, "agents": mode, **settings,
+                             "run_dir": str(work / where), "policy_dir": str(out / POLICIES / where)},
+                    fingerprint=fingerprint("adapt", settings, mode, text, train.fingerprint),
+                    meta={"fault": label, "agents": mode})
+                tasks.append(task)
+                if mode == "affected":
+                    library.setdefault((name, seed), []).append(task)
+    return library
+
+
+def _closed_loop_tasks(spec: StudySpec, source: Path, trains: list[tuple[str, int, Task]],
+                       library: dict[tuple[str, int], list[Task]], tasks: list[Task]) -> None:
+    """Each trained run × fault × response, the oracle and diagnosed ones after the run's
+    adaptations (their policies are the library they switch to)."""
+    if spec.closed_loop is None:
+        return
+    settings = spec.closed_loop.model_dump(exclude={"faults", "responses"})
+    scenarios = [_scenario(source, f"closed_loop.faults.{k}", f)
+                 for k, f in enumerate(spec.closed_loop.faults)]
+    for name, seed, train in trains:
+        entries = library.get((name, seed), [])
+        for path, label, text in scenarios:
+            for response in spec.closed_loop.responses:
+                uses = [] if response == "none" else entries
+                tasks.append(Task(
+                    id=f"respond/{name}/seed{seed}/{label}/{response}", kind="respond",
+                    experiment=name, seed=seed, order=len(tasks), needs=train.id,
+                    after=tuple(t.id for t in uses),
+                    payload={"policy_dir": train.payload["policy_dir"], "faults": path,
+                             "respond": response, **settings,
+                             "library": [t.payload["policy_dir"] for t in uses]},
+                    fingerprint=fingerprint("respond", settings, response, text, train.fingerprint,
+                                            [t.fingerprint for t in uses]),
+                    meta={"fault": label, "response": response}))

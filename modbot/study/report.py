@@ -2,7 +2,8 @@
 only (results.csv, curves.csv, study.json), so that it can be remade from a committed copy of
 them: learning curves (mean ± std over seeds), steps to first and to 80 % success, success with
 95 % intervals, the paper's Table 1 statistic (labelled as such), fault heatmaps, and rank tests
-between the pairs the study names. Runs whose SAC agents deploy an averaged actor also get the
+between the pairs the study names; the fault sections (diagnosis, re-adaptation, closed loop) are
+in modbot/study/report_faults.py. Runs whose SAC agents deploy an averaged actor also get the
 current weights' figures beside the average's, read from the policy copies' metrics.csv."""
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.study.plan import POLICIES  # noqa: E402
 from modbot.study.stats import (difference_interval, holm, mean_interval, rank_test,  # noqa: E402
                                 seeds_for_power, sign_test, success_area, verdict)
+from modbot.study.report_faults import (adaptation_section, closed_loop_section,  # noqa: E402
+                                        diagnosis_section)
 from modbot.study.tables import (CURVE_COLUMNS, LATER_RESULT_COLUMNS, RESULT_COLUMNS,  # noqa: E402
                                  read_csv)
 
@@ -445,7 +448,12 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
             table.append(row)
         lines += markdown_table(["experiment", *keys], table)
         lines += ["", f"![fault sweep {sweep}]({path.name})", ""]
-    lines += _diagnosis_section([r for r in results if r["kind"] == "diagnose"], names)
+    lines += diagnosis_section([r for r in results if r["kind"] == "diagnose"], names)
+    adaptation, plots = adaptation_section(folder, out, names)
+    lines += adaptation
+    files += plots
+    closed_loop, closed_summary = closed_loop_section(folder)
+    lines += closed_loop
     tests = []
     if study.get("compare"):
         budget = study.get("steps") or max((float(r["step"]) for r in curves), default=None)
@@ -466,29 +474,9 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
                   "episodes; it tells apart systems that all stay at 0 % success (it is not the "
                   "paper's Table 1 statistic).", ""] + table + [""]
     write_atomic(out / "report.md", "\n".join(lines) + "\n")
-    write_atomic(out / "summary.json", json.dumps({"study": study["name"], "tests": tests},
-                                                 indent=2, default=str) + "\n")
+    write_atomic(out / "summary.json", json.dumps(
+        {"study": study["name"], "tests": tests,
+         **({"closed_loop": closed_summary} if closed_summary else {})},
+        indent=2, default=str) + "\n")
     files = [str(out / "report.md"), str(out / "summary.json")] + files
     return {"study": study["name"], "files": files}
-
-
-def _diagnosis_section(rows: list[dict[str, str]], names: list[str]) -> list[str]:
-    """The fault diagnosis benchmark of each run (study key `diagnosis`, docs/diagnosis.md)."""
-    if not rows:
-        return []
-    keys = ("detection_rate", "median_delay_steps", "isolation_accuracy", "agent_accuracy",
-            "false_alarm_rate")
-    rate = lambda v: "–" if v in ("", None) else f"{float(v):.0%}"  # noqa: E731
-    steps = lambda v: "–" if v in ("", None) else f"{float(v):g}"  # noqa: E731
-    shown = {"median_delay_steps": steps}
-    lines = ["## Fault diagnosis", "",
-             "Each run's thresholds were calibrated on its own nominal episodes; detection, "
-             "delay (control steps from the first step the fault removes > 1 N·m), isolation "
-             "(the right joint) and agent rates are pooled over the fault cells' effective "
-             "episodes, false alarms over the nominal cell's (`modbot diagnose bench`).",
-             ""] + markdown_table(
-                 ["experiment", "seed", "detection", "median delay [steps]", "correct joint",
-                  "correct agent", "false alarms"],
-                 ([name, r["seed"], *(shown.get(k, rate)(r[k]) for k in keys)]
-                  for name in names for r in rows if r["experiment"] == name))
-    return lines + [""]

@@ -20,7 +20,8 @@ from tqdm import tqdm
 
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
-from modbot.study.plan import TASK_KINDS, Task, load_study, plan_study, start_order
+from modbot.study.plan import (SHARED_DISK_KINDS, TASK_KINDS, Task, load_study, plan_study,
+                               start_order)
 from modbot.files import append_record, hold_folder, release_folder, write_atomic
 
 JOURNAL = "tasks.jsonl"
@@ -67,6 +68,10 @@ def _message(row: dict[str, Any]) -> str:
     elif row["kind"] == "diagnose":
         rate = r["detection_rate"]
         text = f"detection {'–' if rate is None else f'{rate:.0%}'} over {len(r['cells'])} cells"
+    elif row["kind"] == "adapt":
+        f = r["figures"]
+        text = (f"adapted {', '.join(r['trained'])} for {f['steps']:,} steps: success under the "
+                f"fault {r['unadapted_success']:.0%} → {f['final_success']:.0%}")
     else:
         text = f"success {r['success_rate']:.0%} over {r['episodes']} episodes"
     return f"done {row['id']}: {text} ({row['wall_s'] / 60:.1f} min)"
@@ -90,6 +95,11 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
     if workers is not None and workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}.")
     tasks = plan_study(spec, path, out, work)
+    if ship and any(t.kind in SHARED_DISK_KINDS for t in tasks):
+        raise UserError(f"{path}: `adaptation:` and `closed_loop:` need workers that share this "
+                        "machine's disk (an adaptation starts from a run's folder, a closed loop "
+                        "reads several runs' policies): use --storage shared (the default), or "
+                        "leave those sections out of this study.")
     # One driver per output folder: a second one would hand out the same tasks again, and two
     # trainings would resume one run folder at once.
     lock = hold_folder(out, "the study")
@@ -215,14 +225,16 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
         order = sorted(waiting, key=lambda t: start_order(by_id[t]))
         for tid in order:
             task = by_id[tid]
-            if task.needs is not None and task.needs in failures:
+            needed = ([task.needs] if task.needs is not None else []) + list(task.after)
+            failed = [n for n in needed if n in failures]
+            if failed:
                 waiting.discard(tid)
-                failures[tid] = f"not run: {task.needs} failed"
+                failures[tid] = f"not run: {failed[0]} failed"
                 bar.update(1)
                 continue
             if len(running) >= runner.slots:
                 continue
-            if task.needs is None or task.needs in done:
+            if all(n in done for n in needed):
                 if ship and task.needs is not None:
                     key = by_id[task.needs].payload["policy_dir"]
                     if not runner.has_policy(key):
@@ -347,7 +359,8 @@ def study_status(out: Path, work: Path | None = None) -> dict[str, Any]:
         runs.append(entry)
     counts = {kind: {"finished": sum(t.id in done for t in tasks if t.kind == kind),
                      "total": sum(t.kind == kind for t in tasks)}
-              for kind in TASK_KINDS if kind != "diagnose" or any(t.kind == kind for t in tasks)}
+              for kind in TASK_KINDS  # the first three always (scripts read them)
+              if kind in TASK_KINDS[:3] or any(t.kind == kind for t in tasks)}
     return {"study": spec.name, "out": str(out), "runs": runs, "tasks": counts}
 
 

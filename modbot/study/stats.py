@@ -169,3 +169,24 @@ def success_area(points: list[tuple[float, float]], budget: float) -> float | No
         pts.append((float(budget), pts[-1][1]))
     steps, values = np.array(pts).T
     return float(np.sum(np.diff(steps) * (values[1:] + values[:-1]) / 2) / budget)
+
+
+def paired_bootstrap(a: np.ndarray, b: np.ndarray, draws: int = 10_000, seed: int = 0,
+                     level: float = 0.95) -> tuple[float, float, float]:
+    """mean(a − b) over seeds and episodes, with a two-level bootstrap interval: resample the
+    seeds (with replacement), then each drawn seed's episodes. a and b are [seeds, episodes],
+    paired on both (the same policy seed and episode seed under two responses)."""
+    diff = np.asarray(a, float) - np.asarray(b, float)
+    if diff.ndim != 2 or diff.size == 0:
+        raise ValueError(f"paired_bootstrap needs [seeds, episodes] arrays, got {diff.shape}")
+    rng = np.random.default_rng(seed)
+    n_seeds, n_episodes = diff.shape
+    means = np.empty(draws)
+    for start in range(0, draws, 1000):  # bounded memory
+        n = min(1000, draws - start)
+        seeds = rng.integers(n_seeds, size=(n, n_seeds))
+        episodes = rng.integers(n_episodes, size=(n, n_seeds, n_episodes))
+        means[start:start + n] = diff[seeds[..., None], episodes].mean(axis=(1, 2))
+    tail = 100 * (1 - level) / 2
+    low, high = np.percentile(means, [tail, 100 - tail])
+    return float(diff.mean()), float(low), float(high)

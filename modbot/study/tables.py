@@ -4,6 +4,10 @@
   (its last in-training evaluation and its learning figures), per final evaluation, per
   sweep cell and per diagnosis benchmark. Only what the seeds determine: the same study gives the same file on any backend.
 * curves.csv: every in-training evaluation of every run.
+* adaptation.csv (studies with `adaptation:`): every evaluation of every adaptation under its
+  fault, step 0 being the unadapted policy.
+* closed_loop.csv (studies with `closed_loop:`): every episode of every closed-loop evaluation,
+  the pairs a comparison of responses needs (the same run and episode seed under each).
 * timing.csv: wall time, host and backend of each task (what differs between machines).
 """
 
@@ -27,21 +31,28 @@ RESULT_COLUMNS = (
     "min_after_80", "best_success", "max_train_episode_return", "stopped_early",
     # diagnosis rows (pooled over the fault cells; false alarms from the nominal cell)
     "detection_rate", "median_delay_steps", "isolation_accuracy", "agent_accuracy",
-    "false_alarm_rate")
+    "false_alarm_rate",
+    # adaptation rows: which agents it trained (affected / all); closed-loop rows: the response
+    "agents", "response", "switched_episodes")
 # Columns added after study folders were first written: a table without them still reads (as
 # empty cells), so that a study run by an older modbot reports with this one.
 LATER_RESULT_COLUMNS = ("detection_rate", "median_delay_steps", "isolation_accuracy",
-                        "agent_accuracy", "false_alarm_rate")
+                        "agent_accuracy", "false_alarm_rate", "agents", "response",
+                        "switched_episodes")
 CURVE_KEYS = ("step", "success_rate", "success_ci_low", "success_ci_high", "eval_return",
               "max_train_episode_return")
 CURVE_COLUMNS = ("study", "experiment", "seed", *CURVE_KEYS)
+ADAPTATION_COLUMNS = ("study", "experiment", "seed", "fault", "agents", *CURVE_KEYS)
+CLOSED_LOOP_COLUMNS = ("study", "experiment", "seed", "fault", "response", "episode", "success",
+                       "switch_step", "switched_to")
 TIMING_COLUMNS = ("task", "kind", "wall_s", "training_wall_s", "host", "backend")
 
 
 # What each column holds: the journal's results are checked against this before a table or a
 # status line is made from them (a hand-edited or damaged journal is an error naming its task,
 # not a traceback deep in a formatter or in pyarrow).
-TEXT_COLUMNS = ("study", "task", "kind", "experiment", "sweep", "condition", "fault", "joints")
+TEXT_COLUMNS = ("study", "task", "kind", "experiment", "sweep", "condition", "fault", "joints",
+                "agents", "response")
 FLAG_COLUMNS = ("held_80", "stopped_early")
 
 
@@ -81,12 +92,25 @@ def curve_points(row: dict[str, Any]) -> list[dict[str, Any]]:
     return points
 
 
+def episode_points(row: dict[str, Any]) -> list[tuple[bool, int | None, str | None]]:
+    """A closed-loop task's episodes (success, switch step, entry switched to), type-checked."""
+    r = row["result"]
+    points = list(zip(r["episode_success"], r["switch_steps"], r["switched_to"], strict=True))
+    for ok, step, to in points:
+        if not (isinstance(ok, bool) and (step is None or (_is_number(step) and step >= 0))
+                and (to is None or isinstance(to, str))):
+            raise ValueError(f"an episode record is {(ok, step, to)!r}")
+    return points
+
+
 def checked_result(study: str, task: Task, row: dict[str, Any], journal: Path) -> dict[str, Any]:
     """`result_row`, or a UserError naming the journal and the task whose result is damaged."""
     try:
         out = result_row(study, task, row)
-        if task.kind == "train":
+        if task.kind in ("train", "adapt"):
             curve_points(row)
+        if task.kind == "respond":
+            episode_points(row)
         return out
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         raise UserError(f"{journal}: the result of task '{task.id}' lacks a field or has one of "
@@ -98,9 +122,13 @@ def _result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
     r = row["result"]
     base = {"study": study, "task": task.id, "kind": task.kind, "experiment": task.experiment,
             "seed": task.seed}
-    if task.kind == "train":
+    if task.kind in ("train", "adapt"):
         f = r["figures"]
-        return {**base, "condition": "training (last evaluation)", "episodes": f["eval_episodes"],
+        extra = {} if task.kind == "train" else {
+            "condition": f"adapted ({task.meta['agents']})", "fault": task.meta["fault"],
+            "agents": task.meta["agents"]}
+        return {**base, "condition": "training (last evaluation)", **extra,
+                "episodes": f["eval_episodes"],
                 "steps": f["steps"], "success_rate": f["final_success"],
                 "success_ci_low": f["final_ci95"][0], "success_ci_high": f["final_ci95"][1],
                 "mean_return": f["final_return"],
@@ -119,6 +147,10 @@ def _result_row(study: str, task: Task, row: dict[str, Any]) -> dict[str, Any]:
            "grasp_rate": r["grasp_rate"]}
     if task.kind == "evaluate":
         return {**out, "condition": "evaluation"}
+    if task.kind == "respond":
+        return {**out, "condition": f"respond {task.meta['response']}",
+                "fault": task.meta["fault"], "response": task.meta["response"],
+                "switched_episodes": r["switched_episodes"]}
     return {**out, "sweep": task.meta["sweep"], "condition": r["key"], "fault": r["fault"],
             "joints": "+".join(r["joints"]), "severity": r["severity"]}
 
@@ -154,6 +186,20 @@ def write_tables(study: str, tasks: list[Task], done: dict[str, dict[str, Any]],
     write_atomic(out / "curves.csv", _csv(CURVE_COLUMNS, curves))
     write_atomic(out / "timing.csv", _csv(TIMING_COLUMNS, timing))
     files = [str(out / f) for f in ("results.csv", "curves.csv", "timing.csv")]
+    if any(t.kind == "adapt" for t in tasks):
+        adaptation = [{"study": study, "experiment": t.experiment, "seed": t.seed,
+                       "fault": t.meta["fault"], "agents": t.meta["agents"], **point}
+                      for t, row in finished if t.kind == "adapt" for point in curve_points(row)]
+        write_atomic(out / "adaptation.csv", _csv(ADAPTATION_COLUMNS, adaptation))
+        files.append(str(out / "adaptation.csv"))
+    if any(t.kind == "respond" for t in tasks):
+        write_atomic(out / "closed_loop.csv", _csv(CLOSED_LOOP_COLUMNS, [
+            {"study": study, "experiment": t.experiment, "seed": t.seed, "fault": t.meta["fault"],
+             "response": t.meta["response"], "episode": i, "success": int(bool(ok)),
+             "switch_step": step, "switched_to": to}
+            for t, row in finished if t.kind == "respond"
+            for i, (ok, step, to) in enumerate(episode_points(row))]))
+        files.append(str(out / "closed_loop.csv"))
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq

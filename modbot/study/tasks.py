@@ -33,7 +33,7 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
     started = time.monotonic()
     kind = task["kind"]
     result = {"train": _train, "evaluate": _evaluate, "sweep": _sweep_cell,
-              "diagnose": _diagnose}[kind](task)
+              "diagnose": _diagnose, "adapt": _adapt, "respond": _respond}[kind](task)
     return {"id": task["id"], "kind": kind, "fingerprint": task["fingerprint"],
             "result": result, "wall_s": time.monotonic() - started,
             "host": socket.gethostname(), "pid": os.getpid()}
@@ -68,7 +68,7 @@ def _train(task: dict[str, Any]) -> dict[str, Any]:
         from modbot.train.runs import read_run_config  # only if it is this very experiment
 
         recorded = read_run_config(run_dir).get("experiment")
-        if recorded != spec.model_dump(mode="json"):
+        if not same_settings(recorded, spec.model_dump(mode="json")):
             raise UserError(f"{run_dir} holds a run of other settings than the study's "
                             f"'{spec.name}' seed {spec.seed}; move it away, or use another --work.")
     resume = (run_dir / "checkpoints" / "latest").is_file()
@@ -93,6 +93,16 @@ def _train(task: dict[str, Any]) -> dict[str, Any]:
     else:
         copy_policy(run_dir, Path(p["policy_dir"]))
     return out
+
+
+def same_settings(recorded: Any, now: Any) -> bool:
+    """A recorded experiment equals today's, where a setting the record lacks (added to modbot
+    after the run) is off now (None): a run trained before fault-expecting training existed
+    is the same run as one with `train.faults: null`."""
+    if isinstance(recorded, dict) and isinstance(now, dict):
+        return (all(k in now and same_settings(v, now[k]) for k, v in recorded.items())
+                and all(now[k] is None for k in now.keys() - recorded.keys()))
+    return recorded == now
 
 
 # ----------------------------------------------------------------------------- policies
@@ -177,3 +187,79 @@ def _diagnose(task: dict[str, Any]) -> dict[str, Any]:
     for cell in result["cells"]:
         cell.pop("episodes", None)
     return {**result, "episodes": p["episodes"]}
+
+
+# ----------------------------------------------------------------------------- adaptation
+def _curve(run_dir: Path) -> list[dict[str, Any]]:
+    from modbot.train.runs import read_metrics
+
+    return [{k: ((int if k == "step" else float)(r[k]) if r.get(k) not in (None, "") else None)
+             for k in CURVE_KEYS} for r in read_metrics(run_dir)]
+
+
+def _adapt(task: dict[str, Any]) -> dict[str, Any]:
+    """`modbot adapt` of the run under one fault scenario, then a policy copy for the closed
+    loop. An adaptation has no resume: an interrupted one starts again from its parent."""
+    import shutil
+
+    from modbot.faults.adapt import adapt
+    from modbot.train.runs import copy_policy, read_run_config, run_figures, run_finished
+
+    p = task["payload"]
+    run_dir = Path(p["run_dir"])
+    marker = run_dir / MARKER
+    ours = marker.is_file() and json.loads(marker.read_text()).get("fingerprint") == task["fingerprint"]
+    if not (ours and run_finished(run_dir, p["steps"])):
+        if run_dir.exists():
+            if not marker.is_file():
+                raise UserError(f"{run_dir} holds a folder this study did not write; move it "
+                                "away, or use another --work.")
+            shutil.rmtree(run_dir)
+        run_dir.parent.mkdir(parents=True, exist_ok=True)
+        # The marker first: a folder left by an interrupted adaptation is known to be ours.
+        run_dir.mkdir()
+        write_atomic(marker, json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]})
+                     + "\n")
+        adapt(Path(p["parent"]), p["faults"], p["steps"], p["agents"], out=run_dir,
+              progress=False, evaluate_every=p["evaluate_every"],
+              eval_episodes=p["eval_episodes"], replay=p["replay"],
+              demonstrations=p["demonstrations"])
+    copy_policy(run_dir, Path(p["policy_dir"]))
+    figures = run_figures(run_dir)
+    for key in ("run", "wall_s", "wall_s_to_80"):
+        figures.pop(key)
+    curve = _curve(run_dir)
+    adaptation = read_run_config(run_dir)["adaptation"]
+    return {"figures": figures, "curve": curve, "trained": adaptation["trained"],
+            "frozen": adaptation["frozen"], "unadapted_success": curve[0]["success_rate"]}
+
+
+def _respond(task: dict[str, Any]) -> dict[str, Any]:
+    """The run under one fault scenario with one response; the library is the run's own
+    adaptations, the calibration made here on the run's own nominal episodes (seeded: every
+    diagnosed task of a run gets the same thresholds)."""
+    from modbot.faults.diagnosis_bench import calibrate
+    from modbot.faults.respond import build_library, evaluate_response
+    from modbot.train.policy import policy_from_run
+
+    p = task["payload"]
+    parent = _policy_dir(task, p["policy_dir"])
+    calibration = None
+    if p["respond"] == "diagnosed":
+        calibration = calibrate(policy_from_run(str(parent)), p["calibration_episodes"],
+                                p["calibration_seed"], progress=False)
+    with tempfile.TemporaryDirectory(prefix="modbot-library-") as folder:
+        library = None
+        if p["respond"] != "none":
+            library = Path(folder) / "library.json"
+            build_library([Path(d) for d in p["library"]], library, parent=parent)
+        r = evaluate_response(parent, p["faults"], p["respond"], p["episodes"], p["seed"],
+                              library=library, calibration=calibration, progress=False)
+    switches = [e["response"] for e in r["episodes"]]
+    return {**{k: r[k] for k in ("success_rate", "success_ci95", "mean_return", "lift_height",
+                                 "grasp_rate", "switched_episodes", "warnings")},
+            "episodes": p["episodes"],
+            "episode_success": [bool(e["success"]) for e in r["episodes"]],
+            "switch_steps": [None if s is None else s["step"] for s in switches],
+            "switched_to": [None if s is None or s["entry"] is None else
+                            f"{s['fault_class']}@{s['joint']}" for s in switches]}
