@@ -271,7 +271,8 @@ def test_a_sweep_runs_the_closed_loop_on_the_episodes_evaluate_does(adapted_libr
     import yaml
 
     from modbot.faults.respond import evaluate_response
-    from modbot.faults.sweep import load_sweep, run_sweep
+    from modbot.faults.sweep import load_sweep
+    from modbot.study.sweep import run_sweep
 
     parent, root = adapted_library
     lib, cal = root / "lib" / "library.json", root / "cal.json"

@@ -72,6 +72,34 @@ def test_sweep_with_two_workers_gives_the_same_table(tmp_path):
     assert tables[0] == tables[1]
 
 
+def test_a_failing_cell_is_reported_and_the_others_kept(tmp_path):
+    """Sweep cells are study-runner tasks: a cell that fails (here every cell of a run whose
+    checkpoint vanished after the sweep was planned) leaves its message in failures/, the
+    scripted policy's cells are kept, and the error names the cells (no traceback)."""
+    import shutil
+    from pathlib import Path
+
+    from modbot.errors import UserError
+    from modbot.study.sweep import run_sweep
+
+    run = tmp_path / "run"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "modbot" / "examples" / "grasp-two-sac",
+                    run)
+    spec, _ = load_sweep("quick")
+    spec = spec.model_copy(update={"episodes": 1})
+    shutil.rmtree(run / "checkpoints")
+    out = tmp_path / "sweep"
+    with pytest.raises(UserError, match="5 cells failed") as err:
+        run_sweep(spec, ["scripted", str(run)], out, progress=False)
+    assert "Traceback" not in str(err.value) and "checkpoint" in str(err.value)
+    assert len((out / "cells.jsonl").read_text().splitlines()) == 5  # the scripted ones
+    assert len(list((out / "failures").glob("*.txt"))) == 5
+    # The folder lock is released: running again retries only the failed cells.
+    with pytest.raises(UserError, match="5 cells failed"):
+        run_sweep(spec, ["scripted", str(run)], out, progress=False)
+    assert len((out / "cells.jsonl").read_text().splitlines()) == 5
+
+
 @pytest.fixture(scope="module")
 def two_agent_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("adapt") / "two-sac"
@@ -320,3 +348,28 @@ def test_faults_compare_reads_a_torn_journal_without_changing_it(tmp_path):
     assert "leaving out its unfinished last line" in r.stderr and "Cells whose interval" in r.stdout
     assert (tmp_path / "cells.jsonl").read_bytes() == before  # a reader changes nothing
     assert "Made by: `modbot faults compare" in (tmp_path / "paired.md").read_text()
+
+
+def test_an_unknown_joint_in_a_sweep_file_names_the_file_and_cell(tmp_path, capsys):
+    """Issue 27, class 7: the error names the sweep file and its cell (and, from a study, the
+    study file and key too); nothing is written."""
+    from modbot.cli.main import main
+    from modbot.errors import UserError
+    from modbot.study.plan import load_study, plan_study
+
+    sweep = tmp_path / "bad-sweep.yaml"
+    sweep.write_text(yaml.safe_dump({"name": "bad", "preset": "default", "episodes": 1, "cells": [
+        {"type": "weak_motor", "joints": "all", "param": "scale", "values": [0.5]},
+        {"type": "locked_joint", "joints": ["panda_joint4", "elbow"]}]}))
+    out = tmp_path / "out"
+    assert main(["faults", "sweep", "--policy", "scripted", "--sweep", str(sweep), "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{sweep}: cells[1].joints: unknown joint 'elbow'" in err and "Traceback" not in err
+    assert not out.exists()
+    study = tmp_path / "study.yaml"
+    study.write_text(yaml.safe_dump({"name": "s", "experiments": ["reach-two-sac"], "seeds": [0],
+                                     "sweeps": ["bad-sweep.yaml"]}))
+    with pytest.raises(UserError, match=r"key 'sweeps.0' \('bad-sweep.yaml'\): .*cells\[1\]"):
+        spec, path = load_study(str(study))
+        plan_study(spec, path, tmp_path / "o", tmp_path / "w")

@@ -102,7 +102,8 @@ def test_demo_end_to_end(tmp_path):
 
 
 def test_traces_from_training_and_from_sweep_cells(tmp_path):
-    from modbot.faults.sweep import load_sweep, run_sweep
+    from modbot.faults.sweep import load_sweep
+    from modbot.study.sweep import run_sweep
     from modbot.spec.base import SCENARIOS_DIR
     from modbot.spec.experiment import load_experiment_spec
     from modbot.train.trainer import Trainer

@@ -70,12 +70,11 @@ done
 # 8. Re-adaptation on the learned grasp-and-lift policies (parents: the runs of §5), 3 faults ×
 #    3 seeds × (two-sac affected-only, two-sac all, centralized fine-tuned), 15 K steps each,
 #    continuing each parent's recipe (its replay buffers and its nominal demonstrations):
-#      tools/venv.sh python tools/adapt_study.py run --parents runs/bench1/grasp-two-sac/seed{0,1,2} \
-#        runs/bench1/grasp-centralized-sac/seed{0,1,2} --faults weak-joint3 weak-joint5 swapped-wrist \
-#        --steps 15000 --evaluate-every 1500 --eval-episodes 50 --replay keep \
-#        --demonstrations nominal --workers 2 --out runs/adapt-grasp-keep
-if [[ -d runs/adapt-grasp-keep ]]; then
-  $P tools/adapt_study.py report runs/adapt-grasp-keep --out "$R/adapt-grasp"
+#    made by the former tools/adapt_study.py (docs/results.md §8); today the same settings are
+#    the study adapt-grasp, which trains its parents first:
+#      tools/venv.sh modbot study run adapt-grasp --out runs/studies/adapt-grasp
+if [[ -d runs/studies/adapt-grasp ]]; then
+  $M study report runs/studies/adapt-grasp --out "$R/studies/adapt-grasp"
 fi
 
 # 9. The reproduction study on the learnable grasp-and-lift (scenarios/studies/reproduce-learn):

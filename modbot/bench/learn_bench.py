@@ -9,10 +9,13 @@ rate with its 95 % Wilson interval, and wall time; and the median over seeds.
     tools/venv.sh modbot bench learn --report RUN_DIR... --at 50000 --out DIR
     tools/venv.sh modbot bench learn --report RUN_DIR... --column success_rate_current_actor
 
-Runs go to `--out/<experiment name>/seed<S>` (log in train.log); a finished run is reported,
-not retrained; an interrupted one resumes from its checkpoint. The experiments' own evaluation
-schedule is used (the grasp/ experiments: every 5 K steps, 50 seeded episodes). The table is
-also written as summary.md and summary.json, and the curves as curves.png, in `--out`.
+The trainings are a study (the study runner is modbot's one executor): `--out` is its output
+folder (bench-learn.yaml, the journal tasks.jsonl, results.csv, small policy copies) and its work
+folder, so the runs are `--out/<experiment name>/seed<S>`. A finished run is reported, not
+retrained; an interrupted one resumes from its checkpoint; a run folder left by an earlier
+`bench learn` of the same experiment is adopted. The experiments' own evaluation schedule is used
+(the grasp/ experiments: every 5 K steps, 50 seeded episodes). The table is also written as
+summary.md and summary.json, and the curves as curves.png, in `--out`.
 """
 
 from __future__ import annotations
@@ -21,10 +24,7 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
-import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from modbot.errors import UserError
@@ -33,25 +33,30 @@ from modbot.spec.experiment import load_experiment_spec
 from modbot.train.plots import plot_average_against_current, plot_runs
 from modbot.train.runs import SUCCESS_COLUMNS, read_metrics
 from modbot.train.runs import run_figures as summarize
-from modbot.train.runs import run_finished as finished
 
 
-def train_one(experiment: str, seed: int, steps: int | None, run_dir: Path) -> tuple[Path, int]:
-    """`modbot train` in a child process (one torch thread, lower priority); returns its code."""
-    cmd = [sys.executable, "-m", "modbot.cli.main", "train", experiment, "--seed", str(seed),
-           "--out", str(run_dir)]
-    if steps is not None:
-        cmd += ["--steps", str(steps)]
-    if (run_dir / "checkpoints" / "latest").is_file():
-        cmd.append("--resume")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    with (run_dir / "train.log").open("a") as log:
-        log.write(f"$ {' '.join(cmd)}\n")
-        log.flush()
-        code = subprocess.call(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT,
-                               env=env)
-    return run_dir, code
+STUDY_FILE = "bench-learn.yaml"
+
+
+def train_all(experiments: list[str], seeds: list[int], steps: int | None, out: Path,
+              workers: int) -> list[Path]:
+    """The trainings as the study `bench-learn` in `out` (its work folder too); the run folders,
+    in the order of the experiments and seeds."""
+    import yaml
+
+    from modbot.files import write_atomic
+    from modbot.study.runner import run_study
+
+    out.mkdir(parents=True, exist_ok=True)
+    # A YAML path absolute (a study resolves a relative one beside the study file).
+    named = [str(Path(e).resolve()) if Path(e).suffix in (".yaml", ".yml") else e
+             for e in experiments]
+    study = {"name": "bench-learn", "experiments": named, "seeds": list(seeds),
+             **({"steps": steps} if steps is not None else {})}
+    write_atomic(out / STUDY_FILE, yaml.safe_dump(study, sort_keys=False))
+    run_study(str(out / STUDY_FILE), out=out, work=out, workers=workers)
+    return [out / load_experiment_spec(e)[0].name / f"seed{seed}"
+            for e in experiments for seed in seeds]
 
 
 def _k(steps):
@@ -140,23 +145,10 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
             return 0
         if not args.experiments:
             ap.error("give experiments to train, or --report RUN_DIR...")
-        jobs = []
-        for experiment in args.experiments:
-            spec, _ = load_experiment_spec(experiment)
-            steps = args.steps or spec.train.steps
-            for seed in args.seeds:
-                run_dir = args.out / spec.name / f"seed{seed}"
-                jobs.append((experiment, seed, steps, run_dir))
-        todo = [j for j in jobs if not finished(j[3], j[2])]
-        print(f"bench_learn: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), "
-              f"{args.workers} at once", file=sys.stderr, flush=True)
-        started = time.monotonic()
-        with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
-            for run_dir, code in pool.map(lambda j: train_one(j[0], j[1], j[2], j[3]), todo):
-                state = "done" if code == 0 else f"FAILED (exit {code}, see {run_dir}/train.log)"
-                print(f"bench_learn: {run_dir}: {state} after "
-                      f"{(time.monotonic() - started) / 60:.1f} min", file=sys.stderr, flush=True)
-        report([j[3] for j in jobs if finished(j[3], j[2])], args.out)
+        if args.workers < 1:
+            ap.error(f"--workers must be at least 1, got {args.workers}")
+        report(train_all(args.experiments, args.seeds, args.steps, args.out, args.workers),
+               args.out)
     except UserError as exc:
         print(f"bench_learn: {exc}", file=sys.stderr)
         return 2

@@ -30,19 +30,21 @@ def _faults_text(r: dict[str, Any]) -> str:
 
 
 def _faults_sweep(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.faults.sweep import load_sweep, run_sweep
+    from modbot.faults.sweep import load_sweep
+    from modbot.study.sweep import run_sweep
 
     policies = list(args.run_dirs) + (["scripted"] if args.policy == "scripted" else [])
     if not policies:
         raise UserError("modbot faults sweep: give RUN_DIRs and/or --policy scripted.")
     if args.workers < 1:
         raise UserError(f"--workers must be at least 1, got {args.workers}.")
-    spec, _ = load_sweep(args.sweep)
+    spec, source = load_sweep(args.sweep)
     out = Path(args.out or f"runs/sweeps/{spec.name}")
     absolute = lambda path: None if path is None else str(Path(path).resolve())  # noqa: E731
     rows = run_sweep(spec, policies, out, args.workers, progress=not args.json,
                      trace_cells=tuple(args.trace or ()), respond=args.respond,
-                     library=absolute(args.library), calibration=absolute(args.calibration))
+                     library=absolute(args.library), calibration=absolute(args.calibration),
+                     source=source)
     files = ["results.csv", "results.md", "degradation.png", "heatmap.png"]
     if (out / "results_by_experiment.csv").is_file():  # several seeds of one experiment
         files.insert(2, "results_by_experiment.csv")

@@ -1,6 +1,6 @@
-"""Faults stage: a sweep = a grid of fault type × joint(s) × severity × policy, evaluated in
-parallel processes, resumable (finished cells are kept in `cells.jsonl` and never redone), with a
-results table (CSV, Markdown) and plots (degradation curves, heatmaps).
+"""Faults stage: a sweep = a grid of fault type × joint(s) × severity × policy: the grid
+(`expand`) and one cell's evaluation (`run_cell`). Running a whole sweep, resumable, with its
+tables and plots, is the study runner's job (modbot.study.sweep, `modbot faults sweep`).
 
 Sweep files live in `scenarios/sweeps/`:
 
@@ -19,19 +19,13 @@ cells:
 from __future__ import annotations
 
 import itertools
-import json
-import multiprocessing as mp
-import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
 
 from modbot.errors import UserError, did_you_mean
 from modbot.faults.library import FAULTS
-from modbot.files import append_record, read_journal, write_atomic
-from modbot.faults.tables import write_tables
 from modbot.spec.base import read_yaml, resolve_scenario, safe_file_name, validate
 from modbot.spec.faults import CellSpec, SweepSpec  # noqa: F401  (the sweep schema)
 
@@ -61,16 +55,19 @@ def load_sweep(name_or_path: str) -> tuple[SweepSpec, str]:
     return spec, str(path)
 
 
-def expand(spec: SweepSpec, arm_joints: tuple[str, ...]) -> list[dict[str, Any]]:
-    """The grid's cells (without the policy), nominal first."""
+def expand(spec: SweepSpec, arm_joints: tuple[str, ...], source: str | None = None
+           ) -> list[dict[str, Any]]:
+    """The grid's cells (without the policy), nominal first. `source`: the sweep file, which
+    an error names."""
     cells = [{"key": NOMINAL, "fault": NOMINAL, "joints": [], "severity": None,
               "scenario": None}]
-    for c in spec.cells:
+    for i, c in enumerate(spec.cells):
         joints = list(arm_joints) if c.joints == "all" else list(c.joints)
         for j in joints:
             if j not in arm_joints:
-                raise UserError(f"sweep '{spec.name}': unknown joint '{j}'. "
-                                f"{did_you_mean(j, list(arm_joints))}")
+                where = source or f"sweep '{spec.name}'"
+                raise UserError(f"{where}: cells[{i}].joints: unknown joint '{j}' (an arm joint "
+                                f"of preset '{spec.preset}'). {did_you_mean(j, list(arm_joints))}")
         groups = (list(itertools.combinations(joints, 2)) if c.pairs else [(j,) for j in joints])
         severities = c.values if c.param else [None]
         for group in groups:
@@ -198,92 +195,3 @@ def policy_labels(policies: list[str]) -> dict[str, tuple[str, str]]:
 # What every cell of a sweep folder must share: a rerun into the folder with other values would
 # mix cells of different episodes or seeds in one table.
 SETTINGS = ("preset", "episodes", "seed", "onset_step")
-
-
-def _check_settings(spec: SweepSpec, out: Path) -> None:
-    path = out / "sweep.json"
-    mine = {k: getattr(spec, k) for k in SETTINGS}
-    if path.exists():
-        try:
-            theirs = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise UserError(f"{path}: not a sweep settings file ({exc}).") from None
-        differ = {k: (theirs.get(k), v) for k, v in mine.items() if theirs.get(k) != v}
-        if differ:
-            text = ", ".join(f"{k}: {a!r} there, {b!r} now" for k, (a, b) in differ.items())
-            raise UserError(f"{out} holds cells of a sweep with other settings ({text}); its "
-                            "finished cells would be mixed with new ones. Use another --out, "
-                            "or the same settings.")
-    else:
-        write_atomic(path, json.dumps(mine, indent=2) + "\n")
-
-
-def run_sweep(spec: SweepSpec, policies: list[str], out: Path, workers: int = 1,
-              progress: bool = True, trace_cells: tuple[str, ...] = (),
-              respond: str = "none", library: str | None = None,
-              calibration: str | None = None) -> list[dict[str, Any]]:
-    """Every (policy, cell) of the sweep into `out`. `respond` (none | oracle | diagnosed, with
-    a `library` and for `diagnosed` a `calibration`): each run's closed loop, as `modbot
-    evaluate --respond`; its rows are labelled '<run> (<respond>)', so that the responses of one
-    run sit side by side in one folder on the same seeded episodes."""
-    from modbot.envs import make_env
-
-    if respond != "none" and "scripted" in policies:
-        raise UserError("--respond switches a trained run's agents; the scripted expert has "
-                        "none: sweep it without --respond.")
-    labels = policy_labels(policies)
-    if respond != "none":
-        from modbot.train.policy import policy_from_run
-
-        for p in policies:  # refuse a missing library or calibration here, not in every worker
-            checked = policy_from_run(p)
-            _responder(checked, checked.env, {"policy": p, "respond": respond,
-                                              "library": library, "calibration": calibration})
-        labels = {p: (f"{label} ({respond})", f"{name} ({respond})")
-                  for p, (label, name) in labels.items()}
-    out.mkdir(parents=True, exist_ok=True)
-    arm_joints = make_env(spec.preset).robot.arm_joints
-    cells = expand(spec, arm_joints)
-    done_path = out / "cells.jsonl"
-    _check_settings(spec, out)
-    done: dict[tuple[str, str], dict[str, Any]] = {
-        (row["policy"], row["key"]): row for row in read_journal(done_path)}
-    keys = [c["key"] for c in cells]
-    for key in trace_cells:
-        if key not in keys:
-            raise UserError(f"--trace: no cell '{key}' in sweep '{spec.name}'. "
-                            f"{did_you_mean(key, keys)}")
-    jobs = [{"policy": p, "policy_label": labels[p][0], "experiment": labels[p][1],
-             "preset": spec.preset, "cell": c,
-             "episodes": spec.episodes, "seed": spec.seed,
-             "respond": respond, "library": library, "calibration": calibration,
-             "trace_dir": str(out / "traces") if c["key"] in trace_cells else None}
-            for p in policies for c in cells if (labels[p][0], c["key"]) not in done]
-    bar = tqdm(total=len(policies) * len(cells), initial=len(policies) * len(cells) - len(jobs),
-               unit="cell", desc=f"sweep {spec.name}",
-               disable=not (progress and sys.stderr.isatty()))
-    with done_path.open("a") as log:
-        def record(row):
-            append_record(log, row)  # a finished cell survives an interruption
-            done[(row["policy"], row["key"])] = row
-            bar.update(1)
-
-        if workers <= 1:
-            for job in jobs:
-                record(run_cell(job))
-        else:
-            # fork (Linux): the workers inherit the imported modules instead of importing torch,
-            # SB3 and MuJoCo again; the parent runs no torch op and no thread pool before it.
-            method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-            with mp.get_context(method).Pool(workers) as pool:
-                for row in pool.imap_unordered(run_cell, jobs):
-                    record(row)
-    bar.close()
-    # The tables are this grid and these policies; cells.jsonl may hold others from earlier
-    # invocations into the same folder (kept, for a later rerun that asks for them again).
-    rows = [done[(label, c["key"])] for label, _ in sorted(labels.values()) for c in cells]
-    write_tables(rows, out)
-    from modbot.faults.plots import plot_sweep
-
-    plot_sweep(rows, out)
-    return rows

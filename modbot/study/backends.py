@@ -31,6 +31,8 @@ def _run(task: dict[str, Any]) -> tuple[str, bool, Any]:
         return task["id"], False, f"interrupted: {exc}"
     except UserError as exc:
         return task["id"], False, str(exc)
+    except KeyboardInterrupt:  # in this process (InProcessBackend): stop, as the pools do
+        raise
     except BaseException:  # reported by the driver with the worker's traceback
         return task["id"], False, traceback.format_exc()
 
@@ -42,6 +44,27 @@ def _run_shipped(task: dict[str, Any], policy_files: bytes | None = None) -> tup
 
 
 # ----------------------------------------------------------------------------- local
+class InProcessBackend:
+    """Tasks one at a time in this process (a fault sweep with one worker): the scheduling,
+    journal and failure handling of the pools, without starting a process."""
+
+    name = "local"
+    slots = 1
+
+    def __init__(self):
+        self.procs: list = []
+        self.queue: list[dict[str, Any]] = []
+
+    def submit(self, task: dict[str, Any]) -> None:
+        self.queue.append(task)
+
+    def next_result(self, timeout: float = 1.0) -> tuple[str, bool, Any] | None:
+        return _run(self.queue.pop(0)) if self.queue else None
+
+    def close(self, interrupted: bool = False) -> None:
+        self.queue.clear()
+
+
 def _die_with_parent(parent: int) -> None:
     if sys.platform.startswith("linux"):
         import ctypes

@@ -169,13 +169,13 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
                 fingerprint=fingerprint("diagnose", {**diag, "faults": (
                     scenario_text if diag["faults"] is not None else None)}, train.fingerprint)))
     for j, reference in enumerate(spec.sweeps):
-        try:
-            sweep, _ = load_sweep(_beside(source, reference))
-        except UserError as err:
-            raise UserError(f"{source}: key 'sweeps.{j}' ({reference!r}): {err}") from None
         from modbot.envs import make_env
 
-        cells = expand(sweep, make_env(sweep.preset).robot.arm_joints)
+        try:
+            sweep, where = load_sweep(_beside(source, reference))
+            cells = expand(sweep, make_env(sweep.preset).robot.arm_joints, where)
+        except UserError as err:
+            raise UserError(f"{source}: key 'sweeps.{j}' ({reference!r}): {err}") from None
         settings = {"sweep": sweep.name, "preset": sweep.preset, "episodes": sweep.episodes,
                     "seed": sweep.seed}
         for name, seed, train in trains:

@@ -122,41 +122,23 @@ def _run_locked(spec, path: Path, tasks: list[Task], out: Path, work: Path, back
         if not (work / ".gitignore").exists():  # run folders hold replay buffers: not for git
             (work / ".gitignore").write_text("*\n")
     _record_study(spec, path, out, backend)
-    todo = [t for t in tasks if t.id not in done]
-    by_id = {t.id: t for t in tasks}
-    failures: dict[str, str] = {}
     started = time.monotonic()
+    todo = [t for t in tasks if t.id not in done]
+    failures: dict[str, str] = {}
     if todo:
         capped = None
         if workers is not None and workers > len(todo):  # a process per task at most
             capped, workers = workers, len(todo)
         runner = _make_backend(backend, workers, address, ship)
-        bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="task",
-                   desc=f"study {spec.name}", disable=not (progress and sys.stderr.isatty()),
-                   dynamic_ncols=True)
-        say = (lambda text: bar.write(text, file=sys.stderr)) if not bar.disable else (
-            (lambda text: print(f"modbot: {text}", file=sys.stderr, flush=True)) if progress
-            else (lambda text: None))
-        say(f"study {spec.name}: {len(todo)} of {len(tasks)} tasks to run on {backend} "
-            f"({runner_workers(runner, workers)}) → {out}"
-            + (f"; --workers {capped} capped at the {len(todo)} tasks to run" if capped else ""))
-        def tables() -> None:  # after every finished task: a study read mid-way is current
-            write_tables(spec.name, tasks, done, out)
-
-        previous = _stop_on_signals()
-        try:
-            _schedule(todo, by_id, done, failures, runner, out, ship, bar, say, tables)
-        except KeyboardInterrupt:
-            say(f"study {spec.name}: stopping; running training tasks save a checkpoint "
-                "(the same command resumes them)")
-            runner.close(interrupted=True)
-            bar.close()
-            raise
-        finally:
-            for signum, handler in previous.items():
-                signal.signal(signum, handler)
-        runner.close()
-        bar.close()
+        header = (f"study {spec.name}: {len(todo)} of {len(tasks)} tasks to run on {backend} "
+                  f"({runner_workers(runner, workers)}) → {out}"
+                  + (f"; --workers {capped} capped at the {len(todo)} tasks to run" if capped
+                     else ""))
+        failures = execute_tasks(
+            spec.name, tasks, done, out, runner, out / JOURNAL, header, ship=ship,
+            progress=progress,
+            # after every finished task: a study read mid-way is current
+            on_done=lambda: write_tables(spec.name, tasks, done, out))
     rows = [done[t.id] for t in tasks if t.id in done]
     files = write_tables(spec.name, tasks, done, out)
     result = {"study": spec.name, "out": str(out), "tasks": len(tasks), "finished": len(rows),
@@ -168,6 +150,41 @@ def _run_locked(spec, path: Path, tasks: list[Task], out: Path, work: Path, back
                         f"{out / 'failures'}); the {len(rows)} finished ones are kept, and "
                         "running the study again retries the others:\n" + "\n".join(lines))
     return result
+
+
+def execute_tasks(name: str, tasks: list[Task], done: dict[str, dict[str, Any]], out: Path,
+                  runner, journal: Path, header: str, ship: bool = False, progress: bool = True,
+                  on_done=lambda: None, record=lambda row: row, unit: str = "task",
+                  message=None) -> dict[str, str]:
+    """Run every task of `tasks` not in `done` on `runner` (the one executor of studies and
+    fault sweeps): each in the order of `start_order` once the tasks it needs are done, each
+    finished one appended to `journal` as `record(row)` (fsynced) and put in `done`; a failed
+    one's message in `out/failures/`. Ctrl-C or SIGTERM stops the runner (training tasks save a
+    checkpoint). Returns the failures (task id → message)."""
+    todo = [t for t in tasks if t.id not in done]
+    failures: dict[str, str] = {}
+    bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit=unit, desc=name,
+               disable=not (progress and sys.stderr.isatty()), dynamic_ncols=True)
+    say = (lambda text: bar.write(text, file=sys.stderr)) if not bar.disable else (
+        (lambda text: print(f"modbot: {text}", file=sys.stderr, flush=True)) if progress
+        else (lambda text: None))
+    say(header)
+    previous = _stop_on_signals()
+    try:
+        _schedule(name, todo, {t.id: t for t in tasks}, done, failures, runner, out, journal,
+                  ship, bar, say, on_done, record, message or _message)
+    except KeyboardInterrupt:
+        say(f"{name}: stopping; running training tasks save a checkpoint (the same command "
+            "resumes them)")
+        runner.close(interrupted=True)
+        bar.close()
+        raise
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    runner.close()
+    bar.close()
+    return failures
 
 
 def _stop_on_signals() -> dict:
@@ -202,12 +219,11 @@ def _make_backend(name: str, workers: int | None, address: str | None, ship: boo
     raise UserError(f"--backend: unknown backend '{name}'. Valid: local, ray.")
 
 
-def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str, Any]],
-              failures: dict[str, str], runner, out: Path, ship: bool, bar, say,
-              on_done) -> None:
+def _schedule(study: str, todo: list[Task], by_id: dict[str, Task],
+              done: dict[str, dict[str, Any]], failures: dict[str, str], runner, out: Path,
+              journal_path: Path, ship: bool, bar, say, on_done, record, message_of) -> None:
     """Submit every task whose training task is finished; as each task ends, journal it and
     submit the tasks that waited for it."""
-    study = json.loads((out / "study.json").read_text())["study"]["name"]
     waiting = {t.id for t in todo}
     running: set[str] = set()
 
@@ -246,7 +262,7 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
                 running.add(tid)
 
     submit_ready()
-    journal = (out / JOURNAL).open("a")
+    journal = journal_path.open("a")
     try:
         while running:
             got = runner.next_result(timeout=1.0)
@@ -266,11 +282,11 @@ def _schedule(todo: list[Task], by_id: dict[str, Task], done: dict[str, dict[str
                     unpack(data, dest)
                     runner.put_policy(str(dest), data)
                 payload["backend"] = runner.name
-                append_record(journal, payload)  # a finished task survives a killed driver
+                append_record(journal, record(payload))  # it survives a killed driver
                 done[tid] = payload
                 (out / "failures" / (safe_file_name(tid) + ".txt")).unlink(missing_ok=True)
                 on_done()
-                say(_message(payload))
+                say(message_of(payload))
             else:
                 failures[tid] = payload
                 (out / "failures").mkdir(exist_ok=True)
