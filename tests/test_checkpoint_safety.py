@@ -222,3 +222,26 @@ def test_text_values_and_a_far_out_position_in_a_replay_buffer_are_clear_errors(
                             timeout=300)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "A.replay.npz" in result.stderr and fragment in result.stderr
+
+
+@pytest.mark.parametrize("edit, expected", [
+    (lambda c: c["experiment"]["all_agents"]["hyperparameters"].update({"net_arch": [32, 32]}),
+     "do not fit agent 'A'"),
+    (lambda c: c["experiment"].update({"partition": "three-sac"}),
+     "key 'experiment.partition' is 'three-sac', but the partition recorded beside it"),
+    (lambda c: c["env"]["robot"].update({"arm_joints": [f"panda_joint{i}" for i in range(1, 7)]}),
+     "q0 has 7 values, the arm has 6 joints"),
+])
+def test_a_config_yaml_edited_after_the_run_is_named_in_the_error(tmp_path, edit, expected):
+    """Issue 27, class 7: a run's config.yaml that no longer matches its checkpoints (other
+    network sizes, another partition name, another robot) is an error naming config.yaml,
+    not a traceback and never an evaluation of something else."""
+    import yaml
+
+    run, _ = _run_copy(tmp_path)
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    edit(config)
+    (run / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    result = _evaluate(run)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert expected in result.stderr and f"{run / 'config.yaml'}" in result.stderr

@@ -49,7 +49,17 @@ def system_from_config(run_dir: Path, robot: dict[str, Any] | None = None
     env_data = config["env"] if robot is None else {**config["env"], "robot": robot}
     env_spec = validate(EnvSpec, env_data, f"{source} (env)")
     partition = validate(PartitionSpec, config["partition"], f"{source} (partition)")
-    return LearningSystem(spec, make_env(env_spec), partition, source), spec
+    named = spec.partition  # a name (not a path) must be the recorded partition's own
+    if "/" not in named and not named.endswith((".yaml", ".yml")) and named != partition.name:
+        raise UserError(f"{source}: key 'experiment.partition' is '{named}', but the partition "
+                        f"recorded beside it (key 'partition') is '{partition.name}': the file "
+                        "was edited after the run, whose checkpoints are of the recorded one. "
+                        "Restore config.yaml.")
+    try:
+        return LearningSystem(spec, make_env(env_spec), partition, source), spec
+    except UserError as err:
+        raise UserError(f"{source}: {err} (this run's config.yaml no longer builds a system: "
+                        "was it edited after the run?)") from None
 
 
 def system_from_run(run_dir: Path, robot: dict[str, Any] | None = None
@@ -63,8 +73,13 @@ def system_from_run(run_dir: Path, robot: dict[str, Any] | None = None
     verify_manifest(folder)
     for learner in system.learners:
         if not (folder / f"{learner.name}.zip").is_file():
-            raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}'.")
-        learner.load(folder, with_buffer=False)
+            raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}' of "
+                            f"{Path(run_dir) / 'config.yaml'} (was it edited after the run?).")
+        try:
+            learner.load(folder, with_buffer=False)
+        except UserError as err:
+            raise UserError(f"{err} The agents are built from {Path(run_dir) / 'config.yaml'}: "
+                            "was it edited after the run?") from None
     system.normalizer = ObservationNormalizer.load(folder / "normalizer.npz",
                                                    system.env.observation_space.shape[0])
     return system, spec
