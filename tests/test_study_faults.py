@@ -196,3 +196,30 @@ def test_a_committed_run_of_the_same_experiment_is_adopted_not_retrained(tmp_pat
     assert row["result"]["figures"]["steps"] == int(recorded[-1]["step"])
     assert (tmp_path / "out" / "policies" / "grasp-two-sac" / "seed0" / "checkpoints"
             / "latest").is_file()
+
+
+def test_a_moved_study_folder_reports_resumes_and_keeps_its_library(loop_study, tmp_path,
+                                                                     monkeypatch):
+    """Issue 27: a study folder is self-contained. Moved elsewhere and used from another
+    folder, it reports, says where it stands and runs nothing again; an adaptation records its
+    parent relative to itself, so its library still finds the parent."""
+    import shutil
+
+    from modbot.faults.respond import build_library
+    from modbot.study.runner import study_status
+
+    study, out, _ = loop_study
+    moved = tmp_path / "elsewhere" / "loop"
+    shutil.copytree(out, moved)
+    monkeypatch.chdir(tmp_path)
+    status = study_status(moved)
+    assert status["tasks"]["adapt"] == {"finished": 2, "total": 2}
+    assert status["tasks"]["respond"] == {"finished": 3, "total": 3}
+    again = run_study(str(moved / "study.yaml"), out=moved, workers=1, progress=False)
+    assert again["ran_now"] == 0
+    adapted = moved / "policies" / "adapt" / "grasp-two-sac" / "seed0" / "weak-elbow-affected"
+    recorded = yaml.safe_load((adapted / "config.yaml").read_text())["adaptation"]["parent_run"]
+    assert not Path(recorded).is_absolute()
+    library = build_library([adapted], tmp_path / "library.json")
+    parent = (tmp_path / library.entries[0].parent).resolve()
+    assert parent == (moved / "policies" / "grasp-two-sac" / "seed0").resolve()

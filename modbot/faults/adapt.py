@@ -10,6 +10,8 @@ payload) affect every agent.
 
 from __future__ import annotations
 
+import os
+
 from pathlib import Path
 from typing import Any, Literal
 
@@ -139,7 +141,9 @@ def adapt(run_dir: Path, faults: str | None, steps: int,
         demo_env = make_env(system.env.spec_config)
     trainer = Trainer(spec, out, system=system, train_env=train_env, eval_env=eval_env,
                       frozen=frozen, progress=progress, demonstration_env=demo_env, adapting=True,
-                      extra_config={"adaptation": {"parent_run": str(run_dir), "faults": faults,
+                      # The parent relative to this run folder: the pair moves together.
+                      extra_config={"adaptation": {"parent_run": os.path.relpath(
+                          Path(run_dir).resolve(), Path(out).resolve()), "faults": faults,
                                                    "scenario": None if scenario is None else
                                                    scenario.model_dump(mode="json"),
                                                    "robot": robot,

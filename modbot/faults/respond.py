@@ -69,9 +69,11 @@ def build_library(adapt_runs: list[Path], out: Path, parent: Path | None = None)
         except (OSError, yaml.YAMLError, KeyError, IndexError, TypeError):
             raise UserError(f"{run}: not a run folder of `modbot adapt` (its config.yaml has no "
                             "'adaptation' with a fault scenario).") from None
+        # Relative to the adapted run folder (older runs: absolute, or as typed, beside it).
         recorded = Path(adaptation["parent_run"])
-        if not recorded.is_absolute() and not recorded.is_dir():
-            recorded = run.parent / recorded
+        if not recorded.is_absolute():
+            recorded = next((c for c in (run / recorded, recorded, run.parent / recorded)
+                             if c.is_dir()), run / recorded)
         entries.append(LibraryEntry(
             run=_relative(run, out.parent), parent=_relative(parent or recorded, out.parent),
             fault_class=CLASS_OF_FAULT.get(fault["type"], fault["type"]),
