@@ -393,3 +393,27 @@ def test_a_fault_leaves_the_robot_exactly_as_it_found_it(fault):
     structural = {"locked_joint", "swapped_module", "payload", "gripper_failure", "weak_motor",
                   "free_joint", "torque_limit", "module_swap"}
     assert (len(changed) > 0) == (fault in structural), (fault, changed)
+
+
+def test_episode_figures_come_from_the_task_and_the_fault_injector():
+    """Issue 24, item 3: the episode loop counts return, success and actions; the task's figures
+    come from the env's collectors and the fault figures from the injector, so a plain env's
+    record has no fault keys, and a wrapper of another library is looked through."""
+    import gymnasium as gym
+
+    from modbot.eval.rollout import run_episode, scripted_policy
+    from modbot.faults.scenario import FaultInjector, load_scenario
+
+    policy = scripted_policy("learn")
+    plain = run_episode(policy.env, policy, 0)
+    assert "fault_onset" not in plain and plain["lift_height"] > 0.05
+    assert plain["time_to_grasp"] is not None and plain["max_tracking_error"] > 0
+    wrapped = run_episode(gym.wrappers.RecordEpisodeStatistics(policy.env), policy, 0)
+    assert wrapped["lift_height"] == plain["lift_height"]
+    injector = FaultInjector(policy.env, load_scenario("weak-elbow-mid", policy.env), seed=0)
+    try:
+        faulted = run_episode(injector, policy, 0)
+    finally:
+        injector.close()
+    assert faulted["fault_onset"] == 50 and "recovery_time" in faulted
+    assert faulted["time_to_grasp"] == plain["time_to_grasp"]  # the same until the onset

@@ -285,6 +285,12 @@ class ManipulatorEnv(gym.Env):
         self._renderer.update_scene(self.data, camera="overview")
         return self._renderer.render()
 
+    def episode_figures(self) -> list:
+        """The collectors of this task's episode figures (modbot.envs.figures)."""
+        from modbot.envs.figures import TaskFigures
+
+        return [TaskFigures(self)]
+
     def close(self):
         if self._renderer is not None:
             self._renderer.close()

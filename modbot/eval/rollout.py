@@ -5,7 +5,9 @@ evaluations during training, fault sweeps, adaptation curves, `modbot record` (i
 recorder is an observer of the loop), the scripted expert's demonstrations for training (their
 recorder is one too) and the demo. A policy is anything with
 `reset(seed)` and `act(obs, step)`: the scripted expert, random or zero actions
-(`make_policy`), or a trained run (modbot.train.policy.system_policy).
+(`make_policy`), or a trained run (modbot.train.policy.system_policy). The loop counts the
+return, success and actions; every other figure comes from the env's own collectors (the task's,
+and a fault injector's: modbot.envs.figures).
 """
 
 from __future__ import annotations
@@ -80,15 +82,15 @@ def run_episode(env, policy: Policy, seed: int, on_reset: Callable[[dict], None]
     episode's record. `on_reset(info)` after the reset, `on_step(action, reward, info)` after
     every step (a trace recorder), `on_transition(obs, action, reward, next_obs, terminated,
     truncated, info)` after every step too (a demonstration recorder)."""
-    base: ManipulatorEnv = env.unwrapped
-    qvel = base.index.arm_qvel
+    figures = _figure_collectors(env)
     obs, info = env.reset(seed=seed)
     policy.reset(seed)
     if on_reset is not None:
         on_reset(info)
-    onset = next((e["step"] for e in info.get("fault_events", []) if e["event"] == "onset"), None)
-    total, step, max_lift, max_err = 0.0, 0, 0.0, 0.0
-    first_grasp = first_success = recovery = None
+    for f in figures:
+        f.reset(info)
+    total, step = 0.0, 0
+    first_success = None
     reached_success = False
     terms: dict[str, float] = {}
     abs_action = dict.fromkeys(policy.groups, 0.0)  # sum over steps of the group's mean |a|
@@ -110,26 +112,27 @@ def run_episode(env, policy: Policy, seed: int, on_reset: Callable[[dict], None]
             if first_success is None:
                 first_success = step  # 0-based index of the first successful step
         step += 1
-        max_lift = max(max_lift, float(info.get("lift", 0.0)))
-        max_err = max(max_err, float(np.abs(base.last_ref - base.data.qvel[qvel]).max()))
-        if info.get("grasp") and first_grasp is None:
-            first_grasp = step
-        for event in info.get("fault_events", []):
-            if event["event"] == "onset" and onset is None:
-                onset = event["step"]
-        if onset is not None and onset > 0 and recovery is None and step >= onset and (
-                info.get("success") or info.get("grasp")):
-            recovery = step - onset
+        for f in figures:
+            f.step(step, info)
         if terminated or truncated:
             break
     # An episode succeeds when the success condition holds at its end (the cube is still up).
-    return {"seed": seed, "return": total, "success": bool(info.get("success")), "steps": step,
-            "reached_success": reached_success, "diverged": bool(info.get("diverged", False)),
-            "first_success_step": first_success, "lift_height": max_lift,
-            "time_to_grasp": first_grasp, "fault_onset": onset, "recovery_time": recovery,
-            "max_tracking_error": max_err, "reward_terms": terms,
-            "abs_action_sum": abs_action,
-            "mean_abs_action": {g: v / step for g, v in abs_action.items()}}
+    record = {"seed": seed, "return": total, "success": bool(info.get("success")), "steps": step,
+              "reached_success": reached_success, "diverged": bool(info.get("diverged", False)),
+              "first_success_step": first_success,
+              "reward_terms": terms, "abs_action_sum": abs_action,
+              "mean_abs_action": {g: v / step for g, v in abs_action.items()}}
+    for f in figures:
+        record.update(f.result())
+    return record
+
+
+def _figure_collectors(env) -> list:
+    """The figure collectors of the outermost env layer that has them (a fault injector's
+    include its task's); a wrapper of another library is looked through."""
+    while not hasattr(env, "episode_figures") and hasattr(env, "env"):
+        env = env.env
+    return env.episode_figures() if hasattr(env, "episode_figures") else []
 
 
 def run_episodes(env, policy: Policy, episodes: int, seed: int, progress: bool = False,
@@ -160,9 +163,9 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     successes = sum(e["success"] for e in episodes)
     low, high = wilson_interval(successes, n)
     returns = np.array([e["return"] for e in episodes])
-    grasp = [e["time_to_grasp"] for e in episodes if e["time_to_grasp"] is not None]
-    rec = [e["recovery_time"] for e in episodes if e["recovery_time"] is not None]
-    mid = [e for e in episodes if e["fault_onset"]]
+    grasp = [e["time_to_grasp"] for e in episodes if e.get("time_to_grasp") is not None]
+    rec = [e["recovery_time"] for e in episodes if e.get("recovery_time") is not None]
+    mid = [e for e in episodes if e.get("fault_onset")]
     term_names = sorted({k for e in episodes for k in e["reward_terms"]})
     steps = sum(e["steps"] for e in episodes)
     groups = episodes[0]["abs_action_sum"] if episodes else {}
@@ -170,12 +173,13 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "mean_return": float(returns.mean()), "std_return": float(returns.std(ddof=1)) if len(returns) > 1 else 0.0,
             "reward_terms": {k: float(np.mean([e["reward_terms"].get(k, 0.0) for e in episodes]))
                              for k in term_names},
-            "lift_height": float(np.mean([e["lift_height"] for e in episodes])),
+            "lift_height": float(np.mean([e.get("lift_height", 0.0) for e in episodes])),
             "time_to_grasp": float(np.mean(grasp)) if grasp else None,
             "grasp_rate": len(grasp) / n,
             "recovery_time": float(np.mean(rec)) if rec else None,
             "recovered_fraction": len(rec) / len(mid) if mid else None,
-            "max_tracking_error": float(np.max([e["max_tracking_error"] for e in episodes])),
+            "max_tracking_error": float(np.max([e.get("max_tracking_error", 0.0)
+                                                for e in episodes])),
             "mean_abs_action": {g: sum(e["abs_action_sum"][g] for e in episodes) / max(steps, 1)
                                 for g in groups}}
 

@@ -98,6 +98,28 @@ def load_scenario(name_or_path: str, env: ManipulatorEnv) -> FaultScenario:
     return scenario
 
 
+class FaultFigures:
+    """An episode's fault figures (modbot.envs.figures' protocol): the step of the first
+    fault's onset (None: no fault started) and, after a mid-episode onset, the steps from it to
+    the first step that grasps or succeeds again (recovery; None: never)."""
+
+    def reset(self, info: dict[str, Any]) -> None:
+        self.onset = next((e["step"] for e in info.get("fault_events", [])
+                           if e["event"] == "onset"), None)
+        self.recovery = None
+
+    def step(self, steps: int, info: dict[str, Any]) -> None:
+        for event in info.get("fault_events", []):
+            if event["event"] == "onset" and self.onset is None:
+                self.onset = event["step"]
+        if self.onset is not None and self.onset > 0 and self.recovery is None \
+                and steps >= self.onset and (info.get("success") or info.get("grasp")):
+            self.recovery = steps - self.onset
+
+    def result(self) -> dict[str, Any]:
+        return {"fault_onset": self.onset, "recovery_time": self.recovery}
+
+
 class FaultInjector(gym.Wrapper):
     """Injects a scenario's faults into a modbot env; `info["faults"]` lists the active ones and
     `info["fault_events"]` the onsets and ends of this step."""
@@ -110,6 +132,10 @@ class FaultInjector(gym.Wrapper):
         self.faults: list[tuple[Fault, FaultWindow, str]] = []
         self.active: list[Fault] = []
         self.step_index = 0
+
+    def episode_figures(self) -> list:
+        """The task's figure collectors and the fault figures (FaultFigures)."""
+        return [*self.env.episode_figures(), FaultFigures()]
 
     def _instantiate(self) -> None:
         self.faults = []
