@@ -173,29 +173,43 @@ def test_paired_bootstrap_against_hand_cases_and_a_loop():
         paired_bootstrap(np.zeros(3), np.zeros(3))
 
 
-def test_a_committed_run_of_the_same_experiment_is_adopted_not_retrained(tmp_path):
-    """closed-loop.yaml's runs are reproduce-learn's: with --work at the committed policies a
-    training task adopts the finished run (a copy of it, nothing written into it), though the
-    run was recorded before settings that are off by default existed (train.faults)."""
+def test_committed_runs_are_adopted_read_only_not_retrained(tmp_path):
+    """closed-loop.yaml's runs are reproduce-learn's: `--adopt` the committed policies, and a
+    training task takes the finished run (a copy of it, nothing written into that folder),
+    though the run was recorded before settings that are off by default existed
+    (train.faults). A run there of other settings, or an unfinished one, is an error."""
     from modbot.study.tasks import execute, same_settings
 
     assert same_settings({"a": 1, "b": {"c": 2}}, {"a": 1, "b": {"c": 2, "new": None}})
     assert not same_settings({"a": 1}, {"a": 1, "new": 0.5})  # a new setting that is on
     assert not same_settings({"a": 1, "gone": 2}, {"a": 1})
-    work = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / \
+    committed = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / \
         "reproduce-learn" / "policies"
+
+    def snapshot():
+        return sorted((str(p.relative_to(committed)), p.stat().st_mtime_ns)
+                      for p in committed.rglob("*"))
+
     spec, path = load_study("closed-loop")
-    task = next(t for t in plan_study(spec, path, tmp_path / "out", work)
-                if t.id == "train/grasp-two-sac/seed0")
-    before = sorted((p.name, p.stat().st_mtime_ns) for p in (work / "grasp-two-sac" / "seed0").rglob("*"))
+    tasks = [t for t in plan_study(spec, path, tmp_path / "out", tmp_path / "work")
+             if t.id == "train/grasp-two-sac/seed0"]
+    before = snapshot()
+    task = tasks[0]
+    task.payload["adopt_dir"] = str(committed / "grasp-two-sac" / "seed0")  # as --adopt sets it
     row = execute({"id": task.id, "kind": task.kind, "fingerprint": task.fingerprint,
                    "payload": task.payload, "study": spec.name, "ship": False})
-    after = sorted((p.name, p.stat().st_mtime_ns) for p in (work / "grasp-two-sac" / "seed0").rglob("*"))
-    assert before == after
-    recorded = table(work / "grasp-two-sac" / "seed0" / "metrics.csv")
+    assert snapshot() == before and not (tmp_path / "work").exists()  # nothing trained
+    recorded = table(committed / "grasp-two-sac" / "seed0" / "metrics.csv")
     assert row["result"]["figures"]["steps"] == int(recorded[-1]["step"])
     assert (tmp_path / "out" / "policies" / "grasp-two-sac" / "seed0" / "checkpoints"
             / "latest").is_file()
+    # Another experiment's run in its place: refused, not trained over.
+    task.payload["adopt_dir"] = str(committed / "grasp-three-sac" / "seed0")
+    with pytest.raises(UserError, match="--adopt: .* other settings"):
+        execute({"id": task.id, "kind": task.kind, "fingerprint": task.fingerprint,
+                 "payload": task.payload, "study": spec.name, "ship": False})
+    with pytest.raises(UserError, match="--adopt .*not a folder"):
+        run_study("closed-loop", out=tmp_path / "o", adopt=tmp_path / "missing")
 
 
 def test_a_moved_study_folder_reports_resumes_and_keeps_its_library(loop_study, tmp_path,

@@ -15,7 +15,7 @@ def _study_run(args: argparse.Namespace) -> dict[str, Any]:
     return run_study(args.study, Path(args.out) if args.out else None, backend=args.backend,
                      workers=args.workers, address=args.address,
                      work=Path(args.work) if args.work else None, storage=args.storage,
-                     progress=not args.json)
+                     adopt=Path(args.adopt) if args.adopt else None, progress=not args.json)
 
 
 def _study_run_text(r: dict[str, Any]) -> str:
@@ -96,6 +96,10 @@ def add_study_commands(sub, emit) -> None:
                           "small policy copies")
     run.add_argument("--work", default=None,
                      help="training run folders with replay buffers (default: <out>/work)")
+    run.add_argument("--adopt", default=None, metavar="DIR",
+                     help="finished runs to use instead of training (DIR/<experiment>/seed<S>, "
+                          "e.g. a committed study's policies/): read, never written; a run there "
+                          "of other settings is an error")
     run.add_argument("--storage", choices=("shared", "ship"), default="shared",
                      help="shared: workers write --out/--work directly (one filesystem); "
                           "ship (Ray only): workers train in their own scratch folder and the "

@@ -79,7 +79,8 @@ def _message(row: dict[str, Any]) -> str:
 
 def run_study(source: str, out: Path | None = None, backend: str = "local",
               workers: int | None = None, address: str | None = None, work: Path | None = None,
-              storage: str = "shared", progress: bool = True) -> dict[str, Any]:
+              storage: str = "shared", progress: bool = True, adopt: Path | None = None
+              ) -> dict[str, Any]:
     if address is not None:
         from modbot.study.backends import check_address
 
@@ -95,6 +96,19 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
     if workers is not None and workers < 1:
         raise UserError(f"--workers must be at least 1, got {workers}.")
     tasks = plan_study(spec, path, out, work)
+    if adopt is not None:  # finished runs elsewhere stand in for the trainings (read only)
+        adopt = Path(adopt).absolute()
+        if not adopt.is_dir():
+            raise UserError(f"--adopt {adopt}: not a folder (give a folder of finished runs, "
+                            "<experiment>/seed<S>, e.g. a study's policies/).")
+        if ship:
+            raise UserError("--adopt: only with --storage shared (the runs are read from this "
+                            "machine's disk).")
+        for t in tasks:
+            if t.kind == "train":
+                t.payload["adopt_dir"] = str(adopt / t.experiment / f"seed{t.seed}")
+            elif t.kind == "adapt":  # replay: keep starts from the run folder, adopted or not
+                t.payload["adopted_parent"] = str(adopt / t.experiment / f"seed{t.seed}")
     if ship and any(t.kind in SHARED_DISK_KINDS for t in tasks):
         raise UserError(f"{path}: `adaptation:` and `closed_loop:` need workers that share this "
                         "machine's disk (an adaptation starts from a run's folder, a closed loop "

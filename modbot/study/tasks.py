@@ -51,12 +51,15 @@ def _scratch(task: dict[str, Any], key: str) -> Path:
 def _train(task: dict[str, Any]) -> dict[str, Any]:
     from modbot.spec.experiment import load_experiment_spec
     from modbot.faults.randomized import train_run_with_faults as train_run
-    from modbot.train.runs import copy_policy, read_metrics, run_figures, run_finished
+    from modbot.train.runs import run_finished
 
     p = task["payload"]
     spec, _ = load_experiment_spec(p["experiment_path"], p["overrides"])
     where = Path(p["run_dir"]).relative_to(Path(p["run_dir"]).parents[1])  # <experiment>/seed<S>
     run_dir = _scratch(task, f"work/{where}") if task.get("ship") else Path(p["run_dir"])
+    adopted = _adopted(p, spec)
+    if adopted is not None and not (run_dir / "config.yaml").is_file():
+        return _train_result(task, adopted)
     marker = run_dir / MARKER
     if marker.is_file():
         theirs = json.loads(marker.read_text()).get("fingerprint")
@@ -81,12 +84,37 @@ def _train(task: dict[str, Any]) -> dict[str, Any]:
         write_atomic(marker, json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]})
                      + "\n")
         train_run(spec, run_dir, resume=resume, progress=False)
+    return _train_result(task, run_dir)
+
+
+def _adopted(p: dict[str, Any], spec) -> Path | None:
+    """`--adopt`: the finished run of this very experiment and seed there, or None where it has
+    none; a run there of other settings, or unfinished, is an error (never trained into)."""
+    from modbot.train.runs import read_run_config, run_finished
+
+    folder = Path(p["adopt_dir"]) if p.get("adopt_dir") else None
+    if folder is None or not (folder / "config.yaml").is_file():
+        return None
+    if not same_settings(read_run_config(folder).get("experiment"), spec.model_dump(mode="json")):
+        raise UserError(f"--adopt: {folder} holds a run of other settings than the study's "
+                        f"'{spec.name}' seed {spec.seed}; adopt another folder, or none.")
+    if not run_finished(folder, spec.train.steps):
+        raise UserError(f"--adopt: {folder} holds an unfinished run (its last evaluation is "
+                        f"before {spec.train.steps:,} steps, and it did not stop early); "
+                        "--adopt only reads finished runs.")
+    return folder
+
+
+def _train_result(task: dict[str, Any], run_dir: Path) -> dict[str, Any]:
+    """The journal result of a finished training run, and its policy copy."""
+    from modbot.train.runs import copy_policy, run_figures
+
+    p = task["payload"]
+    where = Path(p["run_dir"]).relative_to(Path(p["run_dir"]).parents[1])
     figures = run_figures(run_dir)
     wall = {k: figures.pop(k) for k in ("wall_s", "wall_s_to_80")}
     figures.pop("run")
-    curve = [{k: ((int if k == "step" else float)(r[k]) if r.get(k) not in (None, "") else None)
-              for k in CURVE_KEYS} for r in read_metrics(run_dir)]
-    out: dict[str, Any] = {"figures": figures, "curve": curve, "training_wall_s": wall}
+    out: dict[str, Any] = {"figures": figures, "curve": _curve(run_dir), "training_wall_s": wall}
     if task.get("ship"):
         copy = copy_policy(run_dir, _scratch(task, f"policies/{where}"))
         out["policy_files"] = pack(copy)
@@ -220,7 +248,10 @@ def _adapt(task: dict[str, Any]) -> dict[str, Any]:
         run_dir.mkdir()
         write_atomic(marker, json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]})
                      + "\n")
-        adapt(Path(p["parent"]), p["faults"], p["steps"], p["agents"], out=run_dir,
+        parent = Path(p["parent"])
+        if not parent.is_dir() and p.get("adopted_parent"):  # its run was adopted (--adopt)
+            parent = Path(p["adopted_parent"])
+        adapt(parent, p["faults"], p["steps"], p["agents"], out=run_dir,
               progress=False, evaluate_every=p["evaluate_every"],
               eval_episodes=p["eval_episodes"], replay=p["replay"],
               demonstrations=p["demonstrations"])

@@ -6,14 +6,15 @@
 # run's own nominal episodes, the library the run's own `affected` adaptations).
 #
 # The runs' settings are reproduce-learn's, so the reproduction study's committed policies can
-# stand in for the trainings (a finished run folder of the same experiment is adopted, not
-# retrained; nothing is written into it):
+# stand in for the trainings (`--adopt`: a finished run of the same experiment is copied, not
+# retrained; nothing is written into that folder):
 #
 #   modbot study run closed-loop --out runs/studies/closed-loop \
-#       --work docs/results/studies/reproduce-learn/policies
+#       --adopt docs/results/studies/reproduce-learn/policies
 #   modbot study report runs/studies/closed-loop
 #
-# Without --work it trains the six runs first (hours on two cores).
+# Without --adopt it trains the six runs first (hours on two cores). The episodes start at seed
+# 1 000 000, as those of docs/diagnosis.md §5 (made with `modbot evaluate`'s default then).
 name: closed-loop
 description: Responding to faults on grasp-and-lift, two-agent against centralized SAC, 3 seeds each - none, oracle and diagnosed responses under weak motors at joints 3 and 5, from the start and mid-episode.
 experiments:
@@ -35,6 +36,6 @@ closed_loop:
   faults: [weak-joint3, weak-joint5, weak-joint3-mid, weak-joint5-mid]
   responses: [none, oracle, diagnosed]
   episodes: 50
-  seed: 0
+  seed: 1000000
   calibration_episodes: 50
   calibration_seed: 10000
