@@ -158,6 +158,25 @@ def test_a_payload_is_told_apart_from_a_joint_fault(scripted_calibration):
     assert all(0.5 < m < 1.5 for m in masses), masses
 
 
+def test_a_swapped_forearm_is_isolated_to_its_module_and_a_wrist_payload_stays_a_payload(
+        scripted_calibration):
+    """A heavier, longer forearm (the module of joint 4) puts gravity torque on joints 1-4 and
+    none after: a load at the hand would also reach joint 6, so it is a model mismatch at the
+    module of joint 4, not a payload. A payload still reaches the wrist and stays a payload."""
+    policy, cal, _ = scripted_calibration
+    cells = [{"name": "forearm", "faults": [
+                 {"type": "swapped_module", "params": {"joint": "panda_joint4", "mass_scale": 1.5,
+                                                       "length_scale": 1.1}}]},
+             {"name": "payload", "faults": [{"type": "payload", "params": {"mass": 0.5}}]}]
+    result = bench(policy, cal, cells, episodes=3, seed=300, progress=False)
+    forearm, payload = result["cells"]
+    assert forearm["detection_rate"] == 1.0
+    for e in forearm["episodes"]:
+        assert e["diagnosis"]["fault_class"] == "model_mismatch"
+        assert e["diagnosis"]["joint"] == "panda_joint4"
+    assert [e["diagnosis"]["fault_class"] for e in payload["episodes"]] == ["payload"] * 3
+
+
 def test_cli_calibrate_then_bench_one_scenario(tmp_path):
     cal = tmp_path / "cal.json"
     run = [sys.executable, "-m", "modbot.cli.main", "diagnose"]

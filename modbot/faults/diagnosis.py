@@ -121,6 +121,7 @@ class Diagnosis:
     fault_torque: float  # the isolated joint's fault torque s [N·m] (payload: f_z [N])
     isolated_step: int | None = None  # the control step isolation settled on it
     history: list[float] = field(default_factory=list)
+    module: bool = False  # a swapped module's fit isolated it (no motor-fault refinement)
 
     def as_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in ("step", "isolated_step", "fault_class", "joint",
@@ -182,6 +183,44 @@ def vertical_force(r: np.ndarray, jz: np.ndarray) -> float:
     return float(jz @ r) / norm if norm > 1e-12 else 0.0
 
 
+class ModuleFit:
+    """The swapped-module hypotheses: module j (the link joint j drives) of other mass and mass
+    distribution than the controller's model. Its gravity torque is linear in the link's mass m
+    and first moment m·c (Pinocchio's joint torque regressor at q̇ = q̈ = 0: 4 columns per
+    body) and acts on joint j and the joints before it, never after: a residual that reaches
+    joint d rules out the modules before d. The hand's own module is left out, since a mass
+    anywhere on the hand is what a payload is."""
+
+    def __init__(self, env: ManipulatorEnv):
+        c = env.controller
+        self.env = env
+        model = c.nominal_pin_model
+        self.columns = [slice(10 * (jid - 1), 10 * (jid - 1) + 4)
+                        for jid in (model.getJointId(name) for name in env.robot.arm_joints)]
+
+    def __call__(self, rest: np.ndarray, thresholds: np.ndarray
+                 ) -> tuple[int, float] | None:
+        """(module j, the fraction of rest's energy it leaves) of the best-fitting module that
+        could cause `rest`, or None where none can."""
+        c, env = self.env.controller, self.env
+        reached = np.flatnonzero(np.abs(rest) > thresholds)
+        if len(reached) == 0:
+            return None
+        q = np.ascontiguousarray(env.data.qpos[c.pin_qpos])  # the measured angles
+        zeros = np.zeros(c.pin_model.nv)
+        regressor = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, zeros, zeros)
+        rows = regressor[c.arm_pin]
+        total = float(rest @ rest) + 1e-12
+        best = None
+        for j in range(int(reached[-1]), env.n_arm - 1):
+            a = rows[:, self.columns[j]]
+            theta, *_ = np.linalg.lstsq(a, rest, rcond=None)
+            error = float(np.sum((rest - a @ theta) ** 2)) / total
+            if best is None or error < best[1]:
+                best = (j, error)
+        return best
+
+
 class Diagnoser:
     """Per control step: `update()` after `env.step`; returns the Diagnosis at detection and
     refines its severity for `refine_steps` more steps. `groups` maps agent → action indices.
@@ -202,6 +241,7 @@ class Diagnoser:
                            True: np.array(calibration.persistent_holding)}
         self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
         self.load = LoadDirection(self.env)
+        self.modules = ModuleFit(self.env)
         self.groups = groups or {}
         self.refine_steps = refine_steps
         # lasting: also alarm on the window mean (earlier detection of small lasting faults,
@@ -285,7 +325,14 @@ class Diagnoser:
         order = np.argsort(errors)
         best, second = int(order[0]), int(order[1])
         confidence = float(1.0 - errors[best] / max(errors[second], 1e-12))
+        thresholds = self.holding if holding else self.free
         if best == n or (load_alarm and errors[n] < 0.1 * total):
+            # A load at the hand would reach the joints after the last one the residual
+            # reaches; where it stops short of them, a swapped module it reaches explains it.
+            module = self.modules(rest, thresholds)
+            if module is not None and module[1] < errors[n] / total and self._stops_short(
+                    rest, f * jz, thresholds):
+                return self._mismatch(step, module, rest, confidence)
             return Diagnosis(step, "payload", None, None, None,
                              float(max(0.0, -excess_force) / GRAVITY), confidence,
                              float(f))
@@ -296,6 +343,27 @@ class Diagnoser:
         d = Diagnosis(step, "weak", name, j, self._agent_of(j), None, confidence,
                       float(torques[j]))
         self._classify(d, errors[best] / total)
+        return d
+
+    @staticmethod
+    def _stops_short(rest: np.ndarray, load: np.ndarray, thresholds: np.ndarray) -> bool:
+        """True where the load's torque `load` would pass twice the threshold at some joint
+        after the last joint `rest` passes its threshold (rest is quiet there)."""
+        reached = np.flatnonzero(np.abs(rest) > thresholds)
+        if len(reached) == 0:
+            return False
+        after = slice(int(reached[-1]) + 1, None)
+        return bool(np.any(np.abs(load[after]) > 2 * thresholds[after]))
+
+    def _mismatch(self, step: int, module: tuple[int, float], rest: np.ndarray,
+                  confidence: float) -> Diagnosis:
+        """A swapped module at joint j: severity the residual's size [N·m] (the mass and its
+        distribution are not told apart from one configuration)."""
+        j, _ = module
+        d = Diagnosis(step, "model_mismatch", self.env.robot.arm_joints[j], j,
+                      self._agent_of(j), float(np.linalg.norm(rest)), confidence,
+                      float(rest[j]))
+        d.module = True
         return d
 
     def _commanded(self, j: int) -> float:
@@ -324,7 +392,8 @@ class Diagnoser:
 
     def _refine(self, r: np.ndarray, jz: np.ndarray, holding: bool) -> None:
         d = self.diagnosis
-        if d is None or d.joint_index is None or self.step - d.step > self.refine_steps:
+        if d is None or d.joint_index is None or d.module or \
+                self.step - d.step > self.refine_steps:
             return
         j = d.joint_index
         rest = self._load_free(r, jz, holding)

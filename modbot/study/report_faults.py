@@ -203,6 +203,31 @@ def closed_loop_section(folder: Path) -> tuple[list[str], list[dict]]:
         cells.append("–" if d is None else "yes" if d["ci95"][0] >= -GOAL_POINTS else
                      "not shown" if d["ci95"][1] >= -GOAL_POINTS else "no")
         table.append([row["experiment"], row["fault"], len(row["seeds"]), row["episodes"], *cells])
+    lines = _closed_loop_table(summary, table) + _responded(folder)
+    return lines, summary
+
+
+def _responded(folder: Path) -> list[str]:
+    """How each diagnosed episode responded: switched to an adaptation, detected but without a
+    library entry for what was diagnosed (no switch: a payload, a mismatch, another joint), or
+    not detected."""
+    counts: dict[tuple[str, str], list[int]] = {}
+    for r in read_csv(folder / "closed_loop.csv", CLOSED_LOOP_COLUMNS):
+        if r["response"] != "diagnosed":
+            continue
+        c = counts.setdefault((r["experiment"], r["fault"]), [0, 0, 0])
+        c[0 if r["switched_to"] else 1 if r["switch_step"] != "" else 2] += 1
+    if not counts:
+        return []
+    rows = [[e, f, *(f"{k}/{sum(c)}" for k in c)] for (e, f), c in counts.items()]
+    return ["How each `diagnosed` episode responded (what it switched to is in "
+            "closed_loop.csv):", ""] + markdown_table(
+        ["experiment", "fault", "switched to an adaptation",
+         "detected, no library entry for the diagnosis (no switch)", "not detected"],
+        rows) + [""]
+
+
+def _closed_loop_table(summary: list[dict], table: list[list]) -> list[str]:
     lines = ["## Closed loop: responding to faults", "",
              "Success under each fault with each response (`modbot evaluate --respond`): `none` "
              "keeps the trained policy, `oracle` switches the fault's own agent(s) to the run's "
@@ -214,4 +239,4 @@ def closed_loop_section(folder: Path) -> tuple[list[str], list[dict]]:
              "−5 (not shown), or lies below it (no).", ""] + markdown_table(
         ["experiment", "fault", "seeds", "episodes per seed", "none", "oracle", "diagnosed",
          "diagnosed − oracle", "diagnosed − none", "within 5 points of oracle"], table)
-    return lines + [""], summary
+    return lines + [""]
