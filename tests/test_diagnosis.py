@@ -11,6 +11,7 @@ import json
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -175,6 +176,42 @@ def test_a_swapped_forearm_is_isolated_to_its_module_and_a_wrist_payload_stays_a
         assert e["diagnosis"]["fault_class"] == "model_mismatch"
         assert e["diagnosis"]["joint"] == "panda_joint4"
     assert [e["diagnosis"]["fault_class"] for e in payload["episodes"]] == ["payload"] * 3
+
+
+def test_far_from_the_table_a_learned_policy_is_judged_by_tight_thresholds(tmp_path):
+    """The shipped two-agent policy presses on the cube and table with open fingers, so its
+    open-gripper thresholds near the table are tens of N·m; with the gripper open and empty
+    more than 10 cm above the table only the robot touches the robot, and its thresholds there
+    are the model's accuracy. A weak joint-1 motor from the start is then found in the
+    approach, at once; judged by the near-table thresholds everywhere (a calibration file from
+    before the split), late or not at all. The far regime adds no false alarm."""
+    from modbot.faults.diagnosis import hand_empty
+    from modbot.train.policy import policy_from_run
+
+    policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
+                             / "grasp-two-sac")
+    cal = calibrate(policy, episodes=20, progress=False)
+    assert max(cal.thresholds_far) < 0.5 < max(cal.thresholds_free)  # [N·m]
+    one_regime = cal.model_copy(update={"near_height": None, "thresholds_far": None,
+                                        "persistent_far": None, "force_floor_far": None})
+    cells = [{"name": "nominal", "faults": []},
+             {"name": "weak", "faults": [{"type": "weak_motor", "onset_step": 0,
+                                          "params": {"joint": "panda_joint1", "scale": 0.5}}]}]
+    split = bench(policy, cal, cells, episodes=3, seed=0, progress=False)["cells"]
+    single = bench(policy, one_regime, cells, episodes=3, seed=0, progress=False)["cells"]
+    assert split[0]["false_alarm_rate"] == single[0]["false_alarm_rate"]  # none added
+    assert split[1]["detection_rate"] == 1.0 and split[1]["detected_within_2_steps_rate"] == 1.0
+    assert split[1]["isolation_accuracy"] == 1.0
+    assert (single[1]["detected_within_2_steps_rate"] or 0.0) < 1.0
+    # The gripper's own measurement tells an empty hand: at an episode start it is.
+    env = policy.env.unwrapped
+    env.reset(seed=0)
+    assert hand_empty(env)
+    # A calibration with only some of the far keys is refused, naming them.
+    bad = tmp_path / "cal.json"
+    save_calibration(cal.model_copy(update={"thresholds_far": None}), bad)
+    with pytest.raises(UserError, match="'near_height', 'thresholds_far' and 'persistent_far'"):
+        load_calibration(bad, env)
 
 
 def test_cli_calibrate_then_bench_one_scenario(tmp_path):
@@ -351,7 +388,9 @@ def test_a_trace_shows_the_thresholds_and_the_detection(scripted_calibration, tm
     high, low = np.array(high), np.array(low)
     assert high.shape == np.array(residual).shape == (100, 7)
     np.testing.assert_array_equal(low, -high)
-    assert set(np.round(high[:, 3], 4)) <= {round(cal.thresholds_free[3], 4),
+    # Each step's regime's: gripper open far above the table, near it, or closed.
+    assert set(np.round(high[:, 3], 4)) <= {round(cal.thresholds_far[3], 4),
+                                             round(cal.thresholds_free[3], 4),
                                              round(cal.thresholds_holding[3], 4)}
     log = [text for _, text in read_text_log(out)]
     assert any(t.startswith("diagnosis: weak fault at panda_joint4") for t in log), log

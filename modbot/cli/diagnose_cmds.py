@@ -33,7 +33,10 @@ def _calibrate_text(r: dict[str, Any]) -> str:
     fmt = lambda xs: ", ".join(f"{x:.2f}" for x in xs)  # noqa: E731
     return (f"calibrated on {r['episodes']} nominal episodes of '{r['policy']}' (preset "
             f"'{r['preset']}', robot '{r['robot']}') → {r['out']}\n"
-            f"  thresholds, gripper open [N·m]:   {fmt(r['thresholds_free'])}\n"
+            + (f"  thresholds, gripper open, {r['near_height']:.2f} m above the table or "
+               f"higher [N·m]: {fmt(r['thresholds_far'])}\n" if r.get("thresholds_far") else "")
+            + f"  thresholds, gripper open{' near it' if r.get('thresholds_far') else ''} "
+            f"[N·m]: {fmt(r['thresholds_free'])}\n"
             f"  thresholds, gripper closed [N·m]: {fmt(r['thresholds_holding'])}\n"
             f"  most downward grip force seen [N]: open {r['force_floor_free']:.2f}, "
             f"closed {r['force_floor_holding']:.2f}")

@@ -65,6 +65,14 @@ class Calibration(StrictModel):
     # The most downward vertical force seen at the grip point per regime [N] (negative: down).
     force_floor_free: float
     force_floor_holding: float
+    # The open-gripper regime split by height: above the table top by more than near_height [m]
+    # (grip point, from the controller's model) nothing but the robot touches the robot, and
+    # its thresholds sit near the model's own accuracy. None (files before the split): one
+    # open-gripper regime, the free thresholds everywhere.
+    near_height: float | None = Field(None, gt=0, le=10)
+    thresholds_far: list[float] | None = None
+    persistent_far: list[float] | None = None
+    force_floor_far: float | None = None  # [N]; None: the open gripper's
 
 
 def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
@@ -90,9 +98,15 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
     cal = read_format_json(path, FORMAT, Calibration, "diagnosis calibration",
                            "modbot diagnose calibrate")
     n = env.n_arm
+    if (cal.near_height is None) != (cal.thresholds_far is None) or \
+            (cal.thresholds_far is None) != (cal.persistent_far is None):
+        raise UserError(f"{path}: keys 'near_height', 'thresholds_far' and 'persistent_far' "
+                        "come together (all three, or none for one open-gripper regime).")
     for key in ("thresholds_free", "thresholds_holding", "persistent_free",
-                "persistent_holding"):
+                "persistent_holding", "thresholds_far", "persistent_far"):
         values = getattr(cal, key)
+        if values is None:
+            continue
         if len(values) != n or not all(np.isfinite(values)) or min(values) <= 0:
             raise UserError(f"{path}: key '{key}' needs {n} positive finite thresholds [N·m], "
                             f"got {values!r}.")
@@ -130,8 +144,8 @@ class Diagnosis:
 
 
 class RegimeWindow:
-    """The last `size` residuals seen in one regime (gripper open or closed); a change of regime
-    starts it anew. `push` returns their mean once it is full, else None."""
+    """The last `size` residuals seen in one regime (`regime`: far, free or holding); a change
+    of regime starts it anew. `push` returns their mean once it is full, else None."""
 
     def __init__(self, size: int, n: int):
         self.values = np.zeros((size, n))
@@ -157,6 +171,9 @@ class LoadDirection:
         c = env.controller
         self.frame = c.nominal_pin_model.getFrameId(env.robot.tip_link)
         self.offset = env.model.site_pos[env.index.grip_site].copy()  # in the tip frame [m]
+        self.base_z = float(env.spec_config.robot.base_position[2])  # base mounting height [m]
+        self.table_top = float(env.spec_config.scene.table_height)  # [m]
+        self.height = float("inf")  # of the grip point above the table top [m], per call
 
     def __call__(self) -> np.ndarray:
         c = self.env.controller
@@ -164,6 +181,10 @@ class LoadDirection:
         q = np.ascontiguousarray(self.env.data.qpos[c.pin_qpos])  # the measured angles
         J = pin.computeFrameJacobian(model, data, q, self.frame, pin.LOCAL_WORLD_ALIGNED)
         lever = data.oMf[self.frame].rotation @ self.offset
+        # The grip point's height above the table top [m], as the robot believes it: its model's
+        # kinematics, its base mounting, the workcell's table.
+        self.height = float(data.oMf[self.frame].translation[2] + lever[2] + self.base_z
+                            - self.table_top)
         linear = J[:3] - pin.skew(lever) @ J[3:]
         return linear[2, c.arm_pin]
 
@@ -181,6 +202,36 @@ def vertical_force(r: np.ndarray, jz: np.ndarray) -> float:
     """The vertical force at the grip point that explains r best [N] (τ = J_zᵀ f_z)."""
     norm = float(jz @ jz)
     return float(jz @ r) / norm if norm > 1e-12 else 0.0
+
+
+NEAR_HEIGHT = 0.10  # [m] above the table top: below it an open hand may touch the cube or table
+FINGER_BLOCKED = 0.002  # [m] a finger held this much wider than commanded has something between
+# Isolation of an unexplained residual waits up to SETTLE_STEPS control steps for it to pass
+# CLEAR × its thresholds somewhere; a single-joint fit leaving more than MISMATCH_SHARE of its
+# energy is a model mismatch.
+CLEAR, SETTLE_STEPS, MISMATCH_SHARE = 5.0, 2, 0.35
+
+
+def hand_empty(env: ManipulatorEnv) -> bool:
+    """Nothing between the fingers, from what the gripper knows: its fingers' measured
+    positions against their commanded ones. An object keeps the fingers wider than commanded;
+    opening, they trail the command, which nothing blocks. True for an arm without a gripper."""
+    if not env.robot.has_gripper:
+        return True
+    measured = env.data.qpos[env.index.gripper_qpos]
+    commanded = env.data.ctrl[env.index.gripper_actuator]
+    return bool(np.all(measured - commanded < FINGER_BLOCKED))
+
+
+def regime(holding: bool, empty: bool, height: float, near_height: float | None) -> str:
+    """Which thresholds a step is judged by: 'holding' (gripper commanded closed), 'far'
+    (commanded open, nothing between the fingers, the grip point more than near_height above
+    the table top: nothing but the robot touches the robot) or 'free' (open, near the table or
+    still holding something; or anywhere where the calibration has no far regime)."""
+    if holding:
+        return "holding"
+    far = near_height is not None and empty and height > near_height
+    return "far" if far else "free"
 
 
 class ModuleFit:
@@ -237,8 +288,17 @@ class Diagnoser:
         self.cal = calibration
         self.free = np.array(calibration.thresholds_free)
         self.holding = np.array(calibration.thresholds_holding)
-        self.persistent = {False: np.array(calibration.persistent_free),
-                           True: np.array(calibration.persistent_holding)}
+        self.far = None if calibration.thresholds_far is None else np.array(
+            calibration.thresholds_far)
+        self.thresholds = {"free": self.free, "holding": self.holding, "far": self.far}
+        self.persistent = {"free": np.array(calibration.persistent_free),
+                           "holding": np.array(calibration.persistent_holding),
+                           "far": None if calibration.persistent_far is None else np.array(
+                               calibration.persistent_far)}
+        far_floor = calibration.force_floor_far
+        self.floors = {"free": calibration.force_floor_free,
+                       "far": calibration.force_floor_free if far_floor is None else far_floor,
+                       "holding": calibration.force_floor_holding}
         self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
         self.load = LoadDirection(self.env)
         self.modules = ModuleFit(self.env)
@@ -258,6 +318,7 @@ class Diagnoser:
         self._rest_steps = 0
         self.held_force = 0.0  # the held object's vertical force, estimated while held [N]
         self._alarm_step: int | None = None  # the first alarm, while isolation waits
+        self._regime = "free"
         self.window.reset()
 
     def _agent_of(self, joint: int) -> str | None:
@@ -267,23 +328,29 @@ class Diagnoser:
         env = self.env
         return env.robot.has_gripper and env.last_action[env.n_arm] > 0.0
 
+    def current_thresholds(self) -> np.ndarray:
+        """The per-joint thresholds of the regime of the last update [N·m]."""
+        return self.thresholds[self._regime]
+
     def update(self) -> Diagnosis | None:
         env = self.env
         r = env.control_step.residual
         step, self.step = self.step, self.step + 1
         jz = self.load()
         holding = self.is_holding()
+        self._regime = where = regime(holding, hand_empty(env), self.load.height,
+                                      self.cal.near_height)
         seen = project_off(r, jz)[0] if holding else r
         force = vertical_force(r, jz)
         if self.diagnosis is not None:
             self._refine(r, jz, holding)
             return self.diagnosis
-        thresholds = self.holding if holding else self.free
-        floor = self.cal.force_floor_holding if holding else self.cal.force_floor_free
-        mean = self.window.push(seen, holding)
+        thresholds = self.thresholds[where]
+        floor = self.floors[where]
+        mean = self.window.push(seen, where)
         instant = bool(np.any(np.abs(seen) > thresholds))
         lasting = self.lasting and mean is not None and bool(
-            np.any(np.abs(mean) > self.persistent[holding]))
+            np.any(np.abs(mean) > self.persistent[where]))
         load_alarm = force < floor * (1 + self.cal.margin) - 0.5  # 0.5 N below the floor
         if not (instant or lasting or load_alarm):
             # The object's weight (and the table's push) while held: a running estimate from
@@ -296,6 +363,13 @@ class Diagnoser:
         # deficit for a few steps: the table pushes back what the weak motor no longer holds),
         # or after `defer_steps` anyway; the detection step stays the first alarm's.
         if self._unexplained(r, jz, holding) > 0.2 and step - self._alarm_step < self.defer_steps:
+            return None
+        # A residual barely over its thresholds (an onset's first step: the observer still
+        # settling) that no hypothesis explains is not yet a model mismatch: wait up to
+        # SETTLE_STEPS for it to grow (a weak motor it already fits is isolated at once).
+        if step - self._alarm_step < SETTLE_STEPS and \
+                not np.any(np.abs(seen) > CLEAR * thresholds) and \
+                self._unexplained(r, jz, holding) > MISMATCH_SHARE:
             return None
         self.diagnosis = self._isolate(self._alarm_step, r, jz, holding, force - floor,
                                        load_alarm)
@@ -325,7 +399,7 @@ class Diagnoser:
         order = np.argsort(errors)
         best, second = int(order[0]), int(order[1])
         confidence = float(1.0 - errors[best] / max(errors[second], 1e-12))
-        thresholds = self.holding if holding else self.free
+        thresholds = self.thresholds[self._regime]
         if best == n or (load_alarm and errors[n] < 0.1 * total):
             # A load at the hand would reach the joints after the last one the residual
             # reaches; where it stops short of them, a swapped module it reaches explains it.
@@ -348,9 +422,10 @@ class Diagnoser:
     @staticmethod
     def _stops_short(rest: np.ndarray, load: np.ndarray, thresholds: np.ndarray) -> bool:
         """True where the load's torque `load` would pass twice the threshold at some joint
-        after the last joint `rest` passes its threshold (rest is quiet there)."""
+        after the last joint `rest` passes its threshold (rest is quiet there), for a residual
+        clear of its thresholds (5× at some joint: not an onset's first, unsettled step)."""
         reached = np.flatnonzero(np.abs(rest) > thresholds)
-        if len(reached) == 0:
+        if len(reached) == 0 or not np.any(np.abs(rest) > CLEAR * thresholds):
             return False
         after = slice(int(reached[-1]) + 1, None)
         return bool(np.any(np.abs(load[after]) > 2 * thresholds[after]))
@@ -383,7 +458,7 @@ class Diagnoser:
         k = self._k()
         if self._rest_steps >= 1:
             d.fault_class, d.severity = "locked", None
-        elif unexplained > 0.35:
+        elif unexplained > MISMATCH_SHARE:
             d.fault_class, d.severity = "model_mismatch", d.fault_torque
         elif k is not None and k < 0.15:
             d.fault_class, d.severity = "free", k

@@ -20,8 +20,9 @@ import numpy as np
 from tqdm import tqdm
 
 from modbot.eval.rollout import Policy, run_episode
-from modbot.faults.diagnosis import (Calibration, Diagnoser, LoadDirection, RegimeWindow,
-                                     controller_fingerprint, project_off, vertical_force)
+from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser, LoadDirection,
+                                     RegimeWindow, controller_fingerprint, hand_empty,
+                                     project_off, regime, vertical_force)
 from modbot.faults.scenario import FaultInjector
 from modbot.spec.faults import FaultScenario
 
@@ -37,12 +38,15 @@ def _partition(policy: Policy) -> list[list[str]] | None:
 
 
 def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: float = 0.5,
-              progress: bool = True, window: int = 4) -> Calibration:
-    """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open /
-    closed) and joint, (1 + margin) × the largest |r_j| seen (closed: projected off J_z) plus
-    0.2 N·m, and the same of its mean over `window` steps; the most downward vertical force
-    seen per regime. The seeds default to a range no
-    evaluation uses (evaluations start at 0), so calibration and benchmark episodes differ."""
+              progress: bool = True, window: int = 4,
+              near_height: float = NEAR_HEIGHT) -> Calibration:
+    """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open far
+    above the table, open near it, closed: see `regime`) and joint, (1 + margin) × the largest
+    |r_j| seen (closed: projected off J_z) plus 0.2 N·m, and the same of its mean over `window`
+    steps; the most downward vertical force seen with the gripper open and closed. A regime
+    never seen gets the thresholds of the one next to it (far: the near ones). The seeds
+    default to a range no evaluation uses (evaluations start at 0), so calibration and
+    benchmark episodes differ."""
     env = policy.env.unwrapped
     if env.control_step.residual is None:
         from modbot.errors import UserError
@@ -50,19 +54,23 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                         "(controller.observer.enabled: true).")
     load = LoadDirection(env)
     n = env.n_arm
-    peak = {"free": np.zeros(n), "holding": np.zeros(n)}
-    lasting = {"free": np.zeros(n), "holding": np.zeros(n)}
-    floor = {"free": 0.0, "holding": 0.0}
+    keys = ("far", "free", "holding")
+    peak = {k: np.zeros(n) for k in keys}
+    lasting = {k: np.zeros(n) for k in keys}
+    seen_in = dict.fromkeys(keys, 0)  # steps per regime
+    floor = dict.fromkeys(keys, 0.0)
+
     recent = RegimeWindow(window, n)
 
     def on_step(action, reward, info):
         r = env.control_step.residual
         jz = load()
         holding = env.robot.has_gripper and env.last_action[n] > 0.0
-        key = "holding" if holding else "free"
+        key = regime(holding, hand_empty(env), load.height, near_height)
         seen = project_off(r, jz)[0] if holding else r
         np.maximum(peak[key], np.abs(seen), out=peak[key])
-        mean = recent.push(seen, holding)
+        seen_in[key] += 1
+        mean = recent.push(seen, key)
         if mean is not None:
             np.maximum(lasting[key], np.abs(mean), out=lasting[key])
         floor[key] = min(floor[key], vertical_force(r, jz))
@@ -80,6 +88,12 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        policy=policy.label, episodes=episodes, margin=margin,
                        thresholds_free=threshold(peak["free"]),
                        thresholds_holding=threshold(peak["holding"]), window=window,
+                       near_height=near_height,
+                       # far: where nominal episodes never left the table, the near ones
+                       thresholds_far=threshold(peak["far"] if seen_in["far"] else peak["free"]),
+                       persistent_far=threshold(lasting["far"] if seen_in["far"]
+                                                else lasting["free"]),
+                       force_floor_far=round(floor["far"] if seen_in["far"] else floor["free"], 4),
                        persistent_free=threshold(lasting["free"]),
                        persistent_holding=threshold(lasting["holding"]),
                        force_floor_free=round(floor["free"], 4),
@@ -118,7 +132,8 @@ def default_cells(env, onsets: tuple[int, ...] | None = None) -> list[dict[str, 
 
 def _truth(cell: dict[str, Any], env) -> dict[str, Any]:
     if not cell["faults"]:
-        return {"kind": "nominal", "joint": None, "onset": None, "scale": None}
+        return {"kind": "nominal", "joint": None, "onset": None, "scale": None,
+                "joint_index": None}
     fault = cell["faults"][0]
     joint = fault["params"].get("joint")
     scale = fault["params"].get("scale", 0.0 if fault["type"] == "free_joint" else None)
@@ -297,7 +312,8 @@ def with_margin(calibration: Calibration, margin: float) -> Calibration:
 
     return calibration.model_copy(update={
         "margin": margin, **{key: scale(getattr(calibration, key)) for key in (
-            "thresholds_free", "thresholds_holding", "persistent_free", "persistent_holding")}})
+            "thresholds_free", "thresholds_holding", "persistent_free", "persistent_holding",
+            "thresholds_far", "persistent_far") if getattr(calibration, key) is not None}})
 
 
 def tradeoff(policy: Policy, calibration: Calibration, margins: list[float],

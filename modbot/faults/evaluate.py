@@ -42,7 +42,7 @@ class DiagnosisWatch:
         d = self.diagnoser
         before = d.diagnosis
         found = d.update()
-        info["residual_threshold"] = d.holding if d.is_holding() else d.free
+        info["residual_threshold"] = d.current_thresholds()
         if found is not None and before is None:
             where = found.joint or "the grip point"
             info["diagnosis"] = (f"{found.fault_class} fault at {where}"
