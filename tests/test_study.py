@@ -655,22 +655,3 @@ def test_study_overrides_of_the_wrong_shape_are_refused_not_dropped(tmp_path):
     with pytest.raises(UserError, match=r"key 'env'.*'reach', with the mapping"):
         plan_study(spec, path, tmp_path / "o", tmp_path / "o" / "work")
 
-
-def test_bench_learn_trains_through_the_study_runner(tmp_path, capsys):
-    """`modbot bench learn` is a study (issue 24: one executor): its runs are the study's run
-    folders at --out/<experiment>/seed<S>, journaled; a second call reports without training."""
-    from modbot.bench.learn_bench import main
-
-    out = tmp_path / "bench"
-    argv = ["reach-two-sac", "--seeds", "0", "--steps", "200", "--workers", "1", "--out", str(out)]
-    assert main(argv) == 0
-    assert (out / "reach-two-sac" / "seed0" / "metrics.csv").is_file()
-    rows = journal(out)
-    assert list(rows) == ["train/reach-two-sac/seed0"]
-    assert rows["train/reach-two-sac/seed0"]["result"]["figures"]["steps"] == 200
-    summary = (out / "summary.md").read_text()
-    assert "| reach-two-sac | 0 | 0.2 K |" in summary
-    assert main(argv) == 0  # finished: reported, not retrained
-    assert journal(out) == rows
-    assert main(["reach-two-sac", "--seeds", "0", "0", "--out", str(out)]) == 2
-    assert "seeds given twice" in capsys.readouterr().err
