@@ -237,3 +237,15 @@ def test_a_moved_study_folder_reports_resumes_and_keeps_its_library(loop_study, 
     library = build_library([adapted], tmp_path / "library.json")
     parent = (tmp_path / library.entries[0].parent).resolve()
     assert parent == (moved / "policies" / "grasp-two-sac" / "seed0").resolve()
+
+
+def test_the_committed_closed_loop_study_still_matches_its_plan():
+    """docs/results/studies/closed-loop's journal matches the plan this modbot makes of its
+    study file, task by task (adaptations and closed-loop tasks included): copied to an output
+    folder, it resumes as finished."""
+    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / "closed-loop"
+    spec, path = load_study(str(folder / "study.yaml"))
+    planned = {t.id: t.fingerprint for t in plan_study(spec, path, folder, folder / "work")}
+    rows = [json.loads(line) for line in (folder / "tasks.jsonl").read_text().splitlines()]
+    assert len(rows) == len(planned) == 96
+    assert [r["id"] for r in rows if planned[r["id"]] != r["fingerprint"]] == []
