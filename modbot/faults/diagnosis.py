@@ -288,9 +288,9 @@ class Diagnoser:
         self.cal = calibration
         self.free = np.array(calibration.thresholds_free)
         self.holding = np.array(calibration.thresholds_holding)
-        self.far = None if calibration.thresholds_far is None else np.array(
-            calibration.thresholds_far)
-        self.thresholds = {"free": self.free, "holding": self.holding, "far": self.far}
+        far = calibration.thresholds_far
+        self.thresholds = {"free": self.free, "holding": self.holding,
+                           "far": None if far is None else np.array(far)}
         self.persistent = {"free": np.array(calibration.persistent_free),
                            "holding": np.array(calibration.persistent_holding),
                            "far": None if calibration.persistent_far is None else np.array(

@@ -203,7 +203,7 @@ def closed_loop_section(folder: Path) -> tuple[list[str], list[dict]]:
         cells.append("–" if d is None else "yes" if d["ci95"][0] >= -GOAL_POINTS else
                      "not shown" if d["ci95"][1] >= -GOAL_POINTS else "no")
         table.append([row["experiment"], row["fault"], len(row["seeds"]), row["episodes"], *cells])
-    lines = _closed_loop_table(summary, table) + _responded(folder)
+    lines = _closed_loop_table(table) + _responded(folder)
     return lines, summary
 
 
@@ -227,7 +227,7 @@ def _responded(folder: Path) -> list[str]:
         rows) + [""]
 
 
-def _closed_loop_table(summary: list[dict], table: list[list]) -> list[str]:
+def _closed_loop_table(table: list[list]) -> list[str]:
     lines = ["## Closed loop: responding to faults", "",
              "Success under each fault with each response (`modbot evaluate --respond`): `none` "
              "keeps the trained policy, `oracle` switches the fault's own agent(s) to the run's "

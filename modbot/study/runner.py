@@ -168,8 +168,8 @@ def _run_locked(spec, path: Path, tasks: list[Task], out: Path, work: Path, back
 
 def execute_tasks(name: str, tasks: list[Task], done: dict[str, dict[str, Any]], out: Path,
                   runner, journal: Path, header: str, ship: bool = False, progress: bool = True,
-                  on_done=lambda: None, record=lambda row: row, unit: str = "task",
-                  message=None) -> dict[str, str]:
+                  on_done=lambda: None, record=lambda row: row, unit: str = "task"
+                  ) -> dict[str, str]:
     """Run every task of `tasks` not in `done` on `runner` (the one executor of studies and
     fault sweeps): each in the order of `start_order` once the tasks it needs are done, each
     finished one appended to `journal` as `record(row)` (fsynced) and put in `done`; a failed
@@ -186,7 +186,7 @@ def execute_tasks(name: str, tasks: list[Task], done: dict[str, dict[str, Any]],
     previous = _stop_on_signals()
     try:
         _schedule(name, todo, {t.id: t for t in tasks}, done, failures, runner, out, journal,
-                  ship, bar, say, on_done, record, message or _message)
+                  ship, bar, say, on_done, record)
     except KeyboardInterrupt:
         say(f"{name}: stopping; running training tasks save a checkpoint (the same command "
             "resumes them)")
@@ -235,7 +235,7 @@ def _make_backend(name: str, workers: int | None, address: str | None, ship: boo
 
 def _schedule(study: str, todo: list[Task], by_id: dict[str, Task],
               done: dict[str, dict[str, Any]], failures: dict[str, str], runner, out: Path,
-              journal_path: Path, ship: bool, bar, say, on_done, record, message_of) -> None:
+              journal_path: Path, ship: bool, bar, say, on_done, record) -> None:
     """Submit every task whose training task is finished; as each task ends, journal it and
     submit the tasks that waited for it."""
     waiting = {t.id for t in todo}
@@ -300,7 +300,7 @@ def _schedule(study: str, todo: list[Task], by_id: dict[str, Task],
                 done[tid] = payload
                 (out / "failures" / (safe_file_name(tid) + ".txt")).unlink(missing_ok=True)
                 on_done()
-                say(message_of(payload))
+                say(_message(payload))
             else:
                 failures[tid] = payload
                 (out / "failures").mkdir(exist_ok=True)
