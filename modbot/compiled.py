@@ -1,18 +1,21 @@
 """Compiled speed-ups: built once per installation with the system compiler, cached, optional.
 
-modbot has three, each with a pure-Python twin that gives the same results (tests compare them):
+modbot has four, each with a pure-Python twin that gives the same results (tests compare them):
 
 * the controller's torque law and substep loop (modbot/control/native/torque_law.cpp, C++ against
   Pinocchio's headers, loaded with ctypes);
 * the PettingZoo view's step (modbot/agents/parallel_step.c, a CPython extension: the per-agent
   dicts and views are what its Python twin spends its time on);
 * the agents' deterministic actions (modbot/train/compiled_actors.c, a CPython extension: the
-  normalizer, every agent's MLP and the joint action in one call, for evaluation and sweeps).
+  normalizer, every agent's MLP and the joint action in one call, for evaluation and sweeps);
+* the critics' LayerNorm → affine → ReLU layers of the SAC update, forward and backward
+  (modbot/train/fused_layers.c, a CPython extension: one pass over memory per row where torch
+  makes a dozen passes over the whole batch).
 
 Each library is cached under `<sys.prefix>/share/modbot/native/` (or `$MODBOT_NATIVE_CACHE`) with
 a hash of its source, compiler and build command in its name, written to a temporary file and
 renamed. `tools/venv.sh` builds them when it installs (`python -m modbot.build`); otherwise the
-first use does. `MODBOT_NATIVE=0` turns both off, `MODBOT_NATIVE=1` makes a failed
+first use does. `MODBOT_NATIVE=0` turns them all off, `MODBOT_NATIVE=1` makes a failed
 build an error.
 """
 
@@ -43,6 +46,8 @@ PARTS = {
                              "Python step"),
     "modbot_compiled_actors": (PACKAGE / "train" / "compiled_actors.c", "the agents' actors",
                                "NumPy actors"),
+    "modbot_fused_layers": (PACKAGE / "train" / "fused_layers.c",
+                            "the critics' LayerNorm layers", "torch layers"),
 }
 # CPython extensions: module name → source. No fused multiply-add, so that their sums are the
 # ones NumPy computes.

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch as th
 
+from modbot.train import sac_math
 from modbot.train.learners import SacLearner
 from modbot.train.stacked_sac import NotStackable, StackedSAC
 
@@ -45,9 +46,14 @@ def _params(learner: SacLearner) -> dict[str, th.Tensor]:
     return out
 
 
-@pytest.mark.parametrize("layer_norm", [False, True], ids=["mlp", "layer-norm"])
+@pytest.mark.parametrize("critics", ["mlp", "layer-norm", "layer-norm-torch"])
 @pytest.mark.parametrize("shapes", list(SHAPES), ids=list(SHAPES))
-def test_stacked_update_equals_sb3s_separate_updates(shapes, layer_norm):
+def test_stacked_update_equals_sb3s_separate_updates(shapes, critics, monkeypatch):
+    """`layer-norm`: the critics' LayerNorm layers as compiled (modbot/train/fused_layers.c)
+    where they are built; `layer-norm-torch`: as torch operations (their twin)."""
+    layer_norm = critics != "mlp"
+    if critics == "layer-norm-torch":
+        monkeypatch.setattr(sac_math, "_FUSED", [None])
     reference = _learners(SHAPES[shapes], layer_norm)
     stacked_learners = _learners(SHAPES[shapes], layer_norm)
     for a, b in zip(reference, stacked_learners):  # the same initial weights
@@ -84,6 +90,51 @@ def test_stacked_update_equals_sb3s_separate_updates(shapes, layer_norm):
     moved = _params(reference[0])
     fresh = _params(_learners(SHAPES[shapes], layer_norm)[0])
     assert max(float((moved[k] - fresh[k]).abs().max()) for k in moved) > 1e-3
+
+
+@pytest.mark.parametrize("width", [64, 37, 3])  # 37, 3: the parts past a multiple of 4 and 16
+@pytest.mark.parametrize("with_grads", [True, False])
+def test_fused_layer_norm_layers_equal_torch_autograd(width, with_grads):
+    """relu(LayerNorm(z)·w + b) and its gradients, compiled, against torch's own layer_norm
+    and autograd on the same data (an independent reference: not modbot's twin)."""
+    if sac_math.fused_layers() is None:
+        pytest.skip("the fused layers are not built here")
+    gen = th.Generator().manual_seed(width)
+    stack, rows = 3, 50
+    z = th.randn(stack, rows, width, generator=gen) * 3 + 1
+    w = th.randn(stack, width, generator=gen)
+    b = th.randn(stack, width, generator=gen) * 0.5
+    d_out = th.randn(stack, rows, width, generator=gen)
+    zr, wr, br = (t.clone().requires_grad_() for t in (z, w, b))
+    ref = th.stack([th.relu(th.nn.functional.layer_norm(zr[s], (width,), wr[s], br[s],
+                                                          sac_math.LAYER_NORM_EPS))
+                    for s in range(stack)])
+    ref.backward(d_out)
+    out, normed, rstd = sac_math.fused_forward(z, w, b, keep=True)
+    th.testing.assert_close(out, ref.detach(), atol=2e-6, rtol=1e-5)
+    assert 0.2 < float((out == 0).float().mean()) < 0.8  # the ReLU's mask is exercised
+    out_only, none_normed, none_rstd = sac_math.fused_forward(z, w, b, keep=False)
+    assert none_normed is None and none_rstd is None and th.equal(out_only, out)
+    grads = (th.full((stack, width), 7.0), th.full((stack, width), 7.0)) if with_grads else None
+    d_z = sac_math.fused_backward(d_out, out, normed, rstd, w, grads)
+    th.testing.assert_close(d_z, zr.grad, atol=2e-5, rtol=1e-4)
+    if with_grads:  # written over, not added to, what the buffers held
+        th.testing.assert_close(grads[0], wr.grad, atol=2e-5, rtol=1e-4)
+        th.testing.assert_close(grads[1], br.grad, atol=2e-5, rtol=1e-4)
+
+
+def test_fused_layers_refuse_what_they_cannot_read():
+    if sac_math.fused_layers() is None:
+        pytest.skip("the fused layers are not built here")
+    z, w = th.randn(2, 8, 16), th.randn(2, 16)
+    for bad in (z.double(), z.transpose(1, 2).contiguous().transpose(1, 2)):
+        with pytest.raises(ValueError, match="contiguous float32"):
+            sac_math.fused_forward(bad, w, w)
+    with pytest.raises(ValueError, match="contiguous float32"):
+        sac_math.fused_forward(z, w[:1], w)  # one critic's affine part for two
+    out, normed, rstd = sac_math.fused_forward(z, w, w)
+    with pytest.raises(ValueError, match="do not match"):
+        sac_math.fused_backward(z, out, normed, rstd[:1], w, None)
 
 
 @pytest.mark.parametrize("shapes", ["three-sac-local", "joint-critic", "split-head"])

@@ -470,6 +470,8 @@ def test_rank_test_agrees_with_the_exact_mann_whitney_test_and_is_seeded_beyond_
 
 
 def test_wilson_interval_against_the_score_formula():
+    from scipy.stats import binomtest
+
     from modbot.eval.rollout import wilson_interval
 
     z = 1.959963984540054  # the 97.5 % normal quantile
@@ -478,6 +480,10 @@ def test_wilson_interval_against_the_score_formula():
         centre = (p + z * z / (2 * n)) / (1 + z * z / n)
         half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
         assert wilson_interval(k, n) == pytest.approx((centre - half, centre + half), abs=1e-9)
+        ci = binomtest(k, n).proportion_ci(0.95, method="wilson")  # scipy's, the reference
+        assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-9)
+    ci = binomtest(7, 40).proportion_ci(0.8, method="wilson")
+    assert wilson_interval(7, 40, level=0.8) == pytest.approx((ci.low, ci.high), abs=1e-9)
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 

@@ -5,7 +5,8 @@ networks (2×64, batch 256, one torch thread).
     tools/venv.sh modbot bench updates [--agents 1 2 3] [--steps 300] [--rounds 3]
 
 `--against CHECKOUT` instead times this checkout's stacked update against the one of another
-checkout (a `git worktree` of main before a change), both in this process, in alternating blocks
+checkout (a `git worktree` of main before a change; its stacked_sac.py and the sac_math.py it
+imports), both in this process, in alternating blocks
 of 50 steps: the ratio after/before per block is robust to a noisy machine.
 """
 
@@ -75,11 +76,24 @@ def against(checkout: str, agents: list[int], layer_norm: bool, blocks: int = 10
     import sys
     from pathlib import Path
 
-    path = Path(checkout) / "modbot" / "train" / "stacked_sac.py"
-    spec = importlib.util.spec_from_file_location("stacked_sac_before", path)
-    before = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = before
-    spec.loader.exec_module(before)
+    # The other checkout's update and the arithmetic it imports (sac_math.py, where it has one):
+    # while its stacked_sac.py runs, `modbot.train.sac_math` names that checkout's file.
+    own_math = sys.modules.get("modbot.train.sac_math")
+    math_path = Path(checkout) / "modbot" / "train" / "sac_math.py"
+    try:
+        if math_path.is_file():
+            spec = importlib.util.spec_from_file_location("modbot.train.sac_math", math_path)
+            math_before = importlib.util.module_from_spec(spec)
+            sys.modules["modbot.train.sac_math"] = math_before
+            spec.loader.exec_module(math_before)
+        path = Path(checkout) / "modbot" / "train" / "stacked_sac.py"
+        spec = importlib.util.spec_from_file_location("stacked_sac_before", path)
+        before = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = before
+        spec.loader.exec_module(before)
+    finally:
+        if own_math is not None:
+            sys.modules["modbot.train.sac_math"] = own_math
     print(f"{'agents':>6} {'before ms':>10} {'after ms':>9} {'after/before':>13}  (median of "
           f"{blocks} alternating blocks of 50 steps; min-max of the block ratios)")
     for n in agents:

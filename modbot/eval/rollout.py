@@ -12,7 +12,9 @@ and a fault injector's: modbot.envs.figures).
 
 from __future__ import annotations
 
+import math
 import sys
+from statistics import NormalDist
 from typing import Any, Callable
 
 import numpy as np
@@ -146,14 +148,16 @@ def run_episodes(env, policy: Policy, episodes: int, seed: int, progress: bool =
 
 
 def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """The Wilson score interval of a success rate (scipy's `binomtest(...).proportion_ci`),
-    (0, 1) for no episodes."""
-    from scipy import stats
-
+    """The Wilson score interval of a success rate (what scipy's `binomtest(...).proportion_ci`
+    gives, tests/test_study.py), (0, 1) for no episodes. Written out: importing scipy.stats
+    for it cost every training run 1.5 s at its first evaluation."""
     if n == 0:
         return 0.0, 1.0
-    ci = stats.binomtest(int(successes), int(n)).proportion_ci(level, method="wilson")
-    return max(0.0, float(ci.low)), min(1.0, float(ci.high))
+    z = NormalDist().inv_cdf(0.5 + level / 2)
+    p, z2 = successes / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:

@@ -107,6 +107,66 @@ def layer_norm_backward(d: th.Tensor, normed: th.Tensor, rstd: th.Tensor) -> th.
     return (d - mean_d).sub_(normed * mean_dx).mul_(rstd)
 
 
+# The same three layers fused (modbot/train/fused_layers.c), where it is built: one pass per
+# row instead of a dozen torch operations over the batch. The torch code above is its twin
+# (MODBOT_NATIVE=0), equal to float32 rounding.
+_FUSED: list = []
+
+
+def fused_layers():
+    """The compiled module, or None (MODBOT_NATIVE=0, or no compiler: the torch twin runs)."""
+    if not _FUSED:
+        from modbot.compiled import load_extension
+        _FUSED.append(load_extension("modbot_fused_layers"))
+    return _FUSED[0]
+
+
+def _dense(*tensors: th.Tensor) -> bool:
+    """What the compiled layers read raw: contiguous float32 on the CPU (a few µs of checks
+    on a ~60 µs call; a wrong layout would read past the data)."""
+    for t in tensors:
+        if t.dtype != th.float32 or not t.is_cpu or not t.is_contiguous():
+            return False
+    return True
+
+
+def fused_forward(z: th.Tensor, weight: th.Tensor, bias: th.Tensor, keep: bool = True):
+    """relu(layer_norm(z) · weight + bias) of z [S, B, H] with weight, bias [S, H]:
+    (out, normed, rstd [S, B, 1]), the last two None unless `keep`."""
+    stack, rows, width = z.shape
+    if not (_dense(z, weight, bias) and weight.shape == bias.shape == (stack, width)):
+        raise ValueError(f"fused LayerNorm: z {tuple(z.shape)}, weight {tuple(weight.shape)}, "
+                         f"bias {tuple(bias.shape)} are not contiguous float32 [S, B, H], [S, H]")
+    if keep:
+        out, normed = th.empty(2, stack, rows, width).unbind(0)
+        rstd = th.empty(stack, rows, 1)
+        kept = normed.data_ptr(), rstd.data_ptr()
+    else:
+        out, normed, rstd, kept = th.empty_like(z), None, None, (0, 0)
+    fused_layers().forward(stack, rows, width, LAYER_NORM_EPS, z.data_ptr(), weight.data_ptr(),
+                           bias.data_ptr(), *kept, out.data_ptr())
+    return out, normed, rstd
+
+
+def fused_backward(d: th.Tensor, out: th.Tensor, normed: th.Tensor, rstd: th.Tensor,
+                   weight: th.Tensor, grads: tuple[th.Tensor, th.Tensor] | None) -> th.Tensor:
+    """The gradient at z from the one at `out` of `fused_forward`; the affine part's weight and
+    bias gradients [S, H] written into `grads` when given."""
+    stack, rows, width = d.shape
+    tensors = (d, out, normed, rstd, weight, *(grads or ()))
+    if not (_dense(*tensors) and out.shape == normed.shape == d.shape
+            and rstd.shape == (stack, rows, 1) and weight.shape == (stack, width)
+            and all(g.shape == (stack, width) for g in grads or ())):
+        raise ValueError("fused LayerNorm backward: shapes or layouts do not match "
+                         f"{[tuple(t.shape) for t in tensors]}")
+    d_in = th.empty_like(d)
+    fused_layers().backward(stack, rows, width, d.data_ptr(), out.data_ptr(), normed.data_ptr(),
+                            rstd.data_ptr(), weight.data_ptr(), d_in.data_ptr(),
+                            grads[0].data_ptr() if grads else 0,
+                            grads[1].data_ptr() if grads else 0)
+    return d_in
+
+
 @dataclass
 class CriticPass:
     """What a critic forward pass keeps for its backward pass."""
@@ -125,6 +185,13 @@ def critic_forward(weights, biases, norm_w, norm_b, x: th.Tensor, keep: bool = T
         z = th.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2))
         if layer == last:
             break
+        if norm_w and fused_layers() is not None:
+            x, y, rstd = fused_forward(z, norm_w[layer], norm_b[layer], keep)
+            if keep:
+                normed.append(y)
+                rstds.append(rstd)
+            inputs.append(x)
+            continue
         if norm_w:
             y, _, rstd = layer_norm(z)
             if keep:
@@ -147,7 +214,11 @@ def critic_backward(weights, norm_w, cache: CriticPass, d_out: th.Tensor,
     d = d_out
     for layer in range(last, -1, -1):
         x = cache.inputs[layer]
-        if layer < last:
+        if layer < last and norm_w and fused_layers() is not None:
+            d = fused_backward(d, cache.inputs[layer + 1], cache.normed[layer],
+                               cache.rstd[layer], norm_w[layer],
+                               (gnw[layer], gnb[layer]) if grads is not None else None)
+        elif layer < last:
             d = _relu_backward(d, cache.inputs[layer + 1], 0)
             if norm_w:
                 if grads is not None:

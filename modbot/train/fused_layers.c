@@ -1,0 +1,201 @@
+/* The critics' LayerNorm → affine → ReLU, forward and backward, each one pass over memory, as a
+ * CPython extension (modbot/train/sac_math.py calls it on torch tensors' data).
+ *
+ * Why: in the stacked SAC update (2×64 LayerNorm critics, batch 256) these layers were some 17
+ * torch operations each, every one a full pass over a [2N, B, H] tensor (10-25 µs apiece on one
+ * core here), about a fifth of a gradient step. Row by row, a row of H values stays in cache
+ * between its mean, its variance and its output.
+ *
+ * Shapes (every array C-contiguous float32; the caller, sac_math.fused_*, checks):
+ *   z, normed, out, d, d_in: [S, B, H] (S stacked critics, B rows, H units)
+ *   weight, bias, g_weight, g_bias: [S, H] (LayerNorm's affine part, one per critic)
+ *   rstd: [S, B]
+ *
+ * forward:  normed = (z − mean) · rstd, rstd = 1/√(var + ε) (biased variance, as nn.LayerNorm)
+ *           out = max(normed · weight + bias, 0)
+ * backward: dp = d where out > 0, else 0 (ReLU's)
+ *           g_weight = Σ_rows dp · normed, g_bias = Σ_rows dp (when asked for)
+ *           dh = dp · weight
+ *           d_in = (dh − mean(dh) − normed · mean(dh · normed)) · rstd
+ *
+ * Row sums run in float32 partial sums added in double, the affine gradients accumulate row by
+ * row in float32 (as torch's sum over the batch): the results equal torch's float32 operations
+ * to rounding (~1e-7 relative), not bit for bit (tests/test_stacked_sac.py).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+static int read_ints(PyObject *const *args, Py_ssize_t n, long long *out) {
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyLong_AsLongLong(args[i]);
+        if (out[i] == -1 && PyErr_Occurred()) return -1;
+    }
+    return 0;
+}
+
+#define PTR(v) ((float *)(uintptr_t)(v))
+/* Rows are walked 4 values at a time with GCC's and Clang's vector extensions (any architecture;
+ * the compiler's own vectorizer left these loops scalar or stalled on store forwarding), the
+ * few values past the last multiple of 4 one by one. Sums keep 4-wide float32 partial sums,
+ * added in double at the end: a strict left-to-right sum cannot be vectorized without
+ * -ffast-math. */
+typedef float v4 __attribute__((vector_size(16)));
+typedef int i4 __attribute__((vector_size(16)));
+
+static inline v4 load4(const float *p) {
+    v4 v;
+    memcpy(&v, p, sizeof v);  /* unaligned-safe; one load */
+    return v;
+}
+static inline void store4(float *p, v4 v) { memcpy(p, &v, sizeof v); }
+static inline v4 keep_where(v4 value, i4 mask) { return (v4)((i4)value & mask); }
+static inline double total4(v4 a) { return ((double)a[0] + a[1]) + ((double)a[2] + a[3]); }
+
+/* forward(S, B, H, eps, z, weight, bias, normed, rstd, out); normed and rstd may be 0 (not kept). */
+static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "forward(S, B, H, eps, z, weight, bias, normed, rstd, out)");
+        return NULL;
+    }
+    long long dims[3], ptrs[6];
+    if (read_ints(args, 3, dims) < 0) return NULL;
+    const double eps = PyFloat_AsDouble(args[3]);
+    if (eps == -1.0 && PyErr_Occurred()) return NULL;
+    if (read_ints(args + 4, 6, ptrs) < 0) return NULL;
+    const long long S = dims[0], B = dims[1], H = dims[2], H4 = H - H % 4;
+    const float *z = PTR(ptrs[0]), *weight = PTR(ptrs[1]), *bias = PTR(ptrs[2]);
+    float *normed = PTR(ptrs[3]), *rstd_out = PTR(ptrs[4]), *out = PTR(ptrs[5]);
+    const v4 zero = {0};
+    Py_BEGIN_ALLOW_THREADS
+    for (long long s = 0; s < S; s++) {
+        const float *w = weight + s * H, *b = bias + s * H;
+        for (long long r = 0; r < B; r++) {
+            const long long row = s * B + r;
+            const float *x = z + row * H;
+            float *o = out + row * H, *n = normed ? normed + row * H : o;
+            /* Four partial sums of four: one would be a chain of dependent adds. */
+            v4 a0 = zero, a1 = zero, a2 = zero, a3 = zero;
+            long long h = 0;
+            for (; h + 16 <= H; h += 16) {
+                a0 += load4(x + h), a1 += load4(x + h + 4);
+                a2 += load4(x + h + 8), a3 += load4(x + h + 12);
+            }
+            for (; h < H4; h += 4) a0 += load4(x + h);
+            double sum = total4((a0 + a1) + (a2 + a3));
+            for (; h < H; h++) sum += x[h];
+            const float mean = (float)(sum / H);
+            a0 = a1 = a2 = a3 = zero;
+            for (h = 0; h + 16 <= H; h += 16) {  /* centered values, kept in n for now */
+                const v4 c0 = load4(x + h) - mean, c1 = load4(x + h + 4) - mean,
+                         c2 = load4(x + h + 8) - mean, c3 = load4(x + h + 12) - mean;
+                store4(n + h, c0), store4(n + h + 4, c1);
+                store4(n + h + 8, c2), store4(n + h + 12, c3);
+                a0 += c0 * c0, a1 += c1 * c1, a2 += c2 * c2, a3 += c3 * c3;
+            }
+            for (; h < H4; h += 4) {
+                const v4 c = load4(x + h) - mean;
+                store4(n + h, c);
+                a0 += c * c;
+            }
+            double sq = total4((a0 + a1) + (a2 + a3));
+            for (; h < H; h++) {
+                n[h] = x[h] - mean;
+                sq += (double)n[h] * n[h];
+            }
+            const float rstd = (float)(1.0 / sqrt(sq / H + eps));
+            for (long long h = 0; h < H4; h += 4) {
+                const v4 y = load4(n + h) * rstd;
+                if (normed) store4(n + h, y);
+                const v4 v = y * load4(w + h) + load4(b + h);
+                store4(o + h, keep_where(v, v > zero));
+            }
+            for (long long h = H4; h < H; h++) {
+                const float y = n[h] * rstd;
+                if (normed) n[h] = y;
+                const float v = y * w[h] + b[h];
+                o[h] = v > 0.0f ? v : 0.0f;
+            }
+            if (rstd_out) rstd_out[row] = rstd;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* backward(S, B, H, d, out, normed, rstd, weight, d_in, g_weight, g_bias); the two gradients
+ * of the affine part may be 0 (not asked for). */
+static PyObject *backward(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError,
+                        "backward(S, B, H, d, out, normed, rstd, weight, d_in, g_weight, g_bias)");
+        return NULL;
+    }
+    long long dims[3], ptrs[8];
+    if (read_ints(args, 3, dims) < 0 || read_ints(args + 3, 8, ptrs) < 0) return NULL;
+    const long long S = dims[0], B = dims[1], H = dims[2], H4 = H - H % 4;
+    const float *d = PTR(ptrs[0]), *out = PTR(ptrs[1]), *normed = PTR(ptrs[2]),
+                *rstd = PTR(ptrs[3]), *weight = PTR(ptrs[4]);
+    float *d_in = PTR(ptrs[5]), *g_weight = PTR(ptrs[6]), *g_bias = PTR(ptrs[7]);
+    const int grads = g_weight && g_bias;
+    const v4 zero = {0};
+    Py_BEGIN_ALLOW_THREADS
+    for (long long s = 0; s < S; s++) {
+        const float *w = weight + s * H;
+        float *gw = grads ? g_weight + s * H : NULL, *gb = grads ? g_bias + s * H : NULL;
+        if (grads)
+            for (long long h = 0; h < H; h++) gw[h] = gb[h] = 0.0f;
+        for (long long r = 0; r < B; r++) {
+            const long long base = (s * B + r) * H;
+            const float *dr = d + base, *orow = out + base, *xr = normed + base;
+            float *dh = d_in + base;  /* dp · weight first, the gradient at z below */
+            v4 acc_d = zero, acc_dx = zero;
+            for (long long h = 0; h < H4; h += 4) {
+                const v4 dp = keep_where(load4(dr + h), load4(orow + h) > zero);
+                const v4 x = load4(xr + h);
+                if (grads) {
+                    store4(gw + h, load4(gw + h) + dp * x);
+                    store4(gb + h, load4(gb + h) + dp);
+                }
+                const v4 v = dp * load4(w + h);
+                store4(dh + h, v);
+                acc_d += v;
+                acc_dx += v * x;
+            }
+            double sum_d = total4(acc_d), sum_dx = total4(acc_dx);
+            for (long long h = H4; h < H; h++) {
+                const float dp = orow[h] > 0.0f ? dr[h] : 0.0f;
+                if (grads) {
+                    gw[h] += dp * xr[h];
+                    gb[h] += dp;
+                }
+                dh[h] = dp * w[h];
+                sum_d += dh[h];
+                sum_dx += (double)dh[h] * xr[h];
+            }
+            const float mean_d = (float)(sum_d / H), mean_dx = (float)(sum_dx / H);
+            const float k = rstd[s * B + r];
+            for (long long h = 0; h < H4; h += 4)
+                store4(dh + h, ((load4(dh + h) - mean_d) - load4(xr + h) * mean_dx) * k);
+            for (long long h = H4; h < H; h++) dh[h] = ((dh[h] - mean_d) - xr[h] * mean_dx) * k;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"forward", (PyCFunction)(void (*)(void))forward, METH_FASTCALL,
+     "LayerNorm → affine → ReLU of [S, B, H] float32 data, one pass per row."},
+    {"backward", (PyCFunction)(void (*)(void))backward, METH_FASTCALL,
+     "The gradient through ReLU, the affine part and LayerNorm, one pass per row."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module_def = {
+    PyModuleDef_HEAD_INIT, "modbot_fused_layers", "modbot's critics' LayerNorm layers, fused.", -1,
+    methods};
+
+PyMODINIT_FUNC PyInit_modbot_fused_layers(void) { return PyModule_Create(&module_def); }
