@@ -32,15 +32,26 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _export(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.train.onnx_export import export_onnx
     from modbot.train.runs import system_from_run
 
     system, spec = system_from_run(Path(args.run_dir))
+    if args.format == "sb3":
+        from modbot.train.sb3_export import export_sb3
+
+        out = Path(args.out) if args.out else Path(args.run_dir) / "export-sb3"
+        return export_sb3(system, out, spec.name)
+    from modbot.train.onnx_export import export_onnx
+
     out = Path(args.out) if args.out else Path(args.run_dir) / "export"
     return export_onnx(system, out, spec.name)
 
 
 def _export_text(r: dict[str, Any]) -> str:
+    if r.get("format") == "sb3":
+        critics = "".join(f"\n  {name}: critics {what}" for name, what in r["critics"].items())
+        return (f"exported {r['policy']} as Stable-Baselines3 zips (SAC.load opens them; model "
+                f"inputs in export.json, usage in README.md):\n  " + "\n  ".join(r["files"])
+                + critics)
     return (f"exported {r['policy']} as ONNX (inputs: observation [{r['observation']}], "
             f"previous_action [{len(r['actions'])}]):\n  " + "\n  ".join(r["files"]))
 
@@ -162,11 +173,14 @@ def add_train_commands(sub, emit) -> None:
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=lambda a: emit(_evaluate(a), a.json, _evaluate_text))
 
-    export = sub.add_parser("export", help="a trained run's policy as ONNX (normalizer folded in)")
+    export = sub.add_parser("export", help="a trained run's policy as ONNX (normalizer folded "
+                                           "in) or as Stable-Baselines3 zips")
     export.add_argument("run_dir")
-    export.add_argument("--format", choices=("onnx",), default="onnx")
-    export.add_argument("--out", help="folder for <agent>.onnx and policy.onnx "
-                                      "(default RUN_DIR/export)")
+    export.add_argument("--format", choices=("onnx", "sb3"), default="onnx",
+                        help="onnx: <agent>.onnx and policy.onnx; sb3: <agent>.zip per SAC "
+                             "agent that SB3's SAC.load opens, with export.json and README.md")
+    export.add_argument("--out", help="output folder (default RUN_DIR/export, or "
+                                      "RUN_DIR/export-sb3 for --format sb3)")
     export.add_argument("--json", action="store_true", help="print one JSON object")
     export.set_defaults(func=lambda a: emit(_export(a), a.json, _export_text))
 
