@@ -89,15 +89,20 @@ def test_shipped_two_agent_policy_exports_to_plain_sb3(tmp_path):
     assert "SAC.load" in (out / "README.md").read_text()
 
 
-def test_plain_mlp_critics_are_exported_with_their_weights(tmp_path):
+def _tiny_run(tmp_path, experiment: str, steps: int):
     from modbot.spec.experiment import load_experiment_spec
     from modbot.train.trainer import Trainer
 
-    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "paper" / "two-sac.yaml"),
-                                   {"train": {"steps": 300, "checkpoint_every": 300},
-                                    "evaluation": {"every": 300, "episodes": 1}})
+    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / f"{experiment}.yaml"),
+                                   {"train": {"steps": steps, "checkpoint_every": steps},
+                                    "evaluation": {"every": steps, "episodes": 1}})
     run = tmp_path / "run"
-    Trainer(spec, run, progress=False).train(300)
+    Trainer(spec, run, progress=False).train(steps)
+    return run
+
+
+def test_plain_mlp_critics_are_exported_with_their_weights(tmp_path):
+    run = _tiny_run(tmp_path, "paper/two-sac", 300)
     result, got, system, obs, prev, _ = _export_and_load(run, tmp_path)
     assert set(result["critics"].values()) == {"exported"}
     joint = np.array(got["joint"])
@@ -113,14 +118,7 @@ def test_plain_mlp_critics_are_exported_with_their_weights(tmp_path):
 
 
 def test_ppo_agents_are_refused_with_the_format_that_exports_them(tmp_path):
-    from modbot.spec.experiment import load_experiment_spec
-    from modbot.train.trainer import Trainer
-
-    spec, _ = load_experiment_spec(str(SCENARIOS_DIR / "experiments" / "paper" / "sac-ppo.yaml"),
-                                   {"train": {"steps": 200, "checkpoint_every": 200},
-                                    "evaluation": {"every": 200, "episodes": 1}})
-    run = tmp_path / "run"
-    Trainer(spec, run, progress=False).train(200)
+    run = _tiny_run(tmp_path, "paper/sac-ppo", 200)
     r = subprocess.run(CLI + ["export", str(run), "--format", "sb3", "--out",
                               str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
     assert r.returncode != 0 and "Traceback" not in r.stderr
