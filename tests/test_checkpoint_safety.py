@@ -203,6 +203,11 @@ def test_non_finite_weights_are_refused_not_evaluated(tmp_path, value):
                               capture_output=True, text=True, timeout=300)
     assert exported.returncode == 2 and "NaN or infinite" in exported.stderr
     assert not (tmp_path / "onnx").exists() or not list((tmp_path / "onnx").glob("*.onnx"))
+    as_sb3 = subprocess.run(CLI + ["export", str(run), "--format", "sb3", "--out",
+                                   str(tmp_path / "sb3")], capture_output=True, text=True,
+                            timeout=300)
+    assert as_sb3.returncode == 2 and "NaN or infinite" in as_sb3.stderr
+    assert not (tmp_path / "sb3").exists()
 
 
 @pytest.mark.parametrize("damage", ["text weights", "position far out"])
