@@ -190,7 +190,7 @@ def test_far_from_the_table_a_learned_policy_is_judged_by_tight_thresholds(tmp_p
 
     policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
                              / "grasp-two-sac")
-    cal = calibrate(policy, episodes=20, progress=False)
+    cal = calibrate(policy, episodes=20, progress=False, contact="vertical")
     assert max(cal.thresholds_far) < 0.5 < max(cal.thresholds_free)  # [N·m]
     one_regime = cal.model_copy(update={"near_height": None, "thresholds_far": None,
                                         "persistent_far": None, "force_floor_far": None})
@@ -416,3 +416,68 @@ def test_tradeoff_rescales_thresholds_and_plots(scripted_calibration, tmp_path):
     assert all(p["detection_rate"] == 1.0 for p in result["points"])
     plot_tradeoff(result, tmp_path / "t.png")
     assert (tmp_path / "t.png").stat().st_size > 1000
+
+
+def test_a_force_at_the_grip_point_is_taken_out_and_a_joint_torque_is_not():
+    """The force contact model: any force F at the grip point gives τ = Jᵀ F; projected off
+    the column space of Jᵀ it leaves nothing, while a torque on most joints leaves most of
+    itself (7 joints, 3 force directions)."""
+    from modbot.faults.diagnosis import (LoadDirection, contact_basis, project_off_basis,
+                                         seen_residual)
+
+    env = _env()
+    env.reset(seed=3)
+    load = LoadDirection(env)
+    jz = load()
+    assert np.allclose(load.linear[2], jz)
+    basis = contact_basis(load.linear)
+    assert basis.shape == (7, 3) and np.allclose(basis.T @ basis, np.eye(3), atol=1e-9)
+    force = load.linear.T @ np.array([3.0, -2.0, 15.0])  # [N·m] from a 15 N push and friction
+    assert np.abs(project_off_basis(force, basis)).max() < 1e-9
+    assert np.abs(seen_residual(force, jz, load.linear, "free", "force")).max() < 1e-9
+    assert np.allclose(seen_residual(force, jz, load.linear, "free", "vertical"), force)
+    assert np.allclose(seen_residual(force, jz, load.linear, "far", "force"), force)
+    # A unit torque at each joint keeps this much of itself; at this pose the shoulder's
+    # (joint 2) is nearly a vertical force at the hand, the rest keep a good part.
+    kept = np.array([np.linalg.norm(project_off_basis(np.eye(7)[j], basis)) for j in range(7)])
+    assert kept[1] < 0.1 and np.sum(kept > 0.3) >= 5 and kept.mean() > 0.5
+
+
+def test_the_force_contact_model_lowers_a_learned_policys_thresholds_and_finds_mid_episode_faults():
+    """The shipped two-agent policy pushes the cube and the table with open fingers: under the
+    vertical model its near-table thresholds are tens of N·m and a weak joint 3 from mid-episode
+    (while it grasps) is mostly missed; taking out any force at the grip point leaves the
+    joints' own faults, with thresholds of a few N·m and no false alarm."""
+    from modbot.train.policy import policy_from_run
+
+    policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
+                             / "grasp-two-sac")
+    vertical = calibrate(policy, episodes=15, progress=False, contact="vertical")
+    force = calibrate(policy, episodes=15, progress=False, contact="force")
+    assert force.contact == "force" and vertical.contact == "vertical"
+    assert max(force.thresholds_free) < 0.25 * max(vertical.thresholds_free)
+    assert max(force.thresholds_holding) < 0.5 * max(vertical.thresholds_holding)
+    assert force.thresholds_far == vertical.thresholds_far  # far from the table: r as it is
+    cells = [{"name": "nominal", "faults": []},
+             {"name": "weak3-mid", "faults": [{"type": "weak_motor", "onset_step": 50,
+                                               "params": {"joint": "panda_joint3",
+                                                          "scale": 0.5}}]}]
+    with_force = bench(policy, force, cells, episodes=6, seed=0, progress=False)["cells"]
+    with_vertical = bench(policy, vertical, cells, episodes=6, seed=0, progress=False)["cells"]
+    assert with_force[0]["false_alarm_rate"] == 0.0
+    assert with_force[1]["detection_rate"] >= 5 / 6
+    assert with_force[1]["detection_rate"] > (with_vertical[1]["detection_rate"] or 0.0)
+    assert with_force[1]["isolation_accuracy"] >= 4 / 6
+
+
+def test_a_calibration_file_from_before_the_contact_switch_loads_as_vertical(
+        scripted_calibration, tmp_path):
+    policy, cal, _ = scripted_calibration
+    old = cal.model_dump()
+    del old["contact"]
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(old))
+    assert load_calibration(path, policy.env.unwrapped).contact == "vertical"
+    path.write_text(json.dumps({**old, "contact": "table"}))
+    with pytest.raises(UserError, match="contact"):
+        load_calibration(path, policy.env.unwrapped)

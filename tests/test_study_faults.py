@@ -249,3 +249,20 @@ def test_the_committed_closed_loop_study_still_matches_its_plan():
     rows = [json.loads(line) for line in (folder / "tasks.jsonl").read_text().splitlines()]
     assert len(rows) == len(planned) == 96
     assert [r["id"] for r in rows if planned[r["id"]] != r["fingerprint"]] == []
+
+
+def test_the_force_contact_model_is_a_setting_of_its_own_in_the_plan():
+    """`closed_loop.contact: force` plans other closed-loop tasks (their fingerprints differ,
+    their payload carries it); 'vertical', the default, plans what studies always did."""
+    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / "closed-loop"
+    spec, path = load_study(str(folder / "study.yaml"))
+    assert spec.closed_loop.contact == "vertical"
+    force = spec.model_copy(update={"closed_loop": spec.closed_loop.model_copy(
+        update={"contact": "force"})})
+    before = {t.id: t for t in plan_study(spec, path, folder, folder / "work")}
+    after = {t.id: t for t in plan_study(force, path, folder, folder / "work")}
+    responds = [i for i in before if before[i].kind == "respond"]
+    assert responds and all(after[i].fingerprint != before[i].fingerprint for i in responds)
+    assert all(after[i].payload["contact"] == "force" for i in responds)
+    others = [i for i in before if before[i].kind != "respond"]
+    assert all(after[i].fingerprint == before[i].fingerprint for i in others)

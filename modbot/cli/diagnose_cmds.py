@@ -23,7 +23,8 @@ def _calibrate(args: argparse.Namespace) -> dict[str, Any]:
     if args.margin <= 0:
         raise UserError(f"--margin must be positive, got {args.margin}.")
     policy = _policy(args)
-    cal = calibrate(policy, args.episodes, args.seed, args.margin, progress=not args.json)
+    cal = calibrate(policy, args.episodes, args.seed, args.margin, progress=not args.json,
+                    contact=args.contact)
     out = Path(args.out)
     save_calibration(cal, out)
     return {"out": str(out), **cal.model_dump()}
@@ -33,6 +34,9 @@ def _calibrate_text(r: dict[str, Any]) -> str:
     fmt = lambda xs: ", ".join(f"{x:.2f}" for x in xs)  # noqa: E731
     return (f"calibrated on {r['episodes']} nominal episodes of '{r['policy']}' (preset "
             f"'{r['preset']}', robot '{r['robot']}') → {r['out']}\n"
+            f"  contact model: {r['contact']} (near the table and holding, r less "
+            + ("any force at the grip point" if r["contact"] == "force"
+               else "a vertical force while holding") + ")\n"
             + (f"  thresholds, gripper open, {r['near_height']:.2f} m above the table or "
                f"higher [N·m]: {fmt(r['thresholds_far'])}\n" if r.get("thresholds_far") else "")
             + f"  thresholds, gripper open{' near it' if r.get('thresholds_far') else ''} "
@@ -89,6 +93,10 @@ def add_diagnose_commands(sub, emit) -> None:
             p.add_argument("--margin", type=float, default=0.5,
                            help="thresholds = (1 + margin) × the largest nominal residual "
                                 "+ 0.2 N·m")
+            p.add_argument("--contact", choices=("force", "vertical"), default="force",
+                           help="what is taken out of the residual near the table and while "
+                                "holding: any force at the grip point (default) or only a "
+                                "vertical one while holding (docs/diagnosis.md)")
             p.add_argument("--out", required=True, help="the calibration file to write (.json)")
             p.set_defaults(func=lambda a: emit(_calibrate(a), a.json, _calibrate_text))
         else:

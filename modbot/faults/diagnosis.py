@@ -9,7 +9,11 @@ a diagnosis with what a real robot knows and nothing else:
   vertical row of the grip point's Jacobian, from the controller's Pinocchio model). In that
   regime the residual is first projected off J_z; with the gripper open it is used as it is.
   A free 6-D wrench would explain almost any residual of a 7-joint arm, so only the vertical
-  force, the weight of a held object and the push of the table, is taken out.
+  force, the weight of a held object and the push of the table, is taken out. The `force`
+  contact model (`Calibration.contact`) takes out, for detection only, any 3-D force at the grip
+  point near the table and while holding (the column space of the grip point's Jᵀ: 3 of 7
+  directions): a learned policy pushes the cube and the table with open fingers, which puts
+  tens of N·m on r there.
 * **Detection.** A joint alarm when any projected |r_j| passes its threshold, a load alarm when
   the vertical force f_z = J_zᵀr / J_zᵀJ_z is more downward than any seen nominally; both
   thresholds per regime, calibrated from nominal episodes of the task (`calibrate`).
@@ -28,7 +32,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
@@ -73,6 +77,12 @@ class Calibration(StrictModel):
     thresholds_far: list[float] | None = None
     persistent_far: list[float] | None = None
     force_floor_far: float | None = None  # [N]; None: the open gripper's
+    # What detection takes out of r near the table and while holding, before thresholds:
+    # 'vertical' (a vertical force at the grip point while holding, nothing with the hand open)
+    # or 'force' (any force at the grip point, the 3 rows of its linear Jacobian, in both: the
+    # table's push and friction on an open or closed hand, a held object). Isolation fits the
+    # residual as it is either way. Files written before the switch are 'vertical'.
+    contact: Literal["vertical", "force"] = "vertical"
 
 
 def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
@@ -174,6 +184,7 @@ class LoadDirection:
         self.base_z = float(env.spec_config.robot.base_position[2])  # base mounting height [m]
         self.table_top = float(env.spec_config.scene.table_height)  # [m]
         self.height = float("inf")  # of the grip point above the table top [m], per call
+        self.linear = np.zeros((3, env.n_arm))  # the last call's grip-point Jacobian [m]
 
     def __call__(self) -> np.ndarray:
         c = self.env.controller
@@ -186,7 +197,8 @@ class LoadDirection:
         self.height = float(data.oMf[self.frame].translation[2] + lever[2] + self.base_z
                             - self.table_top)
         linear = J[:3] - pin.skew(lever) @ J[3:]
-        return linear[2, c.arm_pin]
+        self.linear = linear[:, c.arm_pin]  # [3, n]: the grip point's x, y, z rows [m]
+        return self.linear[2]
 
 
 def project_off(r: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, float]:
@@ -196,6 +208,30 @@ def project_off(r: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, float
         return r.copy(), 0.0
     f = float(direction @ r) / norm
     return r - f * direction, f
+
+
+def contact_basis(linear: np.ndarray) -> np.ndarray:
+    """An orthonormal basis [n, k] of the joint torques a force at the grip point gives
+    (the column space of Jᵀ, J its 3 × n linear Jacobian), k ≤ 3."""
+    u, sv, _ = np.linalg.svd(linear.T, full_matrices=False)
+    return u[:, sv > 1e-9 * max(float(sv[0]), 1e-12)]
+
+
+def project_off_basis(r: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """r without any force at the grip point: r − U Uᵀ r for the orthonormal basis U."""
+    return r - basis @ (basis.T @ r)
+
+
+def seen_residual(r: np.ndarray, jz: np.ndarray, linear: np.ndarray, where: str,
+                  contact: str) -> np.ndarray:
+    """What the thresholds of regime `where` judge: r as it is far from the table; near it and
+    while holding, r less the contact that the calibration's `contact` model allows for
+    (vertical: only while holding, off J_z; force: off every force at the grip point)."""
+    if where == "far":
+        return r
+    if contact == "force":
+        return project_off_basis(r, contact_basis(linear))
+    return project_off(r, jz)[0] if where == "holding" else r
 
 
 def vertical_force(r: np.ndarray, jz: np.ndarray) -> float:
@@ -340,7 +376,7 @@ class Diagnoser:
         holding = self.is_holding()
         self._regime = where = regime(holding, hand_empty(env), self.load.height,
                                       self.cal.near_height)
-        seen = project_off(r, jz)[0] if holding else r
+        seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact)
         force = vertical_force(r, jz)
         if self.diagnosis is not None:
             self._refine(r, jz, holding)

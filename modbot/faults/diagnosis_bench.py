@@ -22,7 +22,7 @@ from tqdm import tqdm
 from modbot.eval.rollout import Policy, run_episode
 from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser, LoadDirection,
                                      RegimeWindow, controller_fingerprint, hand_empty,
-                                     project_off, regime, vertical_force)
+                                     regime, seen_residual, vertical_force)
 from modbot.faults.scenario import FaultInjector
 from modbot.spec.faults import FaultScenario
 
@@ -39,14 +39,15 @@ def _partition(policy: Policy) -> list[list[str]] | None:
 
 def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: float = 0.5,
               progress: bool = True, window: int = 4,
-              near_height: float = NEAR_HEIGHT) -> Calibration:
+              near_height: float = NEAR_HEIGHT, contact: str = "force") -> Calibration:
     """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open far
     above the table, open near it, closed: see `regime`) and joint, (1 + margin) × the largest
     |r_j| seen (closed: projected off J_z) plus 0.2 N·m, and the same of its mean over `window`
     steps; the most downward vertical force seen with the gripper open and closed. A regime
     never seen gets the thresholds of the one next to it (far: the near ones). The seeds
     default to a range no evaluation uses (evaluations start at 0), so calibration and
-    benchmark episodes differ."""
+    benchmark episodes differ. `contact`: what is taken out of r near the table and while
+    holding before the peaks are taken (Calibration.contact)."""
     env = policy.env.unwrapped
     if env.control_step.residual is None:
         from modbot.errors import UserError
@@ -67,7 +68,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         jz = load()
         holding = env.robot.has_gripper and env.last_action[n] > 0.0
         key = regime(holding, hand_empty(env), load.height, near_height)
-        seen = project_off(r, jz)[0] if holding else r
+        seen = seen_residual(r, jz, load.linear, key, contact)
         np.maximum(peak[key], np.abs(seen), out=peak[key])
         seen_in[key] += 1
         mean = recent.push(seen, key)
@@ -88,7 +89,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        policy=policy.label, episodes=episodes, margin=margin,
                        thresholds_free=threshold(peak["free"]),
                        thresholds_holding=threshold(peak["holding"]), window=window,
-                       near_height=near_height,
+                       near_height=near_height, contact=contact,
                        # far: where nominal episodes never left the table, the near ones
                        thresholds_far=threshold(peak["far"] if seen_in["far"] else peak["free"]),
                        persistent_far=threshold(lasting["far"] if seen_in["far"]

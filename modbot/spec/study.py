@@ -32,6 +32,9 @@ class StudyDiagnosis(StrictModel):
     # A fault scenario (scenarios/faults/ name or YAML path): its cell and a nominal one; None:
     # the default grid of `modbot diagnose bench` (every arm joint × fault, payloads, ...).
     faults: str | None = None
+    # The calibration's contact model (docs/diagnosis.md §2): 'vertical', what studies have
+    # used from the start (so that finished studies keep their meaning), or 'force'.
+    contact: Literal["vertical", "force"] = "vertical"
 
 
 def _no_repeats(values: list) -> list:
@@ -73,6 +76,7 @@ class StudyClosedLoop(StrictModel):
     seed: Seed = 0  # episode i uses seed + i, the same for every run and response
     calibration_episodes: int = Field(50, ge=1, le=100_000)
     calibration_seed: Seed = 10_000  # as `modbot diagnose calibrate`
+    contact: Literal["vertical", "force"] = "vertical"  # as StudyDiagnosis.contact
 
 
 class StudySpec(StrictModel):

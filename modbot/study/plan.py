@@ -64,6 +64,12 @@ def _without_neutral(resolved: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _contact_neutral(settings: dict[str, Any]) -> dict[str, Any]:
+    """Diagnosis settings without `contact` at 'vertical', the model before the switch existed:
+    tasks planned before it keep their fingerprints."""
+    return {k: v for k, v in settings.items() if not (k == "contact" and v == "vertical")}
+
+
 def fingerprint(*parts: Any) -> str:
     text = json.dumps(parts, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
@@ -166,8 +172,8 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
                 id=f"diagnose/{name}/seed{seed}", kind="diagnose", experiment=name, seed=seed,
                 order=len(tasks), needs=train.id,
                 payload={"policy_dir": train.payload["policy_dir"], **diag},
-                fingerprint=fingerprint("diagnose", {**diag, "faults": (
-                    scenario_text if diag["faults"] is not None else None)}, train.fingerprint)))
+                fingerprint=fingerprint("diagnose", _contact_neutral({**diag, "faults": (
+                    scenario_text if diag["faults"] is not None else None)}), train.fingerprint)))
     for j, reference in enumerate(spec.sweeps):
         from modbot.envs import make_env
 
@@ -259,6 +265,7 @@ def _closed_loop_tasks(spec: StudySpec, source: Path, trains: list[tuple[str, in
                     payload={"policy_dir": train.payload["policy_dir"], "faults": path,
                              "respond": response, **settings,
                              "library": [t.payload["policy_dir"] for t in uses]},
-                    fingerprint=fingerprint("respond", settings, response, text, train.fingerprint,
+                    fingerprint=fingerprint("respond", _contact_neutral(settings), response, text,
+                                            train.fingerprint,
                                             [t.fingerprint for t in uses]),
                     meta={"fault": label, "response": response}))

@@ -1,4 +1,5 @@
 # The commands that made the files of this folder (docs/diagnosis.md), from the repository root.
+# Calibrations use the force contact model, the default since the tenth session (`--contact vertical` gives the files of commit 311ca01).
 set -e
 cd "$(dirname "${BASH_SOURCE[0]}")/../../.."
 D=docs/results/diagnosis
