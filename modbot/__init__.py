@@ -26,7 +26,7 @@ def make_parallel_env(experiment: str, compiled: bool = True, faults: str | None
 
 def __getattr__(name: str):
     """The Python API (modbot/api.py), imported on first use: `import modbot` stays light."""
-    if name in ("load_policy", "inject", "evaluate", "record", "train_experiment",
+    if name in ("load_policy", "inject", "evaluate", "record", "export", "train_experiment",
                 "TrainedPolicy", "Partition"):
         from modbot import api
 
@@ -35,4 +35,5 @@ def __getattr__(name: str):
 
 
 __all__ = ["__version__", "make_env", "make_parallel_env", "register_envs", "UserError",
-           "load_policy", "inject", "evaluate", "record", "train_experiment", "TrainedPolicy", "Partition"]
+           "load_policy", "inject", "evaluate", "record", "export", "train_experiment",
+           "TrainedPolicy", "Partition"]

@@ -157,6 +157,25 @@ def record(policy, path: str | Path, faults: str | None = None, episodes: int = 
                                None if calibration is None else str(calibration))
 
 
+def export(policy, format: str = "onnx", out: str | Path | None = None) -> dict[str, Any]:
+    """A trained policy (a `TrainedPolicy` or a run folder) written for other tools, as
+    `modbot export`: `format="onnx"` (every learner and the joint policy, the normalizer folded
+    in) or `"sb3"` (each SAC agent as a zip that plain `stable_baselines3.SAC.load` opens, with
+    export.json); `out` defaults to RUN_DIR/export (or export-sb3). Returns the files written."""
+    from modbot.train.onnx_export import export_onnx
+    from modbot.train.runs import system_from_run
+    from modbot.train.sb3_export import export_sb3
+
+    if format not in ("onnx", "sb3"):
+        raise UserError(f"export: format '{format}' is not one of 'onnx', 'sb3'.")
+    run_dir = policy.run_dir if isinstance(policy, TrainedPolicy) else Path(policy)
+    system, spec = system_from_run(Path(run_dir))
+    default = "export" if format == "onnx" else "export-sb3"
+    folder = Path(out) if out is not None else Path(run_dir) / default
+    write = export_onnx if format == "onnx" else export_sb3
+    return write(system, folder, spec.name)
+
+
 def train_experiment(experiment: str | Path, out: str | Path, steps: int | None = None,
           seed: int | None = None, overrides: dict[str, Any] | None = None,
           resume: bool = False, progress: bool = False) -> dict[str, Any]:

@@ -86,6 +86,22 @@ def test_inject_by_name_or_dict_and_evaluate_under_faults(policy, tmp_path):
     assert (tmp_path / "t.rrd").is_file() and trace["faults"] == "weak-elbow"
 
 
+def test_export_writes_what_the_cli_writes_and_plain_sb3_opens_it(policy, tmp_path):
+    from stable_baselines3 import SAC
+
+    result = modbot.export(policy, "sb3", out=tmp_path / "sb3")
+    spec = json.loads((tmp_path / "sb3" / "export.json").read_text())
+    assert sorted(Path(f).name for f in result["files"]) == sorted(
+        a["file"] for a in spec["agents"]) == ["A.zip", "B.zip"]
+    agent = spec["agents"][0]
+    model = SAC.load(tmp_path / "sb3" / agent["file"], device="cpu")
+    assert model.observation_space.shape == (len(agent["input_indices"]),)
+    onnx = modbot.export(str(SHIPPED), out=tmp_path / "onnx")  # a run folder works too
+    assert sorted(Path(f).name for f in onnx["files"]) == ["A.onnx", "B.onnx", "policy.onnx"]
+    with pytest.raises(modbot.UserError, match="'onnx', 'sb3'"):
+        modbot.export(policy, "tflite")
+
+
 def test_bad_runs_are_user_errors(tmp_path):
     with pytest.raises(modbot.UserError):
         modbot.load_policy(tmp_path)
