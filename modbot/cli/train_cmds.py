@@ -32,18 +32,9 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _export(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.train.runs import system_from_run
+    from modbot.api import export
 
-    system, spec = system_from_run(Path(args.run_dir))
-    if args.format == "sb3":
-        from modbot.train.sb3_export import export_sb3
-
-        out = Path(args.out) if args.out else Path(args.run_dir) / "export-sb3"
-        return export_sb3(system, out, spec.name)
-    from modbot.train.onnx_export import export_onnx
-
-    out = Path(args.out) if args.out else Path(args.run_dir) / "export"
-    return export_onnx(system, out, spec.name)
+    return export(args.run_dir, args.format, args.out)
 
 
 def _export_text(r: dict[str, Any]) -> str:
