@@ -1,10 +1,10 @@
 /* The critics' LayerNorm → affine → ReLU, forward and backward, each one pass over memory, as a
  * CPython extension (modbot/train/sac_math.py calls it on torch tensors' data).
  *
- * Why: in the stacked SAC update (2×64 LayerNorm critics, batch 256) these layers were some 17
- * torch operations each, every one a full pass over a [2N, B, H] tensor (10-25 µs apiece on one
- * core here), about a fifth of a gradient step. Row by row, a row of H values stays in cache
- * between its mean, its variance and its output.
+ * Why: in the stacked SAC update (2×64 LayerNorm critics, batch 256) these layers were 9 torch
+ * operations forward and 12 backward (sac_math.py's twin), each a full pass over a [2N, B, H]
+ * tensor (10-25 µs apiece on one core here), about a fifth of a gradient step. Row by row, a
+ * row of H values stays in cache between its mean, its variance and its output.
  *
  * Shapes (every array C-contiguous float32; the caller, sac_math.fused_*, checks):
  *   z, normed, out, d, d_in: [S, B, H] (S stacked critics, B rows, H units)
