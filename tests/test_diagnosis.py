@@ -481,3 +481,5 @@ def test_a_calibration_file_from_before_the_contact_switch_loads_as_vertical(
     path.write_text(json.dumps({**old, "contact": "table"}))
     with pytest.raises(UserError, match="contact"):
         load_calibration(path, policy.env.unwrapped)
+    with pytest.raises(UserError, match="'table' is not one of 'force', 'vertical'"):
+        calibrate(policy, episodes=1, progress=False, contact="table")

@@ -48,9 +48,13 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     default to a range no evaluation uses (evaluations start at 0), so calibration and
     benchmark episodes differ. `contact`: what is taken out of r near the table and while
     holding before the peaks are taken (Calibration.contact)."""
+    from modbot.errors import UserError
+
+    if contact not in ("force", "vertical"):  # before any episode runs
+        raise UserError(f"calibration: contact model '{contact}' is not one of 'force', "
+                        "'vertical'.")
     env = policy.env.unwrapped
     if env.control_step.residual is None:
-        from modbot.errors import UserError
         raise UserError("calibration needs the momentum observer "
                         "(controller.observer.enabled: true).")
     load = LoadDirection(env)

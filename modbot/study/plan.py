@@ -51,23 +51,24 @@ def start_order(task: Task) -> tuple[bool, int, int]:
 NEUTRAL_SETTINGS: dict[tuple[str, ...], Any] = {
     ("env", "reward", "lift_height"): 0.0,
 }
+# The same for the settings of a diagnose or closed-loop task (its section of the study file):
+# the calibration's contact model was 'vertical' before it became a setting.
+NEUTRAL_DIAGNOSIS: dict[tuple[str, ...], Any] = {
+    ("contact",): "vertical",
+}
 
 
-def _without_neutral(resolved: dict[str, Any]) -> dict[str, Any]:
+def _without_neutral(resolved: dict[str, Any],
+                     neutral_settings: dict[tuple[str, ...], Any] = NEUTRAL_SETTINGS
+                     ) -> dict[str, Any]:
     out = json.loads(json.dumps(resolved, default=str))  # a deep copy of plain data
-    for path, neutral in NEUTRAL_SETTINGS.items():
+    for path, neutral in neutral_settings.items():
         node = out
         for key in path[:-1]:
             node = node.get(key) if isinstance(node, dict) else None
         if isinstance(node, dict) and path[-1] in node and node[path[-1]] == neutral:
             del node[path[-1]]
     return out
-
-
-def _contact_neutral(settings: dict[str, Any]) -> dict[str, Any]:
-    """Diagnosis settings without `contact` at 'vertical', the model before the switch existed:
-    tasks planned before it keep their fingerprints."""
-    return {k: v for k, v in settings.items() if not (k == "contact" and v == "vertical")}
 
 
 def fingerprint(*parts: Any) -> str:
@@ -172,8 +173,9 @@ def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Tas
                 id=f"diagnose/{name}/seed{seed}", kind="diagnose", experiment=name, seed=seed,
                 order=len(tasks), needs=train.id,
                 payload={"policy_dir": train.payload["policy_dir"], **diag},
-                fingerprint=fingerprint("diagnose", _contact_neutral({**diag, "faults": (
-                    scenario_text if diag["faults"] is not None else None)}), train.fingerprint)))
+                fingerprint=fingerprint("diagnose", _without_neutral({**diag, "faults": (
+                    scenario_text if diag["faults"] is not None else None)}, NEUTRAL_DIAGNOSIS),
+                    train.fingerprint)))
     for j, reference in enumerate(spec.sweeps):
         from modbot.envs import make_env
 
@@ -265,7 +267,8 @@ def _closed_loop_tasks(spec: StudySpec, source: Path, trains: list[tuple[str, in
                     payload={"policy_dir": train.payload["policy_dir"], "faults": path,
                              "respond": response, **settings,
                              "library": [t.payload["policy_dir"] for t in uses]},
-                    fingerprint=fingerprint("respond", _contact_neutral(settings), response, text,
+                    fingerprint=fingerprint("respond", _without_neutral(settings, NEUTRAL_DIAGNOSIS),
+                                            response, text,
                                             train.fingerprint,
                                             [t.fingerprint for t in uses]),
                     meta={"fault": label, "response": response}))

@@ -36,19 +36,16 @@ from modbot.errors import UserError
 from modbot.files import write_atomic
 from modbot.train.learners import SacLearner, SpacesOnly
 from modbot.train.run_folder import versions
-from modbot.train.split_policy import JointActionCriticSACPolicy, SplitLinear
+from modbot.train.split_policy import JointActionCriticSACPolicy
+from modbot.train.stacked_sac import head_layers, linear_layers
 from modbot.train.system import LearningSystem
 
-ACTIVATIONS = {nn.ReLU: "relu", nn.Tanh: "tanh", nn.ELU: "elu", nn.LeakyReLU: "leaky_relu"}
-
-
-def _linears(seq: nn.Module) -> list[nn.Linear]:
-    return [m for m in seq.modules() if isinstance(m, nn.Linear)]
+ACTIVATIONS = (nn.ReLU, nn.Tanh, nn.ELU, nn.LeakyReLU)  # hidden activations SB3's MlpPolicy takes
 
 
 def _merged(head: nn.Module) -> tuple[th.Tensor, th.Tensor]:
     """A head's weight and bias as one linear layer (a split head's per-cluster rows stacked)."""
-    heads = list(head.heads) if isinstance(head, SplitLinear) else [head]
+    heads = head_layers(head)
     return th.cat([h.weight for h in heads]), th.cat([h.bias for h in heads])
 
 
@@ -67,7 +64,7 @@ def _plain_sac(learner: SacLearner, input_size: int) -> tuple[SAC, str | None]:
     source = learner.model
     deployed = (learner.averaged_actor if learner.averaged_actor is not None
                 and learner.deploy_average else source.actor)
-    hidden = [layer.out_features for layer in _linears(deployed.latent_pi)]
+    hidden = [layer.out_features for layer in linear_layers(deployed.latent_pi)]
     kinds = {type(m) for m in deployed.latent_pi if not isinstance(m, nn.Linear)}
     if len(kinds) != 1 or next(iter(kinds)) not in ACTIVATIONS:
         raise UserError(f"agent '{learner.name}': its actor's layers "
@@ -79,7 +76,7 @@ def _plain_sac(learner: SacLearner, input_size: int) -> tuple[SAC, str | None]:
                 batch_size=source.batch_size, target_entropy=float(source.target_entropy),
                 policy_kwargs={"net_arch": hidden, "activation_fn": next(iter(kinds))})
     with th.no_grad():
-        for dst, src in zip(_linears(plain.actor.latent_pi), _linears(deployed.latent_pi)):
+        for dst, src in zip(linear_layers(plain.actor.latent_pi), linear_layers(deployed.latent_pi)):
             dst.weight.copy_(src.weight)
             dst.bias.copy_(src.bias)
         for dst, src in ((plain.actor.mu, deployed.mu), (plain.actor.log_std, source.actor.log_std)):
@@ -91,7 +88,7 @@ def _plain_sac(learner: SacLearner, input_size: int) -> tuple[SAC, str | None]:
             for dst, src in ((plain.critic, source.critic),
                              (plain.critic_target, source.critic_target)):
                 for dst_q, src_q in zip(dst.q_networks, src.q_networks):
-                    for a, b in zip(_linears(dst_q), _linears(src_q)):
+                    for a, b in zip(linear_layers(dst_q), linear_layers(src_q)):
                         a.weight.copy_(b.weight)
                         a.bias.copy_(b.bias)
             plain.log_ent_coef.copy_(source.log_ent_coef)

@@ -45,7 +45,7 @@ class _Layout:
     layer_norm: bool
 
 
-def _linears(seq: nn.Module) -> list[nn.Linear]:
+def linear_layers(seq: nn.Module) -> list[nn.Linear]:
     return [m for m in seq.modules() if isinstance(m, nn.Linear)]
 
 
@@ -71,21 +71,21 @@ def _check(models) -> _Layout:
                 raise NotStackable(f"stacked SAC needs the same {key} for every agent")
         if m.learning_rate != first.learning_rate:
             raise NotStackable("stacked SAC needs the same learning_rate for every agent")
-    hidden = [l.out_features for l in _linears(first.policy.actor.latent_pi)]
+    hidden = [l.out_features for l in linear_layers(first.policy.actor.latent_pi)]
     ln = {bool(getattr(m.policy, "critic_layer_norm", False)) for m in models}
     for m in models:
-        if [l.out_features for l in _linears(m.policy.actor.latent_pi)] != hidden or \
-                [l.out_features for l in _linears(m.policy.critic.qf0)][:-1] != hidden:
+        if [l.out_features for l in linear_layers(m.policy.actor.latent_pi)] != hidden or \
+                [l.out_features for l in linear_layers(m.policy.critic.qf0)][:-1] != hidden:
             raise NotStackable("stacked SAC needs the same hidden layers for every agent")
     if len(ln) > 1:
         raise NotStackable("stacked SAC needs the same critic_layer_norm for every agent")
     return _Layout(obs=[m.observation_space.shape[0] for m in models],
-                   actor_obs=[_linears(m.policy.actor.latent_pi)[0].in_features for m in models],
+                   actor_obs=[linear_layers(m.policy.actor.latent_pi)[0].in_features for m in models],
                    act=[m.action_space.shape[0] for m in models], hidden=hidden,
                    layer_norm=ln.pop())
 
 
-def _heads(layer: nn.Module) -> list[nn.Linear]:
+def head_layers(layer: nn.Module) -> list[nn.Linear]:
     """A head's linear layers in output order (one, or a split head's per-cluster ones)."""
     return list(layer.heads) if isinstance(layer, SplitLinear) else [layer]
 
@@ -198,13 +198,13 @@ class StackedSAC:
         """(stacked view, SB3 tensor) for agent i's actor `actor`, into actor buffer `views`."""
         k = len(self.layout.hidden)
         ws, bs, (mu_w, mu_b, ls_w, ls_b) = views[:k], views[k:2 * k], views[2 * k:]
-        lin = _linears(actor.latent_pi)
+        lin = linear_layers(actor.latent_pi)
         pairs = [(ws[0][i, :, :self.layout.actor_obs[i]], lin[0].weight)]
         pairs += [(w[i], l.weight) for w, l in zip(ws[1:], lin[1:])]
         pairs += [(b[i], l.bias) for b, l in zip(bs, lin)]
         for stacked_w, stacked_b, head in ((mu_w, mu_b, actor.mu), (ls_w, ls_b, actor.log_std)):
             row = 0  # a split head's clusters, one after another
-            for part in _heads(head):
+            for part in head_layers(head):
                 rows = slice(row, row + part.out_features)
                 pairs += [(stacked_w[i, rows], part.weight), (stacked_b[i, rows], part.bias)]
                 row += part.out_features
@@ -221,7 +221,7 @@ class StackedSAC:
                  self.target_ln_b)):
             for k, q_net in enumerate(critic.q_networks):
                 j = 2 * i + k
-                qlin = _linears(q_net)
+                qlin = linear_layers(q_net)
                 first = qlin[0].weight  # [H, o + a]: observation columns, then action columns
                 pairs += [(ws[0][j, :, :o], first[:, :o]),
                           (ws[0][j, :, self.max_obs:self.max_obs + lay.act[i]], first[:, o:])]
