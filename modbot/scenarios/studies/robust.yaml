@@ -3,7 +3,8 @@
 # recipe, 5 seeds each. Every run is evaluated
 # nominally (final evaluation) and on the robust-held-out grid: the training family (weak joints
 # 1, 2, 4, 6) and faults never seen in training (weak joints 3, 5, 7; locked joints), the same
-# seeded episodes for every run. Each in-training evaluation of the robust runs also scores them
+# seeded episodes for every run, and under three held-out scenarios (a payload, the swapped
+# wrist, weak joint 3 from mid-episode). Each in-training evaluation of the robust runs also scores them
 # with every episode faulted (metrics.csv: success_rate_faulted).
 #
 #   modbot study run robust --out runs/studies/robust --workers 2
@@ -22,6 +23,9 @@ steps: 150000
 stop_when: {success_rate: 0.8, consecutive: 5}
 evaluation: {episodes: 100}
 sweeps: [robust-held-out]
+# Held-out faults that are not per-joint grid cells: a payload on the hand, the swapped wrist
+# module, and a weak joint 3 from mid-episode; zero-shot (no response), 50 seeded episodes each.
+closed_loop: {faults: [payload, swapped-wrist, weak-joint3-mid], responses: [none], episodes: 50}
 run_order: seeds
 compare:
   - [grasp-two-sac-robust, grasp-two-sac-averaged]
