@@ -454,6 +454,19 @@ def test_sign_test_against_hand_counts():
     assert sign_test(10, 0)["min_p"] == pytest.approx(2 / 1024)
 
 
+def test_rank_test_with_one_run_in_an_arm_enumerates_its_splits():
+    """scipy's permutation_test needs two values per sample; one finished run must not crash a
+    report. A lone value at either extreme of 5 ranks: 2 of the 5 splits are as extreme."""
+    from scipy.stats import mannwhitneyu
+
+    assert rank_test([5], [1, 2, 3, 4])["p"] == pytest.approx(0.4)
+    assert rank_test([5], [1, 2, 3, 4])["p"] == pytest.approx(
+        mannwhitneyu([5], [1, 2, 3, 4], method="exact").pvalue)
+    assert rank_test([3], [1, 2, 4, 5])["p"] == pytest.approx(1.0)
+    assert rank_test([1.0], [2.0]) == {"p": 1.0, "min_p": 1.0, "n": (1, 1),
+                                       "method": "exact over 2 splits"}
+
+
 def test_rank_test_agrees_with_the_exact_mann_whitney_test_and_is_seeded_beyond_exact():
     from scipy.stats import mannwhitneyu
 

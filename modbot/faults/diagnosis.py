@@ -19,6 +19,10 @@ a diagnosis with what a real robot knows and nothing else:
   thresholds per regime, calibrated from nominal episodes of the task (`calibrate`).
 * **Isolation.** The hypothesis that explains r best in least squares: one joint e_j (with the
   vertical force free in the holding regime), or the load direction J_z alone (a payload).
+  Under the `force` contact model near the table, where r is no single joint's, the fit is
+  made beside an unknown grip force (modbot.faults.contact); where that leaves several joints
+  alike (a pressed hand: the table carries what the motor lost), isolation waits for the hand
+  to leave the table and then fits each joint beside a free vertical force (the held object).
 * **Identification.** The joint's fault torque s_j [N·m]; with the commanded torque τ_j it gives
   a motor's k = 1 + s_j/τ_j (refined by least squares over the steps after detection); a joint
   that stays at rest against a velocity command is `locked`, k < 0.15 `free`, k < 0.95 `weak`,
@@ -29,108 +33,21 @@ Bad calibration files are refused with a UserError naming the file and what diff
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Field
 
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
-from modbot.spec.base import StrictModel, read_format_json
+from modbot.faults.contact import (contact_basis, hidden_joints, joint_with_vertical_force,
+                                   project_off_basis, projected_fit, projected_torque)
+from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
+    FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 
 GRAVITY = 9.81  # [m/s²]
-FORMAT = "modbot-diagnosis-calibration/1"
 FAULT_CLASSES = ("locked", "free", "weak", "model_mismatch", "payload")
-
-
-class Calibration(StrictModel):
-    """The thresholds of one robot, task preset and controller (`modbot diagnose calibrate`)."""
-
-    format: str = FORMAT
-    robot: str
-    preset: str
-    controller: dict[str, Any]  # law, gains, observer gain, timing: what the residual depends on
-    partition: list[list[str]] | None = None  # the calibrating policy's agents' DoFs, if any
-    policy: str
-    episodes: int = Field(ge=1)
-    margin: float = Field(gt=0)
-    # Per arm joint [N·m]: gripper open (r as it is) and closed (r projected off J_z).
-    thresholds_free: list[float]
-    thresholds_holding: list[float]
-    # The same for the mean over the last `window` control steps of one regime: contacts give
-    # short spikes, a fault a lasting offset, so this threshold can sit far lower.
-    window: int = Field(4, ge=2, le=50)
-    persistent_free: list[float]
-    persistent_holding: list[float]
-    # The most downward vertical force seen at the grip point per regime [N] (negative: down).
-    force_floor_free: float
-    force_floor_holding: float
-    # The open-gripper regime split by height: above the table top by more than near_height [m]
-    # (grip point, from the controller's model) nothing but the robot touches the robot, and
-    # its thresholds sit near the model's own accuracy. None (files before the split): one
-    # open-gripper regime, the free thresholds everywhere.
-    near_height: float | None = Field(None, gt=0, le=10)
-    thresholds_far: list[float] | None = None
-    persistent_far: list[float] | None = None
-    force_floor_far: float | None = None  # [N]; None: the open gripper's
-    # What detection takes out of r near the table and while holding, before thresholds:
-    # 'vertical' (a vertical force at the grip point while holding, nothing with the hand open)
-    # or 'force' (any force at the grip point, the 3 rows of its linear Jacobian, in both: the
-    # table's push and friction on an open or closed hand, a held object). Isolation fits the
-    # residual as it is either way. Files written before the switch are 'vertical'.
-    contact: Literal["vertical", "force"] = "vertical"
-
-
-def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
-    spec = env.spec_config
-    c = env.controller
-    return {"law": c.law, "kv": [round(float(k), 9) for k in c.kv],
-            "observer_gain": spec.controller.observer.gain,
-            "physics_dt": spec.timing.physics_dt, "substeps": spec.timing.substeps}
-
-
-def save_calibration(calibration: Calibration, path: Path) -> None:
-    from modbot.files import write_atomic
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, json.dumps(calibration.model_dump(), indent=2) + "\n")
-
-
-def load_calibration(path: str | Path, env: ManipulatorEnv,
-                     partition: list[list[str]] | None = None) -> Calibration:
-    """Read a calibration file and check it belongs to `env` (robot, preset, controller) and,
-    where both name one, to the same partition."""
-    path = Path(path)
-    cal = read_format_json(path, FORMAT, Calibration, "diagnosis calibration",
-                           "modbot diagnose calibrate")
-    n = env.n_arm
-    if (cal.near_height is None) != (cal.thresholds_far is None) or \
-            (cal.thresholds_far is None) != (cal.persistent_far is None):
-        raise UserError(f"{path}: keys 'near_height', 'thresholds_far' and 'persistent_far' "
-                        "come together (all three, or none for one open-gripper regime).")
-    for key in ("thresholds_free", "thresholds_holding", "persistent_free",
-                "persistent_holding", "thresholds_far", "persistent_far"):
-        values = getattr(cal, key)
-        if values is None:
-            continue
-        if len(values) != n or not all(np.isfinite(values)) or min(values) <= 0:
-            raise UserError(f"{path}: key '{key}' needs {n} positive finite thresholds [N·m], "
-                            f"got {values!r}.")
-    mine = {"robot": env.spec_config.robot.name, "preset": env.spec_config.preset,
-            "controller": controller_fingerprint(env)}
-    for key, value in mine.items():
-        if getattr(cal, key) != value:
-            raise UserError(f"{path}: calibrated for {key} {getattr(cal, key)!r}, but this env "
-                            f"has {key} {value!r}; calibrate again for it (`modbot diagnose "
-                            "calibrate`).")
-    if partition is not None and cal.partition is not None and cal.partition != partition:
-        raise UserError(f"{path}: calibrated with the partition {cal.partition}, but the policy "
-                        f"has {partition}; calibrate with this policy.")
-    return cal
 
 
 @dataclass
@@ -210,18 +127,6 @@ def project_off(r: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, float
     return r - f * direction, f
 
 
-def contact_basis(linear: np.ndarray) -> np.ndarray:
-    """An orthonormal basis [n, k] of the joint torques a force at the grip point gives
-    (the column space of Jᵀ, J its 3 × n linear Jacobian), k ≤ 3."""
-    u, sv, _ = np.linalg.svd(linear.T, full_matrices=False)
-    return u[:, sv > 1e-9 * max(float(sv[0]), 1e-12)]
-
-
-def project_off_basis(r: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    """r without any force at the grip point: r − U Uᵀ r for the orthonormal basis U."""
-    return r - basis @ (basis.T @ r)
-
-
 def seen_residual(r: np.ndarray, jz: np.ndarray, linear: np.ndarray, where: str,
                   contact: str) -> np.ndarray:
     """What the thresholds of regime `where` judge: r as it is far from the table; near it and
@@ -246,6 +151,12 @@ FINGER_BLOCKED = 0.002  # [m] a finger held this much wider than commanded has s
 # CLEAR × its thresholds somewhere; a single-joint fit leaving more than MISMATCH_SHARE of its
 # energy is a model mismatch.
 CLEAR, SETTLE_STEPS, MISMATCH_SHARE = 5.0, 2, 0.35
+# Near the table under the `force` contact model, a residual whose largest joint leaves more
+# than this share of its energy is not taken as that joint's as it is (a grip force is in it).
+RAW_FIT = 0.2
+# An isolation that waits for the lift takes the fit of r at the alarm after this many control
+# steps without one (1 s at 25 Hz; the scripted expert lifts 10-20 steps after a fault).
+LIFT_WAIT = 25
 
 
 def hand_empty(env: ManipulatorEnv) -> bool:
@@ -354,6 +265,10 @@ class Diagnoser:
         self._rest_steps = 0
         self.held_force = 0.0  # the held object's vertical force, estimated while held [N]
         self._alarm_step: int | None = None  # the first alarm, while isolation waits
+        self._after_lift = False  # isolation waits for the hand to leave the table
+        self._fallback: Diagnosis | None = None  # ... and would take this if it never does
+        self._vertical_free = False  # the diagnosis's joint was fitted beside a free f_z
+        self._projected = False  # ... or beside an unknown grip force
         self._regime = "free"
         self.window.reset()
 
@@ -381,6 +296,17 @@ class Diagnoser:
         if self.diagnosis is not None:
             self._refine(r, jz, holding)
             return self.diagnosis
+        if self._after_lift:
+            lifted = self.load.height >= self.cal.near_height
+            if not lifted and step - self._alarm_step < LIFT_WAIT:
+                return None
+            self._after_lift = False
+            # Lifted: the joint beside the held object's weight; never lifted: the fit of r as
+            # it was at the alarm.
+            self.diagnosis = self._isolate_lifted(self._alarm_step, r, jz) if lifted \
+                else self._fallback
+            self.diagnosis.isolated_step = step
+            return self.diagnosis
         thresholds = self.thresholds[where]
         floor = self.floors[where]
         mean = self.window.push(seen, where)
@@ -407,10 +333,66 @@ class Diagnoser:
                 not np.any(np.abs(seen) > CLEAR * thresholds) and \
                 self._unexplained(r, jz, holding) > MISMATCH_SHARE:
             return None
+        if self._near_contact(where) and not self._vertical_explains(r, jz) and \
+                self._raw_unexplained(r) > RAW_FIT and len(hidden_joints(r, self.load.linear)) > 1:
+            self._after_lift = True  # the contact hides which joint: wait for the lift
+            self._fallback = self._isolate(self._alarm_step, r, jz, holding, force - floor,
+                                           load_alarm, beside_contact=False)
+            return None
         self.diagnosis = self._isolate(self._alarm_step, r, jz, holding, force - floor,
                                        load_alarm)
         self.diagnosis.isolated_step = step
         return self.diagnosis
+
+    @property
+    def pending_step(self) -> int | None:
+        """The detection step of an alarm whose isolation waits for the lift, else None."""
+        return self._alarm_step if self._after_lift else None
+
+    def outcome(self) -> Diagnosis | None:
+        """What an episode ended with: the diagnosis; for a detection still waiting for the
+        lift, the fit of r as it was at the alarm (isolated_step None); or None."""
+        if self.diagnosis is None and self._after_lift:
+            return self._fallback
+        return self.diagnosis
+
+    def _near_contact(self, where: str) -> bool:
+        """Under the `force` contact model, a step where the table or a held object may push
+        the grip point: near the table, or holding (not the far regime)."""
+        return (self.cal.contact == "force" and where != "far"
+                and self.cal.near_height is not None
+                and self.load.height < self.cal.near_height)
+
+    def _vertical_explains(self, r: np.ndarray, jz: np.ndarray) -> bool:
+        """A vertical force at the grip point (a load) explains r: what it leaves passes no
+        threshold of the current regime."""
+        rest, _ = project_off(r, jz)
+        return bool(np.all(np.abs(rest) <= self.thresholds[self._regime]))
+
+    @staticmethod
+    def _raw_unexplained(r: np.ndarray) -> float:
+        """The fraction of r's energy its largest joint leaves (0: one joint's residual)."""
+        return 1.0 - float(np.max(r ** 2)) / (float(r @ r) + 1e-12)
+
+    def _isolate_lifted(self, step: int, r: np.ndarray, jz: np.ndarray) -> Diagnosis:
+        """Isolation after the lift of an alarm the table's contact hid: each joint beside a
+        free vertical force (the held object, whose weight the table carried until now), or
+        the vertical force alone (a payload) where what it leaves passes no threshold."""
+        errors, torques, _ = joint_with_vertical_force(r, jz)
+        _, f = project_off(r, jz)
+        load_error = float(np.sum((r - f * jz) ** 2))
+        order = np.argsort(errors)
+        j = int(order[0])
+        confidence = float(1.0 - errors[j] / max(float(errors[order[1]]), 1e-12))
+        if self._vertical_explains(r, jz):
+            return Diagnosis(step, "payload", None, None, None, 0.0, confidence, float(f))
+        self._vertical_free = True
+        tau = self._commanded(j)
+        self._fit = (torques[j] * tau, tau * tau)
+        d = Diagnosis(step, "weak", self.env.robot.arm_joints[j], j, self._agent_of(j), None,
+                      confidence, float(torques[j]))
+        self._classify(d, float(errors[j]) / max(load_error, 1e-12))
+        return d
 
     def _unexplained(self, r: np.ndarray, jz: np.ndarray, holding: bool) -> float:
         """The fraction of the (load-free) residual's energy the best hypothesis leaves."""
@@ -424,7 +406,8 @@ class Diagnoser:
         return r - self.held_force * jz if holding else r
 
     def _isolate(self, step: int, r: np.ndarray, jz: np.ndarray, holding: bool,
-                 excess_force: float, load_alarm: bool) -> Diagnosis:
+                 excess_force: float, load_alarm: bool, beside_contact: bool = True
+                 ) -> Diagnosis:
         env, n = self.env, self.env.n_arm
         rest = self._load_free(r, jz, holding)
         total = float(rest @ rest) + 1e-12
@@ -434,7 +417,14 @@ class Diagnoser:
         torques = rest.copy()
         order = np.argsort(errors)
         best, second = int(order[0]), int(order[1])
-        confidence = float(1.0 - errors[best] / max(errors[second], 1e-12))
+        if beside_contact and best < n and self._near_contact(self._regime) and \
+                not self._vertical_explains(rest, jz) and self._raw_unexplained(rest) > RAW_FIT:
+            # Near the table r is not one joint's: fit the joint beside an unknown grip force
+            # (here it singles one out; where it does not, update() waited for the lift).
+            best, _, torques[best] = projected_fit(rest, self.load.linear)
+            second = int(next(k for k in order if k != best))
+            self._projected = True
+        confidence = float(np.clip(1.0 - errors[best] / max(errors[second], 1e-12), 0, 1))
         thresholds = self.thresholds[self._regime]
         if best == n or (load_alarm and errors[n] < 0.1 * total):
             # A load at the hand would reach the joints after the last one the residual
@@ -508,6 +498,12 @@ class Diagnoser:
             return
         j = d.joint_index
         rest = self._load_free(r, jz, holding)
+        if self._vertical_free:  # the held object's weight unknown: fitted beside the joint
+            rest = rest.copy()
+            rest[j] = joint_with_vertical_force(r, jz)[1][j]
+        elif self._projected:  # fitted beside an unknown grip force
+            rest = rest.copy()
+            rest[j] = projected_torque(r, self.load.linear, j)
         tau = self._commanded(j)
         st, tt = self._fit
         self._fit = (st + rest[j] * tau, tt + tau * tau)

@@ -20,9 +20,9 @@ import numpy as np
 from tqdm import tqdm
 
 from modbot.eval.rollout import Policy, run_episode
-from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser, LoadDirection,
-                                     RegimeWindow, controller_fingerprint, hand_empty,
-                                     regime, seen_residual, vertical_force)
+from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser,
+                                     LoadDirection, RegimeWindow, controller_fingerprint,
+                                     hand_empty, regime, seen_residual, vertical_force)
 from modbot.faults.scenario import FaultInjector
 from modbot.spec.faults import FaultScenario
 
@@ -189,7 +189,7 @@ def run_cell(policy: Policy, cell: dict[str, Any], calibration: Calibration, epi
                 state["diagnosis"] = found
 
         episode = run_episode(env, policy, seed + i, on_step=on_step)
-        d = diagnoser.diagnosis
+        d = diagnoser.outcome()  # a detection still waiting for the lift: its fit at the alarm
         rec = {"seed": seed + i, "success": episode["success"],
                "effective_step": state["effective"], "diagnosis": None if d is None else
                d.as_dict()}
@@ -229,6 +229,10 @@ def cell_figures(records: list[dict[str, Any]], truth: dict[str, Any],
     effective = [r for r in records if r["effective_step"] is not None]
     detected = [r for r in effective if r["diagnosis"] is not None and not r["false_alarm"]]
     delays = [r["delay_steps"] for r in detected if r["delay_steps"] is not None]
+    # Control steps from the effective step to the isolation (later than the detection where
+    # the table's contact hid the joint and isolation waited for the lift).
+    isolation_delays = [r["diagnosis"]["isolated_step"] - r["effective_step"] for r in detected
+                        if r["diagnosis"]["isolated_step"] is not None]
     within = [r for r in detected if r["delay_steps"] is not None and r["delay_steps"] <= 2]
     severity = [abs(r["severity_error"]) for r in detected if "severity_error" in r]
     ineffective = [r for r in records if r["effective_step"] is None]
@@ -240,6 +244,8 @@ def cell_figures(records: list[dict[str, Any]], truth: dict[str, Any],
         "median_delay_ms": float(np.median(delays)) * control_dt * 1e3 if delays else None,
         "isolation_accuracy": _rate([r["correct_joint"] for r in detected
                                      if "correct_joint" in r]),
+        "median_isolation_delay_steps": float(np.median(isolation_delays))
+        if isolation_delays else None,
         "agent_accuracy": _rate([r["correct_agent"] for r in detected if "correct_agent" in r]),
         "class_accuracy": _rate([r["correct_class"] for r in detected]),
         "severity_within_0.1_rate": _rate([e <= 0.1 for e in severity]),
@@ -280,18 +286,22 @@ def format_bench(result: dict[str, Any]) -> str:
     lines = [f"diagnosis benchmark: policy '{result['policy']}', {result['episodes_per_cell']} "
              f"episodes per cell (seeds {result['seed']}+)",
              f"  {'cell':<34} {'eff':>4} {'detect':>7} {'≤2 st':>6} {'delay':>6} "
-             f"{'joint':>6} {'agent':>6} {'class':>6} {'k±0.1':>6} {'false':>6}"]
+             f"{'isol.':>6} {'joint':>6} {'agent':>6} {'class':>6} {'k±0.1':>6} {'false':>6}"]
     for r in result["cells"]:
         if r["truth"]["kind"] == "nominal":
             lines.append(f"  {r['cell']:<34} false alarms in {pct(r['false_alarm_rate'])} of "
                          f"{r['episodes_n']} nominal episodes")
             continue
         delay = "–" if r["median_delay_steps"] is None else f"{r['median_delay_steps']:.0f}"
+        isolated = r.get("median_isolation_delay_steps")  # absent in files before the field
+        isolated = "–" if isolated is None else f"{isolated:.0f}"
         lines.append(f"  {r['cell']:<34} {r['effective_n']:>4} {pct(r['detection_rate']):>7} "
-                     f"{pct(r['detected_within_2_steps_rate']):>6} {delay:>6} "
+                     f"{pct(r['detected_within_2_steps_rate']):>6} {delay:>6} {isolated:>6} "
                      f"{pct(r['isolation_accuracy']):>6} {pct(r['agent_accuracy']):>6} "
                      f"{pct(r['class_accuracy']):>6} {pct(r['severity_within_0.1_rate']):>6} "
                      f"{pct(r['false_alarm_rate']):>6}")
+    lines.append("  (delay: control steps from the fault's effective step to the detection; "
+                 "isol.: to the isolation)")
     lines.append(f"overall: detection {pct(result['detection_rate'])}, median delay "
                  f"{result['median_delay_steps']} control steps, isolation "
                  f"{pct(result['isolation_accuracy'])}, false alarms "

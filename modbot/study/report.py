@@ -31,6 +31,7 @@ from modbot.study.stats import (difference_interval, holm, mean_interval, rank_t
                                 seeds_for_power, sign_test, success_area, verdict)
 from modbot.study.report_faults import (adaptation_section, closed_loop_section,  # noqa: E402
                                         diagnosis_section)
+from modbot.study.report_groups import fault_group_section  # noqa: E402
 from modbot.study.tables import (CURVE_COLUMNS, LATER_RESULT_COLUMNS, RESULT_COLUMNS,  # noqa: E402
                                  read_csv)
 
@@ -254,6 +255,15 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
                  ("steps to 80 %", steps_to("steps_to_80"), _k),
                  (f"success ({what})", success, _pct),
                  (f"return ({what})", mean_return, lambda v: f"{v:.0f}")]
+    return compare_table(pairs, measures)
+
+
+def compare_table(pairs: list[list[str]], measures: list[tuple]
+                  ) -> tuple[list[str], list[dict[str, Any]]]:
+    """The comparisons table of `pairs` on `measures` [(name, experiment → per-seed values,
+    formatter)]: per test the medians, the effect (a − b, means over seeds) with its Welch
+    interval, the exact rank test's p, Holm's adjustment over the whole table, and the seeds per
+    arm that 80 % power would take at the effect seen."""
     rows: list[tuple] = []
     for a, b in pairs:
         for measure, get, fmt in measures:
@@ -454,6 +464,11 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     files += plots
     closed_loop, closed_summary = closed_loop_section(folder)
     lines += closed_loop
+    source = Path(info.get("source") or folder / "study.yaml")
+    if not source.is_file():
+        source = folder / "study.yaml"
+    groups, group_tests = fault_group_section(folder, study, source, results)
+    lines += groups
     tests = []
     if study.get("compare"):
         budget = study.get("steps") or max((float(r["step"]) for r in curves), default=None)
@@ -476,6 +491,7 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     write_atomic(out / "report.md", "\n".join(lines) + "\n")
     write_atomic(out / "summary.json", json.dumps(
         {"study": study["name"], "tests": tests,
+         **({"fault_group_tests": group_tests} if group_tests else {}),
          **({"closed_loop": closed_summary} if closed_summary else {})},
         indent=2, default=str) + "\n")
     files = [str(out / "report.md"), str(out / "summary.json")] + files

@@ -11,6 +11,7 @@ is stated beside it, because at n = 3 against 3 no outcome can reach p < 0.1.
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -32,6 +33,19 @@ def rank_test(a: list[float], b: list[float], max_exact: int = 200_000, draws: i
         return {"p": None, "min_p": None, "n": (n, m), "method": "no data"}
     ranks = stats.rankdata(np.concatenate([a_, b_]))  # +inf ties with +inf: censored runs
     splits = math.comb(n + m, n)
+    if min(n, m) < 2:
+        # scipy's permutation_test needs two values per sample; with one, enumerate the
+        # n + m splits (which value is the lone one) here.
+        def gap(chosen: tuple[int, ...]) -> float:
+            inside = np.zeros(n + m, bool)
+            inside[list(chosen)] = True
+            return abs(float(ranks[inside].mean() - ranks[~inside].mean()))
+
+        null = np.array([gap(c) for c in itertools.combinations(range(n + m), n)])
+        observed = gap(tuple(range(n)))
+        return {"p": float((null >= observed - 1e-9).mean()),
+                "min_p": float((null >= null.max() - 1e-9).mean()), "n": (n, m),
+                "method": f"exact over {splits} splits"}
     exact = splits <= max_exact
     result = stats.permutation_test(
         (ranks[:n], ranks[n:]), lambda x, y, axis: np.abs(x.mean(axis) - y.mean(axis)),

@@ -1,0 +1,104 @@
+"""Faults stage: the diagnosis's calibration file (`modbot diagnose calibrate`): the thresholds
+of one robot, task preset, controller and partition, and the checks that refuse a file of
+another (docs/diagnosis.md, Calibration)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from modbot.envs.manipulator import ManipulatorEnv
+from modbot.errors import UserError
+from modbot.spec.base import StrictModel, read_format_json
+
+FORMAT = "modbot-diagnosis-calibration/1"
+
+
+class Calibration(StrictModel):
+    """The thresholds of one robot, task preset and controller (`modbot diagnose calibrate`)."""
+
+    format: str = FORMAT
+    robot: str
+    preset: str
+    controller: dict[str, Any]  # law, gains, observer gain, timing: what the residual depends on
+    partition: list[list[str]] | None = None  # the calibrating policy's agents' DoFs, if any
+    policy: str
+    episodes: int = Field(ge=1)
+    margin: float = Field(gt=0)
+    # Per arm joint [N·m]: gripper open (r as it is) and closed (r projected off J_z).
+    thresholds_free: list[float]
+    thresholds_holding: list[float]
+    # The same for the mean over the last `window` control steps of one regime: contacts give
+    # short spikes, a fault a lasting offset, so this threshold can sit far lower.
+    window: int = Field(4, ge=2, le=50)
+    persistent_free: list[float]
+    persistent_holding: list[float]
+    # The most downward vertical force seen at the grip point per regime [N] (negative: down).
+    force_floor_free: float
+    force_floor_holding: float
+    # The open-gripper regime split by height: above the table top by more than near_height [m]
+    # (grip point, from the controller's model) nothing but the robot touches the robot, and
+    # its thresholds sit near the model's own accuracy. None (files before the split): one
+    # open-gripper regime, the free thresholds everywhere.
+    near_height: float | None = Field(None, gt=0, le=10)
+    thresholds_far: list[float] | None = None
+    persistent_far: list[float] | None = None
+    force_floor_far: float | None = None  # [N]; None: the open gripper's
+    # What detection takes out of r near the table and while holding, before thresholds:
+    # 'vertical' (a vertical force at the grip point while holding, nothing with the hand open)
+    # or 'force' (any force at the grip point, the 3 rows of its linear Jacobian, in both: the
+    # table's push and friction on an open or closed hand, a held object). Isolation fits the
+    # residual as it is either way. Files written before the switch are 'vertical'.
+    contact: Literal["vertical", "force"] = "vertical"
+
+
+def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
+    spec = env.spec_config
+    c = env.controller
+    return {"law": c.law, "kv": [round(float(k), 9) for k in c.kv],
+            "observer_gain": spec.controller.observer.gain,
+            "physics_dt": spec.timing.physics_dt, "substeps": spec.timing.substeps}
+
+
+def save_calibration(calibration: Calibration, path: Path) -> None:
+    from modbot.files import write_atomic
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, json.dumps(calibration.model_dump(), indent=2) + "\n")
+
+
+def load_calibration(path: str | Path, env: ManipulatorEnv,
+                     partition: list[list[str]] | None = None) -> Calibration:
+    """Read a calibration file and check it belongs to `env` (robot, preset, controller) and,
+    where both name one, to the same partition."""
+    path = Path(path)
+    cal = read_format_json(path, FORMAT, Calibration, "diagnosis calibration",
+                           "modbot diagnose calibrate")
+    n = env.n_arm
+    if (cal.near_height is None) != (cal.thresholds_far is None) or \
+            (cal.thresholds_far is None) != (cal.persistent_far is None):
+        raise UserError(f"{path}: keys 'near_height', 'thresholds_far' and 'persistent_far' "
+                        "come together (all three, or none for one open-gripper regime).")
+    for key in ("thresholds_free", "thresholds_holding", "persistent_free",
+                "persistent_holding", "thresholds_far", "persistent_far"):
+        values = getattr(cal, key)
+        if values is None:
+            continue
+        if len(values) != n or not all(np.isfinite(values)) or min(values) <= 0:
+            raise UserError(f"{path}: key '{key}' needs {n} positive finite thresholds [N·m], "
+                            f"got {values!r}.")
+    mine = {"robot": env.spec_config.robot.name, "preset": env.spec_config.preset,
+            "controller": controller_fingerprint(env)}
+    for key, value in mine.items():
+        if getattr(cal, key) != value:
+            raise UserError(f"{path}: calibrated for {key} {getattr(cal, key)!r}, but this env "
+                            f"has {key} {value!r}; calibrate again for it (`modbot diagnose "
+                            "calibrate`).")
+    if partition is not None and cal.partition is not None and cal.partition != partition:
+        raise UserError(f"{path}: calibrated with the partition {cal.partition}, but the policy "
+                        f"has {partition}; calibrate with this policy.")
+    return cal

@@ -1,0 +1,120 @@
+"""Isolation under contact (docs/diagnosis.md §2, modbot/faults/contact.py): what a force at the
+grip point hides of a joint's fault torque on the Panda's working pose, the fits that see past
+it, and the diagnoser waiting for the lift where the contact hides which joint failed.
+
+Expected values come from the kinematics (a torque built as e_j s + Jᵀ f from chosen s and f) or
+from the injected fault, never from the diagnoser."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from modbot.envs import make_env
+from modbot.eval.rollout import run_episode, scripted_policy
+from modbot.faults.contact import (hidden_joints, joint_with_vertical_force, projected_fit,
+                                   projected_torque)
+from modbot.faults.diagnosis import Diagnoser, LoadDirection
+from modbot.faults.diagnosis_bench import calibrate
+from modbot.faults.scenario import FaultInjector
+from modbot.spec.faults import FaultScenario
+
+
+@pytest.fixture(scope="module")
+def grip():
+    """The grip point's linear Jacobian [m] and its vertical row at the learn preset's start."""
+    env = make_env("learn").unwrapped
+    env.reset(seed=3)
+    load = LoadDirection(env)
+    jz = load()
+    return load.linear.copy(), jz
+
+
+def test_a_grip_force_hides_which_of_the_parallel_joints_failed(grip):
+    """At the start pose the Panda's joints 2, 4 and 6 have parallel axes (and 1 and 3): beside
+    an unknown force at the hand their torques look alike, while joints 5 and 7 stay apart."""
+    linear, _ = grip
+    unit = np.eye(7)
+    assert set(hidden_joints(unit[5], linear)) >= {3, 5}  # joint 6 with joint 4 (0-based)
+    assert set(hidden_joints(unit[2], linear)) >= {0, 2}  # joint 3 with joint 1
+    assert hidden_joints(unit[4], linear) == [4]  # joint 5 alone
+    assert hidden_joints(unit[6], linear) == [6]  # joint 7 alone
+
+
+@pytest.mark.parametrize("joint", [4, 6])
+def test_a_singled_out_joints_torque_is_recovered_beside_any_grip_force(grip, joint):
+    linear, _ = grip
+    rng = np.random.default_rng(joint)
+    for _ in range(5):
+        s = rng.uniform(-3, 3)  # [N·m]
+        force = rng.uniform(-20, 20, size=3)  # [N] the table's push and friction
+        r = np.eye(7)[joint] * s + linear.T @ force
+        best, _, torque = projected_fit(r, linear)
+        assert best == joint and torque == pytest.approx(s, abs=1e-9)
+        assert projected_torque(r, linear, joint) == pytest.approx(s, abs=1e-9)
+
+
+def test_a_joint_beside_a_held_objects_weight_is_fitted_exactly(grip):
+    _, jz = grip
+    r = np.eye(7)[5] * -1.7 + jz * -4.9  # a weak wrist holding a 0.5 kg object
+    errors, torques, forces = joint_with_vertical_force(r, jz)
+    assert int(np.argmin(errors)) == 5 and errors[5] < 1e-18
+    assert torques[5] == pytest.approx(-1.7) and forces[5] == pytest.approx(-4.9)
+
+
+@pytest.fixture(scope="module")
+def expert():
+    """The scripted expert on `learn` and its calibration (force contact model)."""
+    policy = scripted_policy("learn")
+    return policy, calibrate(policy, episodes=10, progress=False, contact="force")
+
+
+def _diagnose(policy, calibration, fault, seeds):
+    env = policy.env.unwrapped
+    injector = FaultInjector(env, FaultScenario.model_validate({"name": "t", "faults": [fault]}))
+    diagnoser = Diagnoser(env, calibration, policy.groups)
+    heights = {}
+    found = []
+    for seed in seeds:
+        diagnoser.reset()
+        heights.clear()
+
+        def on_step(action, reward, info):
+            d = diagnoser.update()
+            if d is not None and d.isolated_step not in heights:
+                heights[d.isolated_step] = diagnoser.load.height
+
+        run_episode(injector, policy, seed, on_step=on_step)
+        d = diagnoser.outcome()
+        found.append((d, heights.get(None if d is None else d.isolated_step)))
+    injector.close()
+    return found
+
+
+def test_a_weak_wrist_pressed_on_the_table_is_isolated_once_the_hand_lifts(expert):
+    """The scripted expert presses the cube on the table at step 50 when the wrist (joint 6)
+    loses half its torque: the table pushes back what the motor lost, so the residual is on
+    joints 2 and 4 and the wrist's own is near zero; taken as it is, it was a payload or the
+    elbow (0 of 50 episodes at the right joint before this fit). The diagnoser detects at once
+    and isolates the wrist once the grip point is above the table's near zone."""
+    policy, calibration = expert
+    fault = {"type": "weak_motor", "params": {"joint": "panda_joint6", "scale": 0.5},
+             "onset_step": 50}
+    found = _diagnose(policy, calibration, fault, seeds=range(4))
+    right = [(d, h) for d, h in found if d is not None and d.joint == "panda_joint6"]
+    assert len(right) >= 3, [None if d is None else (d.joint, d.fault_class) for d, _ in found]
+    for d, height in right:
+        assert d.step >= 50 and d.step <= 52  # detected at the onset
+        assert d.isolated_step > d.step  # ... and isolated after the lift
+        assert height >= calibration.near_height
+        assert d.fault_class == "weak" and abs(d.severity - 0.5) < 0.2
+
+
+def test_a_fault_the_contact_does_not_hide_is_isolated_without_waiting(expert):
+    """A weak elbow (joint 4) at the same moment leaves its own residual on joint 4: no wait."""
+    policy, calibration = expert
+    fault = {"type": "weak_motor", "params": {"joint": "panda_joint4", "scale": 0.5},
+             "onset_step": 50}
+    found = _diagnose(policy, calibration, fault, seeds=range(3))
+    assert all(d is not None and d.joint == "panda_joint4" for d, _ in found)
+    assert all(d.isolated_step - d.step <= 2 for d, _ in found)
