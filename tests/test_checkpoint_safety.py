@@ -236,6 +236,8 @@ def test_text_values_and_a_far_out_position_in_a_replay_buffer_are_clear_errors(
      "key 'experiment.partition' is 'three-sac', but the partition recorded beside it"),
     (lambda c: c["env"]["robot"].update({"arm_joints": [f"panda_joint{i}" for i in range(1, 7)]}),
      "q0 has 7 values, the arm has 6 joints"),
+    (lambda c: c["partition"]["agents"]["A"].update({"algorithm": "ppo"}),
+     "agents.A: unknown ppo preset"),
 ])
 def test_a_config_yaml_edited_after_the_run_is_named_in_the_error(tmp_path, edit, expected):
     """Issue 27, class 7: a run's config.yaml that no longer matches its checkpoints (other
@@ -250,3 +252,4 @@ def test_a_config_yaml_edited_after_the_run_is_named_in_the_error(tmp_path, edit
     result = _evaluate(run)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert expected in result.stderr and f"{run / 'config.yaml'}" in result.stderr
+    assert result.stderr.count(f"{run / 'config.yaml'}") == 1  # named once, not twice

@@ -90,6 +90,27 @@ def test_unknown_joint_name_lists_the_valid_ones():
         build_robot(RobotSpec(arm_joints=["panda_joint_1"], q0=None))
 
 
+@pytest.mark.parametrize("text, message", [
+    ("joint_damping: -1\n", "key 'joint_damping': friction cannot be negative"),
+    ("joint_frictionloss: [0, 0, 0, 0, 0, 0, -0.5]\n",
+     "key 'joint_frictionloss': friction cannot be negative"),
+    ("joint_damping: [0.1, 0.1]\n", "joint_damping has 2 values, the arm has 7 joints"),
+    ("gripper: {open_position: -5}\n",
+     r"key 'gripper.open_position': -5.0 is outside the finger joint panda_finger_joint1's range"),
+    ("gripper: {closed_position: 0.5}\n", "key 'gripper.closed_position': 0.5 is outside"),
+])
+def test_a_bad_robot_setting_names_the_robot_file_and_key(tmp_path, text, message):
+    """Each is refused when the robot file is read, with the file's name: the per-joint
+    settings are checked with the rest of the robot, not later when the sim first reads them."""
+    from modbot.spec.robot import load_robot_spec
+
+    path = tmp_path / "robot.yaml"
+    path.write_text("name: p\n" + text)
+    with pytest.raises(UserError, match=message) as err:
+        build_robot(load_robot_spec(str(path)))
+    assert str(err.value).startswith(str(path))
+
+
 def test_q0_outside_limits_is_an_error():
     with pytest.raises(UserError, match="outside the joint limits"):
         build_robot(RobotSpec(q0=[0, 0, 0, 0, 0, 0, 0]))  # joint 4 upper limit is −0.07

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -373,3 +374,30 @@ def test_an_unknown_joint_in_a_sweep_file_names_the_file_and_cell(tmp_path, caps
     with pytest.raises(UserError, match=r"key 'sweeps.0' \('bad-sweep.yaml'\): .*cells\[1\]"):
         spec, path = load_study(str(study))
         plan_study(spec, path, tmp_path / "o", tmp_path / "w")
+
+
+@pytest.mark.parametrize("cells, preset, message", [
+    ([{"type": "weak_motor", "joints": "all", "param": "scale", "values": [2.0]}], "default",
+     r"cells\[0\] \(weak_motor\): key 'scale': Input should be less than or equal to 1"),
+    ([{"type": "weak_motor", "joints": ["panda_joint1"], "param": "joint", "values": [3]}],
+     "default", r"cells\[0\] \(weak_motor\): key 'joint'"),
+    ([{"type": "payload", "joints": "all"}], "default",
+     r"cells\[0\]\.type: 'payload' acts on the whole robot"),
+    ([{"type": "locked_joint", "joints": "all"}], "nopreset", r"key 'preset': No tasks scenario"),
+])
+def test_a_bad_sweep_cell_is_refused_before_any_cell_runs(tmp_path, capsys, cells, preset,
+                                                         message):
+    """Issue 27: a cell's fault parameters (and the preset) are checked when the sweep file is
+    read, naming the file and the cell; before, each cell failed on its own as it ran and the
+    sweep folder was written."""
+    from modbot.cli.main import main
+
+    sweep = tmp_path / "bad-sweep.yaml"
+    sweep.write_text(yaml.safe_dump({"name": "bad", "preset": preset, "episodes": 1,
+                                     "cells": cells}))
+    out = tmp_path / "out"
+    assert main(["faults", "sweep", "--policy", "scripted", "--sweep", str(sweep), "--out",
+                 str(out)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err) and str(sweep) in err and "Traceback" not in err
+    assert not out.exists()

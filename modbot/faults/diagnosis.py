@@ -43,6 +43,7 @@ from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
 from modbot.faults.contact import (contact_basis, hidden_joints, joint_with_vertical_force,
                                    project_off_basis, projected_fit, projected_torque)
+from modbot.faults.module_watch import ModuleWatch
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 
@@ -249,6 +250,7 @@ class Diagnoser:
         self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
         self.load = LoadDirection(self.env)
         self.modules = ModuleFit(self.env)
+        self.watch = ModuleWatch(self.env, self.modules.columns)
         self.groups = groups or {}
         self.refine_steps = refine_steps
         # lasting: also alarm on the window mean (earlier detection of small lasting faults,
@@ -267,6 +269,8 @@ class Diagnoser:
         self._alarm_step: int | None = None  # the first alarm, while isolation waits
         self._after_lift = False  # isolation waits for the hand to leave the table
         self._fallback: Diagnosis | None = None  # ... and would take this if it never does
+        self._watching: Diagnosis | None = None  # a payload, until the window tells a module
+        self.watch.reset()
         self._vertical_free = False  # the diagnosis's joint was fitted beside a free f_z
         self._projected = False  # ... or beside an unknown grip force
         self._regime = "free"
@@ -295,6 +299,13 @@ class Diagnoser:
         force = vertical_force(r, jz)
         if self.diagnosis is not None:
             self._refine(r, jz, holding)
+            return self.diagnosis
+        if self._watching is not None:
+            self.watch.push(r, jz)
+            if not self.watch.full:
+                return None
+            self.diagnosis = self._watched(r)
+            self.diagnosis.isolated_step = step
             return self.diagnosis
         if self._after_lift:
             lifted = self.load.height >= self.cal.near_height
@@ -341,19 +352,38 @@ class Diagnoser:
             return None
         self.diagnosis = self._isolate(self._alarm_step, r, jz, holding, force - floor,
                                        load_alarm)
+        if self.diagnosis.fault_class == "payload" and not holding and hand_empty(env):
+            # A load on an empty hand, or a heavier last link: the window of configurations
+            # tells them apart (modbot.faults.module_watch); the detection step stays.
+            self._watching, self.diagnosis = self.diagnosis, None
+            self.watch.push(r, jz)
+            return None
         self.diagnosis.isolated_step = step
         return self.diagnosis
+
+    def _watched(self, r: np.ndarray) -> Diagnosis:
+        """The payload being watched, or the swapped module the window's fit found."""
+        payload, self._watching = self._watching, None
+        module = self.watch.decide()
+        if module is None:
+            return payload
+        return self._mismatch(payload.step, module, r, payload.confidence)
 
     @property
     def pending_step(self) -> int | None:
         """The detection step of an alarm whose isolation waits for the lift, else None."""
-        return self._alarm_step if self._after_lift else None
+        return self._alarm_step if (self._after_lift or self._watching is not None) else None
 
     def outcome(self) -> Diagnosis | None:
         """What an episode ended with: the diagnosis; for a detection still waiting for the
         lift, the fit of r as it was at the alarm (isolated_step None); or None."""
         if self.diagnosis is None and self._after_lift:
             return self._fallback
+        if self.diagnosis is None and self._watching is not None:
+            watching = self._watching
+            d = self._watched(self.env.control_step.residual)
+            self._watching = watching  # outcome() only looks: the watch goes on
+            return d
         return self.diagnosis
 
     def _near_contact(self, where: str) -> bool:

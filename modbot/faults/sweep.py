@@ -49,9 +49,19 @@ def load_sweep(name_or_path: str) -> tuple[SweepSpec, str]:
         if cell.values and cell.param is None:
             raise UserError(f"{path}: cells[{i}].values: given without `param` (which "
                             f"parameter of '{cell.type}' they are). Valid: {', '.join(fields)}.")
+        if "joint" not in fields:
+            raise UserError(f"{path}: cells[{i}].type: '{cell.type}' acts on the whole robot "
+                            "(it has no joint), and sweep cells are per joint. Put it in a "
+                            "fault scenario (scenarios/faults/) and evaluate it with `modbot "
+                            "evaluate --faults`, or in a study's `closed_loop: {faults: [...], "
+                            "responses: [none]}`.")
         if cell.pairs and cell.joints != "all" and len(set(cell.joints)) < 2:
             raise UserError(f"{path}: cells[{i}].pairs: needs at least two joints, got "
                             f"{cell.joints}.")
+    try:
+        resolve_scenario(spec.preset, "tasks")
+    except UserError as exc:
+        raise UserError(f"{path}: key 'preset': {exc}") from None
     return spec, str(path)
 
 
@@ -77,6 +87,9 @@ def expand(spec: SweepSpec, arm_joints: tuple[str, ...], source: str | None = No
                     params = {**c.params, "joint": j}
                     if c.param:
                         params[c.param] = value
+                    # Each cell's parameters checked now, before any cell runs or is written.
+                    validate(FAULTS[c.type].Params, params,
+                             f"{source or f'sweep {spec.name!r}'}: cells[{i}] ({c.type})")
                     faults.append({"type": c.type, "params": params, "onset_step": spec.onset_step})
                 label = c.type + (f" {c.param}={value:g}" if c.param else "")
                 key = f"{label} @ {'+'.join(group)}"

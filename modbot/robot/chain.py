@@ -109,6 +109,11 @@ class Robot:
         g = self.spec.gripper
         open_pos = first.upper if g.open_position is None else g.open_position
         closed = first.lower if g.closed_position is None else g.closed_position
+        for key, value in (("open_position", open_pos), ("closed_position", closed)):
+            if not first.lower <= value <= first.upper:
+                raise UserError(f"robot '{self.name}': key 'gripper.{key}': {value} is outside "
+                                f"the finger joint {first.name}'s range [{first.lower}, "
+                                f"{first.upper}].")
         return open_pos, closed
 
 
@@ -216,5 +221,8 @@ def _build_robot(spec: RobotSpec) -> Robot:
             raise UserError(f"{urdf.path}: joint '{name}' has effort limit {joint.effort}; "
                             "a torque-controlled joint needs a positive <limit effort>.")
     robot = Robot(spec, urdf, tuple(arm), tuple(gripper), tip, assembly)
-    robot.q0  # validate the start pose early
+    # Validate every per-joint setting here, where an error gets the robot file's name.
+    robot.q0, robot.arm_damping, robot.arm_frictionloss  # noqa: B018
+    if robot.gripper_joints:
+        robot.gripper_range()
     return robot

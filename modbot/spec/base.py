@@ -101,7 +101,8 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel], source
                          "files of it): use letters, digits and _ . + -, not starting with a "
                          "dot, no path separators, at most 100 characters")
         else:
-            lines.append(f"key '{key}': {err['msg']} (got {err.get('input')!r})")
+            message = err["msg"].removeprefix("Value error, ")  # pydantic's wording, not ours
+            lines.append(f"key '{key}': {message} (got {err.get('input')!r})")
     return f"{source}: " + "; ".join(lines)
 
 

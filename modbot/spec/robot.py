@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import Field, PrivateAttr, model_validator
+from pydantic import Field, PrivateAttr, field_validator, model_validator
 
 from modbot.spec.base import StrictModel, read_yaml, resolve_scenario, validate
 from modbot.spec.modules import AssemblySpec
@@ -46,6 +46,15 @@ class RobotSpec(StrictModel):
     joint_frictionloss: float | list[float] | None = 0.0  # Coulomb [N·m]
     armature: float = Field(0.0, ge=0)  # rotor inertia [kg·m²], same in MuJoCo and Pinocchio
     gripper: GripperSpec = GripperSpec()
+
+    @field_validator("joint_damping", "joint_frictionloss")
+    @classmethod
+    def _not_negative(cls, value):
+        values = value if isinstance(value, list) else [] if value is None else [value]
+        if any(v < 0 for v in values):
+            raise ValueError("friction cannot be negative: give one value ≥ 0 for every arm "
+                             "joint, or a list with one per joint")
+        return value
 
     @model_validator(mode="after")
     def _one_source(self) -> "RobotSpec":

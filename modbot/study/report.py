@@ -464,9 +464,10 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     files += plots
     closed_loop, closed_summary = closed_loop_section(folder)
     lines += closed_loop
-    source = Path(info.get("source") or folder / "study.yaml")
-    if not source.is_file():
-        source = folder / "study.yaml"
+    # The study file, beside which relative sweep paths are read; else the folder's copy.
+    source = info.get("source")
+    source = Path(source) if isinstance(source, str) and Path(source).is_file() \
+        else folder / "study.yaml"
     groups, group_tests = fault_group_section(folder, study, source, results)
     lines += groups
     tests = []

@@ -100,7 +100,11 @@ def fault_group_section(folder: Path, study: dict[str, Any], source: Path,
     from modbot.study.stats import mean_interval
 
     groups, notes = [], []
-    for reference in study.get("sweeps", []):
+    sweeps = study.get("sweeps", [])
+    for reference in sweeps if isinstance(sweeps, list) else []:
+        if not isinstance(reference, str):
+            notes.append(f"study.json: a sweep reference {reference!r} is not a name or path")
+            continue
         name, found, why = sweep_group_values(rows, reference, source)
         groups += [(f"{name}: {label}", values) for label, values in found]
         if why:
@@ -125,7 +129,9 @@ def fault_group_section(folder: Path, study: dict[str, Any], source: Path,
              "seeds with the 95 % t-interval over seeds, n seeds.", ""]
     lines += markdown_table(["group", *names], table) + [""]
     lines += [f"Note: {n}." for n in notes]
-    pairs = [list(p) for p in study.get("compare", [])]
+    compare = study.get("compare", [])
+    pairs = [list(p) for p in compare if isinstance(p, (list, tuple)) and len(p) == 2
+             and all(isinstance(x, str) for x in p)] if isinstance(compare, list) else []
     if not pairs:
         return lines, []
     measures = [(f"success: {label}", (lambda values: lambda e: values.get(e, []))(values),

@@ -58,7 +58,9 @@ def system_from_config(run_dir: Path, robot: dict[str, Any] | None = None
     try:
         return LearningSystem(spec, make_env(env_spec), partition, source), spec
     except UserError as err:
-        raise UserError(f"{source}: {err} (this run's config.yaml no longer builds a system: "
+        text = str(err)  # it may name the file already (LearningSystem was given `source`)
+        where = "" if text.startswith(str(source)) else f"{source}: "
+        raise UserError(f"{where}{text} (this run's config.yaml no longer builds a system: "
                         "was it edited after the run?)") from None
 
 

@@ -1,6 +1,8 @@
-"""Isolation under contact (docs/diagnosis.md §2, modbot/faults/contact.py): what a force at the
-grip point hides of a joint's fault torque on the Panda's working pose, the fits that see past
-it, and the diagnoser waiting for the lift where the contact hides which joint failed.
+"""Isolation (docs/diagnosis.md §2): under contact (modbot/faults/contact.py), what a force at
+the grip point hides of a joint's fault torque on the Panda's working pose, the fits that see
+past it, and the diagnoser waiting for the lift where the contact hides which joint failed; and
+a payload told from a swapped module over a window of configurations
+(modbot/faults/module_watch.py).
 
 Expected values come from the kinematics (a torque built as e_j s + Jᵀ f from chosen s and f) or
 from the injected fault, never from the diagnoser."""
@@ -118,3 +120,36 @@ def test_a_fault_the_contact_does_not_hide_is_isolated_without_waiting(expert):
     found = _diagnose(policy, calibration, fault, seeds=range(3))
     assert all(d is not None and d.joint == "panda_joint4" for d, _ in found)
     assert all(d.isolated_step - d.step <= 2 for d, _ in found)
+
+
+@pytest.mark.parametrize("scenario, fault_class, joint", [
+    ("swapped-wrist", "model_mismatch", "panda_joint6"),
+    ("payload", "payload", None),
+])
+def test_a_heavier_wrist_and_a_payload_are_told_apart_over_a_window(expert, scenario,
+                                                                    fault_class, joint):
+    """From one configuration the wrist module 3 times heavier and a 0.5-1.5 kg payload on the
+    hand fit alike (before the window, the swap was taken for a payload in every episode); over
+    the first 15 steps of motion the payload's single weight leaves about 3 times the error of
+    the module's four parameters for the swap, and about the same for a payload."""
+    from modbot.faults.module_watch import WINDOW_STEPS
+    from modbot.faults.scenario import load_scenario
+
+    policy, calibration = expert
+    env = policy.env.unwrapped
+    faults = [f.model_dump() for f in load_scenario(scenario, env).faults]
+    outcomes = []
+    for seed in range(4):
+        injector = FaultInjector(env, FaultScenario.model_validate(
+            {"name": scenario, "faults": faults}), seed=seed)
+        diagnoser = Diagnoser(env, calibration, policy.groups)
+        diagnoser.reset()
+        run_episode(injector, policy, seed, on_step=lambda *_: diagnoser.update())
+        injector.close()
+        outcomes.append(diagnoser.outcome())
+    right = [d for d in outcomes if d is not None and d.fault_class == fault_class
+             and d.joint == joint]
+    assert len(right) >= 3, [None if d is None else (d.fault_class, d.joint) for d in outcomes]
+    for d in right:
+        assert d.step <= 1  # detected at once (a fault from the start)
+        assert d.isolated_step - d.step >= WINDOW_STEPS - 1  # decided after the window
