@@ -78,3 +78,32 @@ def test_zero_shot_scenarios_are_groups_with_one_value_per_seed(tmp_path):
         assert test["effect"] == pytest.approx(np.mean(per_seed["grasp-two-sac"])
                                                - np.mean(per_seed["grasp-centralized-sac"]))
         assert 0.0 <= test["p_holm"] <= 1.0 and test["p_holm"] >= test["p"] - 1e-12
+
+
+def test_wall_time_to_80_percent_is_read_from_each_runs_own_clock(tmp_path):
+    """The training table's wall time to 80 % is the run's metrics.csv `wall_s` at its steps to
+    80 %, in minutes; a run that never reached it is censored (counted slower than every run
+    that did in the comparisons)."""
+    from modbot.study.report import wall_to_80
+
+    folder = RESULTS / "arms-ur5"
+    with open(folder / "results.csv") as f:
+        train = [r for r in csv.DictReader(f) if r["kind"] == "train"]
+    walls = wall_to_80(folder, train)
+    assert set(walls) == {(r["experiment"], r["seed"]) for r in train}
+    for r in train:
+        with open(folder / "policies" / r["experiment"] / f"seed{r['seed']}" / "metrics.csv") as f:
+            rows = list(csv.DictReader(f))
+        if r["steps_to_80"] == "":
+            assert walls[(r["experiment"], r["seed"])] is None
+            continue
+        at = next(float(m["wall_s"]) for m in rows
+                  if float(m["step"]) == float(r["steps_to_80"]))
+        assert walls[(r["experiment"], r["seed"])] == pytest.approx(at / 60)
+    copy = _copy("arms-ur5", tmp_path, compare=[["grasp-ur5-two-sac", "grasp-ur5-centralized-sac"]])
+    shutil.copytree(folder / "policies", copy / "policies", dirs_exist_ok=True)
+    write_report(copy)
+    report = (copy / "report.md").read_text()
+    assert "wall time to 80 % [min]" in report
+    tests = json.loads((copy / "summary.json").read_text())["tests"]
+    assert any(t["measure"] == "wall time to 80 % [min]" for t in tests)

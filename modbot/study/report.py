@@ -180,7 +180,38 @@ def _median(values: list[float | None]) -> float | None:
     return statistics.median(values) if values else None
 
 
-def training_tables(train: list[dict[str, str]], names: list[str]) -> list[str]:
+def wall_to_80(folder: Path, train: list[dict[str, str]]) -> dict[tuple[str, str], float | None]:
+    """Per (experiment, seed) of a run that reached 80 %: its wall time there [min], the run's
+    own clock (metrics.csv `wall_s`: demonstrations and evaluations included) at the evaluation
+    of its steps to 80 %, read from the policy copy; a run whose copy or row is missing is left
+    out. Wall times depend on what else ran on the machine: compare within one study."""
+    from modbot.train.runs import read_metrics
+
+    out: dict[tuple[str, str], float | None] = {}
+    for r in train:
+        copy = folder / POLICIES / r["experiment"] / f"seed{r['seed']}"
+        step = _num(r["steps_to_80"])
+        try:
+            rows = read_metrics(copy)
+        except UserError:
+            continue
+        if step is None:
+            out[(r["experiment"], r["seed"])] = None  # not reached: censored
+            continue
+        at = [_num(str(m.get("wall_s", ""))) for m in rows if _num(str(m.get("step", ""))) == step]
+        if at and at[0] is not None:
+            out[(r["experiment"], r["seed"])] = at[0] / 60.0
+    return out
+
+
+def training_tables(train: list[dict[str, str]], names: list[str],
+                    walls: dict[tuple[str, str], float | None] | None = None) -> list[str]:
+    walls = walls or {}
+    with_wall = any(v is not None for v in walls.values())
+
+    def minutes(value: float | None) -> str:
+        return "–" if value is None else f"{value:.1f}"
+
     rows = []
     for name in names:
         mine = [r for r in train if r["experiment"] == name]
@@ -193,7 +224,7 @@ def training_tables(train: list[dict[str, str]], names: list[str]) -> list[str]:
                 f"{float(r['success_rate']):.0%} ({float(r['success_ci_low']):.0%}–"
                 f"{float(r['success_ci_high']):.0%})",
                 f"{float(r['max_train_episode_return']):.1f}" if r["max_train_episode_return"]
-                else "–"])
+                else "–"] + ([minutes(walls.get((name, r["seed"])))] if with_wall else []))
         best = [_num(r["max_train_episode_return"]) for r in mine]
         best = [b for b in best if b is not None]
         reached = sum(r["steps_to_80"] != "" for r in mine)
@@ -205,11 +236,14 @@ def training_tables(train: list[dict[str, str]], names: list[str]) -> list[str]:
             f"{sum(r['held_80'] == 'True' for r in mine)}/{len(mine)} held",
             _pct(_median([float(r["success_rate"]) for r in mine])),
             f"{statistics.mean(best):.1f} ± {statistics.stdev(best) if len(best) > 1 else 0.0:.1f}"
-            " (sample std)" if best else "–"])
+            " (sample std)" if best else "–"] + ([minutes(_median(
+                [v for (e, _), v in walls.items() if e == name and v is not None]))]
+                if with_wall else []))
     return markdown_table(
         ["experiment", "seed", "steps", "first success", "80 % (2 evals)", "held ≥ 80 %",
          "last evaluation (95 % CI)",
-         "max training-episode return (paper's Table 1 statistic)"], rows)
+         "max training-episode return (paper's Table 1 statistic)"]
+        + (["wall time to 80 % [min]"] if with_wall else []), rows)
 
 
 def pooled(rows: list[dict[str, str]]) -> tuple[int, int]:
@@ -228,7 +262,9 @@ def run_areas(curves: list[dict[str, str]], budget: float) -> dict[tuple[str, st
 
 def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
                 final: list[dict[str, str]], what: str, curves: list[dict[str, str]] = (),
-                budget: float | None = None) -> tuple[list[str], list[dict[str, Any]]]:
+                budget: float | None = None,
+                walls: dict[tuple[str, str], float | None] | None = None
+                ) -> tuple[list[str], list[dict[str, Any]]]:
     """Every declared pair on the primary measure (mean success over the budget, where the
     study has curves and a budget) and the secondary ones; Holm's adjustment over the whole
     family of tests in the table; per test the effect (a − b, means over seeds) with its
@@ -251,8 +287,14 @@ def comparisons(pairs: list[list[str]], train: list[dict[str, str]],
     # First success is the paper's own measure (its headline: about 600 K against 2 M steps).
     measures = ([(f"mean success over {_k(budget)} steps (primary)", area, _pct)]
                 if areas else [])
+    def wall(name):  # censored (not reached): +inf; runs without a policy copy: left out
+        return [math.inf if v is None else v for (e, _), v in sorted((walls or {}).items())
+                if e == name]
+
     measures += [("steps to first success", steps_to("first_success_step"), _k),
                  ("steps to 80 %", steps_to("steps_to_80"), _k),
+                 *([("wall time to 80 % [min]", wall, lambda v: f"{v:.1f} min")]
+                   if walls and any(v is not None for v in walls.values()) else []),
                  (f"success ({what})", success, _pct),
                  (f"return ({what})", mean_return, lambda v: f"{v:.0f}")]
     return compare_table(pairs, measures)
@@ -406,7 +448,8 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     if train:
         plot_steps(train, names, out / "steps.png")
         files.append(str(out / "steps.png"))
-        lines += training_tables(train, names) + [
+        walls = wall_to_80(folder, train)
+        lines += training_tables(train, names, walls) + [
             "", "\"80 % (2 evals)\": the first of two consecutive evaluations at ≥ 80 %; "
             "\"held\": every later evaluation ≥ 80 %. The last column is the statistic of the "
             "paper's Table 1 (the highest return of any training episode), reported for "
@@ -473,7 +516,8 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
     tests = []
     if study.get("compare"):
         budget = study.get("steps") or max((float(r["step"]) for r in curves), default=None)
-        table, tests = comparisons(study["compare"], train, final, what, curves, budget)
+        table, tests = comparisons(study["compare"], train, final, what, curves, budget,
+                                   walls if train else None)
         lines += ["## Comparisons", "", "Primary measure (fixed before the runs): each run's "
                   "mean success over the study's budget (the area under its success curve "
                   "over the budget; after a run's last evaluation, its last value: the stop "
