@@ -107,3 +107,30 @@ def test_wall_time_to_80_percent_is_read_from_each_runs_own_clock(tmp_path):
     assert "wall time to 80 % [min]" in report
     tests = json.loads((copy / "summary.json").read_text())["tests"]
     assert any(t["measure"] == "wall time to 80 % [min]" for t in tests)
+
+
+def test_the_robust_against_adaptation_table_reads_both_studies(tmp_path):
+    """tools/robust_vs_adaptation.py: the robust pilot's sweep cell and the closed-loop study's
+    responses, per seed, in one row per fault and system."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    result = subprocess.run([sys.executable, str(root / "tools" / "robust_vs_adaptation.py"),
+                             str(RESULTS / "robust-pilot"), str(RESULTS / "closed-loop-force"),
+                             "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    with open(RESULTS / "robust-pilot" / "results.csv") as f:
+        cell = next(float(r["success_rate"]) for r in csv.DictReader(f)
+                    if r["experiment"] == "grasp-two-sac-robust"
+                    and r["condition"] == "weak_motor scale=0.25 @ panda_joint3")
+    with open(RESULTS / "closed-loop-force" / "closed_loop.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["experiment"] == "grasp-two-sac"
+                and r["fault"] == "weak-joint3" and r["response"] == "oracle"]
+    oracle = np.mean([np.mean([float(r["success"]) for r in rows if r["seed"] == s])
+                      for s in sorted({r["seed"] for r in rows})])
+    row = next(line for line in (tmp_path / "table.md").read_text().splitlines()
+               if line.startswith("| weak-joint3 | two agents"))
+    cells = [c.strip() for c in row.split("|")[1:-1]]
+    assert cells[3] == f"{cell:.0%}, n = 1"  # fault-randomized, the pilot's one seed
+    assert cells[6].startswith(f"{oracle:.0%} (") and cells[6].endswith("n = 3")
