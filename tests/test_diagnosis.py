@@ -475,6 +475,8 @@ def test_a_calibration_file_from_before_the_contact_switch_loads_as_vertical(
     policy, cal, _ = scripted_calibration
     old = cal.model_dump()
     del old["contact"]
+    for key in ("early_scale_free", "early_scale_holding"):  # later than the contact switch
+        del old[key]
     path = tmp_path / "old.json"
     path.write_text(json.dumps(old))
     assert load_calibration(path, policy.env.unwrapped).contact == "vertical"

@@ -82,3 +82,21 @@ def joint_with_vertical_force(r: np.ndarray, jz: np.ndarray
         errors[j] = float(np.sum((r - columns @ np.array([s, f])) ** 2))
         torques[j], forces[j] = s, f
     return errors, torques, forces
+
+
+# The grip force below which an early-warning threshold stops shrinking [N] (docs/diagnosis.md
+# §2: the calibration's early_scale_* are per newton above it).
+EARLY_FORCE_FLOOR = 5.0
+
+
+def grip_force(r: np.ndarray, linear: np.ndarray) -> float:
+    """The size of the force at the grip point that explains r best [N] (least squares of
+    r ≈ Jᵀ f)."""
+    force, *_ = np.linalg.lstsq(linear.T, r, rcond=None)
+    return float(np.linalg.norm(force))
+
+
+def early_thresholds(scale: np.ndarray, force: float, margin: float) -> np.ndarray:
+    """Per-joint early-warning thresholds [N·m] at a grip force [N]: (1 + margin) · scale ·
+    max(force, EARLY_FORCE_FLOOR) + 0.2, as the fixed ones are (1 + margin) · peak + 0.2."""
+    return (1 + margin) * scale * max(force, EARLY_FORCE_FLOOR) + 0.2

@@ -41,8 +41,9 @@ import pinocchio as pin
 
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
-from modbot.faults.contact import (contact_basis, hidden_joints, joint_with_vertical_force,
-                                   project_off_basis, projected_fit, projected_torque)
+from modbot.faults.contact import (contact_basis, early_thresholds, grip_force, hidden_joints,
+                                   joint_with_vertical_force, project_off_basis, projected_fit,
+                                   projected_torque)
 from modbot.faults.module_watch import ModuleWatch
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
@@ -158,6 +159,10 @@ RAW_FIT = 0.2
 # An isolation that waits for the lift takes the fit of r at the alarm after this many control
 # steps without one (1 s at 25 Hz; the scripted expert lifts 10-20 steps after a fault).
 LIFT_WAIT = 25
+# An early-warning alarm (below the fixed thresholds) is isolated once the residual passes a
+# fixed threshold, or at its first alarm this many control steps on; one after which no
+# threshold is passed for as many steps was a transient and is dropped.
+EARLY_WAIT = 5
 
 
 def hand_empty(env: ManipulatorEnv) -> bool:
@@ -248,6 +253,8 @@ class Diagnoser:
                        "far": calibration.force_floor_free if far_floor is None else far_floor,
                        "holding": calibration.force_floor_holding}
         self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
+        self.early = {k: None if v is None else np.array(v) for k, v in (
+            ("free", calibration.early_scale_free), ("holding", calibration.early_scale_holding))}
         self.load = LoadDirection(self.env)
         self.modules = ModuleFit(self.env)
         self.watch = ModuleWatch(self.env, self.modules.columns)
@@ -270,6 +277,8 @@ class Diagnoser:
         self._after_lift = False  # isolation waits for the hand to leave the table
         self._fallback: Diagnosis | None = None  # ... and would take this if it never does
         self._watching: Diagnosis | None = None  # a payload, until the window tells a module
+        self._early_only = False  # the pending alarm passed only early-warning thresholds
+        self._last_alarm = -1  # the last step any threshold was passed
         self.watch.reset()
         self._vertical_free = False  # the diagnosis's joint was fitted beside a free f_z
         self._projected = False  # ... or beside an unknown grip force
@@ -321,17 +330,29 @@ class Diagnoser:
         thresholds = self.thresholds[where]
         floor = self.floors[where]
         mean = self.window.push(seen, where)
-        instant = bool(np.any(np.abs(seen) > thresholds))
+        fixed = bool(np.any(np.abs(seen) > thresholds))
+        early = self._early_alarm(seen, r, where) and not fixed
+        instant = fixed or early
         lasting = self.lasting and mean is not None and bool(
             np.any(np.abs(mean) > self.persistent[where]))
         load_alarm = force < floor * (1 + self.cal.margin) - 0.5  # 0.5 N below the floor
         if not (instant or lasting or load_alarm):
+            if self._early_only and step - self._last_alarm >= EARLY_WAIT:
+                # an early warning that stayed away EARLY_WAIT steps: a transient, not a fault
+                self._alarm_step, self._early_only = None, False
             # The object's weight (and the table's push) while held: a running estimate from
             # the steps without alarm, which isolation subtracts instead of fitting a free force.
             self.held_force = 0.7 * self.held_force + 0.3 * force if holding else 0.0
             return None
+        self._last_alarm = step
         if self._alarm_step is None:
-            self._alarm_step = step
+            self._alarm_step, self._early_only = step, early and not (lasting or load_alarm)
+        elif not early:
+            self._early_only = False
+        # An early warning is isolated on a residual past the fixed thresholds, or once it has
+        # lasted EARLY_WAIT steps: a small first residual under contact isolates poorly.
+        if self._early_only and step - self._alarm_step < EARLY_WAIT:
+            return None
         # Isolate once one hypothesis explains the residual (a contact can hide a joint's
         # deficit for a few steps: the table pushes back what the weak motor no longer holds),
         # or after `defer_steps` anyway; the detection step stays the first alarm's.
@@ -368,6 +389,14 @@ class Diagnoser:
         if module is None:
             return payload
         return self._mismatch(payload.step, module, r, payload.confidence)
+
+    def _early_alarm(self, seen: np.ndarray, r: np.ndarray, where: str) -> bool:
+        """The early-warning thresholds (force-scaled, calibration's early_scale_*) passed."""
+        scale = self.early.get(where)
+        if scale is None:
+            return False
+        limit = early_thresholds(scale, grip_force(r, self.load.linear), self.cal.margin)
+        return bool(np.any(np.abs(seen) > np.minimum(limit, self.thresholds[where])))
 
     @property
     def pending_step(self) -> int | None:

@@ -23,6 +23,7 @@ from modbot.eval.rollout import Policy, run_episode
 from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser,
                                      LoadDirection, RegimeWindow, controller_fingerprint,
                                      hand_empty, regime, seen_residual, vertical_force)
+from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
 from modbot.spec.faults import FaultScenario
 
@@ -66,6 +67,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     floor = dict.fromkeys(keys, 0.0)
 
     recent = RegimeWindow(window, n)
+    early = {k: np.zeros(n) for k in ("free", "holding")}  # max |seen_j| per newton of grip
 
     def on_step(action, reward, info):
         r = env.control_step.residual
@@ -79,6 +81,9 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         if mean is not None:
             np.maximum(lasting[key], np.abs(mean), out=lasting[key])
         floor[key] = min(floor[key], vertical_force(r, jz))
+        if contact == "force" and key in early:
+            force = max(grip_force(r, load.linear), EARLY_FORCE_FLOOR)
+            np.maximum(early[key], np.abs(seen) / force, out=early[key])
 
     def threshold(values: np.ndarray) -> list[float]:
         return ((1 + margin) * values + 0.2).round(4).tolist()
@@ -102,7 +107,10 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        persistent_free=threshold(lasting["free"]),
                        persistent_holding=threshold(lasting["holding"]),
                        force_floor_free=round(floor["free"], 4),
-                       force_floor_holding=round(floor["holding"], 4))
+                       force_floor_holding=round(floor["holding"], 4),
+                       # rounded up: a scale is an envelope, rounding down would cut it
+                       **({f"early_scale_{k}": (np.ceil(early[k] * 1e5) / 1e5).tolist()
+                           for k in early} if contact == "force" else {}))
 
 
 def default_cells(env, onsets: tuple[int, ...] | None = None) -> list[dict[str, Any]]:

@@ -54,6 +54,14 @@ class Calibration(StrictModel):
     # table's push and friction on an open or closed hand, a held object). Isolation fits the
     # residual as it is either way. Files written before the switch are 'vertical'.
     contact: Literal["vertical", "force"] = "vertical"
+    # Early warning (`force` model only; None: files before it, or `vertical`): per regime
+    # (free, holding) and joint, the largest nominal |projected r_j| per newton of grip force
+    # [N·m/N], the force floored at EARLY_FORCE_FLOOR. A nominal residual that is large comes
+    # with a large grip force, so a threshold that grows with the force, (1 + margin) · scale ·
+    # max(|f|, floor) + 0.2 N·m, sits far below the fixed one while the hand barely touches:
+    # detection uses the lower of the two; isolation waits for the fixed one (or EARLY_WAIT).
+    early_scale_free: list[float] | None = None
+    early_scale_holding: list[float] | None = None
 
 
 def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:
@@ -91,6 +99,16 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
         if len(values) != n or not all(np.isfinite(values)) or min(values) <= 0:
             raise UserError(f"{path}: key '{key}' needs {n} positive finite thresholds [N·m], "
                             f"got {values!r}.")
+    for key in ("early_scale_free", "early_scale_holding"):
+        values = getattr(cal, key)
+        if values is None:
+            continue
+        if cal.contact != "force":
+            raise UserError(f"{path}: key '{key}' belongs to the 'force' contact model, but "
+                            f"the file's contact is {cal.contact!r}.")
+        if len(values) != n or not all(np.isfinite(values)) or min(values) < 0:
+            raise UserError(f"{path}: key '{key}' needs {n} finite scales ≥ 0 [N·m/N], got "
+                            f"{values!r}.")
     mine = {"robot": env.spec_config.robot.name, "preset": env.spec_config.preset,
             "controller": controller_fingerprint(env)}
     for key, value in mine.items():
