@@ -15,7 +15,7 @@ import pytest
 from modbot.envs import make_env
 from modbot.eval.rollout import run_episode, scripted_policy
 from modbot.faults.contact import (hidden_joints, joint_with_vertical_force, projected_fit,
-                                   projected_torque)
+                                   projected_reach, projected_torque, projected_unexplained)
 from modbot.faults.diagnosis import Diagnoser, LoadDirection
 from modbot.faults.diagnosis_bench import calibrate
 from modbot.faults.scenario import FaultInjector
@@ -54,6 +54,25 @@ def test_a_singled_out_joints_torque_is_recovered_beside_any_grip_force(grip, jo
         best, _, torque = projected_fit(r, linear)
         assert best == joint and torque == pytest.approx(s, abs=1e-9)
         assert projected_torque(r, linear, joint) == pytest.approx(s, abs=1e-9)
+
+
+def test_what_a_joint_and_a_grip_force_leave_unexplained(grip):
+    """A joint's torque beside any grip force leaves nothing; two joints' torques leave the
+    second's share of the projected energy; |P e_j| is the part of a unit torque at j that no
+    grip force reproduces (between 0 and 1, and P e_j · P e_j = |P e_j|²)."""
+    linear, _ = grip
+    unit = np.eye(7)
+    r = unit[4] * 2.0 + linear.T @ np.array([5.0, -3.0, 12.0])
+    assert projected_unexplained(r, linear, 4) < 1e-18
+    two = r + unit[6] * 2.0  # joints 5 and 7, which the grip force keeps apart
+    assert 0.2 < projected_unexplained(two, linear, 4) < 0.8
+    for j in range(7):
+        reach = projected_reach(linear, j)
+        assert 0.0 <= reach <= 1.0 + 1e-12
+        torque = projected_torque(unit[j] * 3.0, linear, j)
+        assert reach < 1e-6 or torque == pytest.approx(3.0, rel=1e-6)
+    # Joint 2 carries the arm: a grip force reproduces nearly all of a torque at it.
+    assert projected_reach(linear, 1) < projected_reach(linear, 4)
 
 
 def test_a_joint_beside_a_held_objects_weight_is_fitted_exactly(grip):
@@ -122,6 +141,22 @@ def test_a_fault_the_contact_does_not_hide_is_isolated_without_waiting(expert):
     assert all(d.isolated_step - d.step <= 2 for d, _ in found)
 
 
+def test_a_weak_shoulder_that_lets_the_hand_down_on_the_table_is_weak_with_its_k(expert):
+    """Joint 2 loses half its torque at step 50 while the expert presses the cube on the table:
+    the arm sinks and the table takes part of the load, so the raw residual at joint 2 shows
+    30-70 % of the missing torque and, once the hand lands, a grip force's pattern. Fitted as it
+    is, the fault was a model mismatch or k ≈ 0.65 in every one of 50 episodes (bench at
+    4b7151a); beside an unknown grip force it is a weak motor with k near 0.5."""
+    policy, calibration = expert
+    fault = {"type": "weak_motor", "params": {"joint": "panda_joint2", "scale": 0.5},
+             "onset_step": 50}
+    found = _diagnose(policy, calibration, fault, seeds=range(5))
+    right = [d for d, _ in found if d is not None and d.joint == "panda_joint2"
+             and d.fault_class == "weak" and abs(d.severity - 0.5) <= 0.15]
+    assert len(right) >= 3, [None if d is None else (d.joint, d.fault_class, d.severity)
+                             for d, _ in found]
+
+
 @pytest.mark.parametrize("scenario, fault_class, joint", [
     ("swapped-wrist", "model_mismatch", "panda_joint6"),
     ("payload", "payload", None),
@@ -153,3 +188,31 @@ def test_a_heavier_wrist_and_a_payload_are_told_apart_over_a_window(expert, scen
     for d in right:
         assert d.step <= 1  # detected at once (a fault from the start)
         assert d.isolated_step - d.step >= WINDOW_STEPS - 1  # decided after the window
+
+
+def test_what_the_observer_sees_of_a_held_cube_is_the_contacts_torque():
+    """While a weak wrist lifts the cube, the residual less the motor's own deficit is the
+    torque the finger-cube contacts put on the arm (MuJoCo's constraint torque, which the
+    observer never reads): the observer is right where the fits of docs/diagnosis.md §3 are
+    biased (tools/wrench_at_grip.py prints the wrench)."""
+    policy = scripted_policy("learn")
+    env = policy.env.unwrapped
+    injector = FaultInjector(env, FaultScenario.model_validate({"name": "t", "faults": [
+        {"type": "weak_motor", "params": {"joint": "panda_joint6", "scale": 0.5},
+         "onset_step": 50}]}))
+    gaps, sizes, step = [], [], {"t": 0}
+
+    def on_step(action, reward, info):
+        step["t"] += 1
+        if 66 <= step["t"] <= 80:  # after the lift's first steps (the filter's lag)
+            c, n = env.controller, env.n_arm
+            commanded = np.clip(env.last_commanded_torque, -c.effort, c.effort)[:n]
+            external = env.control_step.residual - (env.applied_torque[:n] - commanded)
+            constraint = env.data.qfrc_constraint[env.index.arm_qvel]
+            gaps.append(float(np.max(np.abs(external - constraint))))
+            sizes.append(float(np.max(np.abs(constraint))))
+
+    run_episode(injector, policy, 1000, on_step=on_step)
+    injector.close()
+    assert max(sizes) > 1.0  # the held cube loads the arm [N·m]
+    assert max(gaps) < 0.1, gaps  # ... and the observer sees just that [N·m]

@@ -62,6 +62,24 @@ def projected_torque(r: np.ndarray, linear: np.ndarray, joint: int) -> float:
     return float(column @ project_off_basis(r, basis)) / max(float(column @ column), 1e-12)
 
 
+def projected_reach(linear: np.ndarray, joint: int) -> float:
+    """|P e_j|: how much of a unit fault torque at `joint` a grip force cannot reproduce (a
+    joint whose reach is under MIN_PROJECTED is not fitted beside one)."""
+    return float(np.linalg.norm(project_off_basis(np.eye(linear.shape[1])[joint],
+                                                  contact_basis(linear))))
+
+
+def projected_unexplained(r: np.ndarray, linear: np.ndarray, joint: int) -> float:
+    """The share of P r's energy that joint `joint`'s fault beside an unknown grip force leaves
+    (0: the joint and a grip force explain r; the model-mismatch test of a projected fit)."""
+    basis = contact_basis(linear)
+    seen = project_off_basis(r, basis)
+    column = project_off_basis(np.eye(len(r))[joint], basis)
+    s = float(column @ seen) / max(float(column @ column), 1e-12)
+    left = seen - s * column
+    return float(left @ left) / (float(seen @ seen) + 1e-12)
+
+
 def hidden_joints(r: np.ndarray, linear: np.ndarray) -> list[int]:
     """The joints a grip force makes indistinguishable from the best projected fit of r (the
     best one included); one joint: the projected space singles it out."""

@@ -43,7 +43,8 @@ from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
 from modbot.faults.contact import (contact_basis, early_thresholds, grip_force, hidden_joints,
                                    joint_with_vertical_force, project_off_basis, projected_fit,
-                                   projected_torque)
+                                   projected_reach,
+                                   projected_torque, projected_unexplained)
 from modbot.faults.module_watch import ModuleWatch
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
@@ -163,6 +164,10 @@ LIFT_WAIT = 25
 # fixed threshold, or at its first alarm this many control steps on; one after which no
 # threshold is passed for as many steps was a transient and is dropped.
 EARLY_WAIT = 5
+# Near the table, a singled-out joint's fault torque is fitted beside an unknown grip force
+# where a grip force reproduces less than all but this share of a unit torque at it (|P e_j|);
+# below it the projected fit is noise over that share (joint 2 on the working pose: 0.035).
+SEVERITY_REACH = 0.02
 
 
 def hand_empty(env: ManipulatorEnv) -> bool:
@@ -483,6 +488,9 @@ class Diagnoser:
             best, _, torques[best] = projected_fit(rest, self.load.linear)
             second = int(next(k for k in order if k != best))
             self._projected = True
+            # What the class reads is what the projected fit leaves, not the raw fit's rest
+            # (which holds the grip force: a weak joint 2 pressed on the table is no mismatch).
+            errors[best] = projected_unexplained(rest, self.load.linear, best) * total
         confidence = float(np.clip(1.0 - errors[best] / max(errors[second], 1e-12), 0, 1))
         thresholds = self.thresholds[self._regime]
         if best == n or (load_alarm and errors[n] < 0.1 * total):
@@ -497,6 +505,14 @@ class Diagnoser:
                              float(f))
         j = best
         name = env.robot.arm_joints[j]
+        if not self._projected and self._near_contact(self._regime) and \
+                projected_reach(self.load.linear, j) > SEVERITY_REACH:
+            # The joint singled out, its fault torque is still fitted beside an unknown grip
+            # force near the table: a table that takes part of the load leaves r looking like
+            # one joint's, only smaller (a weak joint 2 pressing the cube: 5 of 12 N·m).
+            torques[j] = projected_torque(rest, self.load.linear, j)
+            errors[best] = projected_unexplained(rest, self.load.linear, j) * total
+            self._projected = True
         tau = self._commanded(j)
         self._fit = (torques[j] * tau, tau * tau)
         d = Diagnosis(step, "weak", name, j, self._agent_of(j), None, confidence,
@@ -557,10 +573,14 @@ class Diagnoser:
             return
         j = d.joint_index
         rest = self._load_free(r, jz, holding)
+        # Fitted beside an unknown grip force: since the isolation, or from the step a contact
+        # may have arrived (a weak joint 2 lets the hand down onto the table).
+        projected = self._projected or (self._near_contact(self._regime)
+                                        and projected_reach(self.load.linear, j) > SEVERITY_REACH)
         if self._vertical_free:  # the held object's weight unknown: fitted beside the joint
             rest = rest.copy()
             rest[j] = joint_with_vertical_force(r, jz)[1][j]
-        elif self._projected:  # fitted beside an unknown grip force
+        elif projected:
             rest = rest.copy()
             rest[j] = projected_torque(r, self.load.linear, j)
         tau = self._commanded(j)
@@ -568,5 +588,7 @@ class Diagnoser:
         self._fit = (st + rest[j] * tau, tt + tau * tau)
         d.history.append(float(rest[j]))
         total = float(rest @ rest) + 1e-12
+        unexplained = projected_unexplained(r, self.load.linear, j) if projected \
+            and not self._vertical_free else float(total - rest[j] ** 2) / total
         if d.fault_class != "locked":
-            self._classify(d, float(total - rest[j] ** 2) / total)
+            self._classify(d, unexplained)
