@@ -352,6 +352,26 @@ def test_hyperparameter_values_of_the_wrong_kind_are_errors(key, value, fragment
                                    "agents.A")["learning_rate"] == 1e-3
 
 
+@pytest.mark.parametrize("all_agents, fragment", [
+    ("{hyperparameters: {critic_layer_norm: 'false'}}", "critic_layer_norm: 'false' should be true"),
+    ("{hyperparameters: {tau: 2.0}}", "tau: 2.0 should be a number"),
+    ("{preset: lern}", "unknown sac preset 'lern'.*Did you mean 'learn'"),
+])
+def test_a_bad_all_agents_setting_names_the_experiment_file_not_the_partition(
+        tmp_path, all_agents, fragment):
+    """`all_agents` is merged into every agent of the partition; its errors name the
+    experiment's file and key, where the fix goes (they named the partition file)."""
+    from modbot.train.system import build_system
+
+    path = tmp_path / "e.yaml"
+    path.write_text(f"name: e\nenv: learn\npartition: two-sac\nall_agents: {all_agents}\n")
+    spec, _ = load_experiment_spec(str(path))
+    with pytest.raises(UserError, match=rf"{re.escape(str(path))}: key 'all_agents' "
+                                        rf"\(agent A\): .*{fragment}") as err:
+        build_system(spec)
+    assert "partitions/two-sac.yaml" not in str(err.value)
+
+
 def test_the_training_system_weighs_each_agents_terms_as_the_parallel_env_does():
     """One per-agent reward (agents.partition.weighted_reward) for the training system's
     transitions and its demonstrations: Σ_k w_k·term_k, computed here from the terms alone."""

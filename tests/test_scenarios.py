@@ -100,6 +100,10 @@ def test_seeds_outside_what_numpy_and_torch_take_are_errors(tmp_path, seed):
     (b"name: \xff\xfe\x00bad\n", "not a UTF-8 text file"),
     ("- a\n- b\n", "top level must be a mapping"),
     ("name: [unclosed\n", "not valid YAML"),
+    # a mapping, a list or a date as a key: no config key is one (a mapping was a TypeError)
+    ("name: p\nagents: {{}}\n", "a key must be a name, not a dict"),
+    ("name: p\n? [a, b]\n: 1\n", "a key must be a name, not a list"),
+    ("name: p\n2020-01-01: 1\n", "a key must be a name, not a date"),
 ])
 def test_files_that_are_not_what_they_claim(tmp_path, content, fragment):
     from modbot.errors import UserError

@@ -65,11 +65,25 @@ def apply_all_agents(partition: PartitionSpec, settings: AllAgentsSpec) -> Parti
     return partition.model_copy(update={"agents": agents})
 
 
+def check_all_agents(spec: ExperimentSpec, partition: PartitionSpec) -> None:
+    """The experiment's `all_agents` preset and hyper-parameters checked against each agent's
+    learner before they are merged in, so that an error names the experiment's file and key
+    rather than the partition file they were merged into."""
+    settings = spec.all_agents
+    if settings.preset is None and not settings.hyperparameters:
+        return
+    where = f"{spec._source or f'experiment {spec.name!r}'}: key 'all_agents'"
+    for name, agent in partition.agents.items():
+        resolve_hyperparameters(agent.algorithm, settings.preset or agent.preset,
+                                settings.hyperparameters, f"{where} (agent {name})")
+
+
 class LearningSystem:
     def __init__(self, spec: ExperimentSpec, env: ManipulatorEnv, partition_spec: PartitionSpec,
                  partition_source: str):
         self.spec = spec
         self.env = env
+        check_all_agents(spec, partition_spec)
         partition_spec = apply_all_agents(partition_spec, spec.all_agents)
         self.partition_spec = partition_spec
         action_names = tuple(s.name for s in env.action_slices)
