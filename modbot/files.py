@@ -50,6 +50,9 @@ def atomic_path(path: Path) -> Iterator[Path]:
     """A temporary path to write `path` through: on a normal exit of the block it is fsynced
     and renamed over `path`; on an exception it is removed and `path` is left as it was."""
     path = Path(path)
+    if path.is_dir():  # else the rename fails naming the temporary file, not the user's path
+        raise UserError(f"{path} is a folder: this output is one file (name a file in it, or "
+                        f"another path).")
     tmp = _temporary(path)
     try:
         yield tmp

@@ -233,6 +233,34 @@ def test_an_output_folder_that_is_a_plain_file_is_a_user_error(command, tmp_path
     assert taken.read_text() == "mine\n"
 
 
+@pytest.mark.parametrize("command, kind", [
+    (["diagnose", "calibrate", "--policy", "scripted"], "file"),
+    (["diagnose", "bench", "--policy", "scripted", "--calibration", "c.json"], "file"),
+    (["diagnose", "tradeoff", "--policy", "scripted", "--calibration", "c.json"], "folder"),
+    (["diagnose", "library", "a"], "file"),
+    (["record", "--policy", "scripted"], "file"),
+    (["faults", "compare", "s", "--a", "a", "--b", "b"], "file"),
+    (["plot", "a"], "file"),
+])
+def test_an_output_file_that_is_a_folder_is_refused_before_any_work(command, kind, tmp_path,
+                                                                     capsys):
+    """A file output naming a folder was found at the write, after the work (a calibration's
+    50 episodes), and named the temporary file; a folder output naming a file, likewise. Now
+    the flag is refused as it is parsed, naming the path."""
+    from modbot.cli.main import main
+
+    target = tmp_path / "taken"
+    if kind == "file":
+        target.mkdir()
+    else:
+        target.write_text("mine\n")
+    with pytest.raises(SystemExit) as exit_:
+        main([*command, "--out", str(target)])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "Traceback" not in err
+    assert f"{target} is a {'folder' if kind == 'file' else 'file'}" in err
+
+
 @pytest.mark.parametrize("old, new, fragment", [
     ('<origin xyz="0.5 0 0"', '<origin xyz="nan 0 0"', "origin xyz: expected 3 finite numbers"),
     ('effort="50.0"', 'effort="lots"', "limit effort: expected 1 numbers"),

@@ -24,6 +24,15 @@ def test_an_atomic_write_replaces_whole_or_not_at_all(tmp_path):
     assert target.read_bytes() == b"\x00\x01"
 
 
+def test_an_atomic_write_over_a_folder_names_the_folder_not_a_temporary(tmp_path):
+    folder = tmp_path / "calibration.json"
+    folder.mkdir()
+    with pytest.raises(UserError, match=rf"{folder} is a folder") as err:
+        write_atomic(folder, "{}")
+    assert ".tmp" not in str(err.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["calibration.json"]
+
+
 def test_a_temporary_keeps_the_suffix_writers_choose_a_format_by(tmp_path):
     with atomic_path(tmp_path / "curves.png") as tmp:
         assert tmp.suffix == ".png" and tmp.parent == tmp_path

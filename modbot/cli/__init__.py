@@ -30,3 +30,26 @@ def count_arg(text: str) -> int:
     if not 1 <= value <= COUNT_LIMIT:
         raise argparse.ArgumentTypeError(f"must be from 1 to {COUNT_LIMIT:,}, got {value}")
     return value
+
+
+def file_out_arg(text: str) -> str:
+    """An argparse type: a file to write, refused at once where it names an existing folder
+    (else the command would do its work first and fail at the write)."""
+    from pathlib import Path
+
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path")
+    if Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder: name a file to write")
+    return text
+
+
+def folder_out_arg(text: str) -> str:
+    """An argparse type: a folder to write into, refused at once where it names a file."""
+    from pathlib import Path
+
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path")
+    if Path(text).exists() and not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file: name a folder to write into")
+    return text

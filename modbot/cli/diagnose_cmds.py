@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from modbot.cli import count_arg, seed_arg
+from modbot.cli import count_arg, file_out_arg, folder_out_arg, seed_arg
 from modbot.errors import UserError
 
 
@@ -97,7 +97,8 @@ def add_diagnose_commands(sub, emit) -> None:
                            help="what is taken out of the residual near the table and while "
                                 "holding: any force at the grip point (default) or only a "
                                 "vertical one while holding (docs/diagnosis.md)")
-            p.add_argument("--out", required=True, help="the calibration file to write (.json)")
+            p.add_argument("--out", required=True, type=file_out_arg,
+                           help="the calibration file to write (.json)")
             p.set_defaults(func=lambda a: emit(_calibrate(a), a.json, _calibrate_text))
         else:
             p.add_argument("--calibration", required=True, help="a file of modbot diagnose "
@@ -105,7 +106,8 @@ def add_diagnose_commands(sub, emit) -> None:
             p.add_argument("--faults", help="one fault scenario (name or YAML) instead of the "
                                             "grid")
             p.add_argument("--seed", type=seed_arg, default=0)
-            p.add_argument("--out", help="also write the whole result, per episode, as JSON")
+            p.add_argument("--out", type=file_out_arg,
+                           help="also write the whole result, per episode, as JSON")
             p.add_argument("--lasting", action="store_true",
                            help="also alarm when the mean over the calibration's window passes "
                                 "its (lower) threshold: earlier detection of small lasting "
@@ -172,7 +174,8 @@ def add_tradeoff_command(diag, emit) -> None:
     p.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.25, 0.5, 1.0, 2.0])
     p.add_argument("--episodes", type=count_arg, default=20, help="episodes per cell")
     p.add_argument("--seed", type=seed_arg, default=0)
-    p.add_argument("--out", required=True, help="folder for tradeoff.json and tradeoff.png")
+    p.add_argument("--out", required=True, type=folder_out_arg,
+                   help="folder for tradeoff.json and tradeoff.png")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=lambda a: emit(_tradeoff(a), a.json, _tradeoff_text))
 
@@ -181,6 +184,7 @@ def add_library_command(diag, emit) -> None:
     p = diag.add_parser("library", help="a policy library from `modbot adapt` runs, for "
                                         "`modbot evaluate --respond`")
     p.add_argument("adapt_runs", nargs="+", help="run folders written by modbot adapt")
-    p.add_argument("--out", required=True, help="the library file to write (.json)")
+    p.add_argument("--out", required=True, type=file_out_arg,
+                   help="the library file to write (.json)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=lambda a: emit(_library(a), a.json, _library_text))

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from modbot.cli.train_cmds import ci_text
-from modbot.cli import count_arg, seed_arg
+from modbot.cli import count_arg, file_out_arg, seed_arg
 from modbot.errors import UserError
 
 
@@ -141,7 +141,7 @@ def add_fault_commands(sub, emit) -> None:
                                            "panels show its thresholds, the log its detection")
     rec.add_argument("--episodes", type=count_arg, default=1)
     rec.add_argument("--seed", type=seed_arg, default=0)
-    rec.add_argument("--out", required=True, help="the .rrd file to write")
+    rec.add_argument("--out", required=True, type=file_out_arg, help="the .rrd file to write")
     rec.add_argument("--open", action="store_true", help="open the local Rerun viewer on it")
     rec.add_argument("--json", action="store_true", help="print one JSON object")
     rec.set_defaults(func=lambda a: emit(_record(a), a.json, _record_text))
@@ -199,6 +199,6 @@ def add_fault_commands(sub, emit) -> None:
     fcmp.add_argument("--a", required=True, help="experiment name (as in results.csv)")
     fcmp.add_argument("--b", required=True, help="the other experiment")
     fcmp.add_argument("--draws", type=count_arg, default=10_000, help="bootstrap draws")
-    fcmp.add_argument("--out", help="also write the table here (Markdown)")
+    fcmp.add_argument("--out", type=file_out_arg, help="also write the table here (Markdown)")
     fcmp.add_argument("--json", action="store_true", help="print one JSON object")
     fcmp.set_defaults(func=lambda a: emit(_faults_compare(a), a.json, lambda r: r["table"]))

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from modbot.cli import count_arg, seed_arg
+from modbot.cli import count_arg, file_out_arg, seed_arg
 from modbot.errors import UserError
 
 
@@ -177,7 +177,7 @@ def add_train_commands(sub, emit) -> None:
 
     plot = sub.add_parser("plot", help="learning curves of run folders (mean ± std over seeds)")
     plot.add_argument("run_dirs", nargs="+")
-    plot.add_argument("--out", required=True, help="PNG file")
+    plot.add_argument("--out", required=True, type=file_out_arg, help="PNG file")
     plot.add_argument("--title")
     plot.add_argument("--json", action="store_true", help="print one JSON object")
     plot.set_defaults(func=lambda a: emit(_plot(a), a.json, _plot_text))
