@@ -99,6 +99,19 @@ class AllAgentsSpec(StrictModel):
     hyperparameters: dict[str, Any] = {}  # merged over each agent's own overrides
 
 
+class TransferSpec(StrictModel):
+    """Agents that start as another run's agents of the same name, on this experiment's robot
+    (docs/training.md, "Transfer across robots"): the wrist-and-gripper agent of a Panda policy
+    on an xArm7 carrying the same hand. The run must have been trained with the same
+    observation size and the agents' action sizes and networks; this run then normalizes its
+    observations with that run's statistics, frozen (what the transferred agents were trained
+    on), and, with `freeze`, the transferred agents act as trained and never update."""
+
+    run: str = Field(min_length=1)  # a run folder of modbot train, or a shipped example's name
+    agents: list[SafeName] = Field(min_length=1)
+    freeze: bool = True
+
+
 class ExperimentSpec(StrictModel):
     name: SafeName
     description: str = ""
@@ -110,6 +123,7 @@ class ExperimentSpec(StrictModel):
     train: TrainSpec = TrainSpec()
     evaluation: EvalSpec = EvalSpec()
     normalize_observations: NormalizationSpec = NormalizationSpec()
+    transfer: TransferSpec | None = None  # None: every agent starts from scratch
     seed: Seed = 0
     _source: str | None = PrivateAttr(None)  # the file it was read from, for errors and paths
 

@@ -50,6 +50,7 @@ def start_order(task: Task) -> tuple[bool, int, int]:
 # resumes across modbot versions; tests/test_study.py holds a committed study's journal to this).
 NEUTRAL_SETTINGS: dict[tuple[str, ...], Any] = {
     ("env", "reward", "lift_height"): 0.0,
+    ("experiment", "transfer"): None,
 }
 # The same for the settings of a diagnose or closed-loop task (its section of the study file):
 # the calibration's contact model was 'vertical' before it became a setting.

@@ -33,6 +33,7 @@ from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, read
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
 from modbot.train.normalizer import ObservationNormalizer
+from modbot.train.transfer import apply_transfer, transfer_frozen
 from modbot.train.policy import system_policy
 from modbot.files import fsync_folder, hold_folder, release_folder, write_atomic
 from modbot.train.run_folder import RunLogs, versions
@@ -90,8 +91,13 @@ class Trainer:
         self.eval_env = eval_env or make_env(
             self.system.env.spec_config if spec.evaluation.preset is None
             else load_env_for(spec, spec.evaluation.preset))
-        self.frozen = frozen
+        # A transfer (experiment key `transfer`, modbot/train/transfer.py) freezes the agents
+        # it brings, unless it says otherwise; it is loaded once, at the run's start.
+        self.frozen = frozenset(frozen) | transfer_frozen(spec)
         self.extra_config = extra_config or {}
+        if spec.transfer is not None and not resume:
+            self.extra_config = {**self.extra_config,
+                                 **apply_transfer(self.system, spec, self.run_dir)}
         # Where the scripted expert's demonstrations are recorded (default: the training env's
         # nominal base env); when adapting, the normalizer is the parent's and demonstrations
         # do not update it.
@@ -193,6 +199,8 @@ class Trainer:
             learner.load(folder, with_buffer)
         self.system.normalizer = ObservationNormalizer.load(
             folder / "normalizer.npz", self.system.env.observation_space.shape[0])
+        if self.spec.transfer is not None:  # the transferred statistics stay as they came
+            self.system.normalizer.enabled_updates = False
         self._resumed_from = folder
         self.step, self.episode = state["step"], state["episode"]
         self.first_success_step = state.get("first_success_step")

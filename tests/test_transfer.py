@@ -1,0 +1,125 @@
+"""Transfer across robots (experiment key `transfer`, modbot/train/transfer.py): the shipped Panda
+policy's wrist-and-gripper agent B on an xArm7 carrying the same hand, the other agent trained
+there. Expected values are the source checkpoint's own tensors, read back from the files."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from modbot.cli.main import main
+from modbot.spec.base import PACKAGE_EXAMPLES
+from modbot.train.checkpoint_files import read_model_file
+
+SOURCE = PACKAGE_EXAMPLES / "grasp-two-sac"
+
+
+def _experiment(tmp_path: Path, transfer: str, env: str = "learn_xarm7",
+                partition: str = "xarm7-two-sac") -> Path:
+    path = tmp_path / "transfer.yaml"
+    path.write_text(
+        f"name: transfer-test\nenv: {env}\npartition: {partition}\n"
+        "all_agents: {preset: learn, hyperparameters: {actor_average_tau: 0.0002}}\n"
+        f"transfer: {transfer}\n"
+        "demonstrations: {episodes: 2, action_noise: 0.1, batch_share: 0.5}\n"
+        "train: {steps: 400, checkpoint_every: 200}\n"
+        "evaluation: {every: 200, episodes: 1}\nseed: 0\n")
+    return path
+
+
+def _cli(*args: str) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(list(args))
+    return code, err.getvalue()
+
+
+def _actor(checkpoint: Path, agent: str) -> dict[str, np.ndarray]:
+    """An agent's actor weights in a checkpoint, read back from its file."""
+    params, _, _ = read_model_file(checkpoint / f"{agent}.zip")
+    return {k: v.numpy() for k, v in params["policy"].items() if k.startswith("actor.")}
+
+
+def _same(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> bool:
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def _latest(run: Path) -> Path:
+    return run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+
+
+def _normalizer(checkpoint: Path) -> dict[str, np.ndarray]:
+    with np.load(checkpoint / "normalizer.npz") as data:
+        return {k: data[k].copy() for k in ("count", "mean", "m2")}
+
+
+@pytest.fixture(scope="module")
+def transferred(tmp_path_factory):
+    """A 200-step xArm7 run with the Panda's agent B frozen, resumed to 400 steps."""
+    tmp = tmp_path_factory.mktemp("transfer")
+    experiment = _experiment(tmp, "{run: grasp-two-sac, agents: [B]}")
+    run = tmp / "run"
+    assert _cli("train", str(experiment), "--out", str(run), "--steps", "200")[0] == 0
+    first = _latest(run)
+    assert _cli("train", str(experiment), "--out", str(run), "--steps", "400", "--resume")[0] == 0
+    return run, first
+
+
+def test_a_frozen_transferred_agent_is_the_source_agent_and_the_other_one_learns(transferred):
+    run, first = transferred
+    source = _latest(SOURCE)
+    last = _latest(run)
+    assert last != first  # the resume went on to a later checkpoint
+    # B: the Panda policy's actor, exactly, at both checkpoints (it never updated).
+    assert _same(_actor(first, "B"), _actor(source, "B"))
+    assert _same(_actor(last, "B"), _actor(source, "B"))
+    # A: trained from scratch on the xArm7 (updates from step 0 with demonstrations in every
+    # batch): neither the Panda's A nor still its state at the first checkpoint.
+    assert not _same(_actor(last, "A"), _actor(source, "A"))
+    assert not _same(_actor(last, "A"), _actor(first, "A"))
+    # The observation statistics are the Panda run's, frozen through demonstrations, training
+    # and the resume.
+    for key, value in _normalizer(source).items():
+        np.testing.assert_array_equal(_normalizer(last)[key], value)
+
+
+def test_config_records_the_source_relative_to_the_run_folder(transferred):
+    run, _ = transferred
+    recorded = yaml.safe_load((run / "config.yaml").read_text())["transfer"]
+    assert recorded["agents"] == ["B"] and recorded["freeze"] is True
+    assert (run / recorded["source"]).resolve() == SOURCE.resolve()
+    assert recorded["checkpoint"] == _latest(SOURCE).name
+
+
+def test_an_unfrozen_transferred_agent_starts_as_the_source_and_then_learns(tmp_path):
+    experiment = _experiment(tmp_path, "{run: grasp-two-sac, agents: [B], freeze: false}")
+    run = tmp_path / "run"
+    assert _cli("train", str(experiment), "--out", str(run))[0] == 0  # past learning_starts
+    assert not _same(_actor(_latest(run), "B"), _actor(_latest(SOURCE), "B"))
+
+
+@pytest.mark.parametrize("transfer, env, partition, fragment", [
+    ("{run: grasp-two-sac, agents: [C]}", "learn_xarm7", "xarm7-two-sac",
+     "key 'transfer'.agents: this experiment has no agent 'C'. Valid choices: A, B"),
+    ("{run: grasp-centralized-sac, agents: [B]}", "learn_xarm7", "xarm7-two-sac",
+     "has no agent 'B'"),
+    ("{run: no-such-run, agents: [B]}", "learn_xarm7", "xarm7-two-sac",
+     "key 'transfer.run' ('no-such-run'): no such run folder, nor a shipped example. Valid "
+     "examples: grasp-centralized-sac, grasp-two-sac"),
+    # The UR5 observes 43 values, the Panda 46: its agents cannot take the Panda's.
+    ("{run: grasp-two-sac, agents: [B]}", "learn_ur5", "ur5-two-sac", "does not fit"),
+    ("{run: grasp-two-sac, agents: []}", "learn_xarm7", "xarm7-two-sac", "transfer.agents"),
+])
+def test_a_transfer_that_does_not_fit_is_one_error_naming_the_file_and_key(
+        tmp_path, transfer, env, partition, fragment):
+    experiment = _experiment(tmp_path, transfer, env, partition)
+    run = tmp_path / "run"
+    code, err = _cli("train", str(experiment), "--out", str(run))
+    assert code == 2 and "Traceback" not in err, err
+    assert str(experiment) in err and fragment in err, err
+    assert not run.exists()  # nothing written before the check
