@@ -85,10 +85,34 @@ def test_fault_sections_are_checked_before_any_work(tmp_path):
                                                    "responses": ["none"]})))
     assert [t.kind for t in plan_study(spec, path, tmp_path / "o", tmp_path / "w")] == \
         ["train", "respond"]
-    # Workers without this disk cannot start an adaptation from a run's folder: refused first.
-    with pytest.raises(UserError, match="--storage shared"):
-        run_study(str(write(tmp_path)), out=tmp_path / "shipped", backend="ray", storage="ship")
+    # Workers without this disk have no replay buffers to keep: refused first.
+    keep = write(tmp_path, adaptation={**STUDY["adaptation"], "replay": "keep"})
+    with pytest.raises(UserError, match="'adaptation.replay': keep .* --storage shared"):
+        run_study(str(keep), out=tmp_path / "shipped", backend="ray", storage="ship")
     assert not (tmp_path / "shipped").exists()
+
+
+def test_adaptations_and_the_closed_loop_run_on_workers_without_this_disk(loop_study):
+    """Ray --storage ship: an adaptation gets its parent's policy copy as bytes and sends its
+    own back; a closed loop gets its run's copy and its library (the run's adaptations) the
+    same way. The tables equal the shared-disk run's, and the adapted copies name their parent
+    as it lies beside them on this machine."""
+    from modbot.study.backends import ray_available
+
+    why = ray_available()
+    if why:
+        pytest.skip(why)
+    study, out, _ = loop_study
+    shipped = out.parent / "shipped"
+    result = run_study(str(study), out=shipped, backend="ray", workers=2, storage="ship",
+                       progress=False)
+    assert result["finished"] == result["tasks"] == 6 and not result["failed"]
+    assert not (shipped / "work").exists()  # every task ran in a worker's scratch folder
+    for name in ("results.csv", "adaptation.csv", "closed_loop.csv"):
+        assert (shipped / name).read_text() == (out / name).read_text(), name
+    copy = shipped / "policies" / "adapt" / "grasp-two-sac" / "seed0" / "weak-elbow-affected"
+    parent = yaml.safe_load((copy / "config.yaml").read_text())["adaptation"]["parent_run"]
+    assert (copy / parent).resolve() == (shipped / "policies" / "grasp-two-sac" / "seed0").resolve()
 
 
 def test_a_study_adapts_under_faults_and_runs_the_closed_loop(loop_study):

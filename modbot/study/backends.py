@@ -37,10 +37,13 @@ def _run(task: dict[str, Any]) -> tuple[str, bool, Any]:
         return task["id"], False, traceback.format_exc()
 
 
-def _run_shipped(task: dict[str, Any], policy_files: bytes | None = None) -> tuple[str, bool, Any]:
-    """`_run` on a Ray worker; a shipped policy arrives as a top-level argument (so that Ray
-    hands over the object-store copy instead of one copy per task)."""
-    return _run(task if policy_files is None else {**task, "policy_files": policy_files})
+def _run_shipped(task: dict[str, Any], *policy_files: bytes) -> tuple[str, bool, Any]:
+    """`_run` on a Ray worker; the shipped policy folders arrive as top-level arguments (so
+    that Ray hands over the object-store copies instead of one copy per task), in the order of
+    the task's `policy_keys` (the driver's folders they stand for)."""
+    if not policy_files:
+        return _run(task)
+    return _run({**task, "policy_files": dict(zip(task["policy_keys"], policy_files))})
 
 
 # ----------------------------------------------------------------------------- local
@@ -232,8 +235,8 @@ class RayBackend:
         return key in self._files
 
     def submit(self, task: dict[str, Any]) -> None:
-        files = self._files.get(task.get("policy_key"))
-        ref = self.remote.options(name=task["id"][:200]).remote(task, files)
+        files = [self._files[key] for key in task.get("policy_keys", ())]
+        ref = self.remote.options(name=task["id"][:200]).remote(task, *files)
         self.pending[ref] = task["id"]
 
     def next_result(self, timeout: float = 1.0) -> tuple[str, bool, Any] | None:

@@ -17,9 +17,6 @@ from modbot.spec.experiment import (ExperimentSpec, load_env_for, load_experimen
 from modbot.spec.study import StudySpec
 
 TASK_KINDS = ("train", "evaluate", "sweep", "diagnose", "adapt", "respond")
-# Kinds that need more than their training task's policy copy, so cannot yet be shipped to
-# workers without the driver's disk (Ray --storage ship).
-SHARED_DISK_KINDS = ("adapt", "respond")
 POLICIES = "policies"  # small copies of the trained runs, under the study's output folder
 
 

@@ -20,8 +20,7 @@ from tqdm import tqdm
 
 from modbot.errors import UserError
 from modbot.spec.base import safe_file_name
-from modbot.study.plan import (SHARED_DISK_KINDS, TASK_KINDS, Task, load_study, plan_study,
-                               start_order)
+from modbot.study.plan import TASK_KINDS, Task, load_study, plan_study, start_order
 from modbot.files import append_record, hold_folder, release_folder, write_atomic
 
 JOURNAL = "tasks.jsonl"
@@ -109,11 +108,10 @@ def run_study(source: str, out: Path | None = None, backend: str = "local",
                 t.payload["adopt_dir"] = str(adopt / t.experiment / f"seed{t.seed}")
             elif t.kind == "adapt":  # replay: keep starts from the run folder, adopted or not
                 t.payload["adopted_parent"] = str(adopt / t.experiment / f"seed{t.seed}")
-    if ship and any(t.kind in SHARED_DISK_KINDS for t in tasks):
-        raise UserError(f"{path}: `adaptation:` and `closed_loop:` need workers that share this "
-                        "machine's disk (an adaptation starts from a run's folder, a closed loop "
-                        "reads several runs' policies): use --storage shared (the default), or "
-                        "leave those sections out of this study.")
+    if ship and any(t.kind == "adapt" and t.payload.get("replay") == "keep" for t in tasks):
+        raise UserError(f"{path}: key 'adaptation.replay': keep starts from the run's replay "
+                        "buffers, which stay in the training worker's folder; with --storage "
+                        "ship use replay: fresh, or --storage shared (the default).")
     # One driver per output folder: a second one would hand out the same tasks again, and two
     # trainings would resume one run folder at once.
     lock = hold_folder(out, "the study")
@@ -233,6 +231,15 @@ def _make_backend(name: str, workers: int | None, address: str | None, ship: boo
     raise UserError(f"--backend: unknown backend '{name}'. Valid: local, ray.")
 
 
+def shipped_policies(task: Task, by_id: dict[str, Task]) -> list[str]:
+    """The driver's policy folders a task needs on a worker without this disk (Ray --storage
+    ship): its training run's copy, and a closed loop's library (its run's adaptations)."""
+    keys = [] if task.needs is None else [by_id[task.needs].payload["policy_dir"]]
+    if task.kind == "respond":
+        keys += list(task.payload["library"])
+    return keys
+
+
 def _schedule(study: str, todo: list[Task], by_id: dict[str, Task],
               done: dict[str, dict[str, Any]], failures: dict[str, str], runner, out: Path,
               journal_path: Path, ship: bool, bar, say, on_done, record) -> None:
@@ -244,8 +251,8 @@ def _schedule(study: str, todo: list[Task], by_id: dict[str, Task],
     def message(task: Task) -> dict[str, Any]:
         m = {"id": task.id, "kind": task.kind, "fingerprint": task.fingerprint,
              "payload": task.payload, "study": study, "ship": ship}
-        if ship and task.needs is not None:
-            m["policy_key"] = by_id[task.needs].payload["policy_dir"]
+        if ship:
+            m["policy_keys"] = shipped_policies(task, by_id)
         return m
 
     def submit_ready() -> None:
@@ -265,8 +272,7 @@ def _schedule(study: str, todo: list[Task], by_id: dict[str, Task],
             if len(running) >= runner.slots:
                 continue
             if all(n in done for n in needed):
-                if ship and task.needs is not None:
-                    key = by_id[task.needs].payload["policy_dir"]
+                for key in shipped_policies(task, by_id) if ship else ():
                     if not runner.has_policy(key):
                         from modbot.study.tasks import pack
 
@@ -286,7 +292,7 @@ def _schedule(study: str, todo: list[Task], by_id: dict[str, Task],
             tid, ok, payload = got
             running.discard(tid)
             if ok:
-                if ship and payload["kind"] == "train":  # the policy copy came back as bytes
+                if ship and payload["kind"] in ("train", "adapt"):  # its copy came as bytes
                     from modbot.study.tasks import unpack
 
                     data = payload["result"].pop("policy_files")

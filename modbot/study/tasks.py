@@ -159,12 +159,14 @@ def unpack(data: bytes, dest: Path) -> Path:
 
 
 def _policy_dir(task: dict[str, Any], path: str) -> Path:
-    """Where this worker finds the policy: the driver's copy, or the shipped bytes unpacked."""
-    files = task.get("policy_files")
-    if files is None:
+    """Where this worker finds the policy folder `path` names: the driver's copy, or its shipped
+    bytes unpacked (`policy_files`: the driver's folder → its archive)."""
+    shipped = task.get("policy_files")
+    if shipped is None:
         return Path(path)
     import hashlib
 
+    files = shipped[path]
     return unpack(files, _scratch(task, f"shipped/{hashlib.sha256(files).hexdigest()[:16]}"))
 
 
@@ -234,7 +236,10 @@ def _adapt(task: dict[str, Any]) -> dict[str, Any]:
     from modbot.train.runs import copy_policy, read_run_config, run_figures, run_finished
 
     p = task["payload"]
-    run_dir = Path(p["run_dir"])
+    shipped = task.get("policy_files") is not None
+    # Shipped: the parent arrives as bytes, the adaptation runs in this worker's scratch folder
+    # and its policy copy goes back as bytes (as a training's does).
+    run_dir = _scratch(task, f"adapt/{Path(p['run_dir']).name}") if shipped else Path(p["run_dir"])
     marker = run_dir / MARKER
     ours = marker.is_file() and json.loads(marker.read_text()).get("fingerprint") == task["fingerprint"]
     if not (ours and run_finished(run_dir, p["steps"])):
@@ -248,21 +253,32 @@ def _adapt(task: dict[str, Any]) -> dict[str, Any]:
         run_dir.mkdir()
         write_atomic(marker, json.dumps({"task": task["id"], "fingerprint": task["fingerprint"]})
                      + "\n")
-        parent = Path(p["parent"])
+        parent = _policy_dir(task, p["parent"]) if shipped else Path(p["parent"])
         if not parent.is_dir() and p.get("adopted_parent"):  # its run was adopted (--adopt)
             parent = Path(p["adopted_parent"])
         adapt(parent, p["faults"], p["steps"], p["agents"], out=run_dir,
               progress=False, evaluate_every=p["evaluate_every"],
               eval_episodes=p["eval_episodes"], replay=p["replay"],
               demonstrations=p["demonstrations"])
-    copy_policy(run_dir, Path(p["policy_dir"]))
     figures = run_figures(run_dir)
     for key in ("run", "wall_s", "wall_s_to_80"):
         figures.pop(key)
     curve = _curve(run_dir)
     adaptation = read_run_config(run_dir)["adaptation"]
-    return {"figures": figures, "curve": curve, "trained": adaptation["trained"],
-            "frozen": adaptation["frozen"], "unadapted_success": curve[0]["success_rate"]}
+    out = {"figures": figures, "curve": curve, "trained": adaptation["trained"],
+           "frozen": adaptation["frozen"], "unadapted_success": curve[0]["success_rate"]}
+    if shipped:
+        copy = copy_policy(run_dir, _scratch(task, f"policies/adapt/{Path(p['policy_dir']).name}"))
+        import yaml
+
+        # The parent as the driver will find it beside the copy, not this worker's scratch.
+        config = read_run_config(copy)
+        config["adaptation"]["parent_run"] = os.path.relpath(p["parent"], p["policy_dir"])
+        write_atomic(copy / "config.yaml", yaml.safe_dump(config, sort_keys=False))
+        out["policy_files"] = pack(copy)
+    else:
+        copy_policy(run_dir, Path(p["policy_dir"]))
+    return out
 
 
 def _respond(task: dict[str, Any]) -> dict[str, Any]:
@@ -284,7 +300,7 @@ def _respond(task: dict[str, Any]) -> dict[str, Any]:
         library = None
         if p["respond"] != "none":
             library = Path(folder) / "library.json"
-            build_library([Path(d) for d in p["library"]], library, parent=parent)
+            build_library([_policy_dir(task, d) for d in p["library"]], library, parent=parent)
         r = evaluate_response(parent, p["faults"], p["respond"], p["episodes"], p["seed"],
                               library=library, calibration=calibration, progress=False)
     switches = [e["response"] for e in r["episodes"]]
