@@ -24,7 +24,7 @@ def _calibrate(args: argparse.Namespace) -> dict[str, Any]:
         raise UserError(f"--margin must be positive, got {args.margin}.")
     policy = _policy(args)
     cal = calibrate(policy, args.episodes, args.seed, args.margin, progress=not args.json,
-                    contact=args.contact)
+                    contact=args.contact, stalls=args.stalls)
     out = Path(args.out)
     save_calibration(cal, out)
     return {"out": str(out), **cal.model_dump()}
@@ -43,7 +43,9 @@ def _calibrate_text(r: dict[str, Any]) -> str:
             f"[N·m]: {fmt(r['thresholds_free'])}\n"
             f"  thresholds, gripper closed [N·m]: {fmt(r['thresholds_holding'])}\n"
             f"  most downward grip force seen [N]: open {r['force_floor_free']:.2f}, "
-            f"closed {r['force_floor_holding']:.2f}")
+            f"closed {r['force_floor_holding']:.2f}"
+            + ("" if r.get("stall_steps") is None else "\n  longest stall per joint "
+               f"[control steps]: {', '.join(str(v) for v in r['stall_steps'])}"))
 
 
 def _bench(args: argparse.Namespace) -> dict[str, Any]:
@@ -97,6 +99,12 @@ def add_diagnose_commands(sub, emit) -> None:
                            help="what is taken out of the residual near the table and while "
                                 "holding: any force at the grip point (default) or only a "
                                 "vertical one while holding (docs/diagnosis.md)")
+            p.add_argument("--stalls", action="store_true",
+                           help="also record how long each joint stands still against its "
+                                "velocity reference; a longer stall is then a locked joint "
+                                "(finds a learned policy's gently moved locked joints; a "
+                                "table-pressing expert's blocked joints look like locks: "
+                                "docs/diagnosis.md §2)")
             p.add_argument("--out", required=True, type=file_out_arg,
                            help="the calibration file to write (.json)")
             p.set_defaults(func=lambda a: emit(_calibrate(a), a.json, _calibrate_text))

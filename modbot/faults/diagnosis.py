@@ -46,6 +46,7 @@ from modbot.faults.contact import (contact_basis, early_thresholds, grip_force, 
                                    projected_reach,
                                    projected_torque, projected_unexplained)
 from modbot.faults.module_watch import ModuleWatch
+from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 
@@ -261,6 +262,9 @@ class Diagnoser:
         self.early = {k: None if v is None else np.array(v) for k, v in (
             ("free", calibration.early_scale_free), ("holding", calibration.early_scale_holding))}
         self.load = LoadDirection(self.env)
+        self.stalls = StallWatch(self.env)
+        self.stall_limit = None if calibration.stall_steps is None else np.array(
+            calibration.stall_steps)
         self.modules = ModuleFit(self.env)
         self.watch = ModuleWatch(self.env, self.modules.columns)
         self.groups = groups or {}
@@ -285,6 +289,7 @@ class Diagnoser:
         self._early_only = False  # the pending alarm passed only early-warning thresholds
         self._last_alarm = -1  # the last step any threshold was passed
         self.watch.reset()
+        self.stalls.reset()
         self._vertical_free = False  # the diagnosis's joint was fitted beside a free f_z
         self._projected = False  # ... or beside an unknown grip force
         self._regime = "free"
@@ -311,8 +316,22 @@ class Diagnoser:
                                       self.cal.near_height)
         seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact)
         force = vertical_force(r, jz)
+        self.stalls.push()
         if self.diagnosis is not None:
             self._refine(r, jz, holding)
+            return self.diagnosis
+        stalled = None if self.stall_limit is None else self.stalls.stalled(self.stall_limit)
+        # A stall is the joint's own unless the residual points elsewhere: past a threshold at
+        # another joint and not at this one (a weak wrist's arm pressing the elbow still).
+        over = np.abs(seen) > self.thresholds[where]
+        if stalled is not None and (over[stalled] or not over.any()):
+            # A joint standing still longer than any nominal stall: locked, whatever else the
+            # residual is waiting for (its alarm, if one came first, is the detection).
+            first = step if self._alarm_step is None else min(self._alarm_step, step)
+            self._after_lift, self._watching = False, None
+            self.diagnosis = Diagnosis(first, "locked", self.env.robot.arm_joints[stalled],
+                                       stalled, self._agent_of(stalled), None, 1.0,
+                                       float(r[stalled]), isolated_step=step)
             return self.diagnosis
         if self._watching is not None:
             self.watch.push(r, jz)
@@ -553,8 +572,8 @@ class Diagnoser:
 
     def _classify(self, d: Diagnosis, unexplained: float) -> None:
         env, j = self.env, d.joint_index
-        moving_cmd = abs(env.last_ref[j]) > 0.05  # rad/s asked of the joint
-        at_rest = abs(env.data.qvel[env.index.arm_qvel[j]]) < 1e-3  # rad/s measured
+        moving_cmd = abs(env.last_ref[j]) > MOVE_REFERENCE  # [rad/s] asked of the joint
+        at_rest = abs(env.data.qvel[env.index.arm_qvel[j]]) < STILL_VELOCITY  # [rad/s] measured
         self._rest_steps = self._rest_steps + 1 if (moving_cmd and at_rest) else 0
         k = self._k()
         if self._rest_steps >= 1:

@@ -25,6 +25,7 @@ from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser,
                                      hand_empty, regime, seen_residual, vertical_force)
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
+from modbot.faults.stall import StallWatch
 from modbot.spec.faults import FaultScenario
 
 EFFECTIVE_TORQUE = 1.0  # [N·m]: a fault counts once it removes more than this
@@ -40,7 +41,8 @@ def _partition(policy: Policy) -> list[list[str]] | None:
 
 def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: float = 0.5,
               progress: bool = True, window: int = 4,
-              near_height: float = NEAR_HEIGHT, contact: str = "force") -> Calibration:
+              near_height: float = NEAR_HEIGHT, contact: str = "force",
+              stalls: bool = False) -> Calibration:
     """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open far
     above the table, open near it, closed: see `regime`) and joint, (1 + margin) × the largest
     |r_j| seen (closed: projected off J_z) plus 0.2 N·m, and the same of its mean over `window`
@@ -48,7 +50,9 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     never seen gets the thresholds of the one next to it (far: the near ones). The seeds
     default to a range no evaluation uses (evaluations start at 0), so calibration and
     benchmark episodes differ. `contact`: what is taken out of r near the table and while
-    holding before the peaks are taken (Calibration.contact)."""
+    holding before the peaks are taken (Calibration.contact). `stalls`: also record each
+    joint's longest stall (Calibration.stall_steps, modbot/faults/stall.py), which turns on
+    the diagnosis of a longer one as a locked joint."""
     from modbot.errors import UserError
 
     if contact not in ("force", "vertical"):  # before any episode runs
@@ -68,8 +72,10 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
 
     recent = RegimeWindow(window, n)
     early = {k: np.zeros(n) for k in ("free", "holding")}  # max |seen_j| per newton of grip
+    stalls, longest_stall = StallWatch(env), np.zeros(n, dtype=int)
 
     def on_step(action, reward, info):
+        np.maximum(longest_stall, stalls.push(), out=longest_stall)
         r = env.control_step.residual
         jz = load()
         holding = env.robot.has_gripper and env.last_action[n] > 0.0
@@ -91,6 +97,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     for i in tqdm(range(episodes), desc="calibrating", unit="ep",
                   disable=not (progress and sys.stderr.isatty()), leave=False):
         recent.reset()
+        stalls.reset()
         run_episode(env, policy, seed + i, on_step=on_step)
     spec = env.spec_config
     return Calibration(robot=spec.robot.name, preset=spec.preset,
@@ -108,6 +115,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        persistent_holding=threshold(lasting["holding"]),
                        force_floor_free=round(floor["free"], 4),
                        force_floor_holding=round(floor["holding"], 4),
+                       stall_steps=[int(v) for v in longest_stall] if stalls else None,
                        # rounded up: a scale is an envelope, rounding down would cut it
                        **({f"early_scale_{k}": (np.ceil(early[k] * 1e5) / 1e5).tolist()
                            for k in early} if contact == "force" else {}))

@@ -62,6 +62,10 @@ class Calibration(StrictModel):
     # detection uses the lower of the two; isolation waits for the fixed one (or EARLY_WAIT).
     early_scale_free: list[float] | None = None
     early_scale_holding: list[float] | None = None
+    # Per arm joint, the most control steps in a row it stood still while its reference asked
+    # for motion (modbot/faults/stall.py); a longer stall is a locked joint. None: files
+    # before the stall watch, which detect locked joints from the residual alone.
+    stall_steps: list[int] | None = None
 
 
 def controller_fingerprint(env: ManipulatorEnv) -> dict[str, Any]:

@@ -1,0 +1,63 @@
+"""Faults stage: a joint that stands still while the controller asks it to move (docs/diagnosis.md
+§2, "Stalls"), from what a real robot has: its encoders' velocity and its own reference.
+
+A locked joint shows in the momentum observer's residual only as the constraint torque that holds
+it, which is small where the policy moves the joint gently (a learned policy at mid-episode: a
+locked elbow detected in 21 % of episodes from the residual alone). Its velocity is another
+matter: it is zero at once, while the reference keeps asking for motion. Nominal episodes show
+such stalls too (a joint at its range limit, a hand pressed on the table), but short ones, and
+per joint: the calibration records the longest, and a stall longer than that is a locked joint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from modbot.envs.manipulator import ManipulatorEnv
+
+STILL_VELOCITY = 1e-3  # [rad/s]: a joint measured slower than this stands still
+MOVE_REFERENCE = 0.05  # [rad/s]: a reference this large asks the joint to move (classes)
+# [rad/s]: a stall counts the steps whose reference asks at least this, ten times the still
+# velocity: a velocity-controlled joint follows such a reference unless something holds it (a
+# learned policy moves a joint this gently at times, 0.01-0.06 rad/s).
+STALL_REFERENCE = 0.01
+AT_LIMIT = 0.01  # [rad]: within this of its range limit, a joint pushed outward is no stall
+# A stall is a fault once it lasts more than STALL_FACTOR × the calibration's longest plus
+# STALL_MARGIN control steps: nominal stalls have a long tail (the shipped two-agent policy's
+# joint 5: at most 2 steps in 50 calibration episodes, 4 in one of 30 others), a lock's grows
+# without end, so the margin costs a few steps of delay, not detections.
+STALL_FACTOR, STALL_MARGIN = 2, 2
+
+
+class StallWatch:
+    """Per arm joint, the control steps it has been asked to move since it last moved."""
+
+    def __init__(self, env: ManipulatorEnv):
+        self.env = env
+        self.run = np.zeros(env.n_arm, dtype=int)
+        self.lower, self.upper = env.robot.arm_lower, env.robot.arm_upper  # [rad]
+
+    def reset(self) -> None:
+        self.run[:] = 0
+
+    def push(self) -> np.ndarray:
+        """Count this control step; the runs so far."""
+        env = self.env
+        velocity, q, ref = env.data.qvel[env.index.arm_qvel], env.data.qpos[env.index.arm_qpos], \
+            env.last_ref
+        # A joint held at its range limit by the reference pushing on is the robot's own stop.
+        at_limit = ((q < self.lower + AT_LIMIT) & (ref < 0)) | ((q > self.upper - AT_LIMIT) & (ref > 0))
+        still = np.abs(velocity) < STILL_VELOCITY
+        asked = (np.abs(ref) > STALL_REFERENCE) & ~at_limit
+        # Steps asked to move, since the joint last moved: a gentle policy's reference dips
+        # under MOVE_REFERENCE now and then, which holds the count rather than clearing it.
+        self.run = np.where(still & ~at_limit, self.run + asked, 0)
+        return self.run
+
+    def stalled(self, longest_nominal: np.ndarray) -> int | None:
+        """The joint whose stall has outlasted the nominal ones (STALL_FACTOR × the longest +
+        STALL_MARGIN steps), if any: the longest-running such joint."""
+        over = self.run > STALL_FACTOR * longest_nominal + STALL_MARGIN
+        if not over.any():
+            return None
+        return int(np.argmax(np.where(over, self.run, -1)))
