@@ -236,8 +236,9 @@ def test_text_values_and_a_far_out_position_in_a_replay_buffer_are_clear_errors(
      "key 'experiment.partition' is 'three-sac', but the partition recorded beside it"),
     (lambda c: c["env"]["robot"].update({"arm_joints": [f"panda_joint{i}" for i in range(1, 7)]}),
      "q0 has 7 values, the arm has 6 joints"),
+    # The run's all_agents preset ('learn') is no PPO preset: named as what it is merged from.
     (lambda c: c["partition"]["agents"]["A"].update({"algorithm": "ppo"}),
-     "agents.A: unknown ppo preset"),
+     "key 'all_agents' (agent A): unknown ppo preset 'learn'"),
 ])
 def test_a_config_yaml_edited_after_the_run_is_named_in_the_error(tmp_path, edit, expected):
     """Issue 27, class 7: a run's config.yaml that no longer matches its checkpoints (other

@@ -56,9 +56,11 @@ def test_every_experiment_trains_and_round_trips(path, tmp_path):
     with (run / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == [0, 600]
-    # Every learner trained at least once (SAC after its 600-step episode, PPO after 600 steps).
-    trained = [l for l in trainer.system.learners if l.losses]
-    assert trained, "no learner took a gradient step"
+    # Every learner trained at least once (SAC after its 600-step episode, PPO after 600 steps),
+    # but the ones a transfer froze (experiment key `transfer`), which never do.
+    trained = {l.name for l in trainer.system.learners if l.losses}
+    assert trained == {l.name for l in trainer.system.learners} - trainer.frozen, \
+        "a learner that should train took no gradient step, or a frozen one did"
     # Save → load gives identical deterministic actions.
     restored, _ = system_from_run(run)
     env = trainer.system.env
