@@ -54,28 +54,33 @@ def projected_fit(r: np.ndarray, linear: np.ndarray) -> tuple[int, np.ndarray, f
     return best, cos, projected_torque(r, linear, best)
 
 
+def _joint_beside_force(r: np.ndarray, linear: np.ndarray, joint: int
+                        ) -> tuple[float, np.ndarray, np.ndarray]:
+    """(s, P r, P e_j): the least-squares s of P r ≈ s P e_j, P the projector off the torques
+    a grip force gives."""
+    basis = contact_basis(linear)
+    column = project_off_basis(np.eye(len(r))[joint], basis)
+    seen = project_off_basis(r, basis)
+    return float(column @ seen) / max(float(column @ column), 1e-12), seen, column
+
+
 def projected_torque(r: np.ndarray, linear: np.ndarray, joint: int) -> float:
     """Joint `joint`'s fault torque s [N·m] beside an unknown grip force: the least-squares s
     of P r ≈ s P e_j."""
-    basis = contact_basis(linear)
-    column = project_off_basis(np.eye(len(r))[joint], basis)
-    return float(column @ project_off_basis(r, basis)) / max(float(column @ column), 1e-12)
+    return _joint_beside_force(r, linear, joint)[0]
 
 
 def projected_reach(linear: np.ndarray, joint: int) -> float:
-    """|P e_j|: how much of a unit fault torque at `joint` a grip force cannot reproduce (a
-    joint whose reach is under MIN_PROJECTED is not fitted beside one)."""
-    return float(np.linalg.norm(project_off_basis(np.eye(linear.shape[1])[joint],
-                                                  contact_basis(linear))))
+    """|P e_j|: how much of a unit fault torque at `joint` a grip force cannot reproduce (the
+    diagnoser fits a joint's severity beside a grip force only where it is not tiny)."""
+    return float(np.linalg.norm(_joint_beside_force(np.zeros(linear.shape[1]), linear,
+                                                    joint)[2]))
 
 
 def projected_unexplained(r: np.ndarray, linear: np.ndarray, joint: int) -> float:
     """The share of P r's energy that joint `joint`'s fault beside an unknown grip force leaves
     (0: the joint and a grip force explain r; the model-mismatch test of a projected fit)."""
-    basis = contact_basis(linear)
-    seen = project_off_basis(r, basis)
-    column = project_off_basis(np.eye(len(r))[joint], basis)
-    s = float(column @ seen) / max(float(column @ column), 1e-12)
+    s, seen, column = _joint_beside_force(r, linear, joint)
     left = seen - s * column
     return float(left @ left) / (float(seen @ seen) + 1e-12)
 

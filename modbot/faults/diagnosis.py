@@ -316,7 +316,8 @@ class Diagnoser:
                                       self.cal.near_height)
         seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact)
         force = vertical_force(r, jz)
-        self.stalls.push()
+        if self.stall_limit is not None:  # the stall watch is on (calibrated with --stalls)
+            self.stalls.push()
         if self.diagnosis is not None:
             self._refine(r, jz, holding)
             return self.diagnosis
