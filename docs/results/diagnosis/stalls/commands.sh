@@ -1,0 +1,18 @@
+# The files of this folder (docs/diagnosis.md §3, "Stalls, measured"), from the repository root.
+# *-stalls.json: each policy calibrated again with --stalls (thresholds equal to ../'s files, plus
+# stall_steps); bench-*-10.json: the grid at 10 episodes per cell with ../'s calibrations (no stall
+# record; made at 0c5ea68, which had no stall watch: the same as a file without stall_steps);
+# bench-*-stalls-10.json: the same grid and episodes with the --stalls calibrations (at 9065d85).
+set -e
+cd "$(dirname "${BASH_SOURCE[0]}")/../../../.."
+D=docs/results/diagnosis; S=$D/stalls; M="tools/venv.sh modbot"
+$M diagnose calibrate --policy scripted --episodes 50 --stalls --out $S/calibration-scripted-learn-stalls.json > /dev/null
+for p in two-sac centralized-sac; do
+  $M diagnose calibrate modbot/examples/grasp-$p --episodes 50 --stalls --out $S/calibration-grasp-$p-stalls.json > /dev/null
+done
+$M diagnose bench --policy scripted --calibration $D/calibration-scripted-learn.json --episodes 10 --json --out $S/bench-scripted-10.json > /dev/null
+$M diagnose bench --policy scripted --calibration $S/calibration-scripted-learn-stalls.json --episodes 10 --json --out $S/bench-scripted-stalls-10.json > /dev/null
+for p in two-sac centralized-sac; do
+  $M diagnose bench modbot/examples/grasp-$p --calibration $D/calibration-grasp-$p.json --episodes 10 --json --out $S/bench-grasp-$p-10.json > /dev/null
+  $M diagnose bench modbot/examples/grasp-$p --calibration $S/calibration-grasp-$p-stalls.json --episodes 10 --json --out $S/bench-grasp-$p-stalls-10.json > /dev/null
+done
