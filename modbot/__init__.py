@@ -3,7 +3,7 @@
 from modbot.envs import make_env, register_envs
 from modbot.errors import UserError
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 register_envs()
 

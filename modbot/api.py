@@ -78,8 +78,7 @@ class TrainedPolicy:
                             "deterministic only.")
         parts = []
         for slot, view in zip(system.slots, system.observe(obs)):
-            action, _ = slot.learner.model.predict(system.with_actions(slot, view, None),
-                                                   deterministic=False)
+            action = slot.learner.sample_action(system.with_actions(slot, view, None))
             parts.append(np.asarray(action, dtype=np.float64))
         action = system.joint_action(parts)
         system.previous_action = action

@@ -19,7 +19,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("eval",),  # the one episode loop and Policy protocol
     ("viz",),  # Rerun traces of episodes
     ("agents",),  # partitions, observation views, the PettingZoo env
-    ("train",),  # SB3 learners, run folders
+    ("train",),  # learners (modbot's SAC, SB3's PPO), run folders
     ("faults",),  # fault hooks, sweeps, adaptation
     ("study",),  # experiments × seeds × faults as tasks, on a local pool or Ray
     ("bench", "demo", "cli", "api", "build", "layers", "__init__", "__main__"),  # entry points

@@ -83,7 +83,7 @@ def test_training_is_unchanged_and_the_current_weights_are_scored_beside_the_ave
     plain = _train(tmp_path, "plain", None)
     averaged = _train(tmp_path, "averaged", 0.01)
     for a, b in zip(plain.system.learners, averaged.system.learners):
-        for p, q in zip(a.model.policy.parameters(), b.model.policy.parameters()):
+        for p, q in zip(a.model.networks.parameters(), b.model.networks.parameters()):
             assert th.equal(p, q)  # the same training, bit for bit
         assert max(float((p - q).detach().abs().max()) for p, q in zip(
             b.averaged_actor.parameters(), b.model.actor.parameters())) > 1e-4

@@ -117,7 +117,7 @@ def test_checkpoints_check_themselves_against_their_manifest(tiny_run, tmp_path,
     shutil.copytree(tiny_run, run)
     latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
     manifest = json.loads((latest / "manifest.json").read_text())["files"]
-    assert {"A.zip", "B.zip", "normalizer.npz", "state.json"} <= set(manifest)
+    assert {"A.sac.npz", "B.sac.npz", "normalizer.npz", "state.json"} <= set(manifest)
     assert _evaluate(run).returncode == 0  # intact: loads
     target = latest / "normalizer.npz"
     content = bytearray(target.read_bytes())
@@ -254,3 +254,54 @@ def test_a_config_yaml_edited_after_the_run_is_named_in_the_error(tmp_path, edit
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert expected in result.stderr and f"{run / 'config.yaml'}" in result.stderr
     assert result.stderr.count(f"{run / 'config.yaml'}") == 1  # named once, not twice
+
+
+def _sac_file_of_a_copy(tiny_run, tmp_path):
+    """A copy of a run of this modbot (its agents as `<agent>.sac.npz`) without its manifest,
+    so that the reader itself must refuse; agent A's file and its arrays."""
+    import numpy as np
+
+    run, path, _ = _replay_of_a_copy(tiny_run, tmp_path)
+    path = path.parent / "A.sac.npz"
+    with np.load(path) as z:
+        return run, path, {k: z[k] for k in z.files}
+
+
+def test_a_sac_agent_file_is_plain_arrays_and_a_pickle_in_it_never_runs(tiny_run, tmp_path):
+    import numpy as np
+
+    run, path, arrays = _sac_file_of_a_copy(tiny_run, tmp_path)
+    assert all(v.dtype.kind in "biuf" for v in arrays.values())  # no object arrays
+    assert any(k.startswith("networks/actor.") for k in arrays) and "log_ent_coef" in arrays
+    marker = tmp_path / "pwned"
+    arrays["networks/actor.mu.bias"] = np.array([Payload(marker)], dtype=object)
+    np.savez(path, **arrays)  # allow_pickle: the object array is pickled into the file
+    result = _evaluate(run)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "A.sac.npz" in result.stderr and not marker.exists()
+
+
+@pytest.mark.parametrize("damage, fragment", [
+    ("nan", "holds NaN or infinite values"),
+    ("other shape", "has shape"),
+    ("missing weight", "do not fit agent 'A'"),
+    ("not npz", "damaged"),
+])
+def test_a_damaged_sac_agent_file_is_a_clear_error(tiny_run, tmp_path, damage, fragment):
+    import numpy as np
+
+    run, path, arrays = _sac_file_of_a_copy(tiny_run, tmp_path)
+    key = "networks/actor.latent_pi.0.weight"
+    if damage == "nan":
+        arrays[key].reshape(-1)[3] = np.nan
+    elif damage == "other shape":
+        arrays[key] = arrays[key][:, :5]
+    elif damage == "missing weight":
+        del arrays[key]
+    if damage == "not npz":
+        path.write_bytes(b"hello")
+    else:
+        np.savez(path, **arrays)
+    result = _evaluate(run)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "A.sac.npz" in result.stderr and fragment in result.stderr

@@ -91,7 +91,8 @@ def _run(args: list[str]) -> tuple[int, str]:
     return code, err.getvalue()
 
 
-@pytest.mark.parametrize("target", ["A.zip", "B.zip", "normalizer.npz", "state.json"])
+@pytest.mark.parametrize("target", ["A.sac.npz", "B.sac.npz", "normalizer.npz", "state.json",
+                                    "stacked_sac_optimizers.npz"])
 def test_a_damaged_checkpoint_with_a_matching_manifest_is_a_clear_error(target, tiny_run,
                                                                          tmp_path):
     rng = random.Random(f"{target}-2026")
@@ -109,7 +110,7 @@ def test_a_damaged_checkpoint_with_a_matching_manifest_is_a_clear_error(target, 
         write_manifest(folder)  # the damage is in the content, not in a stale hash
         commands = [["evaluate", str(run), "--episodes", "1", "--json"],
                     ["export", str(run), "--out", str(tmp_path / f"onnx{trial}")]]
-        if target == "state.json":  # read by a resumed training only
+        if target in ("state.json", "stacked_sac_optimizers.npz"):  # read by a resume only
             commands = [["train", "reach-two-sac", "--out", str(run), "--resume", "--steps",
                          "240"]]
         for args in commands:

@@ -78,7 +78,8 @@ def test_sac_buffers_store_raw_views_and_normalize_when_sampled(tmp_path, partit
             norm = system.normalizer
             expected = np.clip((raw[:, slot.view.indices] - norm.mean[slot.view.indices])
                                / norm.std[slot.view.indices], -norm.clip, norm.clip)
-            batch = buffer.sample(64).observations.numpy()
+            update = slot.learner.own_update()
+            batch = update.sample(update.batch_size)[0][0].numpy()  # what the update reads
             assert _nearest(batch[:, :k], expected).max() < 1e-4
             # The other agents' previous actions are not normalized.
             tail = buffer.observations[:300, 0, k:]
@@ -155,13 +156,26 @@ def test_layer_norm_critics_and_sb3_critics_otherwise():
     # Off, the parameters are SB3's own MlpPolicy's, name for name and value for value.
     from stable_baselines3 import SAC
 
-    sb3 = SAC("MlpPolicy", plain.model.env, policy_kwargs={"net_arch": [64, 64]}, seed=0,
+    from modbot.train.learners import SpacesOnly
+
+    sb3 = SAC("MlpPolicy", SpacesOnly(46, 4), policy_kwargs={"net_arch": [64, 64]}, seed=0,
               device="cpu", buffer_size=100)
-    ours, theirs = plain.model.policy.state_dict(), sb3.policy.state_dict()
+    ours, theirs = plain.model.networks.state_dict(), sb3.policy.state_dict()
     assert list(ours) == list(theirs)
-    # Every critic parameter (LayerNorm's too) is trained by the critic optimizer.
-    optimized = {id(p) for g in normed.model.critic.optimizer.param_groups for p in g["params"]}
-    assert all(id(p) in optimized for p in normed.model.critic.parameters())
+    for k in ours:
+        assert th.equal(ours[k], theirs[k]), k
+    # Every critic parameter (LayerNorm's too) is trained by the critic update: one step moves
+    # each of them (the critic's flat Adam holds every one).
+    update = normed.own_update()
+    assert update.critic.flat.numel() == sum(p.numel() for p in normed.model.critic.parameters())
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        normed.store(rng.normal(size=46), rng.uniform(-1, 1, 4), float(rng.normal()),
+                     rng.normal(size=46), False, False)
+    before = {k: v.clone() for k, v in normed.model.critic.state_dict().items()}
+    normed.own_update().train(1)
+    for k, v in normed.model.critic.state_dict().items():
+        assert not th.equal(v, before[k]), k
 
 
 def test_all_agents_gives_every_agent_the_same_settings(tmp_path):
@@ -170,7 +184,7 @@ def test_all_agents_gives_every_agent_the_same_settings(tmp_path):
     trainer = Trainer(spec, tmp_path / "run", progress=False)
     models = [s.learner.model for s in trainer.system.slots]
     assert {m.batch_size for m in models} == {64}
-    assert all(m.policy.critic_layer_norm for m in models)  # the learn preset's
+    assert all(m.critic_layer_norm for m in models)  # the learn preset's
     recorded = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["partition"]
     assert {a["preset"] for a in recorded["agents"].values()} == {"learn"}
 

@@ -1,11 +1,15 @@
-"""The stacked update of N SAC agents (modbot/train/stacked_sac.py) equals SB3's own
-`SAC.train()` of each agent, step by step, given the same batches and the same noise."""
+"""The update of N of modbot's SAC agents (modbot/train/stacked_sac.py, N = 1 included) equals
+SB3's own `SAC.train()` of each agent, step by step, given the same batches and the same noise;
+SB3's SAC in modbot's shapes is tests/sb3_reference.py."""
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+
+from sb3_reference import reference_sac, sb3_params
 
 from modbot.train import sac_math
 from modbot.train.learners import SacLearner
@@ -20,17 +24,29 @@ SHAPES = {
 }
 
 
-def _learners(shapes, layer_norm: bool, seed: int = 0) -> list[SacLearner]:
-    hp = {"buffer_size": 2000, "batch_size": 64, "critic_layer_norm": layer_norm,
-          "learning_rate": 1e-3}  # a larger step than usual makes any mismatch visible
-    return [SacLearner(f"a{i}", obs, act, hp, seed + 1000 * i, actor_obs_dim=actor,
-                       head_sizes=heads)
+def _hp(layer_norm: bool, **extra) -> dict:
+    # a larger step than usual makes any mismatch visible
+    return {"buffer_size": 2000, "batch_size": 64, "critic_layer_norm": layer_norm,
+            "learning_rate": 1e-3, **extra}
+
+
+def _learners(shapes, layer_norm: bool, seed: int = 0, **extra) -> list[SacLearner]:
+    return [SacLearner(f"a{i}", obs, act, _hp(layer_norm, **extra), seed + 1000 * i,
+                       actor_obs_dim=actor, head_sizes=heads)
+            for i, (obs, actor, act, heads) in enumerate(shapes)]
+
+
+def _references(shapes, layer_norm: bool, seed: int = 0, **extra) -> list:
+    """SB3's SAC per agent, from the same seeds."""
+    return [reference_sac(obs, act, _hp(layer_norm, **extra), seed + 1000 * i,
+                          head_sizes=heads, actor_obs_dim=actor)
             for i, (obs, actor, act, heads) in enumerate(shapes)]
 
 
 def _fill(learners, rng: np.random.Generator) -> None:
+    """The same 500 transitions into each agent's buffer (a SacLearner's or an SB3 model's)."""
     for learner in learners:
-        buf = learner.model.replay_buffer
+        buf = (learner.model if hasattr(learner, "model") else learner).replay_buffer
         n, shape = 500, buf.observations.shape[2:]
         buf.observations[:n] = rng.normal(0, 1, (n, 1, *shape))
         buf.next_observations[:n] = rng.normal(0, 1, (n, 1, *shape))
@@ -41,54 +57,82 @@ def _fill(learners, rng: np.random.Generator) -> None:
 
 
 def _params(learner: SacLearner) -> dict[str, th.Tensor]:
-    out = {k: v.detach().clone() for k, v in learner.model.policy.state_dict().items()}
+    out = {k: v.detach().clone() for k, v in learner.model.networks.state_dict().items()}
     out["log_ent_coef"] = learner.model.log_ent_coef.detach().clone()
     return out
 
 
-@pytest.mark.parametrize("critics", ["mlp", "layer-norm", "layer-norm-torch"])
+def _assert_adam_close(ours: th.Tensor, sb3: th.Tensor, lr: float, what: str) -> None:
+    """Equal to 2e-6 (+1e-6 relative), but for at most 1 entry in 1000 within `lr` (the
+    steps so far): where a gradient entry is a sum that cancels to near Adam's ε (1e-8), say
+    7.2e-9 against 7.6e-9 after float rounding in another order, Adam's first step g/(|g| + ε)
+    turns that rounding into a fraction of a whole step, which then stays. A wrong gradient
+    moves whole rows and columns, far past both bounds."""
+    close = (ours - sb3).abs() <= 2e-6 + 1e-6 * sb3.abs()
+    assert float((~close).float().mean()) <= 1e-3, f"{what}: {int((~close).sum())} entries off"
+    th.testing.assert_close(ours, sb3, atol=lr, rtol=0, msg=what)
+
+
+VARIANTS = {"mlp": {}, "layer-norm": {}, "layer-norm-torch": {},
+            "fixed-temperature": {"ent_coef": 0.2},
+            "target-every-2": {"target_update_interval": 2, "gradient_steps": 2},
+            "clamped-target": {"target_q_clamp": 0.5}}
+
+
+@pytest.mark.parametrize("critics", list(VARIANTS))
 @pytest.mark.parametrize("shapes", list(SHAPES), ids=list(SHAPES))
 def test_stacked_update_equals_sb3s_separate_updates(shapes, critics, monkeypatch):
     """`layer-norm`: the critics' LayerNorm layers as compiled (modbot/train/fused_layers.c)
-    where they are built; `layer-norm-torch`: as torch operations (their twin)."""
-    layer_norm = critics != "mlp"
+    where they are built; `layer-norm-torch`: as torch operations (their twin). The rest: the
+    settings the update handles itself (a fixed temperature, a target update every other
+    step, the original code's clamped target)."""
+    layer_norm = critics.startswith("layer-norm")
     if critics == "layer-norm-torch":
         monkeypatch.setattr(sac_math, "_FUSED", [None])
-    reference = _learners(SHAPES[shapes], layer_norm)
-    stacked_learners = _learners(SHAPES[shapes], layer_norm)
-    for a, b in zip(reference, stacked_learners):  # the same initial weights
-        for k, v in _params(a).items():
-            th.testing.assert_close(v, _params(b)[k])
+    extra = VARIANTS[critics]
+    reference = _references(SHAPES[shapes], layer_norm, **extra)
+    stacked_learners = _learners(SHAPES[shapes], layer_norm, **extra)
+    for a, b in zip(reference, stacked_learners):  # SB3's initial weights, from the same seed
+        pa, pb = sb3_params(a), _params(b)
+        assert list(pa) == list(pb)
+        for k, v in pa.items():
+            th.testing.assert_close(pb[k], v, rtol=0, atol=0)
     _fill(reference, np.random.default_rng(1))
     _fill(stacked_learners, np.random.default_rng(1))
     stacked = StackedSAC([l.model for l in stacked_learners])
-    batch = reference[0].model.batch_size
+    batch = reference[0].batch_size
+    steps = extra.get("gradient_steps", 1)
     for step in range(6):
-        samples, noises = [], []
-        for i, learner in enumerate(reference):
+        samples, noises = [[] for _ in range(steps)], [[] for _ in range(steps)]
+        for i, model in enumerate(reference):
             seed = 100 * step + i
             np.random.seed(seed)  # SB3 samples with NumPy's global generator
             th.manual_seed(seed)  # and draws the actor's noise from torch's
-            learner.model.train(gradient_steps=1, batch_size=batch)
+            model.train(gradient_steps=steps, batch_size=batch)
             np.random.seed(seed)
-            samples.append(stacked_learners[i].model.replay_buffer.sample(batch))
             th.manual_seed(seed)
-            a = learner.model.action_space.shape[0]
-            noises.append((th.randn(batch, a), th.randn(batch, a)))
-        noise = th.zeros(len(reference), 2 * batch, stacked.max_act)
-        for i, (first, second) in enumerate(noises):
-            noise[i, :batch, : first.shape[1]] = first
-            noise[i, batch:, : first.shape[1]] = second
-        stacked.train(1, batches=[stacked.stack(samples)], noises=[noise])
+            a = model.action_space.shape[0]
+            for k in range(steps):  # SB3's draws, in SB3's order
+                samples[k].append(model.replay_buffer.sample(batch))
+                noises[k].append((th.randn(batch, a), th.randn(batch, a)))
+        batches, noise_list = [], []
+        for k in range(steps):
+            noise = th.zeros(len(reference), 2 * batch, stacked.max_act)
+            for i, (first, second) in enumerate(noises[k]):
+                noise[i, :batch, : first.shape[1]] = first
+                noise[i, batch:, : first.shape[1]] = second
+            batches.append(stacked.stack(samples[k]))
+            noise_list.append(noise)
+        stacked.train(steps, batches=batches, noises=noise_list)
         for a, b in zip(reference, stacked_learners):
-            pa, pb = _params(a), _params(b)
-            assert list(pa) == list(pb)
+            pa, pb = sb3_params(a), _params(b)
             for k in pa:
-                th.testing.assert_close(pb[k], pa[k], atol=2e-6, rtol=1e-6,
-                                        msg=f"step {step}: {k}")
+                _assert_adam_close(pb[k], pa[k], lr=1e-3 * steps * (step + 1),
+                                   what=f"step {step}: {k}")
+            assert b.model.n_updates == a._n_updates
     # The updates did move the weights (the comparison is not of untouched copies).
-    moved = _params(reference[0])
-    fresh = _params(_learners(SHAPES[shapes], layer_norm)[0])
+    moved = sb3_params(reference[0])
+    fresh = _params(_learners(SHAPES[shapes], layer_norm, **extra)[0])
     assert max(float((moved[k] - fresh[k]).abs().max()) for k in moved) > 1e-3
 
 
@@ -140,23 +184,26 @@ def test_fused_layers_refuse_what_they_cannot_read():
 @pytest.mark.parametrize("shapes", ["three-sac-local", "joint-critic", "split-head"])
 def test_stacked_acting_samples_each_agents_own_sb3_policy(shapes):
     """`act` is SB3's squashed-Gaussian sample, tanh(mean + std · noise), of each agent's
-    current actor, with the noise from torch's generator; after updates it reads the new
-    weights without a copy."""
+    current actor (SB3's actor holding the same weights), with the noise from torch's
+    generator; after updates it reads the new weights without a copy."""
     learners = _learners(SHAPES[shapes], layer_norm=True)
+    references = _references(SHAPES[shapes], layer_norm=True)
     _fill(learners, np.random.default_rng(1))
     stacked = StackedSAC([l.model for l in learners])
     stacked.train(3, copy_out=False)
     stacked.copy_out()
+    for learner, reference in zip(learners, references):
+        reference.policy.load_state_dict(learner.model.networks.state_dict())
     rng = np.random.default_rng(2)
-    inputs = [rng.normal(size=l.model.observation_space.shape[0]) for l in learners]
+    inputs = [rng.normal(size=l.model.obs_dim) for l in learners]
     th.manual_seed(7)
     got = stacked.act(inputs)
     th.manual_seed(7)
     noise = th.randn(len(learners), 1, stacked.max_act)
-    for i, (learner, x) in enumerate(zip(learners, inputs)):
-        a = learner.model.action_space.shape[0]
+    for i, (reference, x) in enumerate(zip(references, inputs)):
+        a = reference.action_space.shape[0]
         with th.no_grad():
-            mean, log_std, _ = learner.model.actor.get_action_dist_params(
+            mean, log_std, _ = reference.actor.get_action_dist_params(
                 th.as_tensor(x[None], dtype=th.float32))
         want = th.tanh(mean + th.exp(log_std) * noise[i, :, :a])[0].numpy()
         assert got[i].shape == (a,)
@@ -165,12 +212,38 @@ def test_stacked_acting_samples_each_agents_own_sb3_policy(shapes):
 
 def test_stacked_sampling_draws_what_each_sb3_buffer_draws():
     """`sample` gathers and normalizes the batch itself; with NumPy's generator in the same
-    state it gives what each agent's SB3 buffer's `sample` (sampling-time normalization of
-    the observation columns only, demonstrations mixed in) gives, stacked."""
-    from stable_baselines3.common.buffers import ReplayBuffer
+    state it gives what SB3's buffers' `sample` gives for the same transitions, stacked
+    (sampling-time normalization of the observation columns only, as SB3's VecNormalize hook
+    applies it, and the demonstrations' share drawn from their own SB3 buffer)."""
+    from stable_baselines3.common.buffers import ReplayBuffer as SB3Buffer
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
     from modbot.train.normalizer import ObservationNormalizer
-    from modbot.train.replay import ViewNormalization
+    from modbot.train.replay import ReplayBuffer, ViewNormalization
+
+    class AsVecNormalize:  # what SB3's sample(env=...) calls
+        def __init__(self, view):
+            self.normalize_obs, self.normalize_reward = view.normalize_obs, lambda r: r
+
+    def sb3_copy(buf, obs_dim, act_dim):
+        out = SB3Buffer(buf.buffer_size, gym.spaces.Box(-np.inf, np.inf, (obs_dim,)),
+                        gym.spaces.Box(-1, 1, (act_dim,)), device="cpu")
+        for f in ("observations", "next_observations", "actions", "rewards", "dones",
+                  "timeouts"):
+            getattr(out, f)[:] = getattr(buf, f)
+        out.pos, out.full = buf.pos, buf.full
+        return out
+
+    def sb3_sample(learner, batch):
+        buf, m = learner.model.replay_buffer, learner.model
+        env = AsVecNormalize(buf.normalization)
+        n_demo = buf.demo_count(batch)
+        online = sb3_copy(buf, m.obs_dim, m.act_dim).sample(batch - n_demo, env=env)
+        if n_demo == 0:
+            return online
+        demo = sb3_copy(buf.demonstrations, m.obs_dim, m.act_dim).sample(n_demo, env=env)
+        return ReplayBufferSamples(*(None if a is None else th.cat([a, b])
+                                     for a, b in zip(online, demo)))
 
     learners = _learners(SHAPES["three-sac-local"], layer_norm=False)
     _fill(learners, np.random.default_rng(1))
@@ -179,21 +252,19 @@ def test_stacked_sampling_draws_what_each_sb3_buffer_draws():
     for _ in range(50):
         norm.update(rng.normal(2.0, 3.0, 60))
     for i, learner in enumerate(learners):
-        size = learner.model.observation_space.shape[0]
+        size, act = learner.model.obs_dim, learner.model.act_dim
         indices = rng.permutation(60)[: size - 2]  # the last 2 columns pass through
         learner.normalize_batches(ViewNormalization(lambda: norm, indices))
         if i != 1:  # agent 1 without demonstrations
-            demo = ReplayBuffer(300, learner.model.observation_space, learner.model.action_space,
-                                device="cpu")
+            demo = ReplayBuffer(300, size, act)
             for _ in range(40):
-                demo.add(rng.normal(size=(1, size)), rng.normal(size=(1, size)),
-                         rng.uniform(-1, 1, (1, learner.model.action_space.shape[0])),
-                         np.array([1.0]), np.array([False]), [{}])
+                demo.add(rng.normal(size=size), rng.normal(size=size),
+                         rng.uniform(-1, 1, act), 1.0, False, False)
             learner.set_demonstrations(demo, 0.25)
     stacked = StackedSAC([l.model for l in learners])
     for seed in range(3):
         np.random.seed(seed)
-        want = stacked.stack([l.model.replay_buffer.sample(64) for l in learners])
+        want = stacked.stack([sb3_sample(l, 64) for l in learners])
         np.random.seed(seed)
         got = stacked.sample(64)
         for name, a, b in zip(("obs", "act", "next obs", "reward", "done"), got, want):
@@ -211,7 +282,8 @@ def test_stacked_update_refuses_what_it_does_not_compute():
         StackedSAC([a.model, c.model])
     d = SacLearner("d", 10, 2, {"buffer_size": 100, "ent_coef": 0.1}, 3)
     with pytest.raises(NotStackable, match="entropy coefficient"):
-        StackedSAC([d.model])
+        StackedSAC([a.model, d.model])  # a learned temperature beside a fixed one
+    StackedSAC([d.model])  # alone, a fixed temperature is its own update's
 
 
 def test_a_stacked_optimizer_state_of_the_earlier_format_loads_into_the_flat_adam():
@@ -246,7 +318,7 @@ def test_a_stacked_optimizer_state_of_the_earlier_format_loads_into_the_flat_ada
 
 
 def test_training_with_stacked_updates_trains_every_agent_and_resumes(tmp_path):
-    """`train.sac_updates: stacked` in a real run: every agent's SB3 model holds the updated
+    """`train.sac_updates: stacked` in a real run: every agent's model holds the updated
     weights (what acting, saving and evaluation read), and a resumed run restores Adam's state."""
     from modbot.spec.experiment import load_experiment_spec
     from modbot.train.trainer import STACKED_STATE, Trainer
@@ -270,8 +342,8 @@ def test_training_with_stacked_updates_trains_every_agent_and_resumes(tmp_path):
     spec2, _ = load_experiment_spec(str(path), {"train": {"steps": 600}})
     resumed = Trainer(spec2, tmp_path / "run", resume=True, progress=False)
     resumed.train(600)
-    saved = th.load(ckpt / STACKED_STATE, weights_only=True)
-    step_before = int(saved["critic"]["steps"])
+    with np.load(ckpt / STACKED_STATE, allow_pickle=False) as saved:  # plain arrays
+        step_before = int(saved["critic/steps"])
     assert step_before > 0
     assert resumed._stacked.critic_opt.steps == step_before + 200  # continued, not restarted
 

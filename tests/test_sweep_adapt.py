@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 import torch as th
 import yaml
-from stable_baselines3 import SAC
 
 from modbot.faults.sweep import expand, load_sweep
 from modbot.spec.base import SCENARIOS_DIR
@@ -113,8 +112,9 @@ def two_agent_run(tmp_path_factory):
 
 
 def _params(path):
-    model = SAC.load(path, device="cpu")
-    return {k: v.clone() for k, v in model.policy.state_dict().items()}
+    """An agent's weights as its checkpoint file holds them (plain arrays)."""
+    with np.load(path) as data:
+        return {k: th.from_numpy(data[k].copy()) for k in data.files if k.startswith("networks/")}
 
 
 def test_adapt_trains_only_the_affected_agent(two_agent_run, tmp_path):
@@ -127,11 +127,11 @@ def test_adapt_trains_only_the_affected_agent(two_agent_run, tmp_path):
     assert result["trained"] == ["A"] and result["frozen"] == ["B"]  # the elbow is joint 4: A
     parent = two_agent_run / "checkpoints" / (two_agent_run / "checkpoints" / "latest").read_text().strip()
     child = out / "checkpoints" / (out / "checkpoints" / "latest").read_text().strip()
-    before_b, after_b = _params(parent / "B.zip"), _params(child / "B.zip")
+    before_b, after_b = _params(parent / "B.sac.npz"), _params(child / "B.sac.npz")
     assert before_b.keys() == after_b.keys()
     for k in before_b:
         assert th.equal(before_b[k], after_b[k]), k  # frozen: byte for byte
-    before_a, after_a = _params(parent / "A.zip"), _params(child / "A.zip")
+    before_a, after_a = _params(parent / "A.sac.npz"), _params(child / "A.sac.npz")
     assert any(not th.equal(before_a[k], after_a[k]) for k in before_a)  # adapted
     rows = (out / "metrics.csv").read_text().splitlines()
     assert rows[1].startswith("0,")  # step 0: the unadapted policy under the fault

@@ -17,7 +17,6 @@ import numpy as np
 import yaml
 import pytest
 import torch as th
-from stable_baselines3 import SAC
 
 from modbot.spec.base import SCENARIOS_DIR
 from modbot.spec.experiment import load_experiment_spec
@@ -140,20 +139,33 @@ def test_ctrl_c_saves_and_resume_finishes(tmp_path):
     assert json.loads(done.stdout)["steps"] == state["step"] + 200
 
 
-def test_split_sac_log_prob_is_the_sum_of_its_clusters():
-    learner = SacLearner("split", 46, 8, {"buffer_size": 1000}, seed=0, head_sizes=[4, 4])
-    actor = learner.model.actor
-    obs = th.randn(16, 46)
-    mean, log_std, _ = actor.get_action_dist_params(obs)
-    dist = actor.action_dist.proba_distribution(mean, log_std)
-    actions, log_prob = dist.log_prob_from_params(mean, log_std)
-    assert len(actor.mu.heads) == 2
-    total = th.zeros(16)
-    for part in (slice(0, 4), slice(4, 8)):
-        sub = type(actor.action_dist)(4)
-        sub.proba_distribution(mean[:, part], log_std[:, part])
-        total += sub.log_prob(actions[:, part])
-    th.testing.assert_close(log_prob, total, atol=1e-4, rtol=1e-4)
+def test_split_sac_is_one_linear_head_in_cluster_order():
+    """The split heads' rows stacked in cluster order are one linear layer: a plain SAC agent
+    holding them acts the same (deterministic and sampled), and their update is the plain
+    agent's (SB3's own split-head SAC is held to it in tests/test_stacked_sac.py)."""
+    split = SacLearner("split", 46, 8, {"buffer_size": 1000}, seed=0, head_sizes=[4, 4])
+    plain = SacLearner("all", 46, 8, {"buffer_size": 1000}, seed=1)
+    assert len(split.model.actor.mu.heads) == 2
+    merged = {}
+    for k, v in split.model.networks.state_dict().items():
+        for head in ("mu", "log_std"):
+            if k.startswith(f"actor.{head}.heads.0."):
+                end = k.rsplit(".", 1)[1]
+                merged[f"actor.{head}.{end}"] = th.cat(
+                    [v, split.model.networks.state_dict()[f"actor.{head}.heads.1.{end}"]])
+        if ".heads." not in k:
+            merged[k] = v
+    plain.model.load_networks(merged, "merged")
+    plain.weights_changed()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs = rng.normal(size=46).astype(np.float32)
+        np.testing.assert_allclose(split.deterministic_action(obs), plain.deterministic_action(obs),
+                                   atol=1e-6)
+        th.manual_seed(3)
+        sampled = split.sample_action(obs)
+        th.manual_seed(3)
+        np.testing.assert_allclose(sampled, plain.sample_action(obs), atol=1e-6)
 
 
 def test_split_ppo_log_prob_is_the_sum_of_its_clusters():
@@ -190,15 +202,22 @@ def test_two_sac_agents_learn_to_reach(tmp_path):
 
 
 def test_target_q_clamp_switch_reproduces_the_original_defect():
-    free = SacLearner("a", 4, 2, {"buffer_size": 100}, seed=0)
-    clamped = SacLearner("a", 4, 2, {"buffer_size": 100, "target_q_clamp": 100.0}, seed=0)
-    obs, act = th.zeros(3, 4), th.zeros(3, 2)
-    for learner in (free, clamped):  # make the target critic predict a large value
+    """A target critic predicting 500 with reward 0: the bootstrapped target is γ·500 free, and
+    γ·100 clamped (minus the entropy term, ~1); the critics start near 0, so the critic loss
+    0.5 · Σ over both critics of mean (q − y)² tells which target the update used."""
+    hp = {"buffer_size": 100, "batch_size": 16, "learning_starts": 0, "gamma": 0.99}
+    losses = {}
+    for name, extra in (("free", {}), ("clamped", {"target_q_clamp": 100.0})):
+        learner = SacLearner("a", 4, 2, {**hp, **extra}, seed=0)
         with th.no_grad():
             for q_net in learner.model.critic_target.q_networks:
                 q_net[-1].bias.fill_(500.0)
-    assert float(free.model.critic_target(obs, act)[0].max().detach()) > 400
-    assert float(clamped.model.critic_target(obs, act)[0].max().detach()) == 100.0
+        for _ in range(20):
+            learner.store(np.zeros(4), np.zeros(2), 0.0, np.zeros(4), False, False)
+        assert learner.after_step(20, np.zeros(4), False)
+        losses[name] = learner.losses["critic_loss"]
+    assert 0.8 * (0.99 * 500) ** 2 < losses["free"] < 1.2 * (0.99 * 500) ** 2
+    assert 0.8 * (0.99 * 100) ** 2 < losses["clamped"] < 1.2 * (0.99 * 100) ** 2
 
 
 def test_joint_action_critic_sees_the_other_agents_actions(tmp_path):
@@ -214,11 +233,15 @@ def test_joint_action_critic_sees_the_other_agents_actions(tmp_path):
     np.testing.assert_allclose(buffer.observations[:600, 0, 46:],
                                b_slot.learner.model.replay_buffer.actions[:600, 0], atol=1e-6)
     # The actor ignores that tail: changing it leaves the action unchanged.
-    obs = th.randn(1, 50)
-    other = obs.clone()
-    other[0, 46:] = 5.0
-    th.testing.assert_close(model.actor(obs, deterministic=True),
-                            model.actor(other, deterministic=True))
+    obs = np.random.default_rng(0).normal(size=50).astype(np.float32)
+    other = obs.copy()
+    other[46:] = 5.0
+    np.testing.assert_array_equal(a_slot.learner.deterministic_action(obs),
+                                  a_slot.learner.deterministic_action(other))
+    th.manual_seed(0)
+    sampled = a_slot.learner.sample_action(obs)
+    th.manual_seed(0)
+    np.testing.assert_array_equal(sampled, a_slot.learner.sample_action(other))
 
 
 def test_joint_action_critic_needs_sac(tmp_path):
@@ -234,8 +257,18 @@ def test_joint_action_critic_needs_sac(tmp_path):
         build_partition(spec, tuple(f"panda_joint{i}" for i in range(1, 8)) + ("gripper",), source)
 
 
+def _torch_params(learner):
+    """A learner's torch parameters: modbot's SAC networks, or SB3's PPO policy."""
+    model = learner.model
+    return (model.networks if hasattr(model, "networks") else model.policy).parameters()
+
+
 @pytest.mark.parametrize("kind", ["sac", "sac_split", "sac_joint_critic", "ppo", "ppo_split"])
 def test_numpy_inference_equals_sb3_predict(kind):
+    """NumPy actors against SB3's own `predict(deterministic=True)`: PPO's, and for SAC, SB3's
+    SAC of the same shape (tests/sb3_reference.py) holding the same weights."""
+    from sb3_reference import reference_sac
+
     from modbot.train.inference import NumpyActor
 
     if kind.startswith("sac"):
@@ -247,13 +280,19 @@ def test_numpy_inference_equals_sb3_predict(kind):
         learner = PpoLearner("a", 46, 8, {"n_steps": 64, "batch_size": 64}, seed=1,
                              head_sizes=[4, 4] if kind == "ppo_split" else None)
     with th.no_grad():  # move the weights away from their initialization
-        for p in learner.model.policy.parameters():
+        for p in _torch_params(learner):
             p.add_(0.3 * th.randn_like(p))
     fast = NumpyActor(learner.model)
+    reference = learner.model
+    if kind.startswith("sac"):
+        m = learner.model
+        reference = reference_sac(m.obs_dim, m.act_dim, {"buffer_size": 100}, 0,
+                                  head_sizes=m.head_sizes, actor_obs_dim=m.actor_obs_dim)
+        reference.policy.load_state_dict(m.networks.state_dict())
     rng = np.random.default_rng(0)
     for _ in range(20):
-        obs = rng.normal(size=learner.model.observation_space.shape).astype(np.float32)
-        expected, _ = learner.model.predict(obs, deterministic=True)
+        obs = rng.normal(size=reference.observation_space.shape).astype(np.float32)
+        expected, _ = reference.predict(obs, deterministic=True)
         np.testing.assert_allclose(fast(obs), expected, atol=1e-5)
 
 
@@ -268,7 +307,7 @@ def test_batched_actors_equal_each_agent_alone(experiment):
     system = build_system(spec)
     with th.no_grad():  # distinct weights per agent, away from their initialization
         for slot in system.slots:
-            for p in slot.learner.model.policy.parameters():
+            for p in _torch_params(slot.learner):
                 p.add_(0.3 * th.randn_like(p))
             slot.learner._fast = None
     batched = system.batched_actors()
@@ -313,7 +352,7 @@ def test_compiled_actors_equal_the_numpy_path(experiment):
     for change in range(3):
         with th.no_grad():  # distinct weights per agent, away from their initialization
             for slot in system.slots:
-                for p in slot.learner.model.policy.parameters():
+                for p in _torch_params(slot.learner):
                     p.add_(0.3 * th.randn_like(p))
                 slot.learner._fast = None
         for _ in range(50):
@@ -383,11 +422,12 @@ def test_an_interrupted_and_resumed_run_equals_the_uninterrupted_one(tmp_path, u
             return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
     assert rows(tmp_path / "straight") == rows(tmp_path / "resumed")
-    for agent in ("A", "B"):
-        a = SAC.load(tmp_path / "straight" / "checkpoints" / "step_0000000400" / f"{agent}.zip")
-        b = SAC.load(tmp_path / "resumed" / "checkpoints" / "step_0000000400" / f"{agent}.zip")
-        for (k, va), vb in zip(a.policy.state_dict().items(), b.policy.state_dict().values()):
-            assert th.equal(va, vb), (agent, k)
+    for agent in ("A", "B"):  # every weight, temperature and moment, bit for bit
+        files = [np.load(tmp_path / run / "checkpoints" / "step_0000000400" / f"{agent}.sac.npz")
+                 for run in ("straight", "resumed")]
+        assert files[0].files == files[1].files
+        for k in files[0].files:
+            assert np.array_equal(files[0][k], files[1][k]), (agent, k)
 
 
 class InterruptAt(gym.Wrapper):
@@ -411,8 +451,10 @@ def _rows(run):
 
 def _same_weights(a: Trainer, b: Trainer) -> None:
     for la, lb in zip(a.system.learners, b.system.learners):
-        for (k, va), vb in zip(la.model.policy.state_dict().items(),
-                               lb.model.policy.state_dict().values()):
+        ma, mb = la.model, lb.model
+        sa = (ma.networks if hasattr(ma, "networks") else ma.policy).state_dict()
+        sb = (mb.networks if hasattr(mb, "networks") else mb.policy).state_dict()
+        for (k, va), vb in zip(sa.items(), sb.values()):
             assert th.equal(va, vb), (la.name, k)
 
 

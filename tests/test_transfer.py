@@ -41,7 +41,12 @@ def _cli(*args: str) -> tuple[int, str]:
 
 def _actor(checkpoint: Path, agent: str) -> dict[str, np.ndarray]:
     """An agent's actor weights in a checkpoint, read back from its file."""
-    params, _, _ = read_model_file(checkpoint / f"{agent}.zip")
+    path = checkpoint / f"{agent}.sac.npz"  # modbot's SAC file: plain arrays
+    if path.is_file():
+        with np.load(path) as data:
+            return {k[len("networks/"):]: data[k].copy() for k in data.files
+                    if k.startswith("networks/actor.")}
+    params, _, _ = read_model_file(checkpoint / f"{agent}.zip")  # a shipped SB3-era example
     return {k: v.numpy() for k, v in params["policy"].items() if k.startswith("actor.")}
 
 

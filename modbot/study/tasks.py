@@ -41,10 +41,13 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- training
 def _scratch(task: dict[str, Any], key: str) -> Path:
-    """A worker-local folder for `key` of a shipped task, under the task's fingerprint: a rerun
-    of the same task on this worker resumes its folder, while another study of the same name
-    (other settings, another output folder) gets folders of its own."""
-    return (Path(tempfile.gettempdir()) / "modbot-study" / task["study"]
+    """A worker-local folder for `key` of a shipped task, under the task's fingerprint and
+    modbot's version: a rerun of the same task on this worker resumes its folder, while another
+    study of the same name (other settings, another output folder) or another modbot (other
+    checkpoint files, other numbers) gets folders of its own."""
+    from modbot.train.run_folder import versions
+
+    return (Path(tempfile.gettempdir()) / "modbot-study" / f"{task['study']}-{versions()['modbot']}"
             / task["fingerprint"][:16] / key)
 
 

@@ -1,4 +1,6 @@
-"""Training stage: read an SB3 model file (.zip) without running any code from it.
+"""Training stage: read checkpoint files without running any code from them: modbot's NPZ
+files (SAC agents, normalizers, replay buffers, random states; `np.load(allow_pickle=False)`)
+and SB3 model files (.zip: PPO agents, and SAC agents of modbot before its own SAC).
 
 SB3's own `load` unpickles parts of the file (the `data` entry's serialized spaces and schedules),
 so a downloaded run folder could execute code when evaluated. modbot's learners are rebuilt from
@@ -114,6 +116,21 @@ def verify_manifest(folder: Path) -> None:
         if hashlib.sha256(file.read_bytes()).hexdigest() != expected["sha256"]:
             raise UserError(f"{file}: its content changed since it was saved (SHA-256 differs "
                             f"from {MANIFEST}); the checkpoint is damaged or was edited.")
+
+
+def read_arrays(path: Path, what: str) -> dict:
+    """Every array of an NPZ file (a modbot SAC agent's: modbot/train/learners.py), never
+    unpickling; numbers only, floats finite; a damaged or foreign file is a UserError."""
+    import zipfile
+
+    import numpy as np
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            keys = tuple(z.files)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise UserError(f"{path}: not {what}, or damaged ({exc}).") from None
+    return read_npz(path, keys, what)
 
 
 def read_npz(path: Path, keys: tuple[str, ...], what: str, text: tuple[str, ...] = ()) -> dict:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from stable_baselines3.common.buffers import ReplayBuffer
+from modbot.train.replay import ReplayBuffer
 
 from modbot.errors import UserError
 from modbot.eval.rollout import Policy, run_episode
@@ -101,8 +101,7 @@ def collect_demonstrations(env, spec: DemonstrationSpec, experiment_seed: int) -
 
 
 def agent_buffer(demos: Demonstrations, buffer_indices: np.ndarray, action_indices: np.ndarray,
-                 critic_extra: np.ndarray, rewards: np.ndarray, observation_space, action_space
-                 ) -> ReplayBuffer:
+                 critic_extra: np.ndarray, rewards: np.ndarray) -> ReplayBuffer:
     """One agent's demonstration buffer: its view of each (raw) observation and previous action
     (`buffer_indices` into concatenate([obs, previous_action])), then, for a joint-action critic,
     the other agents' actions (`critic_extra`); its own slice of the action; its reward."""
@@ -113,7 +112,7 @@ def agent_buffer(demos: Demonstrations, buffer_indices: np.ndarray, action_indic
     if len(critic_extra):
         obs = np.concatenate([obs, demos.actions[:, critic_extra]], axis=1)
         nxt = np.concatenate([nxt, demos.next_actions[:, critic_extra]], axis=1)
-    buffer = ReplayBuffer(n, observation_space, action_space, device="cpu", n_envs=1)
+    buffer = ReplayBuffer(n, obs.shape[1], len(action_indices))
     buffer.observations[:, 0] = obs
     buffer.next_observations[:, 0] = nxt
     buffer.actions[:, 0] = demos.actions[:, action_indices]

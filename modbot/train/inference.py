@@ -1,6 +1,8 @@
-"""Training stage: a trained SB3 policy's deterministic action computed with NumPy.
+"""Training stage: a trained policy's deterministic action computed with NumPy (modbot's SAC,
+SB3's PPO).
 
-The same numbers as `model.predict(obs, deterministic=True)` (tested), without PyTorch's
+The same numbers as the torch forward pass (SB3's `predict(obs, deterministic=True)` for PPO;
+tested), without PyTorch's
 per-call overhead, which dominates for these small networks: evaluation, sweeps and traces
 step an env of ~0.1-0.5 ms per step, and SB3's predict alone costs about as much per agent.
 """
@@ -8,11 +10,10 @@ step an env of ~0.1-0.5 ms per step, and SB3's predict alone costs about as much
 from __future__ import annotations
 
 import numpy as np
-from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3 import PPO
 from torch import nn
 
-from modbot.train.split_policy import LeadingSlice, SplitLinear
+from modbot.train.sac_model import SacModel, SplitLinear
 
 
 def _linear(module: nn.Module) -> tuple[np.ndarray, np.ndarray]:
@@ -39,29 +40,26 @@ def _layers(seq: nn.Sequential) -> list[tuple[str, tuple[np.ndarray, np.ndarray]
 
 
 class NumpyActor:
-    """`actor(obs) -> action in [-1, 1]` for SB3 SAC (tanh-squashed mean) and PPO (clipped
-    mean) with MLP policies, split heads and joint-action critics."""
+    """`actor(obs) -> action in [-1, 1]` for modbot's SAC (tanh-squashed mean) and SB3's PPO
+    (clipped mean) with MLP policies, split heads and joint-action critics."""
 
-    def __init__(self, model: SAC | PPO, actor: nn.Module | None = None):
+    def __init__(self, model: SacModel | PPO, actor: nn.Module | None = None):
         """`actor`: SAC weights to use instead of the model's own (e.g. their running average,
         learners.SacLearner), of the same structure."""
-        if isinstance(model, SAC):
+        self.input_size = None  # set: the actor reads only the first input_size values
+        if isinstance(model, SacModel):
             actor = model.actor if actor is None else actor
-            extractor = actor.features_extractor
+            self.input_size = model.actor_obs_dim
             self.layers = _layers(actor.latent_pi) + [("linear", _linear(actor.mu)), ("tanh", None)]
         elif isinstance(model, PPO):
             policy = model.policy
-            extractor = policy.pi_features_extractor
+            if type(policy.pi_features_extractor).__name__ != "FlattenExtractor":
+                raise TypeError("no NumPy version of features extractor "
+                                f"{type(policy.pi_features_extractor).__name__}")
             self.layers = _layers(policy.mlp_extractor.policy_net) + [
                 ("linear", _linear(policy.action_net)), ("clip", None)]
         else:
             raise TypeError(f"no NumPy actor for {type(model).__name__}")
-        if isinstance(extractor, LeadingSlice):
-            self.input_size = extractor.size
-        elif isinstance(extractor, FlattenExtractor):
-            self.input_size = None
-        else:
-            raise TypeError(f"no NumPy version of features extractor {type(extractor).__name__}")
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         x = np.asarray(obs, dtype=np.float64)

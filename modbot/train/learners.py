@@ -1,9 +1,10 @@
-"""Training stage: one SB3 model driven step by step in lockstep with the other agents.
+"""Training stage: the learners the runner drives step by step, in lockstep with the other agents.
 
-Each learner is a real SB3 `SAC` or `PPO` (its own policy, optimizer and buffer); the runner
-feeds it its own observation view, its own action, its reward, and calls SB3's own `train()` on
-the learner's schedule: SAC every `train_freq` steps for `gradient_steps`, PPO when its rollout
-buffer is full. Nothing of SB3's update code is re-implemented.
+A SAC learner is modbot's own (modbot/train/sac_model.py: networks, buffer and settings as plain
+tensors; its update modbot/train/stacked_sac.py, alone or stacked with the other agents'). A PPO
+learner is a real SB3 `PPO` (its own policy, optimizer and rollout buffer): the runner feeds it
+its observation view, its action and its reward, and calls SB3's own `train()` when its rollout
+buffer is full. Nothing of SB3's PPO update is re-implemented.
 """
 
 from __future__ import annotations
@@ -15,18 +16,18 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from stable_baselines3 import PPO, SAC
+from stable_baselines3 import PPO
 from stable_baselines3.common.logger import Logger
 
 from modbot.errors import UserError
 from modbot.train.algorithms import ALGORITHMS
-from modbot.train.checkpoint_files import read_model_file
+from modbot.train.checkpoint_files import read_arrays, read_model_file, read_npz
 from modbot.train.inference import NumpyActor
-from modbot.train.replay import ModbotReplayBuffer, ViewNormalization
-from modbot.train.sac_policy import ModbotSACPolicy
-from modbot.train.sb3_private import clamp_target_critic, set_progress, set_update_count
-from modbot.train.split_policy import (JointActionCriticSACPolicy, SplitHeadActorCriticPolicy,
-                                       SplitHeadSACPolicy)
+from modbot.train.replay import ReplayBuffer, ViewNormalization
+from modbot.train.sac_model import SacModel, SacSettings
+from modbot.train.sb3_private import set_progress, set_update_count
+from modbot.train.split_policy import SplitHeadActorCriticPolicy
+from modbot.train.stacked_sac import StackedSAC
 
 
 class SpacesOnly(gym.Env):
@@ -48,7 +49,7 @@ def _silent_logger() -> Logger:
 
 
 class Learner:
-    """Base: an SB3 model for one agent (or one split-head learner) over its action cluster."""
+    """Base: one agent's (or one split-head learner's) model over its action cluster."""
 
     algorithm: str
     # True: the runner stores raw observation views and the learner normalizes its batches
@@ -62,51 +63,18 @@ class Learner:
         net_arch = hp.pop("net_arch", [64, 64])
         self.hp = hp
         self.actor_obs_dim = actor_obs_dim  # set: a joint-action critic sees obs_dim values
-        self.model = self._make_model(SpacesOnly(obs_dim, act_dim), hp, net_arch, seed,
-                                      head_sizes)
-        self.model.set_logger(_silent_logger())
+        self.model = self._make_model(obs_dim, act_dim, hp, net_arch, seed, head_sizes)
         self.rng = np.random.default_rng(seed)
         self.losses: dict[str, float] = {}
         self.total_steps = 1
         self._fast = None  # NumpyActor of the current weights, rebuilt after each update
 
-    def _make_model(self, env, hp, net_arch, seed, head_sizes):
+    def _make_model(self, obs_dim, act_dim, hp, net_arch, seed, head_sizes):
         raise NotImplementedError
 
     def set_progress(self, step: int, total: int) -> None:
+        """Where training stands (a PPO learning-rate schedule reads it; SAC's rate is fixed)."""
         self.total_steps = total
-        set_progress(self.model, step, total)
-
-    def _collect_losses(self) -> None:
-        self._fast = None  # the weights changed
-        values = dict(self.model.logger.name_to_value)
-        self.model.logger.dump()  # clears
-        self.losses = {k.split("/", 1)[-1]: float(v) for k, v in values.items()
-                       if k.startswith("train/") and "n_updates" not in k}
-
-    def save(self, folder: Path, with_buffer: bool) -> None:
-        self.model.save(folder / f"{self.name}.zip")
-
-    def load(self, folder: Path, with_buffer: bool) -> None:
-        """The weights, optimizer states, temperature and update count of a checkpoint, read
-        without unpickling anything (modbot/train/checkpoint_files.py)."""
-        path = folder / f"{self.name}.zip"
-        params, variables, data = read_model_file(path)
-        expected = set(self.model.get_parameters())
-        if set(params) != expected:
-            raise UserError(f"{path}: holds {sorted(params)}, but agent '{self.name}' of this "
-                            f"run's config needs {sorted(expected)} (a checkpoint of another "
-                            "experiment?).")
-        try:
-            self.model.set_parameters(params, exact_match=True)
-        except (RuntimeError, ValueError) as exc:  # shapes that do not fit the config
-            raise UserError(f"{path}: its weights do not fit agent '{self.name}' as this run's "
-                            f"config builds it ({str(exc).splitlines()[0][:300]}).") from None
-        set_update_count(self.model, int(data.get("_n_updates", 0)))
-        if hasattr(self.model, "log_ent_coef") and "log_ent_coef" in variables:
-            with th.no_grad():
-                self.model.log_ent_coef.copy_(variables["log_ent_coef"])
-        self._fast = None
 
     def numpy_actor(self) -> NumpyActor:
         """The current weights' NumPy actor (modbot/train/inference.py), rebuilt after updates."""
@@ -119,34 +87,39 @@ class Learner:
         return self.numpy_actor()(obs)
 
 
+def model_path(folder: Path, name: str) -> Path | None:
+    """Agent `name`'s model file in a checkpoint folder: modbot's SAC file, or an SB3 zip
+    (PPO; SAC of modbot before its own SAC), or None."""
+    for path in (folder / f"{name}{SAC_SUFFIX}", folder / f"{name}.zip"):
+        if path.is_file():
+            return path
+    return None
+
+
+SAC_SUFFIX = ".sac.npz"
+
+
 class SacLearner(Learner):
     algorithm = "sac"
     stores_raw_observations = True
 
-    def _make_model(self, env, hp, net_arch, seed, head_sizes):
-        clamp = hp.pop("target_q_clamp", None)
-        self.target_q_clamp = None if clamp is None else float(clamp)
-        average_tau = hp.pop("actor_average_tau", None)
-        self.train_freq = int(hp.pop("train_freq", 1))
-        self.gradient_steps = int(hp.pop("gradient_steps", 1))
-        self.learning_starts = int(hp.get("learning_starts", 0))
-        policy = ModbotSACPolicy
-        kwargs = {"net_arch": net_arch,
-                  "critic_layer_norm": bool(hp.pop("critic_layer_norm", False))}
-        if head_sizes is not None:
-            policy, kwargs["head_sizes"] = SplitHeadSACPolicy, head_sizes
-        if self.actor_obs_dim is not None:
-            policy, kwargs["actor_obs_dim"] = JointActionCriticSACPolicy, self.actor_obs_dim
-        model = SAC(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0,
-                    train_freq=self.train_freq, gradient_steps=self.gradient_steps,
-                    replay_buffer_class=ModbotReplayBuffer, **hp)
-        if clamp is not None:
-            clamp_target_critic(model, float(clamp))
-        self._init_average(model, average_tau)
+    def _make_model(self, obs_dim, act_dim, hp, net_arch, seed, head_sizes):
+        try:
+            settings = SacSettings.from_hyperparameters({**hp, "net_arch": net_arch})
+        except UserError as err:
+            raise UserError(f"agent '{self.name}': {err}") from None
+        self.target_q_clamp = settings.target_q_clamp
+        self.train_freq, self.gradient_steps = settings.train_freq, settings.gradient_steps
+        self.learning_starts = settings.learning_starts
+        model = SacModel(obs_dim, act_dim, settings, seed, head_sizes, self.actor_obs_dim)
+        self._init_average(model, settings.actor_average_tau)
+        self._own_update: StackedSAC | None = None  # this agent's update when it trains alone
+        self._own_stale = False  # its stacked weights lag the model (another update moved it)
+        self._pending_moments: tuple | None = None  # (Adam moments, file) of a checkpoint
         return model
 
     # ------------------------------------------------------------ the averaged actor
-    def _init_average(self, model: SAC, tau: float | None) -> None:
+    def _init_average(self, model: SacModel, tau: float | None) -> None:
         """`actor_average_tau` set: the deployed policy (evaluation, saved policy, ONNX, frozen
         agents) is an exponential moving average of the actor's weights, moved towards the
         current weights by `tau` after every gradient step; exploration and SAC's own losses
@@ -156,18 +129,7 @@ class SacLearner(Learner):
         self.deploy_average = True  # False: numpy_actor() gives the current weights
         self._fast_average = None
         if self.average_tau is not None:
-            self.averaged_actor = copy.deepcopy(model.actor).requires_grad_(False)
-
-    @th.no_grad()
-    def update_average(self, gradient_steps: int) -> None:
-        """Move the average towards the current weights, as `gradient_steps` steps of weight
-        tau would if the weights had been where they are now at each of them."""
-        if self.averaged_actor is None:
-            return
-        weight = 1.0 - (1.0 - self.average_tau) ** gradient_steps
-        averaged = list(self.averaged_actor.parameters())
-        th._foreach_lerp_(averaged, list(self.model.actor.parameters()), weight)
-        self._fast_average = None
+            self.averaged_actor = copy.deepcopy(model.actor)
 
     def numpy_actor(self) -> NumpyActor:
         if self.averaged_actor is None or not self.deploy_average:
@@ -176,26 +138,47 @@ class SacLearner(Learner):
             self._fast_average = NumpyActor(self.model, actor=self.averaged_actor)
         return self._fast_average
 
+    # ------------------------------------------------------------ this agent's own update
+    def own_update(self) -> StackedSAC:
+        """The update of this agent alone (a stack of one), built when first needed; the
+        trainer stacks every agent into one instead where they all train together."""
+        if self._own_update is None:
+            self._own_update = StackedSAC(
+                [self.model], averaged_actors=[self.averaged_actor], average_tau=self.average_tau)
+            if self._pending_moments is not None:
+                moments, path = self._pending_moments
+                try:
+                    self._own_update.load_optimizer_state(moments, f"{path}: Adam moments")
+                except (ValueError, TypeError, RuntimeError) as exc:
+                    raise UserError(f"{exc}: the checkpoint belongs to another experiment or "
+                                    "is damaged.") from None
+                self._pending_moments = None
+        elif self._own_stale:
+            self._own_update.copy_in()
+        self._own_stale = False
+        return self._own_update
+
     def normalize_batches(self, normalization: ViewNormalization) -> None:
         """Normalize sampled batches (of the raw views the runner stores) with `normalization`."""
         self.model.replay_buffer.normalization = normalization
 
-    def set_demonstrations(self, buffer, share: float) -> None:
+    def set_demonstrations(self, buffer: ReplayBuffer, share: float) -> None:
         """Mix `buffer` (a filled ReplayBuffer of this learner's shapes) into every batch."""
         self.model.replay_buffer.demonstrations = buffer
         self.model.replay_buffer.demo_share = share
 
     def act(self, obs: np.ndarray, step: int) -> np.ndarray:
         if step < self.learning_starts:
-            return self.rng.uniform(-1.0, 1.0, self.model.action_space.shape)
-        action, _ = self.model.predict(obs, deterministic=False)
-        return np.asarray(action, dtype=np.float64)
+            return self.rng.uniform(-1.0, 1.0, self.model.act_dim)
+        return self.sample_action(obs)
+
+    def sample_action(self, obs: np.ndarray) -> np.ndarray:
+        """An exploring action: a squashed-Gaussian sample of the current policy."""
+        return self.own_update().act([np.asarray(obs, dtype=np.float32)])[0]
 
     def store(self, obs, action, reward, next_obs, terminated: bool, truncated: bool) -> None:
-        done = terminated or truncated
-        self.model.replay_buffer.add(
-            obs[None], next_obs[None], action[None].astype(np.float32), np.array([reward]),
-            np.array([done]), [{"TimeLimit.truncated": truncated and not terminated}])
+        self.model.replay_buffer.add(obs, next_obs, action, reward, terminated or truncated,
+                                     truncated and not terminated)
 
     def ready(self, step: int) -> bool:
         """True when SAC's schedule takes gradient steps after env step `step`."""
@@ -204,99 +187,201 @@ class SacLearner(Learner):
         return self.model.replay_buffer.size() >= self.model.batch_size
 
     def after_stacked_update(self, losses: dict[str, float]) -> None:
-        """The stacked update (outside SB3's `train()`, which also moves the averaged actor)
-        took gradient steps: its losses."""
+        """The trainer's stacked update took gradient steps: their losses."""
         self.losses = losses
 
     def weights_changed(self) -> None:
-        """The stacked update copied new weights (and their average) into this model."""
+        """Another update (the trainer's stack, a load) moved this model's weights."""
         self._fast = None
         self._fast_average = None
+        self._own_stale = True
 
     def after_step(self, step: int, next_obs: np.ndarray, done: bool) -> bool:
-        """Train on SAC's schedule; True when gradient steps were taken."""
+        """Train on SAC's schedule with this agent's own update; True when it took steps."""
         if not self.ready(step):
             return False
-        self.model.train(gradient_steps=self.gradient_steps, batch_size=self.model.batch_size)
-        self._collect_losses()
-        self.update_average(self.gradient_steps)
+        losses = self.own_update().train(self.gradient_steps)
+        self.losses = {k: float(v[0]) for k, v in losses.items()}
+        self._fast = None
+        self._fast_average = None
         return True
 
+    # ------------------------------------------------------------ checkpoints
     _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones",
                       "timeouts")
 
-    def _average_path(self, folder: Path) -> Path:
-        return folder / f"{self.name}.actor_average.npz"
-
     def save(self, folder: Path, with_buffer: bool) -> None:
-        super().save(folder, with_buffer)
+        """`<name>.sac.npz`: weights, temperature, update count, the averaged actor and this
+        agent's own Adam moments, as plain arrays (no pickle); `<name>.replay.npz` with the
+        buffer."""
+        arrays = self.model.state()
         if self.averaged_actor is not None:
-            np.savez(self._average_path(folder), **{
-                k: v.numpy() for k, v in self.averaged_actor.state_dict().items()})
+            arrays.update({f"average/{k}": v.numpy().copy()
+                           for k, v in self.averaged_actor.state_dict().items()})
+        if self._own_update is not None:
+            for opt, state in self._own_update.optimizer_state().items():
+                if opt != "format":
+                    arrays.update({f"adam/{opt}/{k}": np.asarray(v) for k, v in state.items()})
+        np.savez(folder / f"{self.name}{SAC_SUFFIX}", **arrays)
         if with_buffer:
-            # Only the filled part: SB3's own pickle would write the whole allocated buffer.
             buf = self.model.replay_buffer
             n = buf.size()
-            arrays = {f: getattr(buf, f)[:n] for f in self._BUFFER_FIELDS}
-            np.savez(folder / f"{self.name}.replay.npz", pos=buf.pos, full=buf.full, **arrays)
+            fields = {f: getattr(buf, f)[:n] for f in self._BUFFER_FIELDS}
+            np.savez(folder / f"{self.name}.replay.npz", pos=buf.pos, full=buf.full, **fields)
 
     def load(self, folder: Path, with_buffer: bool) -> None:
-        super().load(folder, with_buffer)
-        self._load_average(folder)
+        """A checkpoint's weights, temperature, update count (and moments, buffer), read
+        without unpickling anything; an SB3 zip of modbot before its own SAC loads too."""
+        path = folder / f"{self.name}{SAC_SUFFIX}"
+        if path.is_file():
+            self._load_arrays(path, read_arrays(path, "a modbot SAC agent"))
+        elif (folder / f"{self.name}.zip").is_file():
+            self._load_sb3_zip(folder)
+        else:
+            raise UserError(f"{folder}: no model for agent '{self.name}' (no {path.name}).")
+        self.weights_changed()
         path = folder / f"{self.name}.replay.npz"
         if with_buffer and path.exists():
-            from modbot.train.checkpoint_files import read_npz
+            self._load_buffer(path)
 
-            data = read_npz(path, ("pos", "full", *self._BUFFER_FIELDS), "a replay buffer")
-            buf = self.model.replay_buffer
-            for f in self._BUFFER_FIELDS:
-                values, target = data[f], getattr(buf, f)
-                if values.shape[1:] != target.shape[1:] or len(values) > len(target):
-                    raise UserError(f"{path}: {f} of shape {values.shape} does not fit agent "
-                                    f"'{self.name}''s buffer {target.shape}; the checkpoint "
-                                    "belongs to another experiment or is damaged.")
-                target[: len(values)] = values
-            pos, stored = data["pos"], len(data["observations"])
-            if pos.shape != () or not 0 <= int(pos) <= len(buf.observations) or (
-                    not bool(data["full"]) and int(pos) != stored):
-                raise UserError(f"{path}: position {pos.tolist()!r} does not fit its "
-                                f"{stored} stored transitions in agent '{self.name}''s buffer of "
-                                f"{len(buf.observations)}; the checkpoint is damaged.")
-            buf.pos, buf.full = int(pos), bool(data["full"])
+    def _load_arrays(self, path: Path, arrays: dict[str, np.ndarray]) -> None:
+        for key in ("log_ent_coef", "n_updates"):
+            if key not in arrays:
+                raise UserError(f"{path}: not a modbot SAC agent (no {key} in it).")
+        self.model.load_networks({k[len("networks/"):]: th.from_numpy(v) for k, v in
+                                  arrays.items() if k.startswith("networks/")}, str(path),
+                                 f"agent '{self.name}'")
+        if arrays["log_ent_coef"].shape != (1,) or arrays["n_updates"].shape != ():
+            raise UserError(f"{path}: log_ent_coef or n_updates of the wrong shape; damaged.")
+        self.model.log_ent_coef.copy_(th.from_numpy(arrays["log_ent_coef"]))
+        self.model.n_updates = int(arrays["n_updates"])
+        if self.averaged_actor is not None:
+            average = {k[len("average/"):]: v for k, v in arrays.items()
+                       if k.startswith("average/")}
+            self._set_average(average or None, path)
+        moments = {}
+        for opt in ("actor", "critic", "alpha"):
+            part = {k: th.from_numpy(arrays[f"adam/{opt}/{k}"]) for k in
+                    ("steps", "exp_avg", "exp_avg_sq") if f"adam/{opt}/{k}" in arrays}
+            if part:
+                moments[opt] = part
+        if moments and set(moments) != {"actor", "critic", "alpha"} or any(
+                len(p) != 3 for p in moments.values()):
+            raise UserError(f"{path}: its Adam moments are incomplete; damaged.")
+        self._pending_moments = ({"format": th.tensor(2), **moments}, path) if moments else None
+        if self._own_update is not None:  # built already: it restarts from these
+            self._own_update = None
 
-    def _load_average(self, folder: Path) -> None:
-        if self.averaged_actor is None:
-            return
-        from modbot.train.checkpoint_files import read_npz
+    def _load_sb3_zip(self, folder: Path) -> None:
+        """An SB3 model file of modbot before its own SAC: its policy weights (the same
+        names), temperature and update count; its SB3 optimizer states are not read (an old
+        run's policy evaluates and adapts; its training resumes on the version that wrote it)."""
+        path = folder / f"{self.name}.zip"
+        params, variables, data = read_model_file(path)
+        if "policy" not in params:
+            raise UserError(f"{path}: an SB3 zip without a policy entry.")
+        self.model.load_networks(params["policy"], str(path), f"agent '{self.name}'")
+        if "log_ent_coef" in variables:
+            self.model.log_ent_coef.copy_(variables["log_ent_coef"].detach().reshape(1))
+        self.model.n_updates = int(data.get("_n_updates", 0))
+        if self.averaged_actor is not None:
+            average_path = folder / f"{self.name}.actor_average.npz"
+            average = (read_npz(average_path, tuple(self.averaged_actor.state_dict()),
+                                "an averaged actor") if average_path.is_file() else None)
+            self._set_average(average, average_path)
+        self._pending_moments = None
+        self._own_update = None
 
-        path = self._average_path(folder)
-        if not path.is_file():  # a checkpoint from before the switch: start at its weights
-            self.averaged_actor.load_state_dict(self.model.actor.state_dict())
-            self._fast_average = None
-            return
+    def _set_average(self, average: dict[str, np.ndarray] | None, path: Path) -> None:
+        """The averaged actor's weights, or (a checkpoint from before the switch) the actor's."""
         target = self.averaged_actor.state_dict()
-        data = read_npz(path, tuple(target), "an averaged actor")
+        if average is None:
+            self.averaged_actor.load_state_dict(self.model.actor.state_dict())
+            return
+        if set(average) != set(target):
+            raise UserError(f"{path}: its averaged actor holds {sorted(average)[:4]}..., not "
+                            f"agent '{self.name}''s actor; damaged or of another experiment.")
         for key, values in target.items():
-            if data[key].shape != tuple(values.shape):
-                raise UserError(f"{path}: {key} of shape {data[key].shape} does not fit agent "
+            if average[key].shape != tuple(values.shape):
+                raise UserError(f"{path}: {key} of shape {average[key].shape} does not fit agent "
                                 f"'{self.name}''s actor {tuple(values.shape)}; the checkpoint "
                                 "belongs to another experiment or is damaged.")
-        self.averaged_actor.load_state_dict({k: th.as_tensor(data[k]) for k in target})
-        self._fast_average = None
+        self.averaged_actor.load_state_dict({k: th.as_tensor(average[k]) for k in target})
+
+    def _load_buffer(self, path: Path) -> None:
+        data = read_npz(path, ("pos", "full", *self._BUFFER_FIELDS), "a replay buffer")
+        buf = self.model.replay_buffer
+        for f in self._BUFFER_FIELDS:
+            values, target = data[f], getattr(buf, f)
+            if values.shape[1:] != target.shape[1:] or len(values) > len(target):
+                raise UserError(f"{path}: {f} of shape {values.shape} does not fit agent "
+                                f"'{self.name}''s buffer {target.shape}; the checkpoint "
+                                "belongs to another experiment or is damaged.")
+            target[: len(values)] = values
+        pos, stored = data["pos"], len(data["observations"])
+        if pos.shape != () or not 0 <= int(pos) <= len(buf.observations) or (
+                not bool(data["full"]) and int(pos) != stored):
+            raise UserError(f"{path}: position {pos.tolist()!r} does not fit its "
+                            f"{stored} stored transitions in agent '{self.name}''s buffer of "
+                            f"{len(buf.observations)}; the checkpoint is damaged.")
+        buf.pos, buf.full = int(pos), bool(data["full"])
 
 
 class PpoLearner(Learner):
+    """SB3's PPO, driven step by step (SB3's private API it needs: modbot/train/sb3_private.py)."""
+
     algorithm = "ppo"
 
-    def _make_model(self, env, hp, net_arch, seed, head_sizes):
+    def _make_model(self, obs_dim, act_dim, hp, net_arch, seed, head_sizes):
         policy = "MlpPolicy"
         kwargs = {"net_arch": dict(pi=list(net_arch), vf=list(net_arch))}
         if head_sizes is not None:
             policy, kwargs["head_sizes"] = SplitHeadActorCriticPolicy, head_sizes
-        model = PPO(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0, **hp)
+        model = PPO(policy, SpacesOnly(obs_dim, act_dim), policy_kwargs=kwargs, seed=seed,
+                    device="cpu", verbose=0, **hp)
+        model.set_logger(_silent_logger())
         self._episode_start = True
         self._pending: tuple[th.Tensor, th.Tensor, np.ndarray] | None = None
         return model
+
+    def set_progress(self, step: int, total: int) -> None:
+        self.total_steps = total
+        set_progress(self.model, step, total)
+
+    def sample_action(self, obs: np.ndarray) -> np.ndarray:
+        """An exploring action (SB3's stochastic predict, clipped to the action box)."""
+        action, _ = self.model.predict(obs, deterministic=False)
+        return np.asarray(action, dtype=np.float64)
+
+    def _collect_losses(self) -> None:
+        self._fast = None  # the weights changed
+        values = dict(self.model.logger.name_to_value)
+        self.model.logger.dump()  # clears
+        self.losses = {k.split("/", 1)[-1]: float(v) for k, v in values.items()
+                       if k.startswith("train/") and "n_updates" not in k}
+
+    def _save_model(self, folder: Path) -> None:
+        self.model.save(folder / f"{self.name}.zip")
+
+    def _load_model(self, folder: Path) -> None:
+        """The weights, optimizer state and update count of a checkpoint, read without
+        unpickling anything (modbot/train/checkpoint_files.py)."""
+        path = folder / f"{self.name}.zip"
+        if not path.is_file():
+            raise UserError(f"{folder}: no model for agent '{self.name}' (no {path.name}).")
+        params, _, data = read_model_file(path)
+        expected = set(self.model.get_parameters())
+        if set(params) != expected:
+            raise UserError(f"{path}: holds {sorted(params)}, but agent '{self.name}' of this "
+                            f"run's config needs {sorted(expected)} (a checkpoint of another "
+                            "experiment?).")
+        try:
+            self.model.set_parameters(params, exact_match=True)
+        except (RuntimeError, ValueError) as exc:  # shapes that do not fit the config
+            raise UserError(f"{path}: its weights do not fit agent '{self.name}' as this run's "
+                            f"config builds it ({str(exc).splitlines()[0][:300]}).") from None
+        set_update_count(self.model, int(data.get("_n_updates", 0)))
+        self._fast = None
 
     def act(self, obs: np.ndarray, step: int) -> np.ndarray:
         policy = self.model.policy
@@ -336,7 +421,7 @@ class PpoLearner(Learner):
                        "log_probs")
 
     def save(self, folder: Path, with_buffer: bool) -> None:
-        super().save(folder, with_buffer)
+        self._save_model(folder)
         if with_buffer:
             buf = self.model.rollout_buffer
             arrays = {f: getattr(buf, f)[: buf.pos] for f in self._ROLLOUT_FIELDS}
@@ -344,12 +429,10 @@ class PpoLearner(Learner):
                      episode_start=self._episode_start, **arrays)
 
     def load(self, folder: Path, with_buffer: bool) -> None:
-        super().load(folder, with_buffer)
+        self._load_model(folder)
         path = folder / f"{self.name}.rollout.npz"
         if not (with_buffer and path.exists()):
             return  # a checkpoint without one: the rollout starts again
-        from modbot.train.checkpoint_files import read_npz
-
         data = read_npz(path, ("pos", "episode_start", *self._ROLLOUT_FIELDS), "a PPO rollout")
         buf = self.model.rollout_buffer
         buf.reset()

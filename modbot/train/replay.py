@@ -17,16 +17,13 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-import torch as th
-from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 
 class ViewNormalization:
     """Normalizes a batch of one agent's raw model inputs: the first `len(indices)` values are
     observation values `obs[indices]` (normalized with the current statistics, as the policy
     sees them when acting); the rest (previous actions, a joint-action critic's other actions)
-    pass through unchanged. Duck-typed as SB3's VecNormalize for `ReplayBuffer.sample(env=…)`."""
+    pass through unchanged. modbot/train/stacked_sac.py applies it to every agent at once."""
 
     def __init__(self, normalizer: Callable[[], object], indices: np.ndarray):
         self.normalizer = normalizer  # returns the system's current ObservationNormalizer
@@ -42,32 +39,45 @@ class ViewNormalization:
         out[:, :k] = np.clip(x, -norm.clip, norm.clip)
         return out
 
-    @staticmethod
-    def normalize_reward(reward: np.ndarray) -> np.ndarray:
-        return reward
 
+class ReplayBuffer:
+    """A ring buffer of one agent's transitions, in SB3's layout (arrays [capacity, 1, ·],
+    float32, `pos` and `full`), so that the stacked update samples it as SB3 sampled its own
+    (tests/test_stacked_sac.py). `normalization` normalizes sampled observations;
+    `demonstrations` (a filled buffer of the same shapes) make up `demo_share` of every batch."""
 
-class ModbotReplayBuffer(ReplayBuffer):
-    """SB3's ReplayBuffer (same storage, same uniform sampling) with sampling-time normalization
-    (`normalization`) and demonstrations (`demonstrations`, a filled ReplayBuffer of the same
-    shapes) making up `demo_share` of every batch."""
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int):
+        self.buffer_size = max(int(capacity), 1)
+        self.observations = np.zeros((self.buffer_size, 1, obs_dim), dtype=np.float32)
+        self.next_observations = np.zeros_like(self.observations)
+        self.actions = np.zeros((self.buffer_size, 1, act_dim), dtype=np.float32)
+        self.rewards = np.zeros((self.buffer_size, 1), dtype=np.float32)
+        self.dones = np.zeros((self.buffer_size, 1), dtype=np.float32)
+        self.timeouts = np.zeros((self.buffer_size, 1), dtype=np.float32)
+        self.pos, self.full = 0, False
+        self.normalization: ViewNormalization | None = None
+        self.demonstrations: ReplayBuffer | None = None
+        self.demo_share = 0.0
 
-    normalization: ViewNormalization | None = None
-    demonstrations: ReplayBuffer | None = None
-    demo_share: float = 0.0
+    def size(self) -> int:
+        return self.buffer_size if self.full else self.pos
+
+    def add(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray, reward: float,
+            done: bool, timeout: bool) -> None:
+        """One transition; `timeout`: the episode was cut by its time limit (not terminated),
+        so its target bootstraps."""
+        i = self.pos
+        self.observations[i, 0] = obs
+        self.next_observations[i, 0] = next_obs
+        self.actions[i, 0] = action
+        self.rewards[i, 0] = reward
+        self.dones[i, 0] = done
+        self.timeouts[i, 0] = timeout
+        self.pos += 1
+        if self.pos == self.buffer_size:
+            self.full, self.pos = True, 0
 
     def demo_count(self, batch_size: int) -> int:
         if self.demonstrations is None or self.demonstrations.size() == 0:
             return 0
         return int(round(self.demo_share * batch_size))
-
-    def sample(self, batch_size: int, env=None) -> ReplayBufferSamples:
-        # SB3's SAC passes its VecNormalize (None here: modbot's runner normalizes).
-        transform = self.normalization if env is None else env
-        n_demo = self.demo_count(batch_size)
-        online = super().sample(batch_size - n_demo, env=transform)
-        if n_demo == 0:
-            return online
-        demo = self.demonstrations.sample(n_demo, env=transform)
-        return ReplayBufferSamples(*(None if a is None else th.cat([a, b])
-                                     for a, b in zip(online, demo)))

@@ -39,6 +39,17 @@ def versions() -> dict[str, str]:
     return out
 
 
+def written_by(run_dir: Path) -> str:
+    """'<version>' of the modbot that wrote a run folder (its versions.json), or 'of unknown
+    version'."""
+    import json
+
+    try:
+        return str(json.loads((Path(run_dir) / "versions.json").read_text())["modbot"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return "of unknown version"
+
+
 class RunLogs:
     """metrics.csv and evaluations.jsonl of one run folder."""
 

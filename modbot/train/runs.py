@@ -14,6 +14,7 @@ from modbot.spec.base import read_yaml, validate
 from modbot.spec.env import EnvSpec
 from modbot.spec.experiment import ExperimentSpec
 from modbot.train.checkpoint_files import verify_manifest, write_manifest
+from modbot.train.learners import model_path
 from modbot.train.system import LearningSystem
 
 
@@ -74,7 +75,7 @@ def system_from_run(run_dir: Path, robot: dict[str, Any] | None = None
     folder = latest_checkpoint(run_dir)
     verify_manifest(folder)
     for learner in system.learners:
-        if not (folder / f"{learner.name}.zip").is_file():
+        if model_path(folder, learner.name) is None:
             raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}' of "
                             f"{Path(run_dir) / 'config.yaml'} (was it edited after the run?).")
         try:

@@ -71,6 +71,8 @@ class FlatAdam:
                 "exp_avg_sq": self.exp_avg_sq.clone()}
 
     def load_state(self, state: dict[str, th.Tensor], where: str) -> None:
+        if tuple(state["steps"].shape) != ():
+            raise ValueError(f"{where}: steps holds {tuple(state['steps'].shape)} values, not one")
         for key in ("exp_avg", "exp_avg_sq"):
             if tuple(state[key].shape) != tuple(self.exp_avg.shape):
                 raise ValueError(f"{where}: {key} holds {tuple(state[key].shape)} values, the "

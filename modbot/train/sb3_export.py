@@ -36,7 +36,6 @@ from modbot.errors import UserError
 from modbot.files import write_atomic
 from modbot.train.learners import SacLearner, SpacesOnly
 from modbot.train.run_folder import versions
-from modbot.train.split_policy import JointActionCriticSACPolicy
 from modbot.train.stacked_sac import head_layers, linear_layers
 from modbot.train.system import LearningSystem
 
@@ -51,10 +50,10 @@ def _merged(head: nn.Module) -> tuple[th.Tensor, th.Tensor]:
 
 def _critics_reason(learner: SacLearner) -> str | None:
     """Why this agent's critics have no SB3 form, or None when they do."""
-    policy = learner.model.policy
-    if getattr(policy, "critic_layer_norm", False):
+    model = learner.model
+    if model.critic_layer_norm:
         return "LayerNorm critics (SB3's critic is a plain MLP)"
-    if isinstance(policy, JointActionCriticSACPolicy):
+    if model.joint_critic:
         return "joint-action critics (they read the other agents' actions, SB3's read the actor's input)"
     return None
 
@@ -70,7 +69,7 @@ def _plain_sac(learner: SacLearner, input_size: int) -> tuple[SAC, str | None]:
         raise UserError(f"agent '{learner.name}': its actor's layers "
                         f"({[type(m).__name__ for m in deployed.latent_pi]}) have no SB3 "
                         "MlpPolicy form; use --format onnx.")
-    act_dim = source.action_space.shape[0]
+    act_dim = source.act_dim
     plain = SAC("MlpPolicy", SpacesOnly(input_size, act_dim), device="cpu", verbose=0,
                 buffer_size=1, learning_starts=0, gamma=source.gamma, tau=source.tau,
                 batch_size=source.batch_size, target_entropy=float(source.target_entropy),

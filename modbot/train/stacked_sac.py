@@ -1,4 +1,5 @@
-"""Training stage: N independent SAC learners updated as one batch.
+"""Training stage: the SAC update of N agents (modbot's own, modbot/train/sac_model.py) as one
+batched step; N = 1 is one agent's update.
 
 SB3's `SAC.train` is the reference; this computes the same update for every agent at once.
 Each agent's layers are stacked along a leading agent axis (padded to the largest input and
@@ -11,8 +12,8 @@ update is the N separate updates; padded weights see zero inputs, get zero gradi
 zero. `tests/test_stacked_sac.py` checks the result against SB3's own `train()` step by step,
 with the same batches and the same Gaussian noise.
 
-The SB3 models stay the agents' public face (acting, saving, loading, inference): the stacked
-parameters are copied out into them after each update and in from them after a load.
+The agents' `SacModel`s stay their public face (acting, saving, loading, inference): the
+stacked parameters are copied out into them after an update and in from them after a load.
 """
 
 from __future__ import annotations
@@ -25,11 +26,11 @@ from torch import nn
 
 from modbot.train.sac_math import (FlatAdam, FlatBuffer, actor_backward, actor_forward,
                                    critic_backward, critic_forward)
-from modbot.train.sb3_private import set_update_count, update_count
-from modbot.train.split_policy import SplitLinear
+from modbot.train.sac_model import ADAM_BETAS, ADAM_EPS, SacModel, SplitLinear
 
 # SAC settings that must be equal across the stacked agents (they share one optimizer step).
-SHARED_SETTINGS = ("gamma", "tau", "batch_size", "target_update_interval")
+SHARED_SETTINGS = ("gamma", "tau", "batch_size", "target_update_interval", "learning_rate",
+                   "critic_layer_norm", "target_q_clamp", "hidden")
 
 
 class NotStackable(ValueError):
@@ -49,40 +50,19 @@ def linear_layers(seq: nn.Module) -> list[nn.Linear]:
     return [m for m in seq.modules() if isinstance(m, nn.Linear)]
 
 
-def _check(models) -> _Layout:
-    first = models[0]
+def _check(models: list[SacModel]) -> _Layout:
+    first = models[0].settings
     for m in models:
-        policy = m.policy
-        extractors = (policy.actor.features_extractor, policy.critic.features_extractor)
-        if m.use_sde or policy.critic.n_critics != 2 or any(
-                any(True for _ in e.parameters()) for e in extractors):
-            raise NotStackable("stacked SAC needs gSDE off, 2 critics and feature extractors "
-                               "without parameters (flatten or slice)")
-        if m.ent_coef_optimizer is None:
-            raise NotStackable("stacked SAC needs a learned entropy coefficient (ent_coef auto)")
-        if not isinstance(policy.actor.mu, (nn.Linear, SplitLinear)):
-            raise NotStackable("stacked SAC needs linear actor heads")
-        if policy.actor_kwargs["activation_fn"] is not nn.ReLU:
-            raise NotStackable("stacked SAC needs ReLU activations")
-        if not isinstance(m.learning_rate, float) and not isinstance(m.learning_rate, int):
-            raise NotStackable("stacked SAC needs a constant learning rate")
         for key in SHARED_SETTINGS:
-            if getattr(m, key) != getattr(first, key):
+            if getattr(m.settings, key) != getattr(first, key):
                 raise NotStackable(f"stacked SAC needs the same {key} for every agent")
-        if m.learning_rate != first.learning_rate:
-            raise NotStackable("stacked SAC needs the same learning_rate for every agent")
-    hidden = [l.out_features for l in linear_layers(first.policy.actor.latent_pi)]
-    ln = {bool(getattr(m.policy, "critic_layer_norm", False)) for m in models}
-    for m in models:
-        if [l.out_features for l in linear_layers(m.policy.actor.latent_pi)] != hidden or \
-                [l.out_features for l in linear_layers(m.policy.critic.qf0)][:-1] != hidden:
-            raise NotStackable("stacked SAC needs the same hidden layers for every agent")
-    if len(ln) > 1:
-        raise NotStackable("stacked SAC needs the same critic_layer_norm for every agent")
-    return _Layout(obs=[m.observation_space.shape[0] for m in models],
-                   actor_obs=[linear_layers(m.policy.actor.latent_pi)[0].in_features for m in models],
-                   act=[m.action_space.shape[0] for m in models], hidden=hidden,
-                   layer_norm=ln.pop())
+    if len({m.learn_ent_coef for m in models}) > 1:
+        raise NotStackable("stacked SAC needs every agent's entropy coefficient learned "
+                           "(ent_coef auto), or every one fixed")
+    return _Layout(obs=[m.obs_dim for m in models],
+                   actor_obs=[m.actor_obs_dim or m.obs_dim for m in models],
+                   act=[m.act_dim for m in models], hidden=list(first.hidden),
+                   layer_norm=first.critic_layer_norm)
 
 
 def head_layers(layer: nn.Module) -> list[nn.Linear]:
@@ -90,27 +70,23 @@ def head_layers(layer: nn.Module) -> list[nn.Linear]:
     return list(layer.heads) if isinstance(layer, SplitLinear) else [layer]
 
 
-def _adam_settings(optimizer) -> dict:
-    group = optimizer.param_groups[0]
-    if group["weight_decay"] or group["amsgrad"] or group.get("maximize"):
-        raise NotStackable("stacked SAC needs plain Adam (no weight decay, AMSGrad or maximize)")
-    return {"lr": group["lr"], "betas": group["betas"], "eps": group["eps"]}
-
-
 class StackedSAC:
-    """The SAC update of `models` (SB3 SAC instances), all agents in one batched step.
-    `target_q_clamp`: bootstrapped Q-values clamped to ±bound (the original code's defect,
-    modbot/train/algorithms.py), as SB3's patched target critic does."""
+    """The SAC update of `models` (modbot's SacModel), all agents in one batched step. Their
+    `target_q_clamp` setting: bootstrapped Q-values clamped to ±bound (the original code's
+    defect, modbot/train/algorithms.py)."""
 
-    def __init__(self, models: list, target_q_clamp: float | None = None,
-                 averaged_actors: list | None = None, average_tau: float | None = None):
+    def __init__(self, models: list[SacModel], averaged_actors: list | None = None,
+                 average_tau: float | None = None):
         """`averaged_actors` (one per model, or None) with `average_tau`: the deployed moving
         average of each actor's weights (learners.SacLearner), kept here as one flat buffer
         and moved by one operation per update."""
         self.models = list(models)
         self.n = len(models)
         self.layout = lay = _check(self.models)
-        self.target_q_clamp = target_q_clamp
+        self.target_q_clamp = self.models[0].settings.target_q_clamp
+        self.learn_alpha = self.models[0].learn_ent_coef
+        self.fixed_alpha = None if self.learn_alpha else th.tensor(
+            [m.fixed_ent_coef for m in self.models]).view(-1, 1, 1)
         self.max_obs, self.max_actor, self.max_act = max(lay.obs), max(lay.actor_obs), max(lay.act)
         n, h, a = self.n, lay.hidden, self.max_act
         # Actor: hidden layers, then mean and log-std heads; weights [N, out, in], in the
@@ -160,12 +136,14 @@ class StackedSAC:
         self._np_heads = [(w.numpy().transpose(0, 2, 1), b.numpy()[:, None, :])
                           for w, b in ((self.mu_w, self.mu_b), (self.ls_w, self.ls_b))]
         self._act_input = np.zeros((n, 1, self.max_actor), dtype=np.float32)
-        first = self.models[0]
-        self.actor_opt = FlatAdam(self.actor, **_adam_settings(first.actor.optimizer))
-        self.critic_opt = FlatAdam(self.critic, **_adam_settings(first.critic.optimizer))
-        self.alpha_opt = FlatAdam(self.alpha, **_adam_settings(first.ent_coef_optimizer))
+        first = self.models[0].settings
+        adam = {"lr": first.learning_rate, "betas": ADAM_BETAS, "eps": ADAM_EPS}
+        self.actor_opt = FlatAdam(self.actor, **adam)
+        self.critic_opt = FlatAdam(self.critic, **adam)
+        self.alpha_opt = FlatAdam(self.alpha, **adam)
         self.gamma, self.tau = first.gamma, first.tau
         self.batch_size = first.batch_size
+        self.target_update_interval = first.target_update_interval
         # The sampled batch, stacked and padded: reused every step (NumPy views of the
         # tensors the update reads, so one copy per field and agent and no conversions).
         b = self.batch_size
@@ -214,10 +192,10 @@ class StackedSAC:
         """(stacked tensor view, SB3 tensor) for agent i, every parameter and target."""
         lay, m = self.layout, self.models[i]
         o = lay.obs[i]
-        pairs = self._actor_pairs(i, m.policy.actor, self.actor.views)
+        pairs = self._actor_pairs(i, m.actor, self.actor.views)
         for critic, ws, bs, lws, lbs in (
-                (m.policy.critic, self.critic_w, self.critic_b, self.ln_w, self.ln_b),
-                (m.policy.critic_target, self.target, self.target_b, self.target_ln_w,
+                (m.critic, self.critic_w, self.critic_b, self.ln_w, self.ln_b),
+                (m.critic_target, self.target, self.target_b, self.target_ln_w,
                  self.target_ln_b)):
             for k, q_net in enumerate(critic.q_networks):
                 j = 2 * i + k
@@ -234,14 +212,14 @@ class StackedSAC:
 
     @th.no_grad()
     def copy_in(self) -> None:
-        """Stacked parameters ← the SB3 models (after construction or a load)."""
+        """Stacked parameters ← the agents' models (after construction or a load)."""
         th._foreach_copy_(self._stacked_views, self._sb3_tensors)
         for i, m in enumerate(self.models):
             self.log_alpha[i] = m.log_ent_coef.detach()[0]
 
     @th.no_grad()
     def copy_out(self) -> None:
-        """SB3 models ← the stacked parameters (after each update)."""
+        """The agents' models ← the stacked parameters (after an update)."""
         th._foreach_copy_(self._sb3_tensors, self._stacked_views)
         for i, m in enumerate(self.models):
             m.log_ent_coef.data[0] = self.log_alpha[i]
@@ -288,18 +266,15 @@ class StackedSAC:
 
     # ------------------------------------------------------------------ batches
     def sample(self, batch_size: int) -> tuple[th.Tensor, ...]:
-        """Each agent's batch from its own SB3 buffer, drawn as SB3's `sample` draws it (the
+        """Each agent's batch from its own buffer, drawn as SB3's `sample` draws it (the
         same calls to NumPy's global generator, so the same transitions), gathered raw into
         the stacked, padded batch and normalized for every agent at once (as each buffer's
         ViewNormalization would: the same float64 arithmetic)."""
         buffers = [m.replay_buffer for m in self.models]
-        if batch_size != self.batch_size or any(b.optimize_memory_usage or b.n_envs != 1
-                                                for b in buffers):
-            return self.stack([b.sample(batch_size) for b in buffers])
         obs, act, nxt, rew, done = self._batch_np
         lay = self.layout
         for i, buf in enumerate(buffers):
-            n_demo = buf.demo_count(batch_size)  # a ModbotReplayBuffer: learners.SacLearner
+            n_demo = buf.demo_count(batch_size)
             start, o = 0, lay.obs[i]
             for source, count in ((buf, batch_size - n_demo),
                                   (buf.demonstrations, n_demo)):
@@ -343,7 +318,8 @@ class StackedSAC:
             part[...] = y
 
     def stack(self, samples) -> tuple[th.Tensor, ...]:
-        """SB3 ReplayBufferSamples, one per agent → padded [N, B, ·] tensors."""
+        """Per-agent batches (anything with SB3's ReplayBufferSamples fields: the equality tests
+        pass SB3's) → padded [N, B, ·] tensors."""
         n, lay, batch_size = self.n, self.layout, len(samples[0].rewards)
         obs = th.zeros(n, batch_size, self.max_obs)
         nxt = th.zeros(n, batch_size, self.max_obs)
@@ -375,7 +351,7 @@ class StackedSAC:
               copy_out: bool = True) -> dict[str, np.ndarray]:
         """`gradient_steps` updates of every agent, as SB3's `SAC.train` (batches and noise are
         sampled here unless given: the equality test passes SB3's). `copy_out=False` leaves
-        the SB3 models behind until `copy_out()` (the trainer's loop acts with `act`)."""
+        the agents' models behind until `copy_out()` (the trainer's loop acts with `act`)."""
         n, batch_size = self.n, self.batch_size
         losses = {k: [] for k in ("actor_loss", "critic_loss", "ent_coef", "ent_coef_loss")}
         target_entropy = self.target_entropy.view(-1, 1, 1)
@@ -393,11 +369,13 @@ class StackedSAC:
             next_actions, next_log_prob = pi.action[:, batch_size:], pi.log_prob[:, batch_size:]
 
             # Entropy coefficient: its value before this step's update serves both losses.
-            ent_coef = th.exp(self.log_alpha).view(-1, 1, 1)
+            ent_coef = (th.exp(self.log_alpha).view(-1, 1, 1) if self.fixed_alpha is None
+                        else self.fixed_alpha)
             entropy_gap = (log_prob + target_entropy).mean(dim=(1, 2))
             alpha_loss = -(self.log_alpha * entropy_gap)
-            self.alpha_opt.grads.flat.copy_(-entropy_gap)
-            self.alpha_opt.step()
+            if self.learn_alpha:  # ent_coef auto; a fixed one stays where it was set
+                self.alpha_opt.grads.flat.copy_(-entropy_gap)
+                self.alpha_opt.step()
 
             next_q = self._critics(nxt, next_actions, target=True)
             if self.target_q_clamp is not None:
@@ -433,8 +411,10 @@ class StackedSAC:
                            self.act_mask, (g[:k], g[k:2 * k], *g[2 * k:]))
             self.actor_opt.step()
 
-            # Polyak, as SB3's polyak_update: mul by 1 − τ, add τ·online.
-            self.target_net.flat.mul_(1 - self.tau).add_(self.critic.flat, alpha=self.tau)
+            # Polyak, as SB3's polyak_update: mul by 1 − τ, add τ·online (SB3 counts the
+            # interval in the gradient steps of one train() call).
+            if step % self.target_update_interval == 0:
+                self.target_net.flat.mul_(1 - self.tau).add_(self.critic.flat, alpha=self.tau)
             for key, value in (("actor_loss", actor_loss), ("critic_loss", critic_loss),
                                ("ent_coef", ent_coef.view(-1)), ("ent_coef_loss", alpha_loss)):
                 losses[key].append(value)
@@ -444,5 +424,7 @@ class StackedSAC:
         if copy_out:
             self.copy_out()
         for m in self.models:
-            set_update_count(m, update_count(m) + gradient_steps)
+            m.n_updates += gradient_steps
+        if not self.learn_alpha:  # as SB3 logs a fixed coefficient: no loss of it
+            del losses["ent_coef_loss"]
         return {k: th.stack(v).mean(dim=0).numpy() for k, v in losses.items()}

@@ -194,11 +194,9 @@ class LearningSystem:
     def load_demonstrations(self, demos: Demonstrations, share: float) -> None:
         """Give each learner its own cut of the demonstrations (demonstrations.agent_buffer)."""
         for slot in self.slots:
-            model = slot.learner.model
             rewards = weighted_reward(demos.rewards, demos.terms, slot.reward_weights)
             buffer = agent_buffer(demos, slot.view.buffer_indices, slot.action_indices,
-                                  slot.critic_extra, rewards, model.observation_space,
-                                  model.action_space)
+                                  slot.critic_extra, rewards)
             slot.learner.set_demonstrations(buffer, share)
 
     def deterministic_parts(self, views: list[np.ndarray]) -> list[np.ndarray]:

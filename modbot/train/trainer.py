@@ -28,22 +28,24 @@ from tqdm import tqdm
 from modbot.errors import UserError
 from modbot.envs import make_env
 from modbot.spec.experiment import ExperimentSpec
-from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, read_state,
-                                           save_random_state, verify_manifest, write_manifest)
+from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, read_arrays,
+                                           read_state, save_random_state, verify_manifest,
+                                           write_manifest)
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
+from modbot.train.learners import model_path
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.transfer import apply_transfer, transfer_frozen
 from modbot.train.policy import system_policy
 from modbot.files import fsync_folder, hold_folder, release_folder, write_atomic
-from modbot.train.run_folder import RunLogs, versions
+from modbot.train.run_folder import RunLogs, versions, written_by
 from modbot.train.stacked_sac import NotStackable, StackedSAC
 from modbot.spec.experiment import load_env_for
 from modbot.train.system import LearningSystem, build_system
 from modbot.viz.record import record
 
 CHECKPOINTS = "checkpoints"
-STACKED_STATE = "stacked_sac_optimizers.pt"
+STACKED_STATE = "stacked_sac_optimizers.npz"  # the trainer's stacked update's Adam moments
 
 
 class TrainingInterrupted(Exception):
@@ -123,7 +125,7 @@ class Trainer:
             raise
         # After a resume's load: the stacked update copies the loaded weights in.
         self._stacked: StackedSAC | None = self._make_stacked()
-        self._stacked_stale = False  # the SB3 models lag the stacked weights
+        self._stacked_stale = False  # the agents' models lag the stacked weights
         self._tb = None
 
     # ------------------------------------------------------------------------- run folder
@@ -165,8 +167,10 @@ class Trainer:
         for learner in self.system.learners:
             learner.save(tmp, with_buffer)
         self.system.normalizer.save(tmp / "normalizer.npz")
-        if self._stacked is not None:  # the stacked update's Adam moments (SB3's are unused)
-            th.save(self._stacked.optimizer_state(), tmp / STACKED_STATE)
+        if self._stacked is not None:  # the stacked update's Adam moments, as plain arrays
+            np.savez(tmp / STACKED_STATE, **{
+                f"{opt}/{k}": np.asarray(v) for opt, part in self._stacked.optimizer_state().items()
+                if opt != "format" for k, v in part.items()})
         save_random_state(tmp / RANDOM_STATE, self.system)
         returns = getattr(self, "_train_returns", [])
         state = {"step": self.step, "episode": self.episode,
@@ -193,9 +197,15 @@ class Trainer:
         state = read_state(folder)
         with_buffer = self.spec.train.save_replay_buffers
         for learner in self.system.learners:
-            if not (folder / f"{learner.name}.zip").is_file():
+            path = model_path(folder, learner.name)
+            if path is None:
                 raise UserError(f"checkpoint {folder} has no model for agent '{learner.name}' "
                                 "(was it made by another experiment?).")
+            if learner.algorithm == "sac" and path.suffix == ".zip":
+                raise UserError(
+                    f"{path}: an SB3 checkpoint of modbot {written_by(self.run_dir)}, before "
+                    "modbot's own SAC; its training resumes on that version. Its policy still "
+                    "loads here (modbot evaluate, adapt, export), or start a new run.")
             learner.load(folder, with_buffer)
         self.system.normalizer = ObservationNormalizer.load(
             folder / "normalizer.npz", self.system.env.observation_space.shape[0])
@@ -232,26 +242,38 @@ class Trainer:
                 why = "every agent needs the same target_q_clamp and actor_average_tau"
             else:
                 try:
-                    stacked = StackedSAC([l.model for l in learners], target_q_clamp=clamps.pop(),
+                    stacked = StackedSAC([l.model for l in learners],
                                          averaged_actors=[l.averaged_actor for l in learners],
                                          average_tau=taus.pop())
                 except NotStackable as exc:
                     why = str(exc)
         if why and mode == "auto":
-            return None  # SB3's own updates, agent by agent
+            return None  # each agent's own update
         if why:
             raise UserError(f"{self.spec.where()}: key 'train.sac_updates' (stacked): {why}. "
                             "Use sac_updates: separate (or auto: stacked where it applies).")
-        if self._resumed_from is not None and (self._resumed_from / STACKED_STATE).is_file():
-            stacked.load_optimizer_state(th.load(self._resumed_from / STACKED_STATE,
-                                                 weights_only=True))
+        state = None if self._resumed_from is None else self._resumed_from / STACKED_STATE
+        if state is not None and state.is_file():
+            arrays = read_arrays(state, "the stacked update's Adam moments")
+            moments = {"format": th.tensor(2)}
+            for opt in ("actor", "critic", "alpha"):
+                try:
+                    moments[opt] = {k: th.from_numpy(arrays[f"{opt}/{k}"])
+                                    for k in ("steps", "exp_avg", "exp_avg_sq")}
+                except KeyError as exc:
+                    raise UserError(f"{state}: no {exc.args[0]} in it; damaged.") from None
+            try:
+                stacked.load_optimizer_state(moments, str(state))
+            except (ValueError, TypeError, RuntimeError) as exc:
+                raise UserError(f"{state}: {exc}; the checkpoint belongs to another experiment "
+                                "or is damaged.") from None
         return stacked
 
     def _stacked_update(self) -> None:
         lead = self.system.slots[0].learner
         if not lead.ready(self.step):
             return
-        # The SB3 models (what saving, evaluation and deterministic actions read) are brought
+        # The agents' models (what saving, evaluation and deterministic actions read) are brought
         # up to date when read (_sync_stacked), not after every step; a joint-action critic
         # reads the others' deterministic actions every step.
         joint = self.system.has_joint_critic
@@ -263,7 +285,7 @@ class Trainer:
         self._stacked_stale = not joint
 
     def _sync_stacked(self) -> None:
-        """The SB3 models ← the stacked update's weights, where they have moved since."""
+        """The agents' models ← the stacked update's weights, where they have moved since."""
         if self._stacked is not None and self._stacked_stale:
             self._stacked.copy_out()
             for slot in self.system.slots:

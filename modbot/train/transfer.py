@@ -19,6 +19,7 @@ from modbot.errors import UserError
 from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.spec.experiment import ExperimentSpec
 from modbot.train.normalizer import ObservationNormalizer
+from modbot.train.learners import SAC_SUFFIX, model_path
 from modbot.train.runs import latest_checkpoint
 from modbot.train.system import LearningSystem
 
@@ -51,8 +52,9 @@ def apply_transfer(system: LearningSystem, spec: ExperimentSpec, run_dir: Path
         if name not in learners:
             raise UserError(f"{where}.agents: this experiment has no agent '{name}'. Valid "
                             f"choices: {', '.join(sorted(learners))}.")
-        if not (folder / f"{name}.zip").is_file():
-            held = sorted(p.stem for p in folder.glob("*.zip"))
+        if model_path(folder, name) is None:
+            held = sorted({p.name.split(".")[0] for p in (*folder.glob("*.zip"),
+                                                          *folder.glob(f"*{SAC_SUFFIX}"))})
             raise UserError(f"{where}.agents: {source} has no agent '{name}' (it has "
                             f"{', '.join(held) or 'none'}).")
         try:

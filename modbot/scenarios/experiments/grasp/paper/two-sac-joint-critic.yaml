@@ -14,7 +14,7 @@ demonstrations:
 train:
   steps: 150000
   checkpoint_every: 10000
-  sac_updates: separate  # SB3's own updates, as the committed results were made (stacked computes the same)
+  sac_updates: separate  # each agent's own update (modbot 0.1: SB3's, as the committed results were made)
   stop_when: {success_rate: 0.8, consecutive: 5}
 evaluation:
   every: 5000
