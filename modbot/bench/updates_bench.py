@@ -96,7 +96,8 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
     if args.against:
         against(args.against, args.agents, args.layer_norm)
         return
-    print(f"{'agents':>6} {'SB3 ms/step':>12} {'modbot ms/step':>15} {'ratio':>7}  (per gradient "
+    ours = "modbot's ms/step"
+    print(f"{'agents':>6} {'SB3 ms/step':>12} {ours:>17} {'ratio':>7}  (per gradient "
           f"step of all agents; {args.steps} steps, best of {args.rounds} rounds)")
     for n in args.agents:
         sb3, ours = sb3_models(n, args.layer_norm), learners(n, args.layer_norm)
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
             for _ in range(args.steps):
                 update.train(1, copy_out=False)
             best_ours = min(best_ours, (time.perf_counter() - t0) / args.steps)
-        print(f"{n:>6} {best_sb3 * 1e3:>12.2f} {best_ours * 1e3:>15.2f} "
+        print(f"{n:>6} {best_sb3 * 1e3:>12.2f} {best_ours * 1e3:>17.2f} "
               f"{best_ours / best_sb3:>7.2f}")
 
 
