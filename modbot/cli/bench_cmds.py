@@ -13,7 +13,7 @@ from modbot.cli import count_arg
 # name → (module of modbot/bench/, one line for `modbot bench --help`)
 BENCHMARKS: dict[str, tuple[str, str]] = {
     "train": ("train_bench", "partitioned env vs plain env, the runner vs SB3, faithful SAC"),
-    "updates": ("updates_bench", "SAC gradient steps: SB3 against the stacked update"),
+    "updates": ("updates_bench", "SAC gradient steps: SB3's SAC against modbot's update"),
     "throughput": ("throughput_bench", "training steps per second against another checkout"),
     "learn": ("learn_bench", "train experiments over seeds and report their learning"),
     "faults": ("faults_bench", "fault sweeps on 1 and 2 workers, inference and fault cost"),
