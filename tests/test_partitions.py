@@ -417,3 +417,31 @@ def test_demonstrations_on_a_ppo_partition_name_the_experiment_file(tmp_path):
     spec, _ = load_experiment_spec(str(path))
     with pytest.raises(UserError, match=rf"^{re.escape(str(path))}: key 'demonstrations'"):
         build_system(spec)
+
+
+@pytest.mark.parametrize("agents_yaml, fragment", [
+    ("all_agents: {hyperparameters: {critic_layer_norm: 'false'}}\n",
+     "key 'all_agents' (agent A): hyper-parameter critic_layer_norm: 'false' should be true"),
+    ("all_agents: {hyperparameters: {use_sde: true}}\n", "use_sde: modbot's SAC has no"),
+    ("", "key 'partition' ('bad'): "),
+])
+def test_modbot_train_refuses_bad_hyperparameters_before_importing_torch(tmp_path, agents_yaml,
+                                                                          fragment):
+    """Issue 27: a user's config error costs well under a second. `modbot train` checks every
+    learner's hyper-parameters (the partition file's too) before torch and SB3 are imported."""
+    import subprocess
+    import sys
+
+    (tmp_path / "bad.yaml").write_text(
+        "name: bad\nagents:\n  A: {joints: [panda_joint1, panda_joint2, panda_joint3, "
+        "panda_joint4], hyperparameters: {gamma: 7}}\n  B: {joints: [panda_joint5, "
+        "panda_joint6, panda_joint7, gripper]}\n")
+    partition = "two-sac" if agents_yaml else str(tmp_path / "bad.yaml")
+    path = tmp_path / "e.yaml"
+    path.write_text(f"name: e\nenv: learn\npartition: {partition}\n{agents_yaml}")
+    code = ("import sys\nfrom modbot.cli.main import main\ncode = main(['train', sys.argv[1]])\n"
+            "print('torch' in sys.modules, 'stable_baselines3' in sys.modules, code)")
+    r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.stdout.split() == ["False", "False", "2"], r.stdout + r.stderr
+    assert fragment.replace("'bad'", repr(partition)) in r.stderr and "Traceback" not in r.stderr

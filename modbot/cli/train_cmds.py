@@ -20,7 +20,11 @@ def _train(args: argparse.Namespace) -> dict[str, Any]:
     if args.steps is not None:
         overrides.setdefault("train", {})["steps"] = args.steps
     spec, _ = load_experiment_spec(args.experiment, overrides)
-    # Only now torch and SB3 (a second of imports): a bad YAML file is refused without them.
+    if not args.resume:  # a resume rebuilds the run from its own config.yaml
+        from modbot.train.algorithms import check_hyperparameters
+
+        check_hyperparameters(spec)
+    # Only now torch and SB3 (seconds of imports): a bad YAML file is refused without them.
     from modbot.faults.randomized import train_run_with_faults as train_run
     from modbot.train.trainer import TrainingInterrupted
     out = Path(args.out) if args.out else Path("runs") / spec.name / f"seed{spec.seed}"

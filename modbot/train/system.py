@@ -20,9 +20,9 @@ from modbot.agents.views import ObservationView, build_views
 from modbot.envs import make_env
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.spec.env import EnvSpec
-from modbot.spec.experiment import (AllAgentsSpec, ExperimentSpec, load_env_for,
-                                    load_experiment_partition)
-from modbot.train.algorithms import resolve_hyperparameters
+from modbot.spec.experiment import ExperimentSpec, load_env_for, load_experiment_partition
+from modbot.train.algorithms import (  # noqa: F401  (apply_all_agents: re-exported)
+    META_DEFAULTS, apply_all_agents, check_all_agents, resolve_hyperparameters)
 from modbot.train.demonstrations import Demonstrations, agent_buffer
 from modbot.train.inference import BatchedActors, CompiledActors
 from modbot.train.learners import LEARNERS, Learner, PpoLearner
@@ -34,7 +34,6 @@ from modbot.train.replay import ViewNormalization
 warnings.filterwarnings("ignore", message=".*mini-batch size.*", module="stable_baselines3")
 warnings.filterwarnings("ignore", message=".*You have specified a mini-batch size.*")
 
-META_DEFAULTS = {"n_steps": 60, "batch_size": 60, "n_epochs": 10}
 
 
 @dataclass
@@ -49,33 +48,6 @@ class Slot:
     # Joint-action critic: env action indices of the other agents, appended to the critic's
     # input (empty: the critic sees only the agent's own action).
     critic_extra: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-
-
-def apply_all_agents(partition: PartitionSpec, settings: AllAgentsSpec) -> PartitionSpec:
-    """The partition with the experiment's `all_agents` preset and hyper-parameters applied to
-    every agent (idempotent: a run folder's recorded partition already has them)."""
-    if settings.preset is None and not settings.hyperparameters:
-        return partition
-    agents = {}
-    for name, agent in partition.agents.items():
-        update = {"hyperparameters": {**agent.hyperparameters, **settings.hyperparameters}}
-        if settings.preset is not None:
-            update["preset"] = settings.preset
-        agents[name] = agent.model_copy(update=update)
-    return partition.model_copy(update={"agents": agents})
-
-
-def check_all_agents(spec: ExperimentSpec, partition: PartitionSpec) -> None:
-    """The experiment's `all_agents` preset and hyper-parameters checked against each agent's
-    learner before they are merged in, so that an error names the experiment's file and key
-    rather than the partition file they were merged into."""
-    settings = spec.all_agents
-    if settings.preset is None and not settings.hyperparameters:
-        return
-    where = f"{spec._source or f'experiment {spec.name!r}'}: key 'all_agents'"
-    for name, agent in partition.agents.items():
-        resolve_hyperparameters(agent.algorithm, settings.preset or agent.preset,
-                                settings.hyperparameters, f"{where} (agent {name})")
 
 
 class LearningSystem:
