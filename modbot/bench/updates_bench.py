@@ -118,13 +118,20 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
 
 
 # The timing worker: run with a checkout's root first on sys.path, it builds that checkout's
-# update (modbot.bench.updates_bench.learners and StackedSAC exist in every version since the
-# stacked update) and answers each line "k" on stdin with the seconds of k gradient steps.
+# update (StackedSAC and the benchmark's `learners` exist in every version since the stacked
+# update: modbot.bench.updates_bench, before it tools/bench_updates.py) and answers each line "k" on stdin with the seconds of k gradient steps.
 _WORKER = """
 import inspect, json, sys, time
 import torch as th
 th.set_num_threads(1)
-from modbot.bench.updates_bench import learners
+try:
+    from modbot.bench.updates_bench import learners
+except ImportError:  # a checkout from before `modbot bench`: the script it had
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("bench_updates", "tools/bench_updates.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    learners = module.learners
 from modbot.train.stacked_sac import StackedSAC
 n, layer_norm = int(sys.argv[1]), sys.argv[2] == "1"
 update = StackedSAC([l.model for l in learners(n, layer_norm)])
