@@ -101,3 +101,20 @@ def test_resuming_a_run_of_modbot_before_its_own_sac_names_its_version(tmp_path)
 def test_what_modbots_sac_does_not_do_is_refused_by_name():
     with pytest.raises(UserError, match="use_sde: modbot's SAC has no state-dependent"):
         SacLearner("a", 4, 2, {"buffer_size": 10, "use_sde": True}, seed=0)
+
+
+def test_a_policy_copy_keeps_the_agents_and_leaves_out_what_only_a_resume_needs(
+        reach_run_200_steps, tmp_path):
+    """modbot.train.runs.copy_policy (shipped examples, study policy folders): the SAC agents'
+    files and the normalizer, not the replay buffers or the stacked update's Adam moments."""
+    from modbot.train.runs import copy_policy, system_from_run
+
+    dest = copy_policy(reach_run_200_steps, tmp_path / "copy")
+    names = {p.name for p in latest_checkpoint(dest).iterdir()}
+    assert {"A.sac.npz", "B.sac.npz", "normalizer.npz", "manifest.json"} <= names
+    assert not any(n.endswith(".replay.npz") for n in names)
+    assert "stacked_sac_optimizers.npz" in {
+        p.name for p in latest_checkpoint(reach_run_200_steps).iterdir()}
+    assert "stacked_sac_optimizers.npz" not in names
+    system, _ = system_from_run(dest)  # and it loads
+    assert [l.name for l in system.learners] == ["A", "B"]

@@ -208,7 +208,7 @@ def copy_policy(run_dir: Path, dest: Path) -> Path:
     for f in ckpt.iterdir():
         # Replay buffers and the stacked update's Adam moments serve only a resumed training.
         if f.is_file() and not f.name.endswith((".replay.npz", ".rollout.npz")) \
-                and f.name != "stacked_sac_optimizers.pt":
+                and f.name not in ("stacked_sac_optimizers.npz", "stacked_sac_optimizers.pt"):
             shutil.copy2(f, tmp / "checkpoints" / ckpt.name / f.name)
     write_manifest(tmp / "checkpoints" / ckpt.name)  # of the files the copy holds
     (tmp / "checkpoints" / "latest").write_text(ckpt.name + "\n")
