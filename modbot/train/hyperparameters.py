@@ -1,7 +1,7 @@
 """Training stage: the type and range of every hyper-parameter a learner accepts, checked
 strictly before anything is built: no string read as a bool (`bool("false")` is True), no bool
 read as a count, no zero batch or buffer, no γ of 7. A key without a rule here is not accepted:
-it would reach SB3's constructor unchecked.
+it would reach a learner (modbot's SAC settings, SB3's PPO constructor) unchecked.
 """
 
 from __future__ import annotations
