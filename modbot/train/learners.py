@@ -21,7 +21,9 @@ from stable_baselines3.common.logger import Logger
 
 from modbot.errors import UserError
 from modbot.train.algorithms import ALGORITHMS
-from modbot.train.checkpoint_files import read_arrays, read_model_file, read_npz
+from modbot.train.checkpoint_files import read_model_file, read_npz
+from modbot.train.sac_files import (SAC_SUFFIX, read_agent, read_buffer, write_agent,
+                                    write_buffer)
 from modbot.train.inference import NumpyActor
 from modbot.train.replay import ReplayBuffer, ViewNormalization
 from modbot.train.sac_model import SacModel, SacSettings
@@ -85,18 +87,6 @@ class Learner:
     def deterministic_action(self, obs: np.ndarray) -> np.ndarray:
         """The policy's deterministic action, computed with NumPy."""
         return self.numpy_actor()(obs)
-
-
-def model_path(folder: Path, name: str) -> Path | None:
-    """Agent `name`'s model file in a checkpoint folder: modbot's SAC file, or an SB3 zip
-    (PPO; SAC of modbot before its own SAC), or None."""
-    for path in (folder / f"{name}{SAC_SUFFIX}", folder / f"{name}.zip"):
-        if path.is_file():
-            return path
-    return None
-
-
-SAC_SUFFIX = ".sac.npz"
 
 
 class SacLearner(Learner):
@@ -207,90 +197,33 @@ class SacLearner(Learner):
         return True
 
     # ------------------------------------------------------------ checkpoints
-    _BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones",
-                      "timeouts")
-
     def save(self, folder: Path, with_buffer: bool) -> None:
-        """`<name>.sac.npz`: weights, temperature, update count, the averaged actor and this
-        agent's own Adam moments, as plain arrays (no pickle); `<name>.replay.npz` with the
-        buffer."""
-        arrays = self.model.state()
-        if self.averaged_actor is not None:
-            arrays.update({f"average/{k}": v.numpy().copy()
-                           for k, v in self.averaged_actor.state_dict().items()})
-        if self._own_update is not None:
-            for opt, state in self._own_update.optimizer_state().items():
-                if opt != "format":
-                    arrays.update({f"adam/{opt}/{k}": np.asarray(v) for k, v in state.items()})
-        np.savez(folder / f"{self.name}{SAC_SUFFIX}", **arrays)
+        """`<name>.sac.npz` (plain arrays: modbot/train/sac_files.py), and `<name>.replay.npz`
+        with the buffer."""
+        write_agent(folder / f"{self.name}{SAC_SUFFIX}", self.model.state(),
+                    None if self.averaged_actor is None else self.averaged_actor.state_dict(),
+                    None if self._own_update is None else self._own_update.optimizer_state())
         if with_buffer:
-            buf = self.model.replay_buffer
-            n = buf.size()
-            fields = {f: getattr(buf, f)[:n] for f in self._BUFFER_FIELDS}
-            np.savez(folder / f"{self.name}.replay.npz", pos=buf.pos, full=buf.full, **fields)
+            write_buffer(folder / f"{self.name}.replay.npz", self.model.replay_buffer)
 
     def load(self, folder: Path, with_buffer: bool) -> None:
         """A checkpoint's weights, temperature, update count (and moments, buffer), read
         without unpickling anything; an SB3 zip of modbot before its own SAC loads too."""
-        path = folder / f"{self.name}{SAC_SUFFIX}"
-        if path.is_file():
-            self._load_arrays(path, read_arrays(path, "a modbot SAC agent"))
-        elif (folder / f"{self.name}.zip").is_file():
-            self._load_sb3_zip(folder)
-        else:
-            raise UserError(f"{folder}: no model for agent '{self.name}' (no {path.name}).")
+        average_keys = (None if self.averaged_actor is None
+                        else tuple(self.averaged_actor.state_dict()))
+        saved = read_agent(folder, self.name, average_keys)
+        self.model.load_networks(saved.networks, str(saved.path), f"agent '{self.name}'")
+        if saved.log_ent_coef is not None:
+            self.model.log_ent_coef.copy_(saved.log_ent_coef)
+        self.model.n_updates = saved.n_updates
+        if self.averaged_actor is not None:
+            self._set_average(saved.average, saved.path)
+        self._pending_moments = (saved.moments, saved.path) if saved.moments else None
+        self._own_update = None  # rebuilt from these weights (and moments) when next needed
         self.weights_changed()
         path = folder / f"{self.name}.replay.npz"
         if with_buffer and path.exists():
-            self._load_buffer(path)
-
-    def _load_arrays(self, path: Path, arrays: dict[str, np.ndarray]) -> None:
-        for key in ("log_ent_coef", "n_updates"):
-            if key not in arrays:
-                raise UserError(f"{path}: not a modbot SAC agent (no {key} in it).")
-        self.model.load_networks({k[len("networks/"):]: th.from_numpy(v) for k, v in
-                                  arrays.items() if k.startswith("networks/")}, str(path),
-                                 f"agent '{self.name}'")
-        if arrays["log_ent_coef"].shape != (1,) or arrays["n_updates"].shape != ():
-            raise UserError(f"{path}: log_ent_coef or n_updates of the wrong shape; damaged.")
-        self.model.log_ent_coef.copy_(th.from_numpy(arrays["log_ent_coef"]))
-        self.model.n_updates = int(arrays["n_updates"])
-        if self.averaged_actor is not None:
-            average = {k[len("average/"):]: v for k, v in arrays.items()
-                       if k.startswith("average/")}
-            self._set_average(average or None, path)
-        moments = {}
-        for opt in ("actor", "critic", "alpha"):
-            part = {k: th.from_numpy(arrays[f"adam/{opt}/{k}"]) for k in
-                    ("steps", "exp_avg", "exp_avg_sq") if f"adam/{opt}/{k}" in arrays}
-            if part:
-                moments[opt] = part
-        if moments and set(moments) != {"actor", "critic", "alpha"} or any(
-                len(p) != 3 for p in moments.values()):
-            raise UserError(f"{path}: its Adam moments are incomplete; damaged.")
-        self._pending_moments = ({"format": th.tensor(2), **moments}, path) if moments else None
-        if self._own_update is not None:  # built already: it restarts from these
-            self._own_update = None
-
-    def _load_sb3_zip(self, folder: Path) -> None:
-        """An SB3 model file of modbot before its own SAC: its policy weights (the same
-        names), temperature and update count; its SB3 optimizer states are not read (an old
-        run's policy evaluates and adapts; its training resumes on the version that wrote it)."""
-        path = folder / f"{self.name}.zip"
-        params, variables, data = read_model_file(path)
-        if "policy" not in params:
-            raise UserError(f"{path}: an SB3 zip without a policy entry.")
-        self.model.load_networks(params["policy"], str(path), f"agent '{self.name}'")
-        if "log_ent_coef" in variables:
-            self.model.log_ent_coef.copy_(variables["log_ent_coef"].detach().reshape(1))
-        self.model.n_updates = int(data.get("_n_updates", 0))
-        if self.averaged_actor is not None:
-            average_path = folder / f"{self.name}.actor_average.npz"
-            average = (read_npz(average_path, tuple(self.averaged_actor.state_dict()),
-                                "an averaged actor") if average_path.is_file() else None)
-            self._set_average(average, average_path)
-        self._pending_moments = None
-        self._own_update = None
+            read_buffer(path, self.model.replay_buffer, self.name)
 
     def _set_average(self, average: dict[str, np.ndarray] | None, path: Path) -> None:
         """The averaged actor's weights, or (a checkpoint from before the switch) the actor's."""
@@ -307,24 +240,6 @@ class SacLearner(Learner):
                                 f"'{self.name}''s actor {tuple(values.shape)}; the checkpoint "
                                 "belongs to another experiment or is damaged.")
         self.averaged_actor.load_state_dict({k: th.as_tensor(average[k]) for k in target})
-
-    def _load_buffer(self, path: Path) -> None:
-        data = read_npz(path, ("pos", "full", *self._BUFFER_FIELDS), "a replay buffer")
-        buf = self.model.replay_buffer
-        for f in self._BUFFER_FIELDS:
-            values, target = data[f], getattr(buf, f)
-            if values.shape[1:] != target.shape[1:] or len(values) > len(target):
-                raise UserError(f"{path}: {f} of shape {values.shape} does not fit agent "
-                                f"'{self.name}''s buffer {target.shape}; the checkpoint "
-                                "belongs to another experiment or is damaged.")
-            target[: len(values)] = values
-        pos, stored = data["pos"], len(data["observations"])
-        if pos.shape != () or not 0 <= int(pos) <= len(buf.observations) or (
-                not bool(data["full"]) and int(pos) != stored):
-            raise UserError(f"{path}: position {pos.tolist()!r} does not fit its "
-                            f"{stored} stored transitions in agent '{self.name}''s buffer of "
-                            f"{len(buf.observations)}; the checkpoint is damaged.")
-        buf.pos, buf.full = int(pos), bool(data["full"])
 
 
 class PpoLearner(Learner):

@@ -14,7 +14,7 @@ from modbot.spec.base import read_yaml, validate
 from modbot.spec.env import EnvSpec
 from modbot.spec.experiment import ExperimentSpec
 from modbot.train.checkpoint_files import verify_manifest, write_manifest
-from modbot.train.learners import model_path
+from modbot.train.sac_files import model_path
 from modbot.train.system import LearningSystem
 
 

@@ -33,7 +33,7 @@ from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, read
                                            write_manifest)
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
-from modbot.train.learners import model_path
+from modbot.train.sac_files import model_path
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.transfer import apply_transfer, transfer_frozen
 from modbot.train.policy import system_policy

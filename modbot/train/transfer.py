@@ -19,7 +19,7 @@ from modbot.errors import UserError
 from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.spec.experiment import ExperimentSpec
 from modbot.train.normalizer import ObservationNormalizer
-from modbot.train.learners import SAC_SUFFIX, model_path
+from modbot.train.sac_files import SAC_SUFFIX, model_path
 from modbot.train.runs import latest_checkpoint
 from modbot.train.system import LearningSystem
 
