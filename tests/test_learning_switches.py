@@ -183,8 +183,8 @@ def test_all_agents_gives_every_agent_the_same_settings(tmp_path):
                                    {"all_agents": {"hyperparameters": {"batch_size": 64}}})
     trainer = Trainer(spec, tmp_path / "run", progress=False)
     models = [s.learner.model for s in trainer.system.slots]
-    assert {m.batch_size for m in models} == {64}
-    assert all(m.critic_layer_norm for m in models)  # the learn preset's
+    assert {m.settings.batch_size for m in models} == {64}
+    assert all(m.settings.critic_layer_norm for m in models)  # the learn preset's
     recorded = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["partition"]
     assert {a["preset"] for a in recorded["agents"].values()} == {"learn"}
 

@@ -18,7 +18,7 @@ from typing import Any
 from modbot.errors import UserError, did_you_mean
 from modbot.spec.experiment import AllAgentsSpec, ExperimentSpec, load_experiment_partition
 from modbot.spec.partition import ALGORITHM_NAMES, PartitionSpec
-from modbot.train.hyperparameters import RULES, valid
+from modbot.train.hyperparameters import NO_GSDE, RULES, valid
 
 # The meta-agent's PPO settings where its spec leaves them out (a short rollout per update).
 META_DEFAULTS = {"n_steps": 60, "batch_size": 60, "n_epochs": 10}
@@ -93,8 +93,7 @@ def resolve_hyperparameters(algorithm: str, preset: str, overrides: dict[str, An
             raise UserError(f"{where}: hyper-parameter {key}: {value!r} should be "
                             f"{rules[key].describe()}.")
     if algorithm == "sac" and overrides.get("use_sde"):
-        raise UserError(f"{where}: hyper-parameter use_sde: modbot's SAC has no state-dependent "
-                        "exploration (gSDE); leave use_sde out, or use PPO's.")
+        raise UserError(f"{where}: {NO_GSDE}")
     out = {**entry.presets[preset], **overrides}
     if algorithm == "sac" and out["batch_size"] > out["buffer_size"]:
         raise UserError(f"{where}: hyper-parameter batch_size: {out['batch_size']} is more than "

@@ -72,6 +72,11 @@ def valid(rule: Rule, value: Any) -> bool:
     raise ValueError(f"unknown rule kind {rule.kind}")
 
 
+# SB3's SAC takes use_sde; modbot's does not (the key stays in the rules so that this, not
+# "unknown", is what an SB3 user reads; PPO keeps gSDE).
+NO_GSDE = ("hyper-parameter use_sde: modbot's SAC has no state-dependent exploration (gSDE); "
+           "leave use_sde out, or use PPO's.")
+
 UNIT = Rule("float", 0.0, 1.0)
 RATE = Rule("float", 0.0, 1.0, low_open=True)
 COUNT = Rule("int", 1, 10**9)

@@ -134,7 +134,7 @@ class SacLearner(Learner):
         trainer stacks every agent into one instead where they all train together."""
         if self._own_update is None:
             self._own_update = StackedSAC(
-                [self.model], averaged_actors=[self.averaged_actor], average_tau=self.average_tau)
+                [self.model], averaged_actors=[self.averaged_actor])
             if self._pending_moments is not None:
                 moments, path = self._pending_moments
                 try:
@@ -174,7 +174,7 @@ class SacLearner(Learner):
         """True when SAC's schedule takes gradient steps after env step `step`."""
         if step % self.train_freq or step <= self.learning_starts:
             return False
-        return self.model.replay_buffer.size() >= self.model.batch_size
+        return self.model.replay_buffer.size() >= self.model.settings.batch_size
 
     def after_stacked_update(self, losses: dict[str, float]) -> None:
         """The trainer's stacked update took gradient steps: their losses."""

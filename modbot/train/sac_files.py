@@ -48,14 +48,32 @@ class AgentFile:
     path: Path
 
 
+def moment_arrays(moments: dict, prefix: str = "") -> dict[str, np.ndarray]:
+    """An update's Adam moments (StackedSAC.optimizer_state) as named arrays
+    `<prefix><optimizer>/<moment>`."""
+    return {f"{prefix}{opt}/{k}": np.asarray(v) for opt in OPTIMIZERS
+            for k, v in moments[opt].items()}
+
+
+def moments_from_arrays(arrays: dict[str, np.ndarray], prefix: str, path: Path) -> dict | None:
+    """`moment_arrays`' form read back (StackedSAC.load_optimizer_state's form), None where the
+    file holds none; a partial set is a damaged file."""
+    found = {opt: {k: th.from_numpy(arrays[f"{prefix}{opt}/{k}"]) for k in MOMENTS
+                   if f"{prefix}{opt}/{k}" in arrays} for opt in OPTIMIZERS}
+    if not any(found.values()):
+        return None
+    if any(len(part) != len(MOMENTS) for part in found.values()):
+        raise UserError(f"{path}: its Adam moments are incomplete; damaged.")
+    return {"format": th.tensor(2), **found}
+
+
 def write_agent(path: Path, state: dict[str, np.ndarray], average: dict[str, th.Tensor] | None,
                 moments: dict | None) -> None:
     arrays = dict(state)
     if average is not None:
         arrays.update({f"average/{k}": v.numpy().copy() for k, v in average.items()})
-    for opt, part in (moments or {}).items():
-        if opt in OPTIMIZERS:
-            arrays.update({f"adam/{opt}/{k}": np.asarray(v) for k, v in part.items()})
+    if moments is not None:
+        arrays.update(moment_arrays(moments, "adam/"))
     np.savez(path, **arrays)
 
 
@@ -79,18 +97,8 @@ def _read_npz(path: Path, arrays: dict[str, np.ndarray]) -> AgentFile:
     networks = {k[len("networks/"):]: th.from_numpy(v) for k, v in arrays.items()
                 if k.startswith("networks/")}
     average = {k[len("average/"):]: v for k, v in arrays.items() if k.startswith("average/")}
-    moments = {}
-    for opt in OPTIMIZERS:
-        part = {k: th.from_numpy(arrays[f"adam/{opt}/{k}"]) for k in MOMENTS
-                if f"adam/{opt}/{k}" in arrays}
-        if part:
-            moments[opt] = part
-    if moments and (set(moments) != set(OPTIMIZERS)
-                    or any(len(p) != len(MOMENTS) for p in moments.values())):
-        raise UserError(f"{path}: its Adam moments are incomplete; damaged.")
     return AgentFile(networks, th.from_numpy(arrays["log_ent_coef"]), int(arrays["n_updates"]),
-                     average or None, {"format": th.tensor(2), **moments} if moments else None,
-                     path)
+                     average or None, moments_from_arrays(arrays, "adam/", path), path)
 
 
 def _read_sb3_zip(folder: Path, name: str, average_keys: tuple[str, ...] | None) -> AgentFile:

@@ -23,6 +23,7 @@ import torch as th
 from torch import nn
 
 from modbot.errors import UserError
+from modbot.train.hyperparameters import NO_GSDE
 from modbot.train.replay import ReplayBuffer
 
 ADAM_BETAS, ADAM_EPS = (0.9, 0.999), 1e-8  # torch.optim.Adam's defaults, as SB3's SAC uses them
@@ -138,8 +139,7 @@ class SacSettings:
     def from_hyperparameters(hp: dict[str, Any]) -> "SacSettings":
         hp = dict(hp)
         if hp.pop("use_sde", False):
-            raise UserError("SAC hyper-parameter use_sde: modbot's SAC has no state-dependent "
-                            "exploration (gSDE); leave use_sde out, or use PPO's.")
+            raise UserError(f"SAC {NO_GSDE}")
         hp.pop("sde_sample_freq", None)
         clamp, average = hp.pop("target_q_clamp", None), hp.pop("actor_average_tau", None)
         settings = SacSettings(
@@ -194,23 +194,6 @@ class SacModel:
                                else float(s.target_entropy))
         self.replay_buffer = ReplayBuffer(s.buffer_size, self.obs_dim, act_dim)
         self.n_updates = 0
-
-    # SB3's attribute names, read by the update and the exports
-    @property
-    def gamma(self) -> float:
-        return self.settings.gamma
-
-    @property
-    def tau(self) -> float:
-        return self.settings.tau
-
-    @property
-    def batch_size(self) -> int:
-        return self.settings.batch_size
-
-    @property
-    def critic_layer_norm(self) -> bool:
-        return self.settings.critic_layer_norm
 
     @property
     def joint_critic(self) -> bool:

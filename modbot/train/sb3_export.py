@@ -51,7 +51,7 @@ def _merged(head: nn.Module) -> tuple[th.Tensor, th.Tensor]:
 def _critics_reason(learner: SacLearner) -> str | None:
     """Why this agent's critics have no SB3 form, or None when they do."""
     model = learner.model
-    if model.critic_layer_norm:
+    if model.settings.critic_layer_norm:
         return "LayerNorm critics (SB3's critic is a plain MLP)"
     if model.joint_critic:
         return "joint-action critics (they read the other agents' actions, SB3's read the actor's input)"
@@ -71,8 +71,9 @@ def _plain_sac(learner: SacLearner, input_size: int) -> tuple[SAC, str | None]:
                         "MlpPolicy form; use --format onnx.")
     act_dim = source.act_dim
     plain = SAC("MlpPolicy", SpacesOnly(input_size, act_dim), device="cpu", verbose=0,
-                buffer_size=1, learning_starts=0, gamma=source.gamma, tau=source.tau,
-                batch_size=source.batch_size, target_entropy=float(source.target_entropy),
+                buffer_size=1, learning_starts=0, gamma=source.settings.gamma,
+                tau=source.settings.tau, batch_size=source.settings.batch_size,
+                target_entropy=float(source.target_entropy),
                 policy_kwargs={"net_arch": hidden, "activation_fn": next(iter(kinds))})
     with th.no_grad():
         for dst, src in zip(linear_layers(plain.actor.latent_pi), linear_layers(deployed.latent_pi)):

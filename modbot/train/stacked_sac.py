@@ -30,7 +30,7 @@ from modbot.train.sac_model import ADAM_BETAS, ADAM_EPS, SacModel, SplitLinear
 
 # SAC settings that must be equal across the stacked agents (they share one optimizer step).
 SHARED_SETTINGS = ("gamma", "tau", "batch_size", "target_update_interval", "learning_rate",
-                   "critic_layer_norm", "target_q_clamp", "hidden")
+                   "critic_layer_norm", "target_q_clamp", "actor_average_tau", "hidden")
 
 
 class NotStackable(ValueError):
@@ -75,11 +75,11 @@ class StackedSAC:
     `target_q_clamp` setting: bootstrapped Q-values clamped to ±bound (the original code's
     defect, modbot/train/algorithms.py)."""
 
-    def __init__(self, models: list[SacModel], averaged_actors: list | None = None,
-                 average_tau: float | None = None):
-        """`averaged_actors` (one per model, or None) with `average_tau`: the deployed moving
-        average of each actor's weights (learners.SacLearner), kept here as one flat buffer
-        and moved by one operation per update."""
+    def __init__(self, models: list[SacModel], averaged_actors: list | None = None):
+        """`averaged_actors` (one per model, where their `actor_average_tau` is set): the
+        deployed moving average of each actor's weights (learners.SacLearner), kept here as one
+        flat buffer and moved by one operation per update."""
+        average_tau = models[0].settings.actor_average_tau
         self.models = list(models)
         self.n = len(models)
         self.layout = lay = _check(self.models)

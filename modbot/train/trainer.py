@@ -33,7 +33,7 @@ from modbot.train.checkpoint_files import (RANDOM_STATE, load_random_state, read
                                            write_manifest)
 from modbot.train.demonstrations import collect_demonstrations
 from modbot.train.evaluation import evaluate_system
-from modbot.train.sac_files import model_path
+from modbot.train.sac_files import model_path, moment_arrays, moments_from_arrays
 from modbot.train.normalizer import ObservationNormalizer
 from modbot.train.transfer import apply_transfer, transfer_frozen
 from modbot.train.policy import system_policy
@@ -168,9 +168,7 @@ class Trainer:
             learner.save(tmp, with_buffer)
         self.system.normalizer.save(tmp / "normalizer.npz")
         if self._stacked is not None:  # the stacked update's Adam moments, as plain arrays
-            np.savez(tmp / STACKED_STATE, **{
-                f"{opt}/{k}": np.asarray(v) for opt, part in self._stacked.optimizer_state().items()
-                if opt != "format" for k, v in part.items()})
+            np.savez(tmp / STACKED_STATE, **moment_arrays(self._stacked.optimizer_state()))
         save_random_state(tmp / RANDOM_STATE, self.system)
         returns = getattr(self, "_train_returns", [])
         state = {"step": self.step, "episode": self.episode,
@@ -236,17 +234,11 @@ class Trainer:
         elif len({(l.train_freq, l.gradient_steps, l.learning_starts) for l in learners}) > 1:
             why = "every agent needs the same train_freq, gradient_steps and learning_starts"
         else:
-            clamps = {l.target_q_clamp for l in learners}
-            taus = {l.average_tau for l in learners}
-            if len(clamps) > 1 or len(taus) > 1:
-                why = "every agent needs the same target_q_clamp and actor_average_tau"
-            else:
-                try:
-                    stacked = StackedSAC([l.model for l in learners],
-                                         averaged_actors=[l.averaged_actor for l in learners],
-                                         average_tau=taus.pop())
-                except NotStackable as exc:
-                    why = str(exc)
+            try:
+                stacked = StackedSAC([l.model for l in learners],
+                                     averaged_actors=[l.averaged_actor for l in learners])
+            except NotStackable as exc:
+                why = str(exc)
         if why and mode == "auto":
             return None  # each agent's own update
         if why:
@@ -254,14 +246,10 @@ class Trainer:
                             "Use sac_updates: separate (or auto: stacked where it applies).")
         state = None if self._resumed_from is None else self._resumed_from / STACKED_STATE
         if state is not None and state.is_file():
-            arrays = read_arrays(state, "the stacked update's Adam moments")
-            moments = {"format": th.tensor(2)}
-            for opt in ("actor", "critic", "alpha"):
-                try:
-                    moments[opt] = {k: th.from_numpy(arrays[f"{opt}/{k}"])
-                                    for k in ("steps", "exp_avg", "exp_avg_sq")}
-                except KeyError as exc:
-                    raise UserError(f"{state}: no {exc.args[0]} in it; damaged.") from None
+            moments = moments_from_arrays(
+                read_arrays(state, "the stacked update's Adam moments"), "", state)
+            if moments is None:
+                raise UserError(f"{state}: no Adam moments in it; damaged.")
             try:
                 stacked.load_optimizer_state(moments, str(state))
             except (ValueError, TypeError, RuntimeError) as exc:
