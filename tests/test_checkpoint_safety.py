@@ -286,6 +286,8 @@ def test_a_sac_agent_file_is_plain_arrays_and_a_pickle_in_it_never_runs(tiny_run
     ("other shape", "has shape"),
     ("missing weight", "do not fit agent 'A'"),
     ("not npz", "damaged"),
+    ("negative update count", "not a count of gradient steps"),
+    ("fractional update count", "not a count of gradient steps"),
 ])
 def test_a_damaged_sac_agent_file_is_a_clear_error(tiny_run, tmp_path, damage, fragment):
     import numpy as np
@@ -298,6 +300,10 @@ def test_a_damaged_sac_agent_file_is_a_clear_error(tiny_run, tmp_path, damage, f
         arrays[key] = arrays[key][:, :5]
     elif damage == "missing weight":
         del arrays[key]
+    elif damage == "negative update count":
+        arrays["n_updates"] = np.array(-5)
+    elif damage == "fractional update count":
+        arrays["n_updates"] = np.array(2.5)
     if damage == "not npz":
         path.write_bytes(b"hello")
     else:
@@ -305,3 +311,28 @@ def test_a_damaged_sac_agent_file_is_a_clear_error(tiny_run, tmp_path, damage, f
     result = _evaluate(run)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "A.sac.npz" in result.stderr and fragment in result.stderr
+
+
+@pytest.mark.parametrize("damage, fragment", [
+    ("negative second moment", "exp_avg_sq holds negative values"),
+    ("negative step count", "not a count of Adam steps"),
+])
+def test_damaged_adam_moments_are_refused_on_resume(tiny_run, tmp_path, damage, fragment):
+    """A negative second moment would make every later Adam step NaN (its square root), and a
+    negative step count a wrong bias correction: both refused, naming the file."""
+    import numpy as np
+
+    run, replay, _ = _replay_of_a_copy(tiny_run, tmp_path)
+    path = replay.parent / "stacked_sac_optimizers.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    if damage == "negative second moment":
+        arrays["critic/exp_avg_sq"].reshape(-1)[7] = -1.0
+    else:
+        arrays["actor/steps"] = np.array(-3)
+    np.savez(path, **arrays)
+    result = subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
+                                   "--resume", "--json"], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "stacked_sac_optimizers.npz" in result.stderr and fragment in result.stderr

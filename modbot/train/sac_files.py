@@ -94,6 +94,10 @@ def _read_npz(path: Path, arrays: dict[str, np.ndarray]) -> AgentFile:
             raise UserError(f"{path}: not a modbot SAC agent (no {key} in it).")
     if arrays["log_ent_coef"].shape != (1,) or arrays["n_updates"].shape != ():
         raise UserError(f"{path}: log_ent_coef or n_updates of the wrong shape; damaged.")
+    n_updates = float(arrays["n_updates"])
+    if n_updates < 0 or n_updates != int(n_updates):
+        raise UserError(f"{path}: n_updates is {arrays['n_updates'].tolist()!r}, not a count of "
+                        "gradient steps (a whole number ≥ 0); damaged.")
     networks = {k[len("networks/"):]: th.from_numpy(v) for k, v in arrays.items()
                 if k.startswith("networks/")}
     average = {k[len("average/"):]: v for k, v in arrays.items() if k.startswith("average/")}

@@ -77,6 +77,11 @@ class FlatAdam:
             if tuple(state[key].shape) != tuple(self.exp_avg.shape):
                 raise ValueError(f"{where}: {key} holds {tuple(state[key].shape)} values, the "
                                  f"networks {tuple(self.exp_avg.shape)}")
+        steps = float(state["steps"])
+        if steps < 0 or steps != int(steps):
+            raise ValueError(f"{where}: steps is {steps!r}, not a count of Adam steps (≥ 0)")
+        if bool((state["exp_avg_sq"] < 0).any()):  # its square root would be NaN
+            raise ValueError(f"{where}: exp_avg_sq holds negative values")
         self.exp_avg.copy_(state["exp_avg"])
         self.exp_avg_sq.copy_(state["exp_avg_sq"])
         self.steps = int(state["steps"])
