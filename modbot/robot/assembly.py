@@ -121,8 +121,8 @@ def _insert_link(i: int, name: str, at: str, direction, arm_joints: tuple[str, .
     path, module = load_module(name, "links", f"{where}: key 'assembly.{slot}.module'")
     assert isinstance(module, LinkModule)
     if at not in arm_joints:
-        raise UserError(f"{where}: key 'assembly.{slot}.at': '{at}' is not a joint of the arm; "
-                        f"valid: {', '.join(arm_joints)}. {did_you_mean(at, list(arm_joints))}")
+        raise UserError(f"{where}: key 'assembly.{slot}.at': '{at}' is not a joint of the arm. "
+                        f"{did_you_mean(at, list(arm_joints))}")
     joint = b.joints[at]
     R = pin.rpy.rpyToMatrix(*joint.rpy)
     if direction is not None:
