@@ -20,6 +20,7 @@ import pytest
 import yaml
 
 from modbot.errors import UserError
+from modbot.spec.base import PACKAGE
 from modbot.study.plan import load_study, plan_study
 from modbot.study.runner import run_study, study_status
 from modbot.study.stats import (difference_interval, holm, mean_interval, rank_test,
@@ -674,3 +675,32 @@ def test_study_overrides_of_the_wrong_shape_are_refused_not_dropped(tmp_path):
     with pytest.raises(UserError, match=r"key 'env'.*'reach', with the mapping"):
         plan_study(spec, path, tmp_path / "o", tmp_path / "o" / "work")
 
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (PACKAGE / "scenarios" / "studies")
+                                         .glob("*.yaml")))
+def test_every_shipped_study_plans(name, tmp_path):
+    spec, source = load_study(name)
+    tasks = plan_study(spec, source, tmp_path / "out", tmp_path / "work")
+    trains = [t for t in tasks if t.kind == "train"]
+    assert len(trains) == len(spec.experiments) * len(spec.seeds)
+
+
+def test_paper_ten_adopts_reproduce_learns_committed_seeds(tmp_path):
+    """paper-ten's YAML says its seeds 0-4 are reproduce-learn's committed runs: each of them is
+    accepted as the same settings (not retrained), seeds 5-9 have none to adopt."""
+    from modbot.spec.experiment import load_experiment_spec
+    from modbot.study.tasks import _adopted
+
+    committed = PACKAGE.parent / "docs" / "results" / "studies" / "reproduce-learn" / "policies"
+    spec, source = load_study("paper-ten")
+    trains = [t for t in plan_study(spec, source, tmp_path / "out", tmp_path / "work")
+              if t.kind == "train"]
+    adopted = 0
+    for t in trains:
+        payload = {**t.payload, "adopt_dir": str(committed / t.experiment / f"seed{t.seed}")}
+        experiment, _ = load_experiment_spec(payload["experiment_path"], payload["overrides"])
+        found = _adopted(payload, experiment)
+        assert (found is not None) == (t.seed < 5), (t.experiment, t.seed)
+        adopted += found is not None
+    assert adopted == 20
