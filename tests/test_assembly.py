@@ -18,6 +18,7 @@ import yaml
 
 from modbot.cli.main import main
 from modbot.envs import make_env
+from modbot.errors import UserError
 from modbot.robot.chain import build_robot
 from modbot.robot.dynamics import build_pinocchio
 from modbot.robot.sources import example_robot_data_dir
@@ -99,6 +100,67 @@ def test_an_arm_with_the_franka_hand_is_one_robot_in_both_builders(name, arm_joi
     assert report["modules"][1]["mass"] == pytest.approx(hand, abs=1e-9)
 
 
+BAXTER_URDF = example_robot_data_dir() / "robots/baxter_description/urdf/baxter.urdf"
+
+
+def test_baxters_gripper_is_a_second_tool_of_the_module_set():
+    report = robot_report(load_robot_spec("panda_baxter_gripper"), states=30)
+    assert report["gripper_joints"] == ["l_gripper_l_finger_joint", "l_gripper_r_finger_joint"]
+    assert [m["kind"] for m in report["modules"]] == ["arm", "tool"]
+    assert report["tip_link"] == "left_gripper_base_link"
+    check = report["dynamics_check"]
+    assert check["max_mass_matrix_error"] < 1e-9 and check["max_bias_error"] < 1e-8
+    # The gripper's mass, read from baxter.urdf's own text: its sub-tree below the base.
+    gripper = _urdf_mass(BAXTER_URDF, {
+        "left_gripper_base_link", "left_gripper", "l_gripper_l_finger", "l_gripper_r_finger",
+        "l_gripper_l_finger_tip", "l_gripper_r_finger_tip"})
+    assert report["modules"][1]["mass"] == pytest.approx(gripper, abs=1e-9)
+
+
+def _pad_gap(env) -> float:
+    """Distance between the two fingertip pads' centres [m]."""
+    left, right = (env.data.geom_xpos[g] for g in env.index.pads)
+    return float(np.linalg.norm(left - right))
+
+
+def test_one_command_opens_and_closes_baxters_mirrored_fingers():
+    """The right finger's range is the left's mirror image ([−2.08, 0] cm against [0, 2.08]):
+    one gripper command drives both, apart when opening, together when closing."""
+    env = make_env("learn_baxter_gripper")
+    np.testing.assert_array_equal(env.robot.finger_signs(), [1.0, -1.0])
+    env.reset(seed=0)
+    fingers = env.index.gripper_qpos
+    gaps = {}
+    for command in (-1.0, 1.0):  # open, then closed
+        action = np.zeros(env.action_space.shape)
+        action[-1] = command
+        for _ in range(15):
+            env.step(action)
+        q = env.data.qpos[fingers]
+        target = 0.020833 if command < 0 else 0.0
+        np.testing.assert_allclose(q, [target, -target], atol=1e-3)
+        gaps[command] = _pad_gap(env)
+    assert gaps[-1.0] - gaps[1.0] == pytest.approx(2 * 0.020833, abs=2e-3)
+
+
+def test_fingers_one_command_cannot_drive_are_refused(tmp_path):
+    """A gripper whose second finger's range is neither the first's nor its mirror."""
+    text = PANDA_URDF.read_text()
+    joint = text.index('<joint name="panda_finger_joint2"')
+    end = text.index("</joint>", joint)
+    part = text[joint:end].replace('upper="0.04"', 'upper="0.03"')
+    assert part != text[joint:end]
+    (tmp_path / "hand.urdf").write_text(text[:joint] + part + text[end:])
+    (tmp_path / "hand.yaml").write_text(yaml.safe_dump({
+        "kind": "tool", "urdf": "hand.urdf", "root_link": "panda_hand",
+        "finger_joints": ["panda_finger_joint1", "panda_finger_joint2"]}))
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(yaml.safe_dump({"name": "odd", "assembly": {
+        "arm": "panda_arm", "tool": str(tmp_path / "hand.yaml")}}))
+    with pytest.raises(UserError, match="neither finger panda_finger_joint1's .* nor its mirror"):
+        build_robot(load_robot_spec(str(robot)))
+
+
 def _assembly_file(tmp_path, name="ext", links=(("link-10cm", "panda_joint4"),), **extra):
     data = {"name": name, "assembly": {
         "arm": "panda_arm", "tool": "panda_hand",
@@ -125,7 +187,7 @@ def test_an_extension_link_moves_every_joint_after_it_by_its_length(tmp_path):
     assert check["max_mass_matrix_error"] < 1e-9 and check["max_bias_error"] < 1e-8
 
 
-@pytest.mark.parametrize("preset", ["learn_ur5", "learn_xarm7"])
+@pytest.mark.parametrize("preset", ["learn_ur5", "learn_xarm7", "learn_baxter_gripper"])
 def test_the_scripted_expert_grasps_and_lifts_with_another_arm(preset):
     from modbot.expert.scripted import ScriptedExpert
 
@@ -263,7 +325,6 @@ def test_a_bad_assembly_is_one_error_naming_the_file_and_key(case, tmp_path):
 
 def test_a_partition_that_does_not_cover_the_assembly_is_refused(tmp_path):
     from modbot.agents.partition import build_partition, load_partition_spec
-    from modbot.errors import UserError
 
     env = make_env("learn_ur5")
     spec, source = load_partition_spec("two-sac")  # the Panda's joints

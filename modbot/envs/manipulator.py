@@ -150,8 +150,8 @@ class ManipulatorEnv(gym.Env):
         d.qpos[idx.arm_qpos] = np.clip(q, self.robot.arm_lower, self.robot.arm_upper)
         if self.robot.has_gripper:
             g = self.spec_config.robot.gripper
-            start = g.start_position if g.start_position is not None else \
-                0.5 * (self.gripper_open + self.gripper_closed)
+            start = (g.start_position * self.robot.finger_signs() if g.start_position is not None
+                     else 0.5 * (self.gripper_open + self.gripper_closed))
             d.qpos[idx.gripper_qpos] = start
             d.ctrl[idx.gripper_actuator] = start
         cube = self.nominal_cube_pos.copy()

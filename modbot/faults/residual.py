@@ -144,7 +144,8 @@ def hand_empty(env: ManipulatorEnv) -> bool:
         return True
     measured = env.data.qpos[env.index.gripper_qpos]
     commanded = env.data.ctrl[env.index.gripper_actuator]
-    return bool(np.all(measured - commanded < FINGER_BLOCKED))
+    opening = np.sign(env.gripper_open - env.gripper_closed)  # per finger: which way is wider
+    return bool(np.all((measured - commanded) * opening < FINGER_BLOCKED))
 
 
 def regime(holding: bool, empty: bool, height: float, near_height: float | None) -> str:

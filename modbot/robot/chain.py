@@ -103,8 +103,28 @@ class Robot:
             raise UserError(f"robot '{self.name}': q0 is outside the joint limits of {outside}.")
         return q0
 
-    def gripper_range(self) -> tuple[float, float]:
-        """(open, closed) target of the gripper joints [m]."""
+    def finger_signs(self) -> np.ndarray:
+        """+1 per finger whose range is the first finger's, −1 per finger whose range is its
+        mirror image (a finger that moves along the same axis the other way, as the Baxter
+        gripper's right finger, [−u, 0] against [0, u]): one command drives them all."""
+        first = self.joint(self.gripper_joints[0])
+        signs = []
+        for name in self.gripper_joints:
+            joint = self.joint(name)
+            if np.allclose([joint.lower, joint.upper], [first.lower, first.upper]):
+                signs.append(1.0)
+            elif np.allclose([joint.lower, joint.upper], [-first.upper, -first.lower]):
+                signs.append(-1.0)
+            else:
+                raise UserError(f"robot '{self.name}': finger joint {name}'s range "
+                                f"[{joint.lower}, {joint.upper}] is neither finger "
+                                f"{first.name}'s [{first.lower}, {first.upper}] nor its mirror "
+                                "image; one gripper command cannot drive both.")
+        return np.array(signs)
+
+    def gripper_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """(open, closed) target of each gripper joint [m or rad]: the first finger's, and the
+        same or its mirror for the others (`finger_signs`)."""
         first = self.joint(self.gripper_joints[0])
         g = self.spec.gripper
         open_pos = first.upper if g.open_position is None else g.open_position
@@ -114,7 +134,8 @@ class Robot:
                 raise UserError(f"robot '{self.name}': key 'gripper.{key}': {value} is outside "
                                 f"the finger joint {first.name}'s range [{first.lower}, "
                                 f"{first.upper}].")
-        return open_pos, closed
+        signs = self.finger_signs()
+        return open_pos * signs, closed * signs
 
 
 def _movable(joint: Joint) -> bool:

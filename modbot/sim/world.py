@@ -91,9 +91,25 @@ def _check_mesh(geom: Geometry, robot: Robot, link: str) -> None:
                         "not exist (check the package:// path or ROS_PACKAGE_PATH).")
 
 
-def _pad_index(collisions: tuple[Geometry, ...]) -> int:
-    """The fingertip pad: the collision shape farthest from the finger's joint."""
-    return int(np.argmax([np.linalg.norm(g.xyz) for g in collisions]))
+def _finger_pad(urdf, finger_link: str) -> tuple[str, int] | None:
+    """The fingertip pad: of the collision shapes of the finger link and of the links fixed to
+    it (a fingertip link, as on the Baxter gripper), the one farthest from the finger's joint;
+    (link, index of its collision), or None where there are none."""
+    best, best_distance = None, -1.0
+
+    def visit(link: str, R: np.ndarray, t: np.ndarray) -> None:
+        nonlocal best, best_distance
+        for k, g in enumerate(urdf.links[link].collisions):
+            distance = float(np.linalg.norm(R @ g.xyz + t))
+            if distance > best_distance:
+                best, best_distance = (link, k), distance
+        for name in urdf.children[link]:
+            joint = urdf.joints[name]
+            if joint.type == "fixed":
+                visit(joint.child, R @ _rpy_to_matrix(joint.rpy), R @ joint.xyz + t)
+
+    visit(finger_link, np.eye(3), np.zeros(3))
+    return best
 
 
 def _build_robot_bodies(spec: mujoco.MjSpec, robot: Robot, scene: SceneSpec) -> None:
@@ -110,7 +126,12 @@ def _build_robot_bodies(spec: mujoco.MjSpec, robot: Robot, scene: SceneSpec) -> 
             body.mass = inertial.mass
             body.ipos = inertial.com
             body.iquat = rpy_to_quat(inertial.rpy)
-            body.fullinertia = inertial.inertia
+            if np.allclose(inertial.inertia, 0.0, atol=1e-12):
+                # A point mass (as Baxter's 0.1 g endpoint frames): MuJoCo needs a positive
+                # inertia, so that of a ball of 1 mm radius; below 1e-10 kg·m² of Pinocchio's.
+                body.inertia = [0.4 * inertial.mass * 1e-6] * 3
+            else:
+                body.fullinertia = inertial.inertia
         else:
             body.mass, body.inertia = 0.0, [0.0, 0.0, 0.0]
         for g in link.collisions:
@@ -177,13 +198,13 @@ def _build_robot_bodies(spec: mujoco.MjSpec, robot: Robot, scene: SceneSpec) -> 
     pad_centres = []
     for side, joint_name in zip((NAMES.left_pad, NAMES.right_pad), robot.gripper_joints[:2]):
         finger_link = robot.joint(joint_name).child
-        collisions = urdf.links[finger_link].collisions
-        if not collisions:
+        pad = _finger_pad(urdf, finger_link)
+        if pad is None:
             raise UserError(f"{urdf.path}: finger link '{finger_link}' has no collision geometry, "
                             "so grasps cannot be detected.")
-        k = _pad_index(collisions)
-        spec.geom(f"{finger_link}/collision{k}").name = side
-        pad_centres.append(_link_point_in_tip(robot, finger_link, collisions[k].xyz))
+        link, k = pad
+        spec.geom(f"{link}/collision{k}").name = side
+        pad_centres.append(_link_point_in_tip(robot, link, urdf.links[link].collisions[k].xyz))
         spec.geom(side).friction = scene.pad_friction
     if robot.spec.grip_point is not None:
         grip = np.array(robot.spec.grip_point)
