@@ -3,7 +3,7 @@
 # this run's B can be transferred there (grasp/ur5/two-sac-local-wrist-transfer). Everything
 # else is grasp/averaged/two-sac's.
 name: grasp-two-sac-local-wrist
-description: grasp/averaged/two-sac with agent B observing its own joints and the task only (partition two-sac-local-wrist): the source of the transfer to the UR5.
+description: "grasp/averaged/two-sac with agent B observing its own joints and the task only (partition two-sac-local-wrist), the source of the transfer to the UR5."
 env: learn
 partition: two-sac-local-wrist
 all_agents:
