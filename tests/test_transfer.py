@@ -116,8 +116,9 @@ def test_an_unfrozen_transferred_agent_starts_as_the_source_and_then_learns(tmp_
     ("{run: no-such-run, agents: [B]}", "learn_xarm7", "xarm7-two-sac",
      "key 'transfer.run' ('no-such-run'): no such run folder, nor a shipped example. Valid "
      "examples: grasp-centralized-sac, grasp-two-sac"),
-    # The UR5 observes 43 values, the Panda 46: its agents cannot take the Panda's.
-    ("{run: grasp-two-sac, agents: [B]}", "learn_ur5", "ur5-two-sac", "does not fit"),
+    # The UR5 observes 43 values, the Panda 46: its agents cannot take the Panda's whole view.
+    ("{run: grasp-two-sac, agents: [B]}", "learn_ur5", "ur5-two-sac",
+     "must observe `local` in both partitions"),
     ("{run: grasp-two-sac, agents: []}", "learn_xarm7", "xarm7-two-sac", "transfer.agents"),
 ])
 def test_a_transfer_that_does_not_fit_is_one_error_naming_the_file_and_key(
@@ -128,3 +129,32 @@ def test_a_transfer_that_does_not_fit_is_one_error_naming_the_file_and_key(
     assert code == 2 and "Traceback" not in err, err
     assert str(experiment) in err and fragment in err, err
     assert not run.exists()  # nothing written before the check
+
+
+def test_an_agent_moves_to_an_arm_of_another_size_with_its_statistics(tmp_path):
+    """The Panda's wrist agent B, observing `local` (its 3 joints, the gripper, the task: 34
+    values on both arms), onto the UR5 (6 joints, 43 values against 46): its weights as they
+    were, and the observation statistics carried over by meaning, written out here by hand:
+    the UR5's A joints 1-3 from the Panda's A joints 1-3, its B joints 4-6 from the Panda's B
+    joints 5-7, every entry after the joints from the same entry of the Panda's."""
+    source = tmp_path / "panda"
+    panda = _experiment(tmp_path, "null", "learn", "two-sac-local-wrist")
+    assert _cli("train", str(panda), "--out", str(source), "--steps", "200")[0] == 0
+    target = tmp_path / "ur5"
+    ur5 = tmp_path / "ur5.yaml"
+    ur5.write_text(panda.read_text().replace("env: learn", "env: learn_ur5").replace(
+        "partition: two-sac-local-wrist", "partition: ur5-two-sac-local-wrist").replace(
+        "transfer: null", f"transfer: {{run: {source}, agents: [B]}}"))
+    code, err = _cli("train", str(ur5), "--out", str(target), "--steps", "200")
+    assert code == 0, err
+    assert _same(_actor(_latest(target), "B"), _actor(_latest(source), "B"))
+    assert not _same(_actor(_latest(target), "A"), _actor(_latest(source), "A"))
+    theirs, mine = _normalizer(_latest(source)), _normalizer(_latest(target))
+    assert theirs["mean"].shape == (46,) and mine["mean"].shape == (43,)
+    joint = [0, 1, 2, 4, 5, 6]  # the Panda joint each UR5 joint takes its statistics from
+    pairs = [(block_t + k, block_s + j) for block_t, block_s in ((0, 0), (6, 7), (12, 14))
+             for k, j in enumerate(joint)] + [(18 + i, 21 + i) for i in range(25)]
+    assert len(pairs) == 43
+    for key in ("mean", "m2"):
+        np.testing.assert_array_equal(mine[key], [theirs[key][j] for _, j in pairs])
+    assert mine["count"] == theirs["count"]
