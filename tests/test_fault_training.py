@@ -117,4 +117,5 @@ def test_bad_fault_training_settings_are_refused_before_training(tmp_path, fault
     with contextlib.redirect_stderr(err):
         code = main(["train", str(experiment), "--out", str(tmp_path / "run")])
     assert code == 2 and fragment in err.getvalue(), err.getvalue()
+    assert str(experiment) in err.getvalue()  # the error names the experiment file
     assert not (tmp_path / "run" / "metrics.csv").exists()  # nothing trained

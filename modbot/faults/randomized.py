@@ -81,11 +81,12 @@ class FaultRandomizer(gym.Wrapper):
         super().close()
 
 
-def randomizer_for(env: ManipulatorEnv, spec, always: bool = False) -> FaultRandomizer:
+def randomizer_for(env: ManipulatorEnv, spec, always: bool = False,
+                   where: str = "train.faults") -> FaultRandomizer:
     """The FaultRandomizer of a TrainFaultsSpec (`always`: every episode faulted, the mix of
-    the faulted evaluations)."""
+    the faulted evaluations); `where` names the experiment file and key in errors."""
     return FaultRandomizer(env, _weighted(spec), 1.0 if always else spec.probability,
-                           None if always else spec.ramp_steps)
+                           None if always else spec.ramp_steps, where)
 
 
 def _weighted(spec) -> list[tuple[str, float]]:
@@ -122,14 +123,16 @@ def fault_trainer(spec, out, resume: bool = False, progress: bool = True):
     spec, system = run_to_train(spec, Path(out), resume)
     system = system or build_system(spec)
     faults = spec.train.faults
-    train_env = randomizer_for(system.env, faults)
+    where = f"{spec.where()}: key 'train.faults'"
+    train_env = randomizer_for(system.env, faults, where=where)
     eval_spec = (system.env.spec_config if spec.evaluation.preset is None
                  else load_env_for(spec, spec.evaluation.preset))
-    faulted_eval = randomizer_for(make_env(eval_spec), faults, always=True)
+    faulted_eval = randomizer_for(make_env(eval_spec), faults, always=True, where=where)
     # Faulted demonstrations draw at the full probability (recorded before training starts,
     # where a ramp would still be at 0).
     demo_env = (FaultRandomizer(make_env(system.env.spec_config), _weighted(faults),
-                                faults.probability) if faults.demonstrations == "faulted" else None)
+                                faults.probability, where=where)
+                if faults.demonstrations == "faulted" else None)
 
     def before_reset(step: int) -> None:
         train_env.training_step = step
