@@ -247,7 +247,10 @@ def test_study_errors_name_the_file_and_key(tmp_path):
             ({"sweeps": ["nope"]}, "key 'sweeps.0' ('nope')"),
             ({"compare": [["reach-two-sac", "other"]]}, "key 'compare': no experiment 'other'"),
             ({"name": "../up"}, "not a safe name"),
-            ({"overrides": {"train": {"checkpoint_every": "often"}}}, "key 'experiments.0'"),
+            # The study's overrides broke it, not the experiment file: the error says so.
+            ({"overrides": {"train": {"checkpoint_every": "often"}}},
+             "key 'overrides' (merged onto experiment 'reach-two-sac')"),
+            ({"overrides": {"train": {"stepz": 5}}}, "key 'overrides'"),
             ({"stop_when": {"success_rate": 2}}, "stop_when.success_rate")):
         bad.write_text(yaml.safe_dump({**data, **change}))
         with pytest.raises(UserError, match=expected.replace("(", r"\(").replace(")", r"\)")) as err:

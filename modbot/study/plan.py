@@ -107,10 +107,24 @@ def _load_experiment(spec: StudySpec, source: Path, i: int, seed: int
         env = load_env_for(experiment)
         partition, _ = load_experiment_partition(experiment)
     except UserError as err:
+        if spec.overrides and _loads_without_overrides(spec, reference, seed):
+            raise UserError(f"{source}: key 'overrides' (merged onto experiment "
+                            f"{spec.experiments[i]!r}): {err}") from None
         raise UserError(f"{source}: key 'experiments.{i}' ({spec.experiments[i]!r}): {err}") from None
     resolved = {"experiment": experiment.model_dump(mode="json"),
                 "env": env.model_dump(mode="json"), "partition": partition.model_dump(mode="json")}
     return experiment, path, _without_neutral(resolved)
+
+
+def _loads_without_overrides(spec: StudySpec, reference: str, seed: int) -> bool:
+    """Whether the experiment loads once the study's `overrides` are left out: then they are
+    what broke it, and the error names them."""
+    try:
+        load_experiment_spec(reference, experiment_overrides(spec.model_copy(
+            update={"overrides": {}}), seed))
+    except UserError:
+        return False
+    return True
 
 
 def plan_study(spec: StudySpec, source: Path, out: Path, work: Path) -> list[Task]:
