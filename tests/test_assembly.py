@@ -438,3 +438,17 @@ def test_adapt_on_a_reconfigured_assembly_trains_only_the_agents_after_the_chang
                                 "ur5_hand", "--steps", "10"])
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "panda_joint1" in bad.stderr and "shoulder_pan_joint" in bad.stderr
+
+
+@pytest.mark.parametrize("robot, fragment", [
+    ("nope", "No robots scenario 'nope'"),
+    ("ur5_hand", "not an actuated DoF of this robot"),  # not an assembly of this run's robot
+])
+def test_adapt_to_a_robot_that_is_not_this_runs_names_the_flag(robot, fragment, tmp_path):
+    from modbot.spec.base import PACKAGE_EXAMPLES
+
+    result = cli(["adapt", str(PACKAGE_EXAMPLES / "grasp-two-sac"), "--robot", robot,
+                  "--steps", "10", "--out", str(tmp_path / "a")])
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"--robot {robot}: " in result.stderr and fragment in result.stderr
+    assert not (tmp_path / "a").exists()

@@ -86,9 +86,12 @@ def adapt(run_dir: Path, faults: str | None, steps: int,
 
         recorded = validate(RobotSpec, read_run_config(run_dir)["env"]["robot"],
                             f"{Path(run_dir) / 'config.yaml'} (env.robot)")
-        new_spec = load_robot_spec(robot)
-        reached = changed_dofs(build_robot(recorded), build_robot(new_spec))
-        system, spec = system_from_run(run_dir, new_spec.model_dump())
+        try:
+            new_spec = load_robot_spec(robot)
+            reached = changed_dofs(build_robot(recorded), build_robot(new_spec))
+            system, spec = system_from_run(run_dir, new_spec.model_dump())
+        except UserError as err:  # name the flag: the robot given may just not be this run's
+            raise UserError(f"--robot {robot}: {err}") from None
     else:
         system, spec = system_from_run(run_dir)
     scenario = None if faults is None else load_scenario(faults, system.env)
