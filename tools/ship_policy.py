@@ -53,7 +53,7 @@ Agents: {', '.join(f"{a} ({', '.join(system.partition.action_names[i] for i in s
 ![training curve](curve.png)
 
 Files: `config.yaml` (the resolved experiment, env and partition), `versions.json`,
-`metrics.csv` (the training curve), `checkpoints/` (the SB3 models and the observation
+`metrics.csv` (the training curve), `checkpoints/` (the agents' model files and the observation
 normalizer; replay buffers left out).
 """)
     shutil.rmtree(dest, ignore_errors=True)
