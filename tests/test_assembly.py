@@ -414,6 +414,10 @@ def test_a_reconfiguration_reaches_the_joints_from_the_first_changed_module(tmp_
     assert changed_dofs(at_wrist, both) == ("elbow_joint",) + wrist
     assert changed_dofs(plain, build_robot(load_robot_spec("ur5"))) == plain.arm_joints  # no
     # assembly to compare with (and no gripper): every joint
+    # Another tool from the set (Baxter's gripper for the Franka hand): the gripper alone.
+    franka = build_robot(load_robot_spec("panda_modules"))
+    baxter = build_robot(load_robot_spec("panda_baxter_gripper"))
+    assert changed_dofs(franka, baxter) == ("gripper",)
 
 
 def test_adapt_on_a_reconfigured_assembly_trains_only_the_agents_after_the_change(tmp_path):
