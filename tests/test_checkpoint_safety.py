@@ -171,15 +171,20 @@ def _replay_of_a_copy(tiny_run, tmp_path):
         return run, path, {k: z[k] for k in z.files}
 
 
+def _resume(run) -> subprocess.CompletedProcess:
+    """`modbot train reach-two-sac --resume` of the damaged copy, in a process of its own."""
+    return subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
+                                 "--resume", "--json"], capture_output=True, text=True,
+                          timeout=300)
+
+
 def test_a_replay_buffer_of_another_shape_is_refused_on_resume(tiny_run, tmp_path):
     import numpy as np
 
     run, path, arrays = _replay_of_a_copy(tiny_run, tmp_path)
     arrays["observations"] = arrays["observations"][..., :5]
     np.savez(path, **arrays)
-    result = subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
-                                   "--resume", "--json"], capture_output=True, text=True,
-                            timeout=300)
+    result = _resume(run)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "A.replay.npz" in result.stderr and "does not fit agent 'A'" in result.stderr
 
@@ -222,9 +227,7 @@ def test_text_values_and_a_far_out_position_in_a_replay_buffer_are_clear_errors(
         arrays["pos"] = np.array(10**9)
         fragment = "position 1000000000 does not fit"
     np.savez(path, **arrays)
-    result = subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
-                                   "--resume", "--json"], capture_output=True, text=True,
-                            timeout=300)
+    result = _resume(run)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "A.replay.npz" in result.stderr and fragment in result.stderr
 
@@ -331,8 +334,6 @@ def test_damaged_adam_moments_are_refused_on_resume(tiny_run, tmp_path, damage, 
     else:
         arrays["actor/steps"] = np.array(-3)
     np.savez(path, **arrays)
-    result = subprocess.run(CLI + ["train", "reach-two-sac", "--steps", "400", "--out", str(run),
-                                   "--resume", "--json"], capture_output=True, text=True,
-                            timeout=300)
+    result = _resume(run)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "stacked_sac_optimizers.npz" in result.stderr and fragment in result.stderr
