@@ -96,6 +96,10 @@ class ManipulatorEnv(gym.Env):
         self.last_action = np.zeros(len(self.action_slices))
         if self.robot.has_gripper:
             self.gripper_open, self.gripper_closed = self.robot.gripper_range()
+            g = spec.robot.gripper  # the reset's finger targets (the first finger's value, mirrored)
+            self.gripper_start = (g.start_position * self.robot.finger_signs()
+                                  if g.start_position is not None
+                                  else 0.5 * (self.gripper_open + self.gripper_closed))
         self._pairs: set[tuple[int, int]] | None = None
         self._step_count = 0
         self.nominal_cube_pos = self._nominal_cube_position()
@@ -149,11 +153,8 @@ class ManipulatorEnv(gym.Env):
         q = self.robot.q0 + rng.uniform(-noise.joints, noise.joints, self.n_arm)
         d.qpos[idx.arm_qpos] = np.clip(q, self.robot.arm_lower, self.robot.arm_upper)
         if self.robot.has_gripper:
-            g = self.spec_config.robot.gripper
-            start = (g.start_position * self.robot.finger_signs() if g.start_position is not None
-                     else 0.5 * (self.gripper_open + self.gripper_closed))
-            d.qpos[idx.gripper_qpos] = start
-            d.ctrl[idx.gripper_actuator] = start
+            d.qpos[idx.gripper_qpos] = self.gripper_start
+            d.ctrl[idx.gripper_actuator] = self.gripper_start
         cube = self.nominal_cube_pos.copy()
         cube[:2] += rng.uniform(-noise.cube_xy, noise.cube_xy, 2)
         yaw = rng.uniform(-noise.cube_yaw, noise.cube_yaw)
