@@ -148,7 +148,9 @@ def test_an_agent_moves_to_an_arm_of_another_size_with_its_statistics(tmp_path):
     code, err = _cli("train", str(ur5), "--out", str(target), "--steps", "200")
     assert code == 0, err
     assert _same(_actor(_latest(target), "B"), _actor(_latest(source), "B"))
-    assert not _same(_actor(_latest(target), "A"), _actor(_latest(source), "A"))
+    # A is the UR5's own, observing the UR5's whole 43 values (the Panda's A took 46).
+    assert _actor(_latest(target), "A")["actor.latent_pi.0.weight"].shape[1] == 43
+    assert _actor(_latest(source), "A")["actor.latent_pi.0.weight"].shape[1] == 46
     theirs, mine = _normalizer(_latest(source)), _normalizer(_latest(target))
     assert theirs["mean"].shape == (46,) and mine["mean"].shape == (43,)
     joint = [0, 1, 2, 4, 5, 6]  # the Panda joint each UR5 joint takes its statistics from
