@@ -107,6 +107,8 @@ def scripted_calibration(tmp_path_factory):
 def test_calibration_refuses_another_preset_and_corrupt_files(scripted_calibration, tmp_path):
     policy, cal, path = scripted_calibration
     assert load_calibration(path, policy.env.unwrapped).preset == "learn"
+    # The stall watch is a switch (calibrate --stalls), off by default: no stall record.
+    assert cal.stall_steps is None and json.loads(path.read_text())["stall_steps"] is None
     other = make_env("default").unwrapped
     with pytest.raises(UserError, match="calibrated for preset 'learn'.*'default'"):
         load_calibration(path, other)

@@ -72,10 +72,11 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
 
     recent = RegimeWindow(window, n)
     early = {k: np.zeros(n) for k in ("free", "holding")}  # max |seen_j| per newton of grip
-    stalls, longest_stall = StallWatch(env), np.zeros(n, dtype=int)
+    # (not named `stalls`: that is the switch, read again below)
+    stall_watch, longest_stall = StallWatch(env), np.zeros(n, dtype=int)
 
     def on_step(action, reward, info):
-        np.maximum(longest_stall, stalls.push(), out=longest_stall)
+        np.maximum(longest_stall, stall_watch.push(), out=longest_stall)
         r = env.control_step.residual
         jz = load()
         holding = env.robot.has_gripper and env.last_action[n] > 0.0
@@ -97,7 +98,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     for i in tqdm(range(episodes), desc="calibrating", unit="ep",
                   disable=not (progress and sys.stderr.isatty()), leave=False):
         recent.reset()
-        stalls.reset()
+        stall_watch.reset()
         run_episode(env, policy, seed + i, on_step=on_step)
     spec = env.spec_config
     return Calibration(robot=spec.robot.name, preset=spec.preset,
