@@ -14,7 +14,7 @@
 #include <vector>
 
 #include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 // What crosses the library boundary: named C structures, mirrored field by field in law.py
@@ -113,6 +113,13 @@ struct Controller {
   double *residual = nullptr;
   std::vector<double> obs_dv;  // Δq̇ over the substep (less Δt·a for computed_torque), nv
   Eigen::VectorXd obs_u;       // the torque part of the update (n_arm), see observer_before
+  // B(q)·w without the mass matrix (mass_times): each joint's motion subspace (constant for the
+  // 1-DoF joints make_joint builds) and the spatial accelerations and forces of its passes.
+  std::vector<pinocchio::Motion> obs_axis;
+  std::vector<int> obs_idx_v;  // each joint's velocity index
+  std::vector<pinocchio::Motion> obs_acc;
+  std::vector<pinocchio::Force> obs_force;
+  Eigen::VectorXd obs_bw;  // B(q)·w, nv
 };
 
 pinocchio::JointModel make_joint(int type, const double *axis) {
@@ -171,13 +178,10 @@ inline void substep_torque(Controller *c, const double *kv_ref, double *tau) {
   }
 }
 
-// The observer's half before MuJoCo steps: B(q) by CRBA (left in data.M, which nothing touches
-// until the next substep's CRBA) and what the update needs of the torques, from what
-// substep_torque left in c->q, c->v, c->a and tau (observer.py's before_substep, rearranged:
-// for computed_torque B·(Δq̇ − Δt·a) − Δt·(τ_cmd − τ_law), for paper_code B·Δq̇ − Δt·u).
+// The observer's half before MuJoCo steps: what the update needs of the torques, from what
+// substep_torque left in c->v, c->a and tau (observer.py's before_substep, rearranged: for
+// computed_torque B·(Δq̇ − Δt·a) − Δt·(τ_cmd − τ_law), for paper_code B·Δq̇ − Δt·u).
 inline void observer_before(Controller *c, const double *kv_ref, const double *tau) {
-  // LOCAL: the faster of CRBA's two forms here (0.55 µs against 0.95 µs for 9 joints)
-  pinocchio::crba(c->model, c->data, c->q, pinocchio::Convention::LOCAL);  // upper triangle
   for (int j = 0; j < c->n_arm; ++j) {
     const double limit = c->obs_effort[j];
     const double commanded = tau[j] > limit ? limit : (tau[j] < -limit ? -limit : tau[j]);
@@ -193,6 +197,29 @@ inline void observer_before(Controller *c, const double *kv_ref, const double *t
   }
 }
 
+// B(q)·w for the q of the law's last RNEA, into c->obs_bw: the velocity- and gravity-free part
+// of RNEA (w as accelerations), on the joint placements data.liMi that RNEA left. Where Python
+// forms B by CRBA and multiplies (observer.py), this costs a third of the CRBA alone here; the
+// same product to rounding (tests/test_diagnosis.py holds the two backends' residuals equal).
+inline void mass_times(Controller *c, const double *w) {
+  const auto &model = c->model;
+  const auto &liMi = c->data.liMi;
+  for (int i = 1; i < model.njoints; ++i) {
+    const int parent = model.parents[i];
+    pinocchio::Motion &a = c->obs_acc[i];
+    a = c->obs_axis[i] * w[c->obs_idx_v[i]];
+    if (parent > 0) a += liMi[i].actInv(c->obs_acc[parent]);
+    c->obs_force[i] = model.inertias[i] * a;
+  }
+  for (int i = model.njoints - 1; i > 0; --i) {
+    const int k = c->obs_idx_v[i];
+    c->obs_bw[k] = c->obs_axis[i].toVector().dot(c->obs_force[i].toVector())
+                   + model.armature[k] * w[k];
+    const int parent = model.parents[i];
+    if (parent > 0) c->obs_force[parent] += liMi[i].act(c->obs_force[i]);
+  }
+}
+
 // The observer's half after MuJoCo stepped: integrate r over the substep. c->v still holds q̇
 // before the substep (substep_torque refills it at the next one).
 inline void observer_after(Controller *c) {
@@ -203,14 +230,10 @@ inline void observer_after(Controller *c) {
     w[m] = c->qvel[c->qvel_adr[m]] - c->v[m];
     if (c->law == 0) w[m] -= dt * c->a[m];
   }
-  const Eigen::MatrixXd &M = c->data.M;
+  mass_times(c, w);
   for (int j = 0; j < c->n_arm; ++j) {
-    const int64_t k = c->arm_dof[j];
-    double bw = 0.0;
-    for (int m = 0; m < k; ++m) bw += M(m, k) * w[m];
-    for (int m = k; m < nv; ++m) bw += M(k, m) * w[m];
     double &r = c->residual[j];
-    r += c->obs_gain * (bw - dt * (c->obs_u[j] + r));
+    r += c->obs_gain * (c->obs_bw[c->arm_dof[j]] - dt * (c->obs_u[j] + r));
   }
 }
 
@@ -356,6 +379,20 @@ MODBOT_API void modbot_controller_bind_observer(void *ctx, const ModbotObserver 
   c->residual = obs->residual;
   c->obs_dv.assign(c->model.nv, 0.0);
   c->obs_u = Eigen::VectorXd::Zero(c->n_arm);
+  c->obs_bw = Eigen::VectorXd::Zero(c->model.nv);
+  // Each joint's motion subspace S (6 × 1), read once from a kinematics pass: constant for
+  // every joint make_joint builds (revolute and prismatic, aligned or not).
+  const int nj = c->model.njoints;
+  c->obs_axis.assign(nj, pinocchio::Motion::Zero());
+  c->obs_idx_v.assign(nj, 0);
+  c->obs_acc.assign(nj, pinocchio::Motion::Zero());
+  c->obs_force.assign(nj, pinocchio::Force::Zero());
+  pinocchio::rnea(c->model, c->data, pinocchio::neutral(c->model), c->zero, c->zero);
+  for (int i = 1; i < nj; ++i) {
+    const Eigen::Matrix<double, 6, 1> axis = c->data.joints[i].S().matrix().col(0);
+    c->obs_axis[i] = pinocchio::Motion(axis);
+    c->obs_idx_v[i] = c->model.joints[i].idx_v();
+  }
 }
 
 // ManipulatorEnv._simulate for a new arm command cmd [rad/s], compiled: ramp the reference from
