@@ -23,7 +23,7 @@ from modbot.errors import UserError
 from modbot.spec.base import PACKAGE
 from modbot.study.plan import load_study, plan_study
 from modbot.study.runner import run_study, study_status
-from modbot.study.stats import (difference_interval, holm, mean_interval, rank_test,
+from modbot.eval.stats import (difference_interval, holm, mean_interval, rank_test,
                                 seeds_for_power, success_area)
 
 CLI = [sys.executable, "-m", "modbot.cli.main"]
@@ -450,7 +450,7 @@ def test_rank_test_against_hand_counts():
 
 
 def test_sign_test_against_hand_counts():
-    from modbot.study.stats import sign_test
+    from modbot.eval.stats import sign_test
 
     assert sign_test(4, 0)["p"] == pytest.approx(2 / 16)  # 1 of 16 outcomes as extreme, × 2
     assert sign_test(3, 1)["p"] == pytest.approx(2 * 5 / 16)

@@ -16,7 +16,7 @@ import yaml
 from modbot.errors import UserError
 from modbot.study.plan import load_study, plan_study
 from modbot.study.runner import run_study
-from modbot.study.stats import paired_bootstrap
+from modbot.eval.stats import paired_bootstrap
 
 STUDY = {
     "name": "loop-tiny", "experiments": ["grasp/two-sac"], "seeds": [0], "steps": 300,

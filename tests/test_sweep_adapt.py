@@ -231,6 +231,33 @@ def test_paired_comparison_of_two_experiments():
     assert overall.difference == 1.0  # the faulted cells only
 
 
+def test_the_overall_comparison_is_also_made_over_training_seeds():
+    """Seeds whose faulted-cell means are known by construction (A: 0.6, 0.7, 0.8 of 10
+    episodes; B: 0.1, 0.2, 0.3): the per-seed means, their difference, the Welch interval over
+    seeds (written out here from scipy's t quantile) and the exact rank test's p (A's three
+    seeds above all of B's: the most extreme of the 20 splits, p = 2/20)."""
+    from scipy import stats
+
+    from modbot.faults.compare import compare, comparison_table
+
+    def cell(experiment, seed, successes):
+        return {"policy": f"{experiment}-seed{seed}", "experiment": experiment, "key": "locked",
+                "fault": "locked_joint", "joints": ["panda_joint1"],
+                "episode_success": [True] * successes + [False] * (10 - successes)}
+
+    rows = [cell("A", i, k) for i, k in enumerate((6, 7, 8))]
+    rows += [cell("B", i, k) for i, k in enumerate((1, 2, 3))]
+    _, overall = compare(rows, "A", "B", draws=500)
+    assert overall.seed_means == ((0.6, 0.7, 0.8), (0.1, 0.2, 0.3))
+    level = overall.seed_level
+    assert level["difference"] == pytest.approx(0.5)
+    # Welch: both samples have sd 0.1, so se = sqrt(2 · 0.01 / 3) and dof = 4.
+    half = stats.t.ppf(0.975, 4) * np.sqrt(2 * 0.01 / 3)
+    assert level["ci95"] == pytest.approx((0.5 - half, 0.5 + half))
+    assert level["p"] == pytest.approx(0.1) and level["min_p"] == pytest.approx(0.1)
+    assert "At the level of training seeds" in comparison_table([], overall, "A", "B")
+
+
 @pytest.fixture(scope="module")
 def grasp_run(tmp_path_factory):
     """A tiny grasp-and-lift run with demonstrations and replay buffers in its checkpoint."""

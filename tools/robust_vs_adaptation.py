@@ -26,7 +26,7 @@ import numpy as np
 
 from modbot.files import write_atomic
 from modbot.markdown import markdown_table
-from modbot.study.stats import mean_interval
+from modbot.eval.stats import mean_interval
 
 # The faults both ran: a closed-loop scenario and where the robust study has it (a sweep cell
 # from the first step, or its own zero-shot scenario).

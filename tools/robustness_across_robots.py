@@ -21,7 +21,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from modbot.markdown import markdown_table
-from modbot.study.stats import mean_interval
+from modbot.eval.stats import mean_interval
 from modbot.files import write_atomic
 
 CLASSES = (("nominal", lambda key, fault: key == "nominal"),

@@ -7,6 +7,12 @@ over A's training seeds of their outcome on that episode, and likewise for B; th
 the mean over episodes of A's minus B's. Its 95 % interval comes from a bootstrap that resamples
 both sources of chance: the training seeds of each experiment (with replacement) and the
 episodes (with replacement, the same ones for A and B: the pairing).
+
+That bootstrap treats the few training seeds of an experiment as if they were many: with three a
+side it gives intervals about half as wide as the seeds allow. So the comparison over all faulted
+cells is also made at the level of training seeds, the unit a claim about a training method is
+about: each seed's mean success over the faulted cells, A's seeds against B's, with a Welch
+t-interval of the difference and the exact rank test over seeds (modbot.eval.stats).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from modbot.errors import UserError
+from modbot.eval.stats import difference_interval, rank_test
 from modbot.markdown import markdown_table
 
 
@@ -32,6 +39,10 @@ class CellComparison:
     ci95: tuple[float, float]
     seeds: tuple[int, int]
     episodes: int
+    # Over all faulted cells only: each training seed's mean success, and the comparison of
+    # A's seeds against B's (Welch t-interval, exact rank test; `seed_level`).
+    seed_means: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    seed_level: dict | None = None
 
     @property
     def excludes_zero(self) -> bool:
@@ -99,13 +110,20 @@ def compare(rows: list[dict], a: str, b: str, draws: int = 10_000, seed: int = 0
     all_a = np.stack([m[:seeds_a] for m, _ in faulted], axis=1)  # [seeds, cells, episodes]
     all_b = np.stack([m[:seeds_b] for _, m in faulted], axis=1)
     boot = _bootstrap(all_a, all_b, draws, rng)
+    per_seed_a = all_a.mean(axis=(1, 2)).tolist()
+    per_seed_b = all_b.mean(axis=(1, 2)).tolist()
+    welch = difference_interval(per_seed_a, per_seed_b)
+    test = rank_test(per_seed_a, per_seed_b)
+    seed_level = {"difference": float(np.mean(per_seed_a) - np.mean(per_seed_b)),
+                  "ci95": None if welch is None else (welch[1], welch[2]),
+                  "p": test["p"], "min_p": test["min_p"], "method": test["method"]}
     overall = CellComparison(
         "all faulted cells", "all", (), float(all_a.mean()), float(all_b.mean()),
         (float(all_a.mean(axis=(1, 2)).min()), float(all_a.mean(axis=(1, 2)).max())),
         (float(all_b.mean(axis=(1, 2)).min()), float(all_b.mean(axis=(1, 2)).max())),
         float(all_a.mean() - all_b.mean()),
         (float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))),
-        (seeds_a, seeds_b), all_a.shape[2])
+        (seeds_a, seeds_b), all_a.shape[2], (tuple(per_seed_a), tuple(per_seed_b)), seed_level)
     return out, overall
 
 
@@ -121,6 +139,17 @@ def comparison_table(cells: list[CellComparison], overall: CellComparison, a: st
           f"{c.ci95[0]:+.0%} to {c.ci95[1]:+.0%}",
           "**A more robust**" if c.ci95[0] > 0 else "**B more robust**" if c.ci95[1] < 0 else ""]
          for c in [overall, *cells]))
+    level = overall.seed_level
+    if level is not None:
+        (na, nb), means = overall.seeds, overall.seed_means
+        ci = "no interval (fewer than 2 seeds a side)" if level["ci95"] is None else \
+            f"Welch 95 % interval over seeds {level['ci95'][0]:+.1%} to {level['ci95'][1]:+.1%}"
+        lines += ["", f"At the level of training seeds (each seed's mean success over the faulted "
+                  f"cells; A: {', '.join(f'{v:.1%}' for v in means[0])}; B: "
+                  f"{', '.join(f'{v:.1%}' for v in means[1])}): A − B = "
+                  f"{level['difference']:+.1%}, {ci}; exact rank test over seeds p = "
+                  f"{level['p']:.3f} (n = {na} vs {nb}; the smallest p these seeds allow: "
+                  f"{level['min_p']:.3f})."]
     named = [c for c in cells if c.excludes_zero]
     lines += ["", f"Cells whose interval excludes 0: {len(named)} of {len(cells)}"
               + (": " + ", ".join(f"{c.key} ({c.difference:+.0%})" for c in named) if named else ".")]

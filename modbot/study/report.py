@@ -27,7 +27,7 @@ from modbot.markdown import markdown_table  # noqa: E402
 from modbot.eval.rollout import wilson_interval  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.study.plan import POLICIES  # noqa: E402
-from modbot.study.stats import (difference_interval, holm, mean_interval, rank_test,  # noqa: E402
+from modbot.eval.stats import (difference_interval, holm, mean_interval, rank_test,  # noqa: E402
                                 seeds_for_power, sign_test, success_area, verdict)
 from modbot.study.report_faults import (adaptation_section, closed_loop_section,  # noqa: E402
                                         diagnosis_section)

@@ -3,7 +3,7 @@ under faults (adaptation.csv) and the closed loop (closed_loop.csv), from the st
 
 Closed loop: each run is evaluated under a fault with each response on the same seeded
 episodes, so two responses are compared on pairs (the same policy seed and episode seed). The
-interval of a difference comes from a two-level bootstrap (modbot.study.stats.paired_bootstrap):
+interval of a difference comes from a two-level bootstrap (modbot.eval.stats.paired_bootstrap):
 training seeds, then episodes within each seed, so that it speaks about the system, not about
 these few policies.
 """
@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 from modbot.files import atomic_path  # noqa: E402
 from modbot.markdown import markdown_table  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
-from modbot.study.stats import paired_bootstrap  # noqa: E402
+from modbot.eval.stats import paired_bootstrap  # noqa: E402
 from modbot.study.tables import ADAPTATION_COLUMNS, CLOSED_LOOP_COLUMNS, read_csv  # noqa: E402
 
 RESPONSES = ("none", "oracle", "diagnosed")

@@ -97,7 +97,7 @@ def fault_group_section(folder: Path, study: dict[str, Any], source: Path,
     `source`: the study file (relative sweep paths are read beside it)."""
     from modbot.markdown import markdown_table
     from modbot.study.report import compare_table
-    from modbot.study.stats import mean_interval
+    from modbot.eval.stats import mean_interval
 
     groups, notes = [], []
     sweeps = study.get("sweeps", [])

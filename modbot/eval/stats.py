@@ -1,4 +1,5 @@
-"""Studies: the two-sample test the report uses to compare experiments over seeds.
+"""Evaluation stage: the statistics of outcomes over training seeds (the study report's
+comparisons of experiments, the fault sweeps' seed-level comparisons).
 
 The statistics come from scipy.stats where it has them (the permutation test, the binomial
 test, t and noncentral t quantiles); what it lacks is here: Holm's adjustment, the power of a
