@@ -518,7 +518,9 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
         budget = study.get("steps") or max((float(r["step"]) for r in curves), default=None)
         table, tests = comparisons(study["compare"], train, final, what, curves, budget,
                                    walls if train else None)
-        lines += ["## Comparisons", "", "Primary measure (fixed before the runs): each run's "
+        lines += ["## Comparisons", "", "Primary measure (the same in every study; fixed "
+                  "before the runs only where the study's file says so, as "
+                  "scenarios/studies/powered.yaml does): each run's "
                   "mean success over the study's budget (the area under its success curve "
                   "over the budget; after a run's last evaluation, its last value: the stop "
                   "rule ends a run that held the goal). Two-sided exact rank (Mann–Whitney) "
