@@ -2,7 +2,7 @@
 the fault (issue 25): on the faults both studies ran, each system's success per training seed,
 as a mean over seeds with its 95 % t-interval.
 
-    tools/venv.sh python tools/robust_vs_adaptation.py docs/results/studies/robust-in-progress \
+    tools/venv.sh python tools/robust_vs_adaptation.py docs/results/studies/robust \
         docs/results/studies/closed-loop-force --out docs/results/robust-vs-adaptation
 
 The first folder is the robust study's (its results.csv sweep rows and closed_loop.csv with the
