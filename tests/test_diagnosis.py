@@ -143,12 +143,32 @@ def test_benchmark_detects_and_isolates_motor_faults_without_false_alarms(script
         weak, locked = by_name[f"weak-{joint}"], by_name[f"locked-{joint}"]
         assert weak["effective_n"] == 3 and weak["detection_rate"] == 1.0
         assert weak["detected_within_2_steps_rate"] == 1.0
+        # A weak shoulder or elbow carrying the arm is past its threshold from the start.
+        assert weak["visible_n"] == 3 and weak["detected_within_2_steps_of_visible_rate"] == 1.0
         assert weak["isolation_accuracy"] == 1.0 and weak["class_accuracy"] == 1.0
         assert weak["median_severity_error"] < 0.1  # k = 0.5 estimated within ± 0.1
         assert locked["detection_rate"] == 1.0 and locked["isolation_accuracy"] == 1.0
         assert locked["class_accuracy"] == 1.0
     for key in ("detection_rate", "median_delay_steps", "isolation_accuracy", "false_alarm_rate"):
         assert key in result
+
+
+def test_the_visible_figure_counts_from_where_the_fault_passed_its_threshold():
+    """Hand-made episode records: detected 1 step after becoming visible (prompt), never
+    visible (left out of that figure), detected 9 steps after becoming visible (late)."""
+    from modbot.faults.diagnosis_bench import cell_figures
+
+    def record(visible, detected):
+        d = None if detected is None else {"step": detected, "isolated_step": detected}
+        return {"seed": 0, "success": False, "effective_step": 50, "visible_step": visible,
+                "diagnosis": d, "false_alarm": False, "correct_class": detected is not None,
+                "delay_steps": None if detected is None else detected - 50}
+
+    truth = {"kind": "weak_motor", "joint": "panda_joint2", "onset": 50, "scale": 0.5}
+    figures = cell_figures([record(52, 53), record(None, None), record(51, 60)], truth, 0.04)
+    assert figures["visible_n"] == 2
+    assert figures["detected_within_2_steps_of_visible_rate"] == 0.5
+    assert figures["detected_within_2_steps_rate"] == 0.0  # 3 and 10 steps after 1 N·m
 
 
 def test_a_payload_is_told_apart_from_a_joint_fault(scripted_calibration):

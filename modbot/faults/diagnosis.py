@@ -126,6 +126,13 @@ class Diagnoser:
         """The per-joint thresholds of the regime of the last update [N·m]."""
         return self.thresholds[self._regime]
 
+    def passes_thresholds(self, torques: np.ndarray) -> bool:
+        """Whether a residual of exactly `torques` [N·m] would pass the last update's fixed
+        thresholds, after what its regime takes out for contact (the benchmark's "visible")."""
+        seen = seen_residual(torques, self.load.linear[2], self.load.linear, self._regime,
+                             self.cal.contact)
+        return bool(np.any(np.abs(seen) > self.current_thresholds()))
+
     def update(self) -> Diagnosis | None:
         env = self.env
         r = env.control_step.residual

@@ -180,35 +180,44 @@ def run_cell(policy: Policy, cell: dict[str, Any], calibration: Calibration, epi
     agent_of = {j: a for a, idx in policy.groups.items() for j in idx}
     records = []
     for i in range(episodes):
-        state = {"step": 0, "effective": None, "diagnosis": None}
+        state = {"step": 0, "effective": None, "visible": None, "diagnosis": None}
         diagnoser.reset()
 
         def on_step(action, reward, info, state=state):
             t = state["step"]
             state["step"] += 1
             j = truth.get("joint_index")
+            torque = None  # what the fault takes from (or holds at) its joint [N·m]
             if truth["kind"] in ("weak_motor", "free_joint") and t >= truth["onset"]:
                 c = base.controller
-                removed = abs(float(np.clip(base.last_commanded_torque[j], -c.effort[j],
-                                            c.effort[j])) - float(base.applied_torque[j]))
-                if removed > EFFECTIVE_TORQUE and state["effective"] is None:
-                    state["effective"] = t
+                torque = abs(float(np.clip(base.last_commanded_torque[j], -c.effort[j],
+                                           c.effort[j])) - float(base.applied_torque[j]))
             elif truth["kind"] == "locked_joint" and t >= truth["onset"]:
-                held = abs(float(base.data.qfrc_constraint[base.index.arm_qvel[j]]))
-                if held > EFFECTIVE_TORQUE and state["effective"] is None:
-                    state["effective"] = t
+                torque = abs(float(base.data.qfrc_constraint[base.index.arm_qvel[j]]))
             elif truth["kind"] not in ("nominal",) and t >= (truth["onset"] or 0) and \
                     state["effective"] is None and truth["kind"] not in (
                         "weak_motor", "free_joint", "locked_joint"):
                 state["effective"] = t
+            if torque is not None and torque > EFFECTIVE_TORQUE and state["effective"] is None:
+                state["effective"] = t
             found = diagnoser.update()
+            # Visible: the fault's torque alone, as a residual at its joint, would pass this
+            # step's fixed thresholds (after what the regime takes out for contact): before
+            # that no threshold with these false alarms sees it. A secondary figure beside the
+            # goal's 1 N·m.
+            if torque is not None and state["visible"] is None and torque > EFFECTIVE_TORQUE:
+                alone = np.zeros(base.n_arm)
+                alone[j] = torque
+                if diagnoser.passes_thresholds(alone):
+                    state["visible"] = t
             if found is not None and state["diagnosis"] is None:
                 state["diagnosis"] = found
 
         episode = run_episode(env, policy, seed + i, on_step=on_step)
         d = diagnoser.outcome()  # a detection still waiting for the lift: its fit at the alarm
         rec = {"seed": seed + i, "success": episode["success"],
-               "effective_step": state["effective"], "diagnosis": None if d is None else
+               "effective_step": state["effective"], "visible_step": state["visible"],
+               "diagnosis": None if d is None else
                d.as_dict()}
         if d is not None:
             onset = truth["onset"]
@@ -251,12 +260,19 @@ def cell_figures(records: list[dict[str, Any]], truth: dict[str, Any],
     isolation_delays = [r["diagnosis"]["isolated_step"] - r["effective_step"] for r in detected
                         if r["diagnosis"]["isolated_step"] is not None]
     within = [r for r in detected if r["delay_steps"] is not None and r["delay_steps"] <= 2]
+    # Of the episodes where the fault's torque rose above its joint's threshold: detected at
+    # most 2 steps after it did (files before the field have no visible steps: None).
+    visible = [r for r in effective if r.get("visible_step") is not None]
+    prompt = [r for r in visible if r in detected and
+              r["diagnosis"]["step"] - r["visible_step"] <= 2]
     severity = [abs(r["severity_error"]) for r in detected if "severity_error" in r]
     ineffective = [r for r in records if r["effective_step"] is None]
     return {
         "episodes_n": len(records), "effective_n": len(effective),
         "detection_rate": _rate([r in detected for r in effective]),
         "detected_within_2_steps_rate": _rate([r in within for r in effective]),
+        "visible_n": len(visible),
+        "detected_within_2_steps_of_visible_rate": _rate([r in prompt for r in visible]),
         "median_delay_steps": float(np.median(delays)) if delays else None,
         "median_delay_ms": float(np.median(delays)) * control_dt * 1e3 if delays else None,
         "isolation_accuracy": _rate([r["correct_joint"] for r in detected
@@ -302,7 +318,7 @@ def format_bench(result: dict[str, Any]) -> str:
 
     lines = [f"diagnosis benchmark: policy '{result['policy']}', {result['episodes_per_cell']} "
              f"episodes per cell (seeds {result['seed']}+)",
-             f"  {'cell':<34} {'eff':>4} {'detect':>7} {'≤2 st':>6} {'delay':>6} "
+             f"  {'cell':<34} {'eff':>4} {'detect':>7} {'≤2 st':>6} {'≤2 vis':>6} {'delay':>6} "
              f"{'isol.':>6} {'joint':>6} {'agent':>6} {'class':>6} {'k±0.1':>6} {'false':>6}"]
     for r in result["cells"]:
         if r["truth"]["kind"] == "nominal":
@@ -313,12 +329,15 @@ def format_bench(result: dict[str, Any]) -> str:
         isolated = r.get("median_isolation_delay_steps")  # absent in files before the field
         isolated = "–" if isolated is None else f"{isolated:.0f}"
         lines.append(f"  {r['cell']:<34} {r['effective_n']:>4} {pct(r['detection_rate']):>7} "
-                     f"{pct(r['detected_within_2_steps_rate']):>6} {delay:>6} {isolated:>6} "
+                     f"{pct(r['detected_within_2_steps_rate']):>6} "
+                     f"{pct(r.get('detected_within_2_steps_of_visible_rate')):>6} "
+                     f"{delay:>6} {isolated:>6} "
                      f"{pct(r['isolation_accuracy']):>6} {pct(r['agent_accuracy']):>6} "
                      f"{pct(r['class_accuracy']):>6} {pct(r['severity_within_0.1_rate']):>6} "
                      f"{pct(r['false_alarm_rate']):>6}")
     lines.append("  (delay: control steps from the fault's effective step to the detection; "
-                 "isol.: to the isolation)")
+                 "isol.: to the isolation; ≤2 vis: detected within 2 steps of the fault's "
+                 "torque passing its joint's threshold)")
     lines.append(f"overall: detection {pct(result['detection_rate'])}, median delay "
                  f"{result['median_delay_steps']} control steps, isolation "
                  f"{pct(result['isolation_accuracy'])}, false alarms "

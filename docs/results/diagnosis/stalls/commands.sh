@@ -23,3 +23,10 @@ $M diagnose bench --policy scripted --calibration $S/calibration-scripted-learn-
 for p in two-sac centralized-sac; do
   $M diagnose bench modbot/examples/grasp-$p --calibration $S/calibration-grasp-$p-stalls.json --episodes 50 --json --out $S/bench-grasp-$p-stalls-50.json > /dev/null
 done
+# bench-*-stalls-50-visible.json: the same grid, episodes and --stalls calibrations, rerun at the
+# commit after 6cfed4d with the "visible" figure (the step from which the fault's torque alone
+# would pass its joint's threshold); on another machine, the shared figures came out the same.
+for p in two-sac centralized-sac; do
+  $M diagnose bench modbot/examples/grasp-$p --calibration $S/calibration-grasp-$p-stalls.json --episodes 50 --json --out $S/bench-grasp-$p-stalls-50-visible.json > /dev/null
+done
+tools/venv.sh python tools/diagnosis_goal_cells.py $S/bench-grasp-*-stalls-50-visible.json > $S/goal-cells-visible.txt
