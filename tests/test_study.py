@@ -502,6 +502,13 @@ def test_wilson_interval_against_the_score_formula():
     ci = binomtest(7, 40).proportion_ci(0.8, method="wilson")
     assert wilson_interval(7, 40, level=0.8) == pytest.approx((ci.low, ci.high), abs=1e-9)
     assert wilson_interval(0, 0) == (0.0, 1.0)
+    # The interval holds the rate itself, edges included: at 0 of 10 the score formula's lower
+    # bound rounds to 2.8e-17, which made `modbot demo`'s error bar negative.
+    for n in range(1, 101):
+        for k in range(n + 1):
+            low, high = wilson_interval(k, n)
+            assert 0.0 <= low <= k / n <= high <= 1.0, (k, n, low, high)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
 
 
 def test_report_shows_an_averaged_actor_beside_the_current_weights(tmp_path):

@@ -81,7 +81,10 @@ def test_bad_out_path(tmp_path):
 
 
 def test_demo_end_to_end(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "modbot.cli.main", "demo", "--episodes", "2",
+    # 10 episodes: at 2 the plot never met a 0 % condition, whose error bar once came out
+    # negative by rounding and crashed the README's command (the expert under the swapped
+    # wrist succeeds in none).
+    proc = subprocess.run([sys.executable, "-m", "modbot.cli.main", "demo", "--episodes", "10",
                            "--out", str(tmp_path), "--json"], capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 0, proc.stderr

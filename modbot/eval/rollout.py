@@ -157,7 +157,9 @@ def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float,
     p, z2 = successes / n, z * z
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # The interval holds p; at p = 0 or 1 its edge is p itself, which rounding can miss by
+    # 1e-17 (a negative error bar, which matplotlib refuses: `modbot demo` at 10 episodes).
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
