@@ -16,7 +16,9 @@ n = Cq̇ + g, and p(t) − p(0) − ∫Ḃq̇ dt = ∫B dq̇; integrated over on
 
 which needs one mass matrix (Pinocchio's CRBA) per substep and nothing the torque law has not
 already computed: the law's RNEA gives n + τ_f = τ_law − B·a (computed torque, a = kv⊙(q̇_ref − q̇))
-or n = τ_law − kv⊙(q̇_ref − q̇) (paper_code).
+or n = τ_law − kv⊙(q̇_ref − q̇) (paper_code). The compiled twin forms no mass matrix: it takes
+B·(Δq̇ − Δt·a) as the velocity- and gravity-free half of RNEA on the placements the law's RNEA
+left (`mass_times` in torque_law.cpp), cheaper than the CRBA.
 
 It reads only what a real robot has: the measured q and q̇ the controller reads, the torque the
 controller commanded (clipped to the drive's effort limit, which the drive knows), and the

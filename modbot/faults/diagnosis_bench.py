@@ -204,7 +204,8 @@ def run_cell(policy: Policy, cell: dict[str, Any], calibration: Calibration, epi
             # Visible: the fault's torque alone, as a residual at its joint, would pass this
             # step's fixed thresholds (after what the regime takes out for contact): before
             # that no threshold with these false alarms sees it. A secondary figure beside the
-            # goal's 1 N·m.
+            # goal's 1 N·m. Scoring only, like the effective step: the torque is MuJoCo's,
+            # which the diagnoser never reads.
             if torque is not None and state["visible"] is None and torque > EFFECTIVE_TORQUE:
                 alone = np.zeros(base.n_arm)
                 alone[j] = torque

@@ -198,9 +198,10 @@ inline void observer_before(Controller *c, const double *kv_ref, const double *t
 }
 
 // B(q)·w for the q of the law's last RNEA, into c->obs_bw: the velocity- and gravity-free part
-// of RNEA (w as accelerations), on the joint placements data.liMi that RNEA left. Where Python
-// forms B by CRBA and multiplies (observer.py), this costs a third of the CRBA alone here; the
-// same product to rounding (tests/test_diagnosis.py holds the two backends' residuals equal).
+// of RNEA (w as accelerations), on the joint placements data.liMi that RNEA left. Python forms B
+// by CRBA and multiplies (observer.py); in this step CRBA put the observer at 1.059-1.069 of an
+// env step, this at 1.026-1.045 (docs/diagnosis.md §1). The same product to rounding
+// (tests/test_diagnosis.py holds the two backends' residuals equal).
 inline void mass_times(Controller *c, const double *w) {
   const auto &model = c->model;
   const auto &liMi = c->data.liMi;
