@@ -170,3 +170,26 @@ def test_bad_average_weights_are_refused(value):
 def test_ppo_refuses_the_average_naming_the_key():
     with pytest.raises(UserError, match="unknown ppo hyper-parameter 'actor_average_tau'"):
         resolve_hyperparameters("ppo", "faithful", {"actor_average_tau": 0.01}, "exp.yaml")
+
+
+def test_the_current_weights_are_not_scored_twice_while_they_equal_the_average(tmp_path,
+                                                                               monkeypatch):
+    """Before the first update the average is the current actor: one evaluation serves both
+    columns; after updates both are scored (the calls counted through the real evaluation)."""
+    import modbot.train.trainer as trainer_module
+
+    calls = []
+    real = trainer_module.evaluate_system
+
+    def counted(system, env, episodes, seed):
+        calls.append(episodes)
+        return real(system, env, episodes, seed)
+
+    monkeypatch.setattr(trainer_module, "evaluate_system", counted)
+    _train(tmp_path, "averaged", 0.01)
+    # Steps 0 and 200 come before the first update (the buffer holds a batch of 256 first),
+    # step 400 after 145 of them.
+    assert len(calls) == 1 + 1 + 2
+    rows = _metrics(tmp_path / "averaged")
+    assert rows[0]["eval_return_current_actor"] == rows[0]["eval_return"]
+    assert rows[0]["success_rate_current_actor"] == rows[0]["success_rate"]

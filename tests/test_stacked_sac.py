@@ -156,6 +156,11 @@ def test_fused_layer_norm_layers_equal_torch_autograd(width, with_grads):
     ref.backward(d_out)
     out, normed, rstd = sac_math.fused_forward(z, w, b, keep=True)
     th.testing.assert_close(out, ref.detach(), atol=2e-6, rtol=1e-5)
+    # The preceding Linear layer's bias, added in place: the same layer of z − 1 + 1.
+    shifted, ones = z - 1.0, th.ones(stack, width)
+    out_lb, _, _ = sac_math.fused_forward(shifted, w, b, keep=True, linear_bias=ones)
+    th.testing.assert_close(out_lb, ref.detach(), atol=2e-5, rtol=1e-4)
+    th.testing.assert_close(shifted, z, atol=1e-6, rtol=0)  # z + bias, left in z
     assert 0.2 < float((out == 0).float().mean()) < 0.8  # the ReLU's mask is exercised
     out_only, none_normed, none_rstd = sac_math.fused_forward(z, w, b, keep=False)
     assert none_normed is None and none_rstd is None and th.equal(out_only, out)
@@ -165,6 +170,35 @@ def test_fused_layer_norm_layers_equal_torch_autograd(width, with_grads):
     if with_grads:  # written over, not added to, what the buffers held
         th.testing.assert_close(grads[0], wr.grad, atol=2e-5, rtol=1e-4)
         th.testing.assert_close(grads[1], br.grad, atol=2e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_flat_adam_equals_torchs_adam(native, monkeypatch):
+    """FlatAdam, compiled (fused_layers.c) and as its torch twin, against torch.optim.Adam on
+    the same gradients (an independent reference): 40 steps, 1,003 values (not a multiple of
+    any vector width), gradients of changing scale."""
+    if native and sac_math.fused_layers() is None:
+        pytest.skip("the fused layers are not built here")
+    if not native:
+        monkeypatch.setattr(sac_math, "_FUSED", [None])
+    gen = th.Generator().manual_seed(3)
+    start = th.randn(1003, generator=gen)
+    reference = start.clone().requires_grad_()
+    torch_adam = th.optim.Adam([reference], lr=3e-4, betas=(0.9, 0.999), eps=1e-8)
+    flat = sac_math.FlatBuffer([(1003,)])
+    flat.flat.copy_(start)
+    adam = sac_math.FlatAdam(flat, lr=3e-4, betas=(0.9, 0.999), eps=1e-8)
+    for step in range(40):
+        grad = th.randn(1003, generator=gen) * 10.0 ** (step % 5 - 2)
+        reference.grad = grad.clone()
+        torch_adam.step()
+        adam.grads.flat.copy_(grad)
+        adam.step()
+    moved = float((reference.detach() - start).abs().max())
+    assert moved > 1e-3  # the steps did move the values
+    th.testing.assert_close(flat.flat, reference.detach(), rtol=1e-6, atol=1e-7)
+    th.testing.assert_close(adam.exp_avg_sq, torch_adam.state[reference]["exp_avg_sq"],
+                            rtol=1e-6, atol=0)
 
 
 def test_fused_layers_refuse_what_they_cannot_read():

@@ -54,27 +54,36 @@ static inline void store4(float *p, v4 v) { memcpy(p, &v, sizeof v); }
 static inline v4 keep_where(v4 value, i4 mask) { return (v4)((i4)value & mask); }
 static inline double total4(v4 a) { return ((double)a[0] + a[1]) + ((double)a[2] + a[3]); }
 
-/* forward(S, B, H, eps, z, weight, bias, normed, rstd, out); normed and rstd may be 0 (not kept). */
+/* forward(S, B, H, eps, z, linear_bias, weight, bias, normed, rstd, out); normed and rstd may be
+ * 0 (not kept). linear_bias [S, H], when not 0, is the preceding Linear layer's bias, added to z
+ * in place first (the caller's product then needs no copy of the bias into its output). */
 static PyObject *forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 10) {
-        PyErr_SetString(PyExc_TypeError, "forward(S, B, H, eps, z, weight, bias, normed, rstd, out)");
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError,
+                        "forward(S, B, H, eps, z, linear_bias, weight, bias, normed, rstd, out)");
         return NULL;
     }
-    long long dims[3], ptrs[6];
+    long long dims[3], ptrs[7];
     if (read_ints(args, 3, dims) < 0) return NULL;
     const double eps = PyFloat_AsDouble(args[3]);
     if (eps == -1.0 && PyErr_Occurred()) return NULL;
-    if (read_ints(args + 4, 6, ptrs) < 0) return NULL;
+    if (read_ints(args + 4, 7, ptrs) < 0) return NULL;
     const long long S = dims[0], B = dims[1], H = dims[2], H4 = H - H % 4;
-    const float *z = PTR(ptrs[0]), *weight = PTR(ptrs[1]), *bias = PTR(ptrs[2]);
-    float *normed = PTR(ptrs[3]), *rstd_out = PTR(ptrs[4]), *out = PTR(ptrs[5]);
+    float *z = PTR(ptrs[0]);
+    const float *linear_bias = PTR(ptrs[1]), *weight = PTR(ptrs[2]), *bias = PTR(ptrs[3]);
+    float *normed = PTR(ptrs[4]), *rstd_out = PTR(ptrs[5]), *out = PTR(ptrs[6]);
     const v4 zero = {0};
     Py_BEGIN_ALLOW_THREADS
     for (long long s = 0; s < S; s++) {
         const float *w = weight + s * H, *b = bias + s * H;
         for (long long r = 0; r < B; r++) {
             const long long row = s * B + r;
-            const float *x = z + row * H;
+            float *x = z + row * H;
+            if (linear_bias) {
+                const float *lb = linear_bias + s * H;
+                for (long long h = 0; h < H4; h += 4) store4(x + h, load4(x + h) + load4(lb + h));
+                for (long long h = H4; h < H; h++) x[h] += lb[h];
+            }
             float *o = out + row * H, *n = normed ? normed + row * H : o;
             /* Four partial sums of four: one would be a chain of dependent adds. */
             v4 a0 = zero, a1 = zero, a2 = zero, a3 = zero;
@@ -186,11 +195,147 @@ static PyObject *backward(PyObject *self, PyObject *const *args, Py_ssize_t narg
     Py_RETURN_NONE;
 }
 
+/* adam(n, step_size, bias2_sqrt, eps, beta1, beta2, param, grad, exp_avg, exp_avg_sq): one Adam
+ * step over n float32 values (sac_math.FlatAdam's torch operations, one pass instead of seven:
+ * at 15-31 K parameters each torch pass cost 5-23 µs, mostly its own overhead). The scalars
+ * are rounded to float32 as torch does for a float32 tensor; torch's lerp may use a fused
+ * multiply-add where this does not, so the two agree to rounding, not bit for bit. */
+static PyObject *adam(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "adam(n, step_size, bias2_sqrt, eps, beta1, beta2, "
+                                         "param, grad, exp_avg, exp_avg_sq)");
+        return NULL;
+    }
+    long long n, ptrs[4];
+    double scalars[5];
+    if (read_ints(args, 1, &n) < 0 || read_ints(args + 6, 4, ptrs) < 0) return NULL;
+    for (int i = 0; i < 5; i++) {
+        scalars[i] = PyFloat_AsDouble(args[1 + i]);
+        if (scalars[i] == -1.0 && PyErr_Occurred()) return NULL;
+    }
+    const float neg_step = (float)-scalars[0], bias2_sqrt = (float)scalars[1],
+                eps = (float)scalars[2], w1 = (float)(1.0 - scalars[3]),
+                beta2 = (float)scalars[4], w2 = (float)(1.0 - scalars[4]);
+    float *param = PTR(ptrs[0]), *m = PTR(ptrs[2]), *v = PTR(ptrs[3]);
+    const float *grad = PTR(ptrs[1]);
+    Py_BEGIN_ALLOW_THREADS
+    for (long long i = 0; i < n; i++) {  /* the compiler vectorizes this loop as it stands */
+        const float g = grad[i];
+        const float mi = m[i] + w1 * (g - m[i]);
+        const float vi = v[i] * beta2 + w2 * g * g;
+        m[i] = mi, v[i] = vi;
+        param[i] = param[i] + neg_step * mi / (sqrtf(vi) / bias2_sqrt + eps);
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* critic_targets(N, B, gamma, clamp, next_q, next_log_prob, ent_coef, rew, done, q, d_q, loss):
+ * SAC's bootstrapped target and the critics' loss for N agents of two critics each, one pass
+ * (stacked_sac.py's torch twin is some twenty operations on [N, B, 1] tensors):
+ *   y    = rew + (1 − done) · γ · (min(Q'1, Q'2) − α · log π(a'|s'))   (Q' clamped to ±clamp
+ *          first when clamp ≥ 0)
+ *   d_q  = (q − y) / B   for each of the agent's two critics (the loss's gradient)
+ *   loss = 0.5 · Σ_critics mean_B (q − y)²
+ * next_q, q, d_q: [2N, B]; rew, done: [N, B]; ent_coef, loss: [N]; next_log_prob: agent i's
+ * row b at next_log_prob[i · lp_stride + b] (a slice of the actor pass's [N, 2B] values). */
+static PyObject *critic_targets(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 13) {
+        PyErr_SetString(PyExc_TypeError, "critic_targets(N, B, lp_stride, gamma, clamp, next_q, "
+                                         "next_log_prob, ent_coef, rew, done, q, d_q, loss)");
+        return NULL;
+    }
+    long long dims[3], ptrs[8];
+    if (read_ints(args, 3, dims) < 0 || read_ints(args + 5, 8, ptrs) < 0) return NULL;
+    const double gamma_d = PyFloat_AsDouble(args[3]), clamp_d = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    const long long N = dims[0], B = dims[1], lp_stride = dims[2];
+    const float gamma = (float)gamma_d, clamp = (float)clamp_d, inv_b = (float)(1.0 / B);
+    const float *next_q = PTR(ptrs[0]), *next_lp = PTR(ptrs[1]), *ent = PTR(ptrs[2]),
+                *rew = PTR(ptrs[3]), *done = PTR(ptrs[4]), *q = PTR(ptrs[5]);
+    float *d_q = PTR(ptrs[6]), *loss = PTR(ptrs[7]);
+    Py_BEGIN_ALLOW_THREADS
+    for (long long i = 0; i < N; i++) {
+        const float *q1n = next_q + 2 * i * B, *q2n = q1n + B, *q1 = q + 2 * i * B, *q2 = q1 + B;
+        float *d1 = d_q + 2 * i * B, *d2 = d1 + B;
+        double sq1 = 0.0, sq2 = 0.0;
+        for (long long b = 0; b < B; b++) {
+            float a = q1n[b], c = q2n[b];
+            if (clamp_d >= 0.0) {
+                a = a < -clamp ? -clamp : (a > clamp ? clamp : a);
+                c = c < -clamp ? -clamp : (c > clamp ? clamp : c);
+            }
+            const float soft = (c < a ? c : a) - ent[i] * next_lp[i * lp_stride + b];
+            const float y = rew[i * B + b] + ((1.0f - done[i * B + b]) * gamma) * soft;
+            const float e1 = q1[b] - y, e2 = q2[b] - y;
+            d1[b] = e1 * inv_b, d2[b] = e2 * inv_b;
+            sq1 += (double)e1 * e1, sq2 += (double)e2 * e2;
+        }
+        loss[i] = (float)(0.5 * (sq1 / B + sq2 / B));
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* actor_grads(N, R, A, rows_stride, lo, hi, eps, action, std, raw, noise, d_action, d_log_prob,
+ * mask, d_mean, d_log_std): the squashed Gaussian's backward from the gradients at the action
+ * [N, R, A] and at log π ([N] values, one per agent), to its mean and log-std, one pass
+ * (sac_math.actor_backward's torch twin: some twenty operations):
+ *   d_gauss   = (d_action + d_lp · 2a / (1 − a² + ε)) · (1 − a²)
+ *   d_mean    = d_gauss · mask
+ *   d_log_std = (d_mean · std · noise − d_lp · mask) · [lo ≤ raw ≤ hi]
+ * action, std, raw, noise: agent i's row r at [(i · rows_stride + r) · A] (the first R rows of
+ * the actor pass's [N, rows_stride, A]); d_action, d_mean, d_log_std: [N, R, A]; mask [N, A]. */
+static PyObject *actor_grads(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 16) {
+        PyErr_SetString(PyExc_TypeError, "actor_grads(N, R, A, rows_stride, lo, hi, eps, action, "
+                                         "std, raw, noise, d_action, d_log_prob, mask, d_mean, "
+                                         "d_log_std)");
+        return NULL;
+    }
+    long long dims[4], ptrs[9];
+    if (read_ints(args, 4, dims) < 0 || read_ints(args + 7, 9, ptrs) < 0) return NULL;
+    const double lo_d = PyFloat_AsDouble(args[4]), hi_d = PyFloat_AsDouble(args[5]),
+                 eps_d = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    const long long N = dims[0], R = dims[1], A = dims[2], stride = dims[3];
+    const float lo = (float)lo_d, hi = (float)hi_d, eps = (float)eps_d;
+    const float *action = PTR(ptrs[0]), *std = PTR(ptrs[1]), *raw = PTR(ptrs[2]),
+                *noise = PTR(ptrs[3]), *d_action = PTR(ptrs[4]), *d_lp = PTR(ptrs[5]),
+                *mask = PTR(ptrs[6]);
+    float *d_mean = PTR(ptrs[7]), *d_log_std = PTR(ptrs[8]);
+    Py_BEGIN_ALLOW_THREADS
+    for (long long i = 0; i < N; i++) {
+        const float k = d_lp[i], *m = mask + i * A;
+        for (long long r = 0; r < R; r++) {
+            const long long src = (i * stride + r) * A, dst = (i * R + r) * A;
+            for (long long j = 0; j < A; j++) {
+                const float a = action[src + j], one_minus_a2 = 1.0f - a * a;
+                const float gauss = (d_action[dst + j] + k * 2.0f * a / (one_minus_a2 + eps))
+                                    * one_minus_a2;
+                const float dm = gauss * m[j];
+                const float x = raw[src + j];
+                d_mean[dst + j] = dm;
+                d_log_std[dst + j] = (x >= lo && x <= hi)
+                                         ? dm * std[src + j] * noise[src + j] - k * m[j] : 0.0f;
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"forward", (PyCFunction)(void (*)(void))forward, METH_FASTCALL,
      "LayerNorm → affine → ReLU of [S, B, H] float32 data, one pass per row."},
     {"backward", (PyCFunction)(void (*)(void))backward, METH_FASTCALL,
      "The gradient through ReLU, the affine part and LayerNorm, one pass per row."},
+    {"adam", (PyCFunction)(void (*)(void))adam, METH_FASTCALL,
+     "One Adam step over flat float32 parameters, gradients and moments."},
+    {"critic_targets", (PyCFunction)(void (*)(void))critic_targets, METH_FASTCALL,
+     "SAC's bootstrapped targets, the critics' loss and its gradient, one pass."},
+    {"actor_grads", (PyCFunction)(void (*)(void))actor_grads, METH_FASTCALL,
+     "The squashed Gaussian's backward to its mean and log-std, one pass."},
     {NULL, NULL, 0, NULL},
 };
 

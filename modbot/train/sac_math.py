@@ -46,7 +46,8 @@ class FlatBuffer:
 
 class FlatAdam:
     """torch.optim.Adam (no weight decay, no AMSGrad) on one flat parameter buffer, with the
-    same arithmetic per element as torch's implementation, so the same numbers."""
+    same arithmetic per element as torch's implementation (the torch twin: the same numbers;
+    the compiled pass of fused_layers.c, where built: the same to float32 rounding)."""
 
     def __init__(self, params: FlatBuffer, lr: float, betas: tuple[float, float], eps: float):
         self.params = params
@@ -56,10 +57,19 @@ class FlatAdam:
         self.lr, self.eps = float(lr), float(eps)
         self.beta1, self.beta2 = float(betas[0]), float(betas[1])
         self.steps = 0
+        # What the compiled pass reads raw (the buffers never change layout after this).
+        self._dense = _dense(self.params.flat, self.grads.flat, self.exp_avg, self.exp_avg_sq)
 
     def step(self) -> None:
         grad = self.grads.flat
         self.steps += 1
+        fused = fused_layers() if self._dense else None
+        if fused is not None:  # one pass (fused_layers.c), equal to the torch twin to rounding
+            fused.adam(grad.numel(), self.lr / (1 - self.beta1 ** self.steps),
+                       (1 - self.beta2 ** self.steps) ** 0.5, self.eps, self.beta1, self.beta2,
+                       self.params.flat.data_ptr(), grad.data_ptr(), self.exp_avg.data_ptr(),
+                       self.exp_avg_sq.data_ptr())
+            return
         self.exp_avg.lerp_(grad, 1 - self.beta1)
         self.exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1 - self.beta2)
         step_size = self.lr / (1 - self.beta1 ** self.steps)
@@ -137,11 +147,15 @@ def _dense(*tensors: th.Tensor) -> bool:
     return True
 
 
-def fused_forward(z: th.Tensor, weight: th.Tensor, bias: th.Tensor, keep: bool = True):
-    """relu(layer_norm(z) · weight + bias) of z [S, B, H] with weight, bias [S, H]:
-    (out, normed, rstd [S, B, 1]), the last two None unless `keep`."""
+def fused_forward(z: th.Tensor, weight: th.Tensor, bias: th.Tensor, keep: bool = True,
+                  linear_bias: th.Tensor | None = None):
+    """relu(layer_norm(z + linear_bias) · weight + bias) of z [S, B, H] with weight, bias and
+    the optional linear_bias [S, H] (added to z in place): (out, normed, rstd [S, B, 1]), the
+    last two None unless `keep`."""
     stack, rows, width = z.shape
-    if not (_dense(z, weight, bias) and weight.shape == bias.shape == (stack, width)):
+    lb = () if linear_bias is None else (linear_bias,)
+    if not (_dense(z, weight, bias, *lb)
+            and all(t.shape == (stack, width) for t in (weight, bias, *lb))):
         raise ValueError(f"fused LayerNorm: z {tuple(z.shape)}, weight {tuple(weight.shape)}, "
                          f"bias {tuple(bias.shape)} are not contiguous float32 [S, B, H], [S, H]")
     if keep:
@@ -150,7 +164,8 @@ def fused_forward(z: th.Tensor, weight: th.Tensor, bias: th.Tensor, keep: bool =
         kept = normed.data_ptr(), rstd.data_ptr()
     else:
         out, normed, rstd, kept = th.empty_like(z), None, None, (0, 0)
-    fused_layers().forward(stack, rows, width, LAYER_NORM_EPS, z.data_ptr(), weight.data_ptr(),
+    fused_layers().forward(stack, rows, width, LAYER_NORM_EPS, z.data_ptr(),
+                           linear_bias.data_ptr() if lb else 0, weight.data_ptr(),
                            bias.data_ptr(), *kept, out.data_ptr())
     return out, normed, rstd
 
@@ -188,17 +203,19 @@ def critic_forward(weights, biases, norm_w, norm_b, x: th.Tensor, keep: bool = T
     → ReLU per hidden layer when norm weights are given, Linear → ReLU otherwise)."""
     last = len(weights) - 1
     inputs, normed, rstds = [x], [], []
+    fused = bool(norm_w) and fused_layers() is not None
     for layer, (w, b) in enumerate(zip(weights, biases)):
-        z = th.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2))
-        if layer == last:
-            break
-        if norm_w and fused_layers() is not None:
-            x, y, rstd = fused_forward(z, norm_w[layer], norm_b[layer], keep)
+        if fused and layer < last:  # the fused layer adds the bias (no copy of it into z)
+            x, y, rstd = fused_forward(th.bmm(x, w.transpose(1, 2)), norm_w[layer],
+                                       norm_b[layer], keep, linear_bias=b)
             if keep:
                 normed.append(y)
                 rstds.append(rstd)
             inputs.append(x)
             continue
+        z = th.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2))
+        if layer == last:
+            break
         if norm_w:
             y, _, rstd = layer_norm(z)
             if keep:
@@ -240,7 +257,9 @@ def critic_backward(weights, norm_w, cache: CriticPass, d_out: th.Tensor,
             w = weights[layer]
             d = d * w if w.shape[1] == 1 else th.bmm(d, w)  # [2N,B,1]·[2N,1,H]: a broadcast
         elif input_columns is not None:
-            return th.bmm(d, weights[0][:, :, input_columns])
+            # The column slice made contiguous first (a copy of [2N, H, A]): bmm on the strided
+            # slice took 60-70 µs here, on the copy a few.
+            return th.bmm(d, weights[0][:, :, input_columns].contiguous())
     return None
 
 
@@ -280,15 +299,7 @@ def actor_backward(weights, mu_w, ls_w, cache: ActorPass, rows: slice, noise: th
     `rows` of `cache` into `grads` (hidden weights, hidden biases, mean head weight and bias,
     log-std head weight and bias; views written in place)."""
     gw, gb, gmu_w, gmu_b, gls_w, gls_b = grads
-    action = cache.action[:, rows]
-    one_minus_a2 = 1 - action ** 2
-    # d log_prob / d action = 2a / (1 − a² + ε) (tanh's log-Jacobian); d action / d gaussian
-    # = 1 − a²; the Gaussian's own density term has no gradient under the reparametrization.
-    d_gauss = (d_action + d_log_prob * 2 * action / (one_minus_a2 + SQUASH_EPS)) * one_minus_a2
-    d_mean = d_gauss * act_mask
-    raw = cache.log_std_raw[:, rows]
-    inside = (raw >= LOG_STD_MIN) & (raw <= LOG_STD_MAX)  # the clamp's gradient
-    d_log_std = (d_mean * cache.std[:, rows] * noise - d_log_prob * act_mask) * inside
+    d_mean, d_log_std = _squash_backward(cache, rows, noise, d_action, d_log_prob, act_mask)
     h = cache.inputs[-1][:, rows]
     th.bmm(d_mean.transpose(1, 2), h, out=gmu_w)
     th.sum(d_mean, dim=1, out=gmu_b)
@@ -301,3 +312,68 @@ def actor_backward(weights, mu_w, ls_w, cache: ActorPass, rows: slice, noise: th
         th.sum(d, dim=1, out=gb[layer])
         if layer > 0:
             d = th.bmm(d, weights[layer])
+
+
+def _squash_backward(cache: ActorPass, rows: slice, noise: th.Tensor, d_action: th.Tensor,
+                     d_log_prob: th.Tensor, act_mask: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """The gradients at the Gaussian's mean and log-std [N, R, A] from those at the action and
+    at log π (d_log_prob [N, 1, 1]), over the first R rows of the actor pass."""
+    fused = fused_layers()
+    n, stride, width = cache.action.shape
+    if (fused is not None and rows.start in (None, 0) and rows.step in (None, 1)
+            and noise.shape[0] == n and noise.stride() == (stride * width, width, 1)
+            and d_log_prob.numel() == n and act_mask.numel() == n * width
+            and _dense(cache.action, cache.std, cache.log_std_raw, d_action, d_log_prob,
+                       act_mask)):
+        d_mean, d_log_std = th.empty(2, *d_action.shape).unbind(0)
+        fused.actor_grads(n, d_action.shape[1], width, stride, LOG_STD_MIN, LOG_STD_MAX,
+                          SQUASH_EPS, cache.action.data_ptr(), cache.std.data_ptr(),
+                          cache.log_std_raw.data_ptr(), noise.data_ptr(), d_action.data_ptr(),
+                          d_log_prob.data_ptr(), act_mask.data_ptr(), d_mean.data_ptr(),
+                          d_log_std.data_ptr())
+        return d_mean, d_log_std
+    # The torch twin (MODBOT_NATIVE=0, or another layout).
+    action = cache.action[:, rows]
+    one_minus_a2 = 1 - action ** 2
+    # d log_prob / d action = 2a / (1 − a² + ε) (tanh's log-Jacobian); d action / d gaussian
+    # = 1 − a²; the Gaussian's own density term has no gradient under the reparametrization.
+    d_gauss = (d_action + d_log_prob * 2 * action / (one_minus_a2 + SQUASH_EPS)) * one_minus_a2
+    d_mean = d_gauss * act_mask
+    raw = cache.log_std_raw[:, rows]
+    inside = (raw >= LOG_STD_MIN) & (raw <= LOG_STD_MAX)  # the clamp's gradient
+    d_log_std = (d_mean * cache.std[:, rows] * noise - d_log_prob * act_mask) * inside
+    return d_mean, d_log_std
+
+
+def critic_targets(next_q: th.Tensor, next_log_prob: th.Tensor, ent_coef: th.Tensor,
+                   rew: th.Tensor, done: th.Tensor, q: th.Tensor, gamma: float,
+                   clamp: float | None) -> tuple[th.Tensor, th.Tensor]:
+    """SAC's bootstrapped target y = r + (1 − d)·γ·(min(Q'1, Q'2) − α·log π(a'|s')) for N agents
+    of two critics each (the target critics' Q' [2N, B, 1] clamped to ±clamp first when given),
+    and the critics' loss: (its gradient (q − y) / B at each Q-value [2N, B, 1], SB3's loss
+    0.5 · Σ_critics mean_B (q − y)² [N])."""
+    n2, batch_size, _ = q.shape
+    n = n2 // 2
+    fused = fused_layers()
+    lp_stride = next_log_prob.stride(0)
+    if (fused is not None and next_log_prob.shape == (n, batch_size, 1)
+            and next_log_prob.stride()[1:] == (1, 1) and next_log_prob.dtype == th.float32
+            and next_q.shape == q.shape and ent_coef.numel() == n
+            and rew.shape == done.shape == (n, batch_size, 1)
+            and _dense(next_q, ent_coef, rew, done, q)):
+        d_q, loss = th.empty_like(q), th.empty(n)
+        fused.critic_targets(n, batch_size, lp_stride, float(gamma),
+                             -1.0 if clamp is None else float(clamp), next_q.data_ptr(),
+                             next_log_prob.data_ptr(), ent_coef.data_ptr(), rew.data_ptr(),
+                             done.data_ptr(), q.data_ptr(), d_q.data_ptr(), loss.data_ptr())
+        return d_q, loss
+    # The torch twin (MODBOT_NATIVE=0, or another layout).
+    if clamp is not None:
+        next_q = next_q.clamp(-clamp, clamp)
+    next_q = th.minimum(*next_q.view(n, 2, batch_size, 1).unbind(1))  # (min(dim) is 7× slower)
+    target_q = rew + (1 - done) * gamma * (next_q - ent_coef * next_log_prob)
+    # SB3's loss is 0.5 · Σ over the two critics of the batch-mean squared error, per agent;
+    # its gradient with respect to each Q-value is (q − y) / B.
+    error = q.view(n, 2, batch_size, 1) - target_q.unsqueeze(1)
+    loss = 0.5 * (error ** 2).mean(dim=(2, 3)).sum(dim=1)
+    return (error / batch_size).view(2 * n, batch_size, 1), loss

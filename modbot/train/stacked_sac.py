@@ -25,7 +25,7 @@ import torch as th
 from torch import nn
 
 from modbot.train.sac_math import (FlatAdam, FlatBuffer, actor_backward, actor_forward,
-                                   critic_backward, critic_forward)
+                                   critic_backward, critic_forward, critic_targets)
 from modbot.train.sac_model import ADAM_BETAS, ADAM_EPS, SacModel, SplitLinear
 
 # SAC settings that must be equal across the stacked agents (they share one optimizer step).
@@ -343,7 +343,8 @@ class StackedSAC:
     def _critics(self, obs, action, target: bool):
         parts = ((self.target, self.target_b, self.target_ln_w, self.target_ln_b) if target
                  else (self.critic_w, self.critic_b, self.ln_w, self.ln_b))
-        x = th.cat([obs, action], dim=2).repeat_interleave(2, dim=0)  # [2N, B, in]
+        x = th.cat([obs, action], dim=2)  # each agent's input twice, for its two critics:
+        x = x.unsqueeze(1).expand(-1, 2, -1, -1).reshape(2 * self.n, *x.shape[1:])  # [2N, B, in]
         return critic_forward(*parts, x, keep=not target)
 
     @th.no_grad()
@@ -378,28 +379,22 @@ class StackedSAC:
                 self.alpha_opt.step()
 
             next_q = self._critics(nxt, next_actions, target=True)
-            if self.target_q_clamp is not None:
-                next_q = next_q.clamp(-self.target_q_clamp, self.target_q_clamp)
-            next_q = next_q.view(n, 2, batch_size, 1).min(dim=1).values
-            target_q = rew + (1 - done) * self.gamma * (next_q - ent_coef * next_log_prob)
-
-            # Critics: SB3's loss is 0.5 · Σ over the two critics of the batch-mean squared
-            # error, per agent; its gradient with respect to each Q-value is (q − y) / B.
             q = self._critics(obs, act, target=False)
-            error = q.out.view(n, 2, batch_size, 1) - target_q.unsqueeze(1)
-            critic_loss = 0.5 * (error ** 2).mean(dim=(2, 3)).sum(dim=1)
-            critic_backward(self.critic_w, self.ln_w, q,
-                            (error / batch_size).view(2 * n, batch_size, 1),
+            d_q, critic_loss = critic_targets(next_q, next_log_prob, ent_coef, rew, done, q.out,
+                                              self.gamma, self.target_q_clamp)
+            critic_backward(self.critic_w, self.ln_w, q, d_q,
                             grads=self._critic_parts(self.critic_opt.grads))
             self.critic_opt.step()
 
             # Actor: mean over the batch of α·log π − min(Q1, Q2), through the updated critics;
             # only the gradient with respect to the action flows back (not the critics').
             q_pi = self._critics(obs, actions_pi, target=False)
-            both = q_pi.out.view(n, 2, batch_size, 1)
-            q_min, chosen = both.min(dim=1)
+            q1, q2 = q_pi.out.view(n, 2, batch_size, 1).unbind(1)
+            q_min = th.minimum(q1, q2)
             actor_loss = (ent_coef * log_prob - q_min).mean(dim=(1, 2))
-            d_q = th.zeros_like(both).scatter_(1, chosen.unsqueeze(1), -1.0 / batch_size)
+            # The gradient goes to the smaller Q-value, to the first on a tie (as min(dim)).
+            first = q1 <= q2
+            d_q = th.stack([first, ~first], dim=1).to(th.float32).mul_(-1.0 / batch_size)
             columns = slice(self.max_obs, self.max_obs + self.max_act)
             d_action = critic_backward(self.critic_w, self.ln_w, q_pi,
                                        d_q.view(2 * n, batch_size, 1), input_columns=columns)
@@ -427,4 +422,5 @@ class StackedSAC:
             m.n_updates += gradient_steps
         if not self.learn_alpha:  # as SB3 logs a fixed coefficient: no loss of it
             del losses["ent_coef_loss"]
-        return {k: th.stack(v).mean(dim=0).numpy() for k, v in losses.items()}
+        return {k: (v[0] if len(v) == 1 else th.stack(v).mean(dim=0)).numpy()
+                for k, v in losses.items()}

@@ -335,10 +335,12 @@ class Trainer:
         }
         averaging = [l for l in self.system.learners if getattr(l, "averaged_actor", None) is not None]
         if averaging:  # the current (not averaged) weights too, on the same episodes
-            for learner in averaging:
+            current = result if _averages_are_current(averaging) else None
+            for learner in averaging if current is None else ():
                 learner.deploy_average = False
             try:
-                current = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
+                if current is None:
+                    current = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
             finally:
                 for learner in averaging:
                     learner.deploy_average = True
@@ -537,3 +539,15 @@ class Trainer:
                 "final_evaluation": {k: last_eval[k] for k in
                                      ("success_rate", "success_ci95", "mean_return")}
                 if last_eval else None}
+
+
+def _averages_are_current(learners) -> bool:
+    """Whether every averaged actor holds its current actor's weights (at step 0, before any
+    update): the same deterministic policy on the same episode seeds, so its evaluation would
+    repeat the one just made, episode for episode."""
+    for learner in learners:
+        average, current = learner.averaged_actor.state_dict(), learner.model.actor.state_dict()
+        if list(average) != list(current) or not all(th.equal(average[k], current[k])
+                                                     for k in average):
+            return False
+    return True
