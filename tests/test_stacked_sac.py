@@ -172,15 +172,10 @@ def test_fused_layer_norm_layers_equal_torch_autograd(width, with_grads):
         th.testing.assert_close(grads[1], br.grad, atol=2e-5, rtol=1e-4)
 
 
-@pytest.mark.parametrize("native", [True, False])
-def test_flat_adam_equals_torchs_adam(native, monkeypatch):
-    """FlatAdam, compiled (fused_layers.c) and as its torch twin, against torch.optim.Adam on
-    the same gradients (an independent reference): 40 steps, 1,003 values (not a multiple of
-    any vector width), gradients of changing scale."""
-    if native and sac_math.fused_layers() is None:
-        pytest.skip("the fused layers are not built here")
-    if not native:
-        monkeypatch.setattr(sac_math, "_FUSED", [None])
+def test_flat_adam_equals_torchs_adam_bit_for_bit():
+    """FlatAdam against torch.optim.Adam on the same gradients (an independent reference),
+    bit for bit: 40 steps, 1,003 values (not a multiple of any vector width), gradients of
+    changing scale. (A run from a seed equals the SB3-era run only while this holds.)"""
     gen = th.Generator().manual_seed(3)
     start = th.randn(1003, generator=gen)
     reference = start.clone().requires_grad_()
@@ -196,9 +191,41 @@ def test_flat_adam_equals_torchs_adam(native, monkeypatch):
         adam.step()
     moved = float((reference.detach() - start).abs().max())
     assert moved > 1e-3  # the steps did move the values
-    th.testing.assert_close(flat.flat, reference.detach(), rtol=1e-6, atol=1e-7)
-    th.testing.assert_close(adam.exp_avg_sq, torch_adam.state[reference]["exp_avg_sq"],
-                            rtol=1e-6, atol=0)
+    assert th.equal(flat.flat, reference.detach())
+    assert th.equal(adam.exp_avg_sq, torch_adam.state[reference]["exp_avg_sq"])
+
+
+@pytest.mark.parametrize("clamp", [None, 0.5])
+def test_compiled_targets_and_squash_backward_equal_their_torch_twins_bit_for_bit(clamp,
+                                                                                  monkeypatch):
+    """The bootstrapped target (with the clamp of the original code or without) and the
+    squashed Gaussian's backward, compiled, give exactly their torch twins' numbers (a run from
+    a seed stays the SB3-era run)."""
+    if sac_math.fused_layers() is None:
+        pytest.skip("the fused layers are not built here")
+    gen = th.Generator().manual_seed(5)
+    n, b, a = 3, 64, 5
+    next_q = th.randn(2 * n, b, 1, generator=gen)
+    log_prob = th.randn(n, 2 * b, 1, generator=gen)
+    ent, rew = th.rand(n, 1, 1, generator=gen), th.randn(n, b, 1, generator=gen)
+    done = (th.rand(n, b, 1, generator=gen) < 0.2).float()
+    q = th.randn(2 * n, b, 1, generator=gen)
+    args = (next_q, log_prob[:, b:], ent, rew, done, q, 0.99, clamp)
+    raw = th.randn(n, 2 * b, a, generator=gen) * 12  # past both ends of the log-std clamp
+    pi = sac_math.ActorPass(inputs=[], log_std_raw=raw, std=th.rand(n, 2 * b, a, generator=gen),
+                            action=th.rand(n, 2 * b, a, generator=gen) * 2 - 1,
+                            log_prob=log_prob)
+    mask = th.ones(n, 1, a)
+    mask[0, 0, 3:] = 0.0  # an agent with fewer actions
+    noise = th.randn(n, 2 * b, a, generator=gen) * mask
+    squash = (pi, slice(0, b), noise[:, :b], th.randn(n, b, a, generator=gen),
+              ent / b, mask)
+    compiled = sac_math.critic_targets(*args), sac_math._squash_backward(*squash)
+    monkeypatch.setattr(sac_math, "_FUSED", [None])
+    twin = sac_math.critic_targets(*args), sac_math._squash_backward(*squash)
+    for got, want in zip((*compiled[0], *compiled[1]), (*twin[0], *twin[1])):
+        assert got.shape == want.shape and th.equal(got, want)
+    assert float(compiled[1][1].eq(0).float().mean()) > 0.1  # the clamp's zero gradient hit
 
 
 def test_fused_layers_refuse_what_they_cannot_read():

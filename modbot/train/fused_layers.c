@@ -195,70 +195,34 @@ static PyObject *backward(PyObject *self, PyObject *const *args, Py_ssize_t narg
     Py_RETURN_NONE;
 }
 
-/* adam(n, step_size, bias2_sqrt, eps, beta1, beta2, param, grad, exp_avg, exp_avg_sq): one Adam
- * step over n float32 values (sac_math.FlatAdam's torch operations, one pass instead of seven:
- * at 15-31 K parameters each torch pass cost 5-23 µs, mostly its own overhead). The scalars
- * are rounded to float32 as torch does for a float32 tensor; torch's lerp may use a fused
- * multiply-add where this does not, so the two agree to rounding, not bit for bit. */
-static PyObject *adam(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 10) {
-        PyErr_SetString(PyExc_TypeError, "adam(n, step_size, bias2_sqrt, eps, beta1, beta2, "
-                                         "param, grad, exp_avg, exp_avg_sq)");
-        return NULL;
-    }
-    long long n, ptrs[4];
-    double scalars[5];
-    if (read_ints(args, 1, &n) < 0 || read_ints(args + 6, 4, ptrs) < 0) return NULL;
-    for (int i = 0; i < 5; i++) {
-        scalars[i] = PyFloat_AsDouble(args[1 + i]);
-        if (scalars[i] == -1.0 && PyErr_Occurred()) return NULL;
-    }
-    const float neg_step = (float)-scalars[0], bias2_sqrt = (float)scalars[1],
-                eps = (float)scalars[2], w1 = (float)(1.0 - scalars[3]),
-                beta2 = (float)scalars[4], w2 = (float)(1.0 - scalars[4]);
-    float *param = PTR(ptrs[0]), *m = PTR(ptrs[2]), *v = PTR(ptrs[3]);
-    const float *grad = PTR(ptrs[1]);
-    Py_BEGIN_ALLOW_THREADS
-    for (long long i = 0; i < n; i++) {  /* the compiler vectorizes this loop as it stands */
-        const float g = grad[i];
-        const float mi = m[i] + w1 * (g - m[i]);
-        const float vi = v[i] * beta2 + w2 * g * g;
-        m[i] = mi, v[i] = vi;
-        param[i] = param[i] + neg_step * mi / (sqrtf(vi) / bias2_sqrt + eps);
-    }
-    Py_END_ALLOW_THREADS
-    Py_RETURN_NONE;
-}
-
-/* critic_targets(N, B, gamma, clamp, next_q, next_log_prob, ent_coef, rew, done, q, d_q, loss):
- * SAC's bootstrapped target and the critics' loss for N agents of two critics each, one pass
- * (stacked_sac.py's torch twin is some twenty operations on [N, B, 1] tensors):
- *   y    = rew + (1 − done) · γ · (min(Q'1, Q'2) − α · log π(a'|s'))   (Q' clamped to ±clamp
- *          first when clamp ≥ 0)
- *   d_q  = (q − y) / B   for each of the agent's two critics (the loss's gradient)
- *   loss = 0.5 · Σ_critics mean_B (q − y)²
- * next_q, q, d_q: [2N, B]; rew, done: [N, B]; ent_coef, loss: [N]; next_log_prob: agent i's
- * row b at next_log_prob[i · lp_stride + b] (a slice of the actor pass's [N, 2B] values). */
+/* critic_targets(N, B, lp_stride, gamma, clamp, next_q, next_log_prob, ent_coef, rew, done, q,
+ * error): SAC's bootstrapped target for N agents of two critics each and the critics' errors,
+ * one pass (stacked_sac.py's torch twin is a dozen operations on [N, B, 1] tensors):
+ *   y     = rew + (1 − done) · γ · (min(Q'1, Q'2) − α · log π(a'|s'))   (Q' clamped to ±clamp
+ *           first when clamp ≥ 0)
+ *   error = q − y   for each of the agent's two critics
+ * in torch's order of operations, so the same numbers. next_q, q, error: [2N, B]; rew, done:
+ * [N, B]; ent_coef: [N]; next_log_prob: agent i's row b at next_log_prob[i · lp_stride + b] (a
+ * slice of the actor pass's [N, 2B] values). The loss stays torch's (its float32 sum). */
 static PyObject *critic_targets(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 13) {
+    if (nargs != 12) {
         PyErr_SetString(PyExc_TypeError, "critic_targets(N, B, lp_stride, gamma, clamp, next_q, "
-                                         "next_log_prob, ent_coef, rew, done, q, d_q, loss)");
+                                         "next_log_prob, ent_coef, rew, done, q, error)");
         return NULL;
     }
-    long long dims[3], ptrs[8];
-    if (read_ints(args, 3, dims) < 0 || read_ints(args + 5, 8, ptrs) < 0) return NULL;
+    long long dims[3], ptrs[7];
+    if (read_ints(args, 3, dims) < 0 || read_ints(args + 5, 7, ptrs) < 0) return NULL;
     const double gamma_d = PyFloat_AsDouble(args[3]), clamp_d = PyFloat_AsDouble(args[4]);
     if (PyErr_Occurred()) return NULL;
     const long long N = dims[0], B = dims[1], lp_stride = dims[2];
-    const float gamma = (float)gamma_d, clamp = (float)clamp_d, inv_b = (float)(1.0 / B);
+    const float gamma = (float)gamma_d, clamp = (float)clamp_d;
     const float *next_q = PTR(ptrs[0]), *next_lp = PTR(ptrs[1]), *ent = PTR(ptrs[2]),
                 *rew = PTR(ptrs[3]), *done = PTR(ptrs[4]), *q = PTR(ptrs[5]);
-    float *d_q = PTR(ptrs[6]), *loss = PTR(ptrs[7]);
+    float *error = PTR(ptrs[6]);
     Py_BEGIN_ALLOW_THREADS
     for (long long i = 0; i < N; i++) {
         const float *q1n = next_q + 2 * i * B, *q2n = q1n + B, *q1 = q + 2 * i * B, *q2 = q1 + B;
-        float *d1 = d_q + 2 * i * B, *d2 = d1 + B;
-        double sq1 = 0.0, sq2 = 0.0;
+        float *e1 = error + 2 * i * B, *e2 = e1 + B;
         for (long long b = 0; b < B; b++) {
             float a = q1n[b], c = q2n[b];
             if (clamp_d >= 0.0) {
@@ -267,11 +231,8 @@ static PyObject *critic_targets(PyObject *self, PyObject *const *args, Py_ssize_
             }
             const float soft = (c < a ? c : a) - ent[i] * next_lp[i * lp_stride + b];
             const float y = rew[i * B + b] + ((1.0f - done[i * B + b]) * gamma) * soft;
-            const float e1 = q1[b] - y, e2 = q2[b] - y;
-            d1[b] = e1 * inv_b, d2[b] = e2 * inv_b;
-            sq1 += (double)e1 * e1, sq2 += (double)e2 * e2;
+            e1[b] = q1[b] - y, e2[b] = q2[b] - y;
         }
-        loss[i] = (float)(0.5 * (sq1 / B + sq2 / B));
     }
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
@@ -330,10 +291,8 @@ static PyMethodDef methods[] = {
      "LayerNorm → affine → ReLU of [S, B, H] float32 data, one pass per row."},
     {"backward", (PyCFunction)(void (*)(void))backward, METH_FASTCALL,
      "The gradient through ReLU, the affine part and LayerNorm, one pass per row."},
-    {"adam", (PyCFunction)(void (*)(void))adam, METH_FASTCALL,
-     "One Adam step over flat float32 parameters, gradients and moments."},
     {"critic_targets", (PyCFunction)(void (*)(void))critic_targets, METH_FASTCALL,
-     "SAC's bootstrapped targets, the critics' loss and its gradient, one pass."},
+     "SAC's bootstrapped targets and the critics' errors, one pass."},
     {"actor_grads", (PyCFunction)(void (*)(void))actor_grads, METH_FASTCALL,
      "The squashed Gaussian's backward to its mean and log-std, one pass."},
     {NULL, NULL, 0, NULL},

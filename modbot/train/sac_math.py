@@ -46,8 +46,9 @@ class FlatBuffer:
 
 class FlatAdam:
     """torch.optim.Adam (no weight decay, no AMSGrad) on one flat parameter buffer, with the
-    same arithmetic per element as torch's implementation (the torch twin: the same numbers;
-    the compiled pass of fused_layers.c, where built: the same to float32 rounding)."""
+    same arithmetic per element as torch's implementation, so the same numbers. (Not compiled:
+    torch's lerp and sqrt kernels round differently from a C loop, in up to 16 % of the values
+    here, and a run from a seed would part from the SB3-era run it equals today.)"""
 
     def __init__(self, params: FlatBuffer, lr: float, betas: tuple[float, float], eps: float):
         self.params = params
@@ -57,19 +58,10 @@ class FlatAdam:
         self.lr, self.eps = float(lr), float(eps)
         self.beta1, self.beta2 = float(betas[0]), float(betas[1])
         self.steps = 0
-        # What the compiled pass reads raw (the buffers never change layout after this).
-        self._dense = _dense(self.params.flat, self.grads.flat, self.exp_avg, self.exp_avg_sq)
 
     def step(self) -> None:
         grad = self.grads.flat
         self.steps += 1
-        fused = fused_layers() if self._dense else None
-        if fused is not None:  # one pass (fused_layers.c), equal to the torch twin to rounding
-            fused.adam(grad.numel(), self.lr / (1 - self.beta1 ** self.steps),
-                       (1 - self.beta2 ** self.steps) ** 0.5, self.eps, self.beta1, self.beta2,
-                       self.params.flat.data_ptr(), grad.data_ptr(), self.exp_avg.data_ptr(),
-                       self.exp_avg_sq.data_ptr())
-            return
         self.exp_avg.lerp_(grad, 1 - self.beta1)
         self.exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1 - self.beta2)
         step_size = self.lr / (1 - self.beta1 ** self.steps)
@@ -355,25 +347,23 @@ def critic_targets(next_q: th.Tensor, next_log_prob: th.Tensor, ent_coef: th.Ten
     n2, batch_size, _ = q.shape
     n = n2 // 2
     fused = fused_layers()
-    lp_stride = next_log_prob.stride(0)
     if (fused is not None and next_log_prob.shape == (n, batch_size, 1)
             and next_log_prob.stride()[1:] == (1, 1) and next_log_prob.dtype == th.float32
             and next_q.shape == q.shape and ent_coef.numel() == n
             and rew.shape == done.shape == (n, batch_size, 1)
             and _dense(next_q, ent_coef, rew, done, q)):
-        d_q, loss = th.empty_like(q), th.empty(n)
-        fused.critic_targets(n, batch_size, lp_stride, float(gamma),
+        error = th.empty(n, 2, batch_size, 1)
+        fused.critic_targets(n, batch_size, next_log_prob.stride(0), float(gamma),
                              -1.0 if clamp is None else float(clamp), next_q.data_ptr(),
                              next_log_prob.data_ptr(), ent_coef.data_ptr(), rew.data_ptr(),
-                             done.data_ptr(), q.data_ptr(), d_q.data_ptr(), loss.data_ptr())
-        return d_q, loss
-    # The torch twin (MODBOT_NATIVE=0, or another layout).
-    if clamp is not None:
-        next_q = next_q.clamp(-clamp, clamp)
-    next_q = th.minimum(*next_q.view(n, 2, batch_size, 1).unbind(1))  # (min(dim) is 7× slower)
-    target_q = rew + (1 - done) * gamma * (next_q - ent_coef * next_log_prob)
+                             done.data_ptr(), q.data_ptr(), error.data_ptr())
+    else:  # the torch twin (MODBOT_NATIVE=0, or another layout)
+        if clamp is not None:
+            next_q = next_q.clamp(-clamp, clamp)
+        next_q = th.minimum(*next_q.view(n, 2, batch_size, 1).unbind(1))  # min(dim): 7× slower
+        target_q = rew + (1 - done) * gamma * (next_q - ent_coef * next_log_prob)
+        error = q.view(n, 2, batch_size, 1) - target_q.unsqueeze(1)
     # SB3's loss is 0.5 · Σ over the two critics of the batch-mean squared error, per agent;
     # its gradient with respect to each Q-value is (q − y) / B.
-    error = q.view(n, 2, batch_size, 1) - target_q.unsqueeze(1)
     loss = 0.5 * (error ** 2).mean(dim=(2, 3)).sum(dim=1)
     return (error / batch_size).view(2 * n, batch_size, 1), loss
