@@ -396,6 +396,25 @@ def test_holm_adjustment_against_a_hand_computation():
     assert holm([]) == []
 
 
+def test_the_primary_family_is_adjusted_apart_from_the_whole_table():
+    """Two declared comparisons, each on a primary and a secondary measure, every arm fully
+    separated at 3 vs 3 seeds (exact two-sided rank p = 2/20 = 0.1 each): Holm over the
+    primary family multiplies by 2, over the whole table by 4; each verdict says which."""
+    from modbot.study.report import compare_table
+
+    values = {"a": [1.0, 2.0, 3.0], "b": [4.0, 5.0, 6.0], "c": [7.0, 8.0, 9.0]}
+    measures = [("area (primary)", values.get, str), ("steps", values.get, str)]
+    table, tests = compare_table([["a", "b"], ["b", "c"]], measures)
+    assert [t["p"] for t in tests] == pytest.approx([0.1] * 4)
+    by_measure = {m: [t for t in tests if t["measure"] == m] for m in ("area (primary)", "steps")}
+    assert [t["p_holm_primary"] for t in by_measure["area (primary)"]] == pytest.approx([0.2, 0.2])
+    assert all(t["p_holm_primary"] is None for t in by_measure["steps"])
+    assert [t["p_holm"] for t in tests] == pytest.approx([0.4] * 4)
+    assert all("primary family" in t["verdict"] for t in by_measure["area (primary)"])
+    assert not any("primary family" in t["verdict"] for t in by_measure["steps"])
+    assert "| Holm p, primary family | Holm p | seeds for 80 % power |" in "\n".join(table)
+
+
 def test_seed_level_intervals_equal_scipys_t_tests():
     from scipy import stats
 

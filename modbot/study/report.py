@@ -316,10 +316,14 @@ def compare_table(pairs: list[list[str]], measures: list[tuple]
                 continue
             rows.append((a, b, measure, rank_test(x, y), None, fmt, x, y))
     adjusted = holm([row[3]["p"] if row[3] else None for row in rows])
+    # The confirmatory family: the declared comparisons on the primary measure alone (the
+    # other measures are secondary, adjusted over the whole table).
+    primary = holm([row[3]["p"] if row[3] and row[2].endswith("(primary)") else None
+                    for row in rows])
     table, out = [], []
-    for (a, b, measure, test, why, fmt, x, y), p_holm in zip(rows, adjusted):
+    for (a, b, measure, test, why, fmt, x, y), p_holm, p_primary in zip(rows, adjusted, primary):
         if test is None:
-            table.append([f"{a} vs {b}", measure, "–", "–", "–", "–", "–", why])
+            table.append([f"{a} vs {b}", measure, "–", "–", "–", "–", "–", "–", why])
             continue
         med = [statistics.median(v) for v in (x, y)]
         shown = [("not reached" if math.isinf(m) else fmt(m)) for m in med]
@@ -328,19 +332,24 @@ def compare_table(pairs: list[list[str]], measures: list[tuple]
                   else "–" if diff is None else
                   f"{_signed(diff[0], fmt)} ({_signed(diff[1], fmt)} to {_signed(diff[2], fmt)})")
         need = seeds_for_power(x, y)
-        corrected = {**test, "p": p_holm}
-        verdict_text = verdict(corrected) + (" after Holm" if p_holm is not None else "")
+        if p_primary is not None:
+            verdict_text = verdict({**test, "p": p_primary}) + " after Holm over the primary family"
+        else:
+            verdict_text = verdict({**test, "p": p_holm}) + " after Holm"
         table.append([f"{a} vs {b}", measure, f"{shown[0]} vs {shown[1]}", effect,
-                      f"{test['p']:.3f} ({test['method']})", f"{p_holm:.3f}",
+                      f"{test['p']:.3f} ({test['method']})",
+                      "–" if p_primary is None else f"{p_primary:.3f}", f"{p_holm:.3f}",
                       "–" if need is None else ("> 10,000" if need > 10_000 else need),
                       verdict_text])
         out.append({"a": a, "b": b, "measure": measure, **test, "p_holm": p_holm,
+                    "p_holm_primary": p_primary,
                     "effect": None if diff is None else diff[0],
                     "effect_ci95": None if diff is None else list(diff[1:]),
                     "seeds_for_80_power": need, "verdict": verdict_text})
     return markdown_table(["comparison", "measure", "medians",
-                           "effect a − b (95 % CI over seeds)", "p (rank test)", "Holm p",
-                           "seeds for 80 % power", "verdict"], table), out
+                           "effect a − b (95 % CI over seeds)", "p (rank test)",
+                           "Holm p, primary family", "Holm p", "seeds for 80 % power",
+                           "verdict"], table), out
 
 
 def _signed(value: float, fmt) -> str:
@@ -524,7 +533,10 @@ def write_report(folder: Path, out: Path | None = None) -> dict[str, Any]:
                   "mean success over the study's budget (the area under its success curve "
                   "over the budget; after a run's last evaluation, its last value: the stop "
                   "rule ends a run that held the goal). Two-sided exact rank (Mann–Whitney) "
-                  "tests over seeds, Holm-adjusted over every test in the table; effects are "
+                  "tests over seeds. Holm's adjustment twice: over the primary family (the "
+                  "study's declared comparisons on the primary measure, its confirmatory "
+                  "tests; their verdicts use it) and over every test in the table (the "
+                  "secondary measures' verdicts use it); effects are "
                   "differences of means over seeds with Welch t-intervals; the seeds for 80 % "
                   "power are those a two-sample t-test at α = 0.05 would need per arm if the "
                   "effect seen were the true one. "
