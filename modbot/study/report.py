@@ -346,10 +346,13 @@ def compare_table(pairs: list[list[str]], measures: list[tuple]
                     "effect": None if diff is None else diff[0],
                     "effect_ci95": None if diff is None else list(diff[1:]),
                     "seeds_for_80_power": need, "verdict": verdict_text})
-    return markdown_table(["comparison", "measure", "medians",
-                           "effect a − b (95 % CI over seeds)", "p (rank test)",
-                           "Holm p, primary family", "Holm p", "seeds for 80 % power",
-                           "verdict"], table), out
+    header = ["comparison", "measure", "medians", "effect a − b (95 % CI over seeds)",
+              "p (rank test)", "Holm p, primary family", "Holm p", "seeds for 80 % power",
+              "verdict"]
+    if all(p is None for p in primary):  # no primary measure in this table: no such column
+        header.pop(5)
+        table = [row[:5] + row[6:] for row in table]
+    return markdown_table(header, table), out
 
 
 def _signed(value: float, fmt) -> str:
