@@ -47,7 +47,7 @@ PARTS = {
     "modbot_compiled_actors": (PACKAGE / "train" / "compiled_actors.c", "the agents' actors",
                                "NumPy actors"),
     "modbot_fused_layers": (PACKAGE / "train" / "fused_layers.c",
-                            "the critics' LayerNorm layers", "torch layers"),
+                            "the SAC update's fused passes", "torch operations"),
 }
 # CPython extensions: module name → source. No fused multiply-add, so that their sums are the
 # ones NumPy computes.

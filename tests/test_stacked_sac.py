@@ -225,7 +225,10 @@ def test_compiled_targets_and_squash_backward_equal_their_torch_twins_bit_for_bi
     twin = sac_math.critic_targets(*args), sac_math._squash_backward(*squash)
     for got, want in zip((*compiled[0], *compiled[1]), (*twin[0], *twin[1])):
         assert got.shape == want.shape and th.equal(got, want)
-    assert float(compiled[1][1].eq(0).float().mean()) > 0.1  # the clamp's zero gradient hit
+    outside = ((raw[:, :b] < sac_math.LOG_STD_MIN) | (raw[:, :b] > sac_math.LOG_STD_MAX)) & (mask > 0)
+    assert outside.float().mean() > 0.1  # the clamp's zero gradient is exercised ...
+    assert bool((compiled[1][1][outside] == 0).all())  # ... and holds there
+    assert bool((compiled[1][1][~outside & (mask > 0)] != 0).all())  # not elsewhere
 
 
 def test_fused_layers_refuse_what_they_cannot_read():

@@ -1,5 +1,8 @@
-/* The critics' LayerNorm → affine → ReLU, forward and backward, each one pass over memory, as a
- * CPython extension (modbot/train/sac_math.py calls it on torch tensors' data).
+/* Fused passes of the stacked SAC update, as a CPython extension (modbot/train/sac_math.py calls
+ * them on torch tensors' data): the critics' LayerNorm → affine → ReLU, forward and backward,
+ * each one pass over memory (below); and, further down, the bootstrapped target with the
+ * critics' errors and the squashed Gaussian's backward, written in torch's order of operations
+ * so that they give its numbers bit for bit.
  *
  * Why: in the stacked SAC update (2×64 LayerNorm critics, batch 256) these layers were 9 torch
  * operations forward and 12 backward (sac_math.py's twin), each a full pass over a [2N, B, H]
@@ -299,7 +302,7 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module_def = {
-    PyModuleDef_HEAD_INIT, "modbot_fused_layers", "modbot's critics' LayerNorm layers, fused.", -1,
+    PyModuleDef_HEAD_INIT, "modbot_fused_layers", "modbot's SAC update: fused passes.", -1,
     methods};
 
 PyMODINIT_FUNC PyInit_modbot_fused_layers(void) { return PyModule_Create(&module_def); }

@@ -312,13 +312,16 @@ def _squash_backward(cache: ActorPass, rows: slice, noise: th.Tensor, d_action: 
     at log π (d_log_prob [N, 1, 1]), over the first R rows of the actor pass."""
     fused = fused_layers()
     n, stride, width = cache.action.shape
+    rows_n = d_action.shape[1]  # the C pass reads the first rows_n rows of every [N, ·, A]
     if (fused is not None and rows.start in (None, 0) and rows.step in (None, 1)
-            and noise.shape[0] == n and noise.stride() == (stride * width, width, 1)
+            and rows.stop in (None, rows_n) and d_action.shape == (n, rows_n, width)
+            and cache.std.shape == cache.log_std_raw.shape == cache.action.shape
+            and noise.shape == (n, rows_n, width) and noise.stride() == (stride * width, width, 1)
             and d_log_prob.numel() == n and act_mask.numel() == n * width
             and _dense(cache.action, cache.std, cache.log_std_raw, d_action, d_log_prob,
                        act_mask)):
         d_mean, d_log_std = th.empty(2, *d_action.shape).unbind(0)
-        fused.actor_grads(n, d_action.shape[1], width, stride, LOG_STD_MIN, LOG_STD_MAX,
+        fused.actor_grads(n, rows_n, width, stride, LOG_STD_MIN, LOG_STD_MAX,
                           SQUASH_EPS, cache.action.data_ptr(), cache.std.data_ptr(),
                           cache.log_std_raw.data_ptr(), noise.data_ptr(), d_action.data_ptr(),
                           d_log_prob.data_ptr(), act_mask.data_ptr(), d_mean.data_ptr(),
@@ -341,9 +344,9 @@ def critic_targets(next_q: th.Tensor, next_log_prob: th.Tensor, ent_coef: th.Ten
                    rew: th.Tensor, done: th.Tensor, q: th.Tensor, gamma: float,
                    clamp: float | None) -> tuple[th.Tensor, th.Tensor]:
     """SAC's bootstrapped target y = r + (1 − d)·γ·(min(Q'1, Q'2) − α·log π(a'|s')) for N agents
-    of two critics each (the target critics' Q' [2N, B, 1] clamped to ±clamp first when given),
-    and the critics' loss: (its gradient (q − y) / B at each Q-value [2N, B, 1], SB3's loss
-    0.5 · Σ_critics mean_B (q − y)² [N])."""
+    of two critics each (the target critics' Q' [2N, B, 1] clamped to ±clamp first when given).
+    Returns the critics' loss gradient (q − y) / B at each Q-value [2N, B, 1] and SB3's critic
+    loss 0.5 · Σ_critics mean_B (q − y)² per agent [N]."""
     n2, batch_size, _ = q.shape
     n = n2 // 2
     fused = fused_layers()

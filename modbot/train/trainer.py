@@ -335,15 +335,16 @@ class Trainer:
         }
         averaging = [l for l in self.system.learners if getattr(l, "averaged_actor", None) is not None]
         if averaging:  # the current (not averaged) weights too, on the same episodes
-            current = result if _averages_are_current(averaging) else None
-            for learner in averaging if current is None else ():
-                learner.deploy_average = False
-            try:
-                if current is None:
-                    current = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
-            finally:
+            if _averages_are_current(averaging):
+                current = result  # the same policy on the same episodes: no second pass
+            else:
                 for learner in averaging:
-                    learner.deploy_average = True
+                    learner.deploy_average = False
+                try:
+                    current = evaluate_system(self.system, self.eval_env, ev.episodes, ev.seed)
+                finally:
+                    for learner in averaging:
+                        learner.deploy_average = True
             row["success_rate_current_actor"] = current["success_rate"]
             row["eval_return_current_actor"] = current["mean_return"]
         for name, env in self.extra_evaluations.items():  # e.g. faulted, on the same seeds
