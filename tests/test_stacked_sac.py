@@ -424,3 +424,72 @@ def test_stacked_updates_refuse_ppo_with_a_clear_error(tmp_path):
     spec, _ = load_experiment_spec(str(path))
     with pytest.raises(UserError, match=r"key 'train.sac_updates' \(stacked\): every learner must be SAC"):
         Trainer(spec, tmp_path / "run", progress=False)
+
+
+def test_compiled_batch_gather_and_normalization_equal_their_numpy_twin_bit_for_bit(monkeypatch):
+    """The stacked batch gathered from the replay buffers and the demonstrations and normalized
+    by the compiled passes holds exactly the numbers of the NumPy twin (a run from a seed stays
+    the same run): agents of different widths, a full ring buffer, a clip that bites, a NaN."""
+    if sac_math.fused_layers() is None:
+        pytest.skip("the fused layers are not built here")
+    from modbot.train.normalizer import ObservationNormalizer
+    from modbot.train.replay import ReplayBuffer, ViewNormalization
+
+    shapes = SHAPES["three-sac-local"]
+    learners = _learners(shapes, layer_norm=True)
+    rng = np.random.default_rng(3)
+    _fill(learners, rng)
+    first = learners[0].model.replay_buffer
+    first.full, first.pos = True, 7  # a ring buffer that has wrapped: every row is sampled
+    first.timeouts[:] = rng.random(first.timeouts.shape) < 0.3
+    norm = ObservationNormalizer(60)
+    for x in rng.normal(0.5, 2.0, (40, 60)):
+        norm.update(x)
+    for i, learner in enumerate(learners):
+        obs_dim = shapes[i][0]
+        demos = ReplayBuffer(300, obs_dim, shapes[i][2])
+        demos.observations[:] = rng.normal(0, 30, demos.observations.shape)  # past the clip
+        demos.next_observations[:] = rng.normal(0, 1, demos.observations.shape)
+        demos.rewards[:] = rng.normal(0, 1, demos.rewards.shape)
+        demos.dones[:] = 1.0
+        demos.full = True
+        learner.set_demonstrations(demos, 0.25)
+        learner.normalize_batches(ViewNormalization(lambda: norm, np.arange(i, i + obs_dim - 2)))
+    learners[2].model.replay_buffer.observations[3, 0, 5] = np.nan
+    stacked = StackedSAC([l.model for l in learners])
+    from modbot.train.stacked_sac import _gatherable
+    for (obs_dim, _, act_dim, _), learner in zip(shapes, learners):  # the compiled path runs
+        buf = learner.model.replay_buffer
+        assert _gatherable(buf, obs_dim, act_dim) and _gatherable(buf.demonstrations, obs_dim,
+                                                                  act_dim)
+
+    def draw():
+        np.random.seed(11)
+        return [t.clone() for _ in range(3) for t in stacked.sample(64)]
+
+    compiled = draw()
+    monkeypatch.setattr(sac_math, "_FUSED", [None])
+    twin = draw()
+    for got, want in zip(compiled, twin):
+        assert got.shape == want.shape and th.equal(got.nan_to_num(7.0), want.nan_to_num(7.0))
+        assert th.equal(got.isnan(), want.isnan())
+    normalized = compiled[0][0, :, : shapes[0][0] - 2]  # agent 0's normalized columns
+    assert float(normalized.abs().max()) == norm.clip  # the clip was reached ...
+    assert bool(compiled[4].eq(0).any() and compiled[4].eq(1).any())  # ... dones and timeouts
+
+
+def test_compiled_batch_gather_refuses_rows_outside_the_buffer():
+    fused = sac_math.fused_layers()
+    if fused is None:
+        pytest.skip("the fused layers are not built here")
+    from modbot.train.replay import ReplayBuffer
+
+    buf = ReplayBuffer(10, 3, 2)
+    dst = np.zeros((4, 3), dtype=np.float32)
+    small = np.zeros(4, dtype=np.float32)
+    for bad in (10, -1):
+        rows = np.array([0, 1, bad, 2], dtype=np.int64)
+        with pytest.raises(IndexError, match="outside the buffer's 10 rows"):
+            fused.gather_transitions(4, 10, 3, 2, 3, 2, rows.ctypes.data, *buf.addresses(),
+                                     dst.ctypes.data, dst.ctypes.data, dst.ctypes.data,
+                                     small.ctypes.data, small.ctypes.data)

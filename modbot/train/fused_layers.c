@@ -2,7 +2,8 @@
  * them on torch tensors' data): the critics' LayerNorm → affine → ReLU, forward and backward,
  * each one pass over memory (below); and, further down, the bootstrapped target with the
  * critics' errors and the squashed Gaussian's backward, written in torch's order of operations
- * so that they give its numbers bit for bit.
+ * so that they give its numbers bit for bit; and last the batch itself, gathered from the
+ * replay buffers and normalized (NumPy's numbers, bit for bit).
  *
  * Why: in the stacked SAC update (2×64 LayerNorm critics, batch 256) these layers were 9 torch
  * operations forward and 12 backward (sac_math.py's twin), each a full pass over a [2N, B, H]
@@ -289,6 +290,89 @@ static PyObject *actor_grads(PyObject *self, PyObject *const *args, Py_ssize_t n
     Py_RETURN_NONE;
 }
 
+/* gather_transitions(count, upper, obs_w, act_w, obs_stride, act_stride, rows, src_obs, src_next,
+ * src_act, src_rew, src_done, src_timeout, dst_obs, dst_next, dst_act, dst_rew, dst_done): the
+ * sampled rows of one replay buffer (SB3's layout: [capacity, 1, ·] float32) into one agent's
+ * part of the stacked batch, in one call (stacked_sac.sample's NumPy twin: fancy indexing into a
+ * temporary, then a copy, for each of five fields):
+ *   dst_obs[r · obs_stride + j] = src_obs[rows[r] · obs_w + j]   (j < obs_w; next and actions
+ *   alike), dst_rew[r] = src_rew[rows[r]], dst_done[r] = done · (1 − timeout) at rows[r].
+ * rows: int64, each checked to lie in [0, upper) before anything is read. */
+static PyObject *gather_transitions(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 18) {
+        PyErr_SetString(PyExc_TypeError,
+                        "gather_transitions(count, upper, obs_w, act_w, obs_stride, act_stride, "
+                        "rows, src_obs, src_next, src_act, src_rew, src_done, src_timeout, "
+                        "dst_obs, dst_next, dst_act, dst_rew, dst_done)");
+        return NULL;
+    }
+    long long dims[6], ptrs[12];
+    if (read_ints(args, 6, dims) < 0 || read_ints(args + 6, 12, ptrs) < 0) return NULL;
+    const long long count = dims[0], upper = dims[1], obs_w = dims[2], act_w = dims[3],
+                    obs_stride = dims[4], act_stride = dims[5];
+    const int64_t *rows = (const int64_t *)(uintptr_t)ptrs[0];
+    for (long long r = 0; r < count; r++) {
+        if (rows[r] < 0 || rows[r] >= upper) {
+            PyErr_Format(PyExc_IndexError, "row %lld outside the buffer's %lld rows",
+                         (long long)rows[r], upper);
+            return NULL;
+        }
+    }
+    const float *src_obs = PTR(ptrs[1]), *src_next = PTR(ptrs[2]), *src_act = PTR(ptrs[3]),
+                *src_rew = PTR(ptrs[4]), *src_done = PTR(ptrs[5]), *src_timeout = PTR(ptrs[6]);
+    float *dst_obs = PTR(ptrs[7]), *dst_next = PTR(ptrs[8]), *dst_act = PTR(ptrs[9]),
+          *dst_rew = PTR(ptrs[10]), *dst_done = PTR(ptrs[11]);
+    Py_BEGIN_ALLOW_THREADS
+    for (long long r = 0; r < count; r++) {
+        const long long k = rows[r];
+        memcpy(dst_obs + r * obs_stride, src_obs + k * obs_w, obs_w * sizeof(float));
+        memcpy(dst_next + r * obs_stride, src_next + k * obs_w, obs_w * sizeof(float));
+        memcpy(dst_act + r * act_stride, src_act + k * act_w, act_w * sizeof(float));
+        dst_rew[r] = src_rew[k];
+        dst_done[r] = src_done[k] * (1.0f - src_timeout[k]);
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* normalize_columns(N, B, W, stride, x, mean, std, bound): the stacked batch's observation
+ * columns normalized in place, x ← clip((x − mean) / std, −bound, bound) for the first W of
+ * every row's `stride` values, with agent i's statistics at mean[i · stride + j] (float64, as
+ * NumPy computes it from the float32 batch, NaN kept as NumPy's clip keeps it), stored back as
+ * float32 (stacked_sac._normalize's twin: six NumPy passes over the batch). */
+static PyObject *normalize_columns(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "normalize_columns(N, B, W, stride, x, mean, std, bound)");
+        return NULL;
+    }
+    long long dims[4], ptrs[4];
+    if (read_ints(args, 4, dims) < 0 || read_ints(args + 4, 4, ptrs) < 0) return NULL;
+    const long long N = dims[0], B = dims[1], W = dims[2], stride = dims[3];
+    float *x = PTR(ptrs[0]);
+    const double *mean = (const double *)(uintptr_t)ptrs[1],
+                 *std = (const double *)(uintptr_t)ptrs[2],
+                 *bound = (const double *)(uintptr_t)ptrs[3];
+    Py_BEGIN_ALLOW_THREADS
+    for (long long i = 0; i < N; i++) {
+        const double *m = mean + i * stride, *s = std + i * stride, *c = bound + i * stride;
+        for (long long b = 0; b < B; b++) {
+            float *row = x + (i * B + b) * stride;
+            for (long long j = 0; j < W; j++) {
+                double y = ((double)row[j] - m[j]) / s[j];
+                const double lo = -c[j], hi = c[j];
+                if (y == y) {  /* NumPy's clip: max with lo, then min with hi; NaN stays */
+                    y = y > lo ? y : lo;
+                    y = y < hi ? y : hi;
+                }
+                row[j] = (float)y;
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"forward", (PyCFunction)(void (*)(void))forward, METH_FASTCALL,
      "LayerNorm → affine → ReLU of [S, B, H] float32 data, one pass per row."},
@@ -298,6 +382,10 @@ static PyMethodDef methods[] = {
      "SAC's bootstrapped targets and the critics' errors, one pass."},
     {"actor_grads", (PyCFunction)(void (*)(void))actor_grads, METH_FASTCALL,
      "The squashed Gaussian's backward to its mean and log-std, one pass."},
+    {"gather_transitions", (PyCFunction)(void (*)(void))gather_transitions, METH_FASTCALL,
+     "A replay buffer's sampled rows into the stacked batch, one call."},
+    {"normalize_columns", (PyCFunction)(void (*)(void))normalize_columns, METH_FASTCALL,
+     "The stacked batch's observation columns normalized in place, one pass."},
     {NULL, NULL, 0, NULL},
 };
 

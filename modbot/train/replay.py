@@ -58,6 +58,21 @@ class ReplayBuffer:
         self.normalization: ViewNormalization | None = None
         self.demonstrations: ReplayBuffer | None = None
         self.demo_share = 0.0
+        self._addresses: tuple | None = None  # (arrays, their addresses): addresses()
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        return (self.observations, self.next_observations, self.actions, self.rewards,
+                self.dones, self.timeouts)
+
+    def addresses(self) -> tuple[int, ...]:
+        """The data addresses of `arrays()`, for the compiled batch gather
+        (modbot/train/stacked_sac.py), looked up once (NumPy's `.ctypes.data` costs about a
+        microsecond each) and again where an array was replaced (a loaded checkpoint)."""
+        arrays = self.arrays()
+        cached = self._addresses
+        if cached is None or any(a is not b for a, b in zip(arrays, cached[0])):
+            cached = self._addresses = (arrays, tuple(a.ctypes.data for a in arrays))
+        return cached[1]
 
     def size(self) -> int:
         return self.buffer_size if self.full else self.pos

@@ -24,8 +24,10 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from modbot.train.replay import ReplayBuffer
 from modbot.train.sac_math import (FlatAdam, FlatBuffer, actor_backward, actor_forward,
-                                   critic_backward, critic_forward, critic_targets)
+                                   critic_backward, critic_forward, critic_targets,
+                                   fused_layers)
 from modbot.train.sac_model import ADAM_BETAS, ADAM_EPS, SacModel, SplitLinear
 
 # SAC settings that must be equal across the stacked agents (they share one optimizer step).
@@ -69,6 +71,20 @@ def head_layers(layer: nn.Module) -> list[nn.Linear]:
     """A head's linear layers in output order (one, or a split head's per-cluster ones)."""
     return list(layer.heads) if isinstance(layer, SplitLinear) else [layer]
 
+
+def _gatherable(source, obs_width: int, act_width: int) -> bool:
+    """What the compiled gather reads raw: modbot's ReplayBuffer (C-contiguous float32
+    [capacity, 1, ·] arrays), with the agent's widths (a wrong layout would read past them)."""
+    if not isinstance(source, ReplayBuffer):
+        return False
+    cap = source.buffer_size
+    widths = (obs_width, obs_width, act_width, None, None, None)
+    for array, width in zip(source.arrays(), widths):
+        if (array.dtype != np.float32 or not array.flags.c_contiguous
+                or array.shape[:2] != (cap, 1)
+                or array.shape[2:] != (() if width is None else (width,))):
+            return False
+    return True
 
 class StackedSAC:
     """The SAC update of `models` (modbot's SacModel), all agents in one batched step. Their
@@ -150,6 +166,7 @@ class StackedSAC:
         self._batch = (th.zeros(n, b, self.max_obs), th.zeros(n, b, a),
                        th.zeros(n, b, self.max_obs), th.zeros(n, b, 1), th.zeros(n, b, 1))
         self._batch_np = [t.numpy() for t in self._batch]
+        self._batch_addresses = tuple(t.ctypes.data for t in self._batch_np)
         # Per agent and column: the normalizer's mean, std and clip bound (0, 1, ∞: unchanged).
         self._norm_stats = (np.zeros((n, 1, self.max_obs)), np.ones((n, 1, self.max_obs)),
                             np.full((n, 1, self.max_obs), np.inf))
@@ -273,6 +290,7 @@ class StackedSAC:
         buffers = [m.replay_buffer for m in self.models]
         obs, act, nxt, rew, done = self._batch_np
         lay = self.layout
+        fused = fused_layers()
         for i, buf in enumerate(buffers):
             n_demo = buf.demo_count(batch_size)
             start, o = 0, lay.obs[i]
@@ -283,15 +301,32 @@ class StackedSAC:
                 upper = source.buffer_size if source.full else source.pos
                 rows = np.random.randint(0, upper, size=count)
                 np.random.randint(0, high=1, size=(count,))  # SB3 draws the env index too
-                part = slice(start, start + count)
-                obs[i, part, :o] = source.observations[rows, 0]
-                nxt[i, part, :o] = source.next_observations[rows, 0]
-                act[i, part, : lay.act[i]] = source.actions[rows, 0]
-                rew[i, part, 0] = source.rewards[rows, 0]
-                done[i, part, 0] = source.dones[rows, 0] * (1 - source.timeouts[rows, 0])
+                if fused is not None and _gatherable(source, o, lay.act[i]):
+                    self._gather(fused, i, start, upper, rows, source)
+                else:  # the NumPy twin (MODBOT_NATIVE=0, or a buffer of another layout)
+                    part = slice(start, start + count)
+                    obs[i, part, :o] = source.observations[rows, 0]
+                    nxt[i, part, :o] = source.next_observations[rows, 0]
+                    act[i, part, : lay.act[i]] = source.actions[rows, 0]
+                    rew[i, part, 0] = source.rewards[rows, 0]
+                    done[i, part, 0] = source.dones[rows, 0] * (1 - source.timeouts[rows, 0])
                 start += count
         self._normalize([b.normalization for b in buffers])
         return self._batch
+
+    def _gather(self, fused, i: int, start: int, upper: int, rows: np.ndarray, source) -> None:
+        """`sample`'s copy of one buffer's rows into agent i's part of the batch from row
+        `start`, as one compiled call (modbot/train/fused_layers.c)."""
+        obs, act = self._batch_np[:2]
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        o, a = obs.shape[2], act.shape[2]
+        at = i * obs.shape[1] + start  # the first row of the part, in rows of the batch
+        d_obs, d_act, d_next, d_rew, d_done = self._batch_addresses
+        fused.gather_transitions(
+            len(rows), upper, source.observations.shape[2], source.actions.shape[2], o, a,
+            rows.ctypes.data, *source.addresses(),
+            d_obs + 4 * at * o, d_next + 4 * at * o, d_act + 4 * at * a, d_rew + 4 * at,
+            d_done + 4 * at)
 
     def _normalize(self, normalizations) -> None:
         """obs and next obs of the stacked batch ← clip((x − mean) / std) in the columns each
@@ -311,7 +346,12 @@ class StackedSAC:
         if not columns:
             return
         width = max(columns)
+        fused = fused_layers()
         for x in (self._batch_np[0], self._batch_np[2]):
+            if fused is not None:  # one compiled pass, NumPy's arithmetic (fused_layers.c)
+                fused.normalize_columns(x.shape[0], x.shape[1], width, x.shape[2], x.ctypes.data,
+                                        mean.ctypes.data, std.ctypes.data, bound.ctypes.data)
+                continue
             part = x[..., :width]
             y = (part - mean[..., :width]) / std[..., :width]
             np.clip(y, -bound[..., :width], bound[..., :width], out=y)
