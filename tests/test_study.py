@@ -490,6 +490,20 @@ def test_rank_test_with_one_run_in_an_arm_enumerates_its_splits():
                                        "method": "exact over 2 splits"}
 
 
+def test_a_measure_tied_in_every_seed_is_said_to_tell_nothing_apart_not_to_need_more_seeds():
+    """Ten seeds at 0 % against ten at 0 %: the rank test's p is 1 because every value ties,
+    not because ten seeds are too few (10 vs 10 untied can reach p = 1e-5)."""
+    from modbot.eval.stats import verdict
+
+    tied = rank_test([0.0] * 10, [0.0] * 10)
+    assert tied == {"p": 1.0, "min_p": 1.0, "n": (10, 10), "method": "every value tied"}
+    assert verdict(tied).startswith("no difference: every seed of both arms has the same value")
+    censored = rank_test([float("inf")] * 3, [float("inf")] * 4)  # no run reached the goal
+    assert censored["method"] == "every value tied"
+    untied = rank_test(list(range(10)), list(range(10, 20)))
+    assert untied["min_p"] < 1e-4 and "detectable" not in verdict(untied)
+
+
 def test_rank_test_agrees_with_the_exact_mann_whitney_test_and_is_seeded_beyond_exact():
     from scipy.stats import mannwhitneyu
 

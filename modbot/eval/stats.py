@@ -34,6 +34,8 @@ def rank_test(a: list[float], b: list[float], max_exact: int = 200_000, draws: i
         return {"p": None, "min_p": None, "n": (n, m), "method": "no data"}
     ranks = stats.rankdata(np.concatenate([a_, b_]))  # +inf ties with +inf: censored runs
     splits = math.comb(n + m, n)
+    if (ranks == ranks[0]).all():  # one value in every seed of both (all 0 %, none reached)
+        return {"p": 1.0, "min_p": 1.0, "n": (n, m), "method": "every value tied"}
     if min(n, m) < 2:
         # scipy's permutation_test needs two values per sample; with one, enumerate the
         # n + m splits (which value is the lone one) here.
@@ -71,6 +73,9 @@ def verdict(test: dict[str, Any], alpha: float = 0.05) -> str:
         return "no data"
     if test["p"] <= alpha:
         return f"difference detected (p = {test['p']:.3f} ≤ {alpha})"
+    if test.get("method") == "every value tied":  # not a matter of too few seeds
+        return (f"no difference: every seed of both arms has the same value (n = {n} vs {m}); "
+                "this measure cannot tell them apart")
     if test["min_p"] > alpha:
         return (f"no difference detectable at n = {n} vs {m}: even the most extreme outcome "
                 f"gives p = {test['min_p']:.3f} > {alpha} (p = {test['p']:.3f})")

@@ -332,7 +332,9 @@ def compare_table(pairs: list[list[str]], measures: list[tuple]
                   else "–" if diff is None else
                   f"{_signed(diff[0], fmt)} ({_signed(diff[1], fmt)} to {_signed(diff[2], fmt)})")
         need = seeds_for_power(x, y)
-        if p_primary is not None:
+        if test["method"] == "every value tied":  # no test to adjust: one value everywhere
+            verdict_text = verdict(test)
+        elif p_primary is not None:
             verdict_text = verdict({**test, "p": p_primary}) + " after Holm over the primary family"
         else:
             verdict_text = verdict({**test, "p": p_holm}) + " after Holm"
