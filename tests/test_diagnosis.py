@@ -297,6 +297,21 @@ def test_closed_loop_switches_only_the_diagnosed_agent(adapted_library):
     assert all(1 <= e["response"]["step"] <= 3 for e in runs["diagnosed"]["episodes"])
 
 
+def test_the_late_oracle_switches_one_control_step_after_the_onset(adapted_library):
+    """`oracle-late`: the injected identity, at the first step a detector could act on it
+    (the step after the first one the fault acts in), from the start and mid-episode."""
+    from modbot.faults.respond import evaluate_response
+
+    parent, root = adapted_library
+    lib = root / "lib" / "library.json"
+    for faults, onset in (("weak-elbow", 0), ("weak-elbow-mid", 50)):
+        late = evaluate_response(parent, faults, "oracle-late", 2, 50, lib, progress=False)
+        oracle = evaluate_response(parent, faults, "oracle", 2, 50, lib, progress=False)
+        assert [e["response"]["step"] for e in oracle["episodes"]] == [onset, onset]
+        assert [e["response"]["step"] for e in late["episodes"]] == [onset + 1, onset + 1]
+        assert all(e["response"]["entry"] == "../adapted" for e in late["episodes"])
+
+
 def test_closed_loop_acts_with_the_adapted_agent_and_keeps_the_other(adapted_library):
     from modbot.faults.respond import RespondingPolicy, load_library
     from modbot.faults.scenario import load_scenario

@@ -184,11 +184,12 @@ def add_fault_commands(sub, emit) -> None:
     sweep.add_argument("--trace", action="append", metavar="CELL",
                        help="also record this cell's first episode as a Rerun trace (the cell "
                             "key as in results.csv, e.g. 'locked_joint @ panda_joint6'); repeatable")
-    sweep.add_argument("--respond", choices=("none", "oracle", "diagnosed"), default="none",
+    sweep.add_argument("--respond", choices=("none", "oracle", "diagnosed", "oracle-late"),
+                       default="none",
                        help="each run's closed loop, as `modbot evaluate --respond`: rows "
                             "labelled '<run> (<respond>)' beside the others in --out")
     sweep.add_argument("--library", help="policy library of `modbot diagnose library` "
-                                         "(for --respond oracle|diagnosed)")
+                                         "(for --respond oracle|oracle-late|diagnosed)")
     sweep.add_argument("--calibration", help="thresholds of `modbot diagnose calibrate` "
                                              "(for --respond diagnosed)")
     sweep.add_argument("--json", action="store_true", help="print one JSON object")

@@ -158,10 +158,11 @@ def add_train_commands(sub, emit) -> None:
     ev.add_argument("--seed", type=seed_arg, default=2_000_000,
                     help="episode i uses seed + i (default 2000000: apart from the 1000000 + i "
                          "of in-training evaluations, which select checkpoints)")
-    ev.add_argument("--respond", choices=("none", "oracle", "diagnosed"),
-                    help="the closed loop (docs/diagnosis.md): at the fault (oracle) or at its "
-                         "detection (diagnosed) the affected agent switches to its adapted "
-                         "policy from --library")
+    ev.add_argument("--respond", choices=("none", "oracle", "diagnosed", "oracle-late"),
+                    help="the closed loop (docs/diagnosis.md): at the fault (oracle), one "
+                         "control step after it (oracle-late: the first step a detector could "
+                         "act) or at its detection (diagnosed) the affected agent switches to "
+                         "its adapted policy from --library")
     ev.add_argument("--library", help="policy library of adapted runs (modbot diagnose library)")
     ev.add_argument("--calibration", help="diagnosis calibration (modbot diagnose calibrate), "
                                           "for --respond diagnosed")

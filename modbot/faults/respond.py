@@ -6,7 +6,11 @@ Responses (`modbot evaluate RUN --faults S --respond ...`):
 * `none`: nothing changes (zero-shot robustness);
 * `oracle`: at the injected fault's onset, switch on its identity (its class and joint), the
   assumption `modbot adapt --agents affected` makes;
-* `diagnosed`: switch when the diagnoser (modbot.faults.diagnosis) detects, on what it isolated.
+* `diagnosed`: switch when the diagnoser (modbot.faults.diagnosis) detects, on what it isolated;
+* `oracle-late`: the oracle's switch one control step after the onset: the first step at which
+  any detector could act, since a fault shows in the measurements only after the first step it
+  acts in (the diagnoser reads the state the previous action reached). What `diagnosed` is
+  held to apart from that unavoidable step.
 
 A library file (`modbot diagnose library`) lists, per adapted run, its parent run, the fault
 class and joint it was adapted to and the agents it trained; paths are relative to the file, so
@@ -30,8 +34,8 @@ from modbot.faults.diagnosis import Calibration, Diagnoser
 from modbot.spec.base import StrictModel, read_format_json
 
 FORMAT = "modbot-policy-library/1"
-RESPONSES = ("none", "oracle", "diagnosed")
-Response = Literal["none", "oracle", "diagnosed"]
+RESPONSES = ("none", "oracle", "diagnosed", "oracle-late")
+Response = Literal["none", "oracle", "diagnosed", "oracle-late"]
 # The injected fault type → the class the diagnoser names (the oracle's identity).
 CLASS_OF_FAULT = {"locked_joint": "locked", "free_joint": "free", "weak_motor": "weak",
                   "payload": "payload", "swapped_module": "model_mismatch"}
@@ -137,9 +141,11 @@ class RespondingPolicy:
     def _identity(self, step: int) -> tuple[str, str | None, int] | None:
         """(fault class, joint, step) once a fault is known: the injected one (oracle) or the
         diagnosed one."""
-        if self.response == "oracle":
+        if self.response in ("oracle", "oracle-late"):
+            # oracle-late: a fault that has acted for one whole control step (the step before)
+            acted = step if self.response == "oracle" else step - 1
             for fault, window, name in getattr(self.env, "faults", []):
-                if window.active(step):
+                if acted >= 0 and window.active(acted):
                     return (CLASS_OF_FAULT.get(name, name),
                             getattr(fault.params, "joint", None), step)
             return None

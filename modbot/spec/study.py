@@ -70,8 +70,9 @@ class StudyClosedLoop(StrictModel):
     calibrated on the run's own nominal episodes."""
 
     faults: Annotated[list[str], Distinct] = Field(min_length=1, max_length=100)
-    responses: Annotated[list[Literal["none", "oracle", "diagnosed"]], Distinct] = Field(
-        ["none", "oracle", "diagnosed"], min_length=1, max_length=3)
+    responses: Annotated[list[Literal["none", "oracle", "diagnosed", "oracle-late"]],
+                         Distinct] = Field(["none", "oracle", "diagnosed"], min_length=1,
+                                           max_length=4)
     episodes: int = Field(50, ge=1, le=100_000)
     seed: Seed = 0  # episode i uses seed + i, the same for every run and response
     calibration_episodes: int = Field(50, ge=1, le=100_000)

@@ -25,9 +25,11 @@ from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.eval.stats import paired_bootstrap  # noqa: E402
 from modbot.study.tables import ADAPTATION_COLUMNS, CLOSED_LOOP_COLUMNS, read_csv  # noqa: E402
 
-RESPONSES = ("none", "oracle", "diagnosed")
-# The differences the closed-loop table shows, and the goal of issue 22 for the first.
-PAIRS = (("diagnosed", "oracle"), ("diagnosed", "none"), ("oracle", "none"))
+RESPONSES = ("none", "oracle", "diagnosed", "oracle-late")
+# The differences the closed-loop table shows, and the goal of issue 22 for the first;
+# oracle-late (the oracle one control step after the onset) where a study ran it.
+PAIRS = (("diagnosed", "oracle"), ("diagnosed", "none"), ("oracle", "none"),
+         ("diagnosed", "oracle-late"))
 GOAL_POINTS = 0.05  # diagnosed within 5 points of oracle
 
 
@@ -188,14 +190,17 @@ def closed_loop_section(folder: Path) -> tuple[list[str], list[dict]]:
     summary = closed_loop_summary(folder)
     if not summary:
         return [], []
+    late = any("oracle-late" in row["success"] for row in summary)
+    responses = RESPONSES if late else RESPONSES[:3]
+    pairs = [PAIRS[0], PAIRS[1]] + ([PAIRS[3]] if late else [])
     table = []
     for row in summary:
         cells = []
-        for r in RESPONSES:
+        for r in responses:
             rates = row["success"].get(r)
             cells.append("–" if rates is None else f"{np.mean(list(rates.values())):.0%} ("
                          + ", ".join(f"{100 * x:.0f}" for x in rates.values()) + ")")
-        for a, b in PAIRS[:2]:
+        for a, b in pairs:
             d = row.get(f"{a}_minus_{b}")
             cells.append("–" if d is None else f"{100 * d['mean']:+.0f} ({100 * d['ci95'][0]:+.0f}, "
                          f"{100 * d['ci95'][1]:+.0f})")
@@ -203,7 +208,7 @@ def closed_loop_section(folder: Path) -> tuple[list[str], list[dict]]:
         cells.append("–" if d is None else "yes" if d["ci95"][0] >= -GOAL_POINTS else
                      "not shown" if d["ci95"][1] >= -GOAL_POINTS else "no")
         table.append([row["experiment"], row["fault"], len(row["seeds"]), row["episodes"], *cells])
-    lines = _closed_loop_table(table) + _responded(folder)
+    lines = _closed_loop_table(table, late) + _responded(folder)
     return lines, summary
 
 
@@ -227,16 +232,21 @@ def _responded(folder: Path) -> list[str]:
         rows) + [""]
 
 
-def _closed_loop_table(table: list[list]) -> list[str]:
+def _closed_loop_table(table: list[list], late: bool = False) -> list[str]:
     lines = ["## Closed loop: responding to faults", "",
              "Success under each fault with each response (`modbot evaluate --respond`): `none` "
              "keeps the trained policy, `oracle` switches the fault's own agent(s) to the run's "
              "adaptation at the injected fault's onset, `diagnosed` switches what the diagnosis "
-             "isolated, when it detects. Mean over seeds (each seed's rate in brackets, %); "
+             "isolated, when it detects"
+             + (", `oracle-late` as the oracle one control step after the onset (the first "
+                "step any detector could act)" if late else "")
+             + ". Mean over seeds (each seed's rate in brackets, %); "
              "differences in points with a 95 % two-level bootstrap interval (seeds, then "
              "episodes: every response runs the same episodes). \"within 5 points\": the lower "
              "end of diagnosed − oracle's interval is above −5 (yes), its interval straddles "
              "−5 (not shown), or lies below it (no).", ""] + markdown_table(
-        ["experiment", "fault", "seeds", "episodes per seed", "none", "oracle", "diagnosed",
-         "diagnosed − oracle", "diagnosed − none", "within 5 points of oracle"], table)
+        ["experiment", "fault", "seeds", "episodes per seed", "none", "oracle", "diagnosed"]
+        + (["oracle-late"] if late else [])
+        + ["diagnosed − oracle", "diagnosed − none"]
+        + (["diagnosed − oracle-late"] if late else []) + ["within 5 points of oracle"], table)
     return lines + [""]
