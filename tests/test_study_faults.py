@@ -263,16 +263,18 @@ def test_a_moved_study_folder_reports_resumes_and_keeps_its_library(loop_study, 
     assert parent == (moved / "policies" / "grasp-two-sac" / "seed0").resolve()
 
 
-@pytest.mark.parametrize("study", ["closed-loop", "closed-loop-force"])
-def test_the_committed_closed_loop_study_still_matches_its_plan(study):
+@pytest.mark.parametrize("study, tasks", [("closed-loop", 96), ("closed-loop-force", 96),
+                                          ("closed-loop-force-late", 120)])
+def test_the_committed_closed_loop_study_still_matches_its_plan(study, tasks):
     """docs/results/studies/closed-loop's journal (and closed-loop-force's, the force contact
-    model's) matches the plan this modbot makes of its study file, task by task (adaptations
-    and closed-loop tasks included): copied to an output folder, it resumes as finished."""
+    model's, and closed-loop-force-late's, with the oracle one step late) matches the plan this
+    modbot makes of its study file, task by task (adaptations and closed-loop tasks included):
+    copied to an output folder, it resumes as finished."""
     folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / study
     spec, path = load_study(str(folder / "study.yaml"))
     planned = {t.id: t.fingerprint for t in plan_study(spec, path, folder, folder / "work")}
     rows = [json.loads(line) for line in (folder / "tasks.jsonl").read_text().splitlines()]
-    assert len(rows) == len(planned) == 96
+    assert len(rows) == len(planned) == tasks
     assert [r["id"] for r in rows if planned[r["id"]] != r["fingerprint"]] == []
 
 
