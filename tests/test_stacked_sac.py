@@ -476,6 +476,8 @@ def test_compiled_batch_gather_and_normalization_equal_their_numpy_twin_bit_for_
     normalized = compiled[0][0, :, : shapes[0][0] - 2]  # agent 0's normalized columns
     assert float(normalized.abs().max()) == norm.clip  # the clip was reached ...
     assert bool(compiled[4].eq(0).any() and compiled[4].eq(1).any())  # ... dones and timeouts
+    with pytest.raises(ValueError, match="batch_size is 64"):  # never past the batch arrays
+        stacked.sample(128)
 
 
 def test_compiled_batch_gather_refuses_rows_outside_the_buffer():

@@ -9,8 +9,8 @@ Responses (`modbot evaluate RUN --faults S --respond ...`):
 * `diagnosed`: switch when the diagnoser (modbot.faults.diagnosis) detects, on what it isolated;
 * `oracle-late`: the oracle's switch one control step after the onset: the first step at which
   any detector could act, since a fault shows in the measurements only after the first step it
-  acts in (the diagnoser reads the state the previous action reached). What `diagnosed` is
-  held to apart from that unavoidable step.
+  acts in (the diagnoser reads the state the previous action reached); `diagnosed` −
+  `oracle-late` is what the diagnosis costs beyond that unavoidable step.
 
 A library file (`modbot diagnose library`) lists, per adapted run, its parent run, the fault
 class and joint it was adapted to and the agents it trained; paths are relative to the file, so

@@ -86,6 +86,7 @@ def _gatherable(source, obs_width: int, act_width: int) -> bool:
             return False
     return True
 
+
 class StackedSAC:
     """The SAC update of `models` (modbot's SacModel), all agents in one batched step. Their
     `target_q_clamp` setting: bootstrapped Q-values clamped to ±bound (the original code's
@@ -289,6 +290,9 @@ class StackedSAC:
         ViewNormalization would: the same float64 arithmetic)."""
         buffers = [m.replay_buffer for m in self.models]
         obs, act, nxt, rew, done = self._batch_np
+        if batch_size != obs.shape[1]:  # the batch arrays are the settings' size, reused
+            raise ValueError(f"a batch of {batch_size}: this update's batch_size is "
+                             f"{obs.shape[1]}")
         lay = self.layout
         fused = fused_layers()
         for i, buf in enumerate(buffers):
