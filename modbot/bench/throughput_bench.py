@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -79,7 +80,9 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> None:
         ratios.append(rate["after"] / rate["before"])
         print(f"{r:>5} {rate['before']:>15.1f} {rate['after']:>14.1f} {ratios[-1]:>13.2f}",
               flush=True)
-    print(f"after/before: {min(ratios):.2f}-{max(ratios):.2f} over {len(ratios)} rounds")
+    # The median: on a shared machine a single round's ratio moves by ±0.3 (docs/benchmarks.md).
+    print(f"after/before: median {statistics.median(ratios):.2f}, {min(ratios):.2f}-"
+          f"{max(ratios):.2f} over {len(ratios)} rounds")
 
 
 if __name__ == "__main__":
