@@ -313,3 +313,23 @@ def test_a_bad_experiment_file_is_refused_before_torch_is_imported(tmp_path):
                           text=True, timeout=120)
     assert proc.stdout.split() == ["2", "False"], proc.stdout + proc.stderr
     assert "train.stepz" in proc.stderr and "steps" in proc.stderr
+
+
+def test_profile_train_timers_time_the_parts_of_a_real_run(capsys):
+    """`modbot bench profile-train --timers`: timers around the parts of a short real training
+    run, and MuJoCo's own timers of the evaluation env's last episode, whose mj_step count is
+    that episode's control steps × substeps."""
+    from modbot.bench.profile_train import main
+    from modbot.envs import make_env
+    from modbot.spec.experiment import load_experiment_spec
+
+    main(["--experiment", "reach-two-sac", "--steps", "200", "--every", "200", "--timers"])
+    out = capsys.readouterr().out
+    assert "reach-two-sac: 200 steps in" in out
+    parts = {line.split("  ")[1].strip() for line in out.splitlines() if " calls, " in line}
+    assert {"control steps (MuJoCo + torque law)", "evaluations"} <= parts
+    spec, _ = load_experiment_spec("reach-two-sac")
+    env = make_env(spec.env)
+    steps = env.unwrapped.episode_steps * env.unwrapped.substeps
+    step_line = next(line for line in out.splitlines() if "mjTIMER_STEP " in line)
+    assert step_line.split("×")[1].strip() == str(steps)

@@ -11,6 +11,7 @@ from typing import Any
 from modbot.cli.train_cmds import ci_text
 from modbot.cli import count_arg, file_out_arg, seed_arg
 from modbot.errors import UserError
+from modbot.faults.responses import RESPONSES
 
 
 def _faults_list(args: argparse.Namespace) -> dict[str, Any]:
@@ -184,8 +185,7 @@ def add_fault_commands(sub, emit) -> None:
     sweep.add_argument("--trace", action="append", metavar="CELL",
                        help="also record this cell's first episode as a Rerun trace (the cell "
                             "key as in results.csv, e.g. 'locked_joint @ panda_joint6'); repeatable")
-    sweep.add_argument("--respond", choices=("none", "oracle", "diagnosed", "oracle-late"),
-                       default="none",
+    sweep.add_argument("--respond", choices=RESPONSES, default="none",
                        help="each run's closed loop, as `modbot evaluate --respond`: rows "
                             "labelled '<run> (<respond>)' beside the others in --out")
     sweep.add_argument("--library", help="policy library of `modbot diagnose library` "

@@ -9,6 +9,7 @@ from typing import Any
 
 from modbot.cli import count_arg, file_out_arg, seed_arg
 from modbot.errors import UserError
+from modbot.faults.responses import RESPONSES
 
 
 def _train(args: argparse.Namespace) -> dict[str, Any]:
@@ -158,7 +159,7 @@ def add_train_commands(sub, emit) -> None:
     ev.add_argument("--seed", type=seed_arg, default=2_000_000,
                     help="episode i uses seed + i (default 2000000: apart from the 1000000 + i "
                          "of in-training evaluations, which select checkpoints)")
-    ev.add_argument("--respond", choices=("none", "oracle", "diagnosed", "oracle-late"),
+    ev.add_argument("--respond", choices=RESPONSES,
                     help="the closed loop (docs/diagnosis.md): at the fault (oracle), one "
                          "control step after it (oracle-late: the first step a detector could "
                          "act) or at its detection (diagnosed) the affected agent switches to "

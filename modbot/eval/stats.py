@@ -19,6 +19,9 @@ from typing import Any
 import numpy as np
 
 
+TIED = "every value tied"  # rank_test's method where one value holds in every seed of both
+
+
 def rank_test(a: list[float], b: list[float], max_exact: int = 200_000, draws: int = 100_000
               ) -> dict[str, Any]:
     """Two-sided exact (or, above `max_exact` splits, Monte-Carlo with a fixed seed)
@@ -35,7 +38,7 @@ def rank_test(a: list[float], b: list[float], max_exact: int = 200_000, draws: i
     ranks = stats.rankdata(np.concatenate([a_, b_]))  # +inf ties with +inf: censored runs
     splits = math.comb(n + m, n)
     if (ranks == ranks[0]).all():  # one value in every seed of both (all 0 %, none reached)
-        return {"p": 1.0, "min_p": 1.0, "n": (n, m), "method": "every value tied"}
+        return {"p": 1.0, "min_p": 1.0, "n": (n, m), "method": TIED}
     if min(n, m) < 2:
         # scipy's permutation_test needs two values per sample; with one, enumerate the
         # n + m splits (which value is the lone one) here.
@@ -73,7 +76,7 @@ def verdict(test: dict[str, Any], alpha: float = 0.05) -> str:
         return "no data"
     if test["p"] <= alpha:
         return f"difference detected (p = {test['p']:.3f} ≤ {alpha})"
-    if test.get("method") == "every value tied":  # not a matter of too few seeds
+    if test.get("method") == TIED:  # not a matter of too few seeds
         return (f"no difference: every seed of both arms has the same value (n = {n} vs {m}); "
                 "this measure cannot tell them apart")
     if test["min_p"] > alpha:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import yaml
@@ -31,11 +31,10 @@ import yaml
 from modbot.errors import UserError
 from modbot.eval.rollout import Policy
 from modbot.faults.diagnosis import Calibration, Diagnoser
+from modbot.faults.responses import RESPONSES, Response
 from modbot.spec.base import StrictModel, read_format_json
 
 FORMAT = "modbot-policy-library/1"
-RESPONSES = ("none", "oracle", "diagnosed", "oracle-late")
-Response = Literal["none", "oracle", "diagnosed", "oracle-late"]
 # The injected fault type → the class the diagnoser names (the oracle's identity).
 CLASS_OF_FAULT = {"locked_joint": "locked", "free_joint": "free", "weak_motor": "weak",
                   "payload": "payload", "swapped_module": "model_mismatch"}

@@ -9,6 +9,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, Strict, field_validator, model_validator
 
+from modbot.faults.responses import RESPONSES, Response
 from modbot.spec.base import SafeName, Seed, StrictModel
 from modbot.spec.experiment import StopSpec
 
@@ -70,9 +71,8 @@ class StudyClosedLoop(StrictModel):
     calibrated on the run's own nominal episodes."""
 
     faults: Annotated[list[str], Distinct] = Field(min_length=1, max_length=100)
-    responses: Annotated[list[Literal["none", "oracle", "diagnosed", "oracle-late"]],
-                         Distinct] = Field(["none", "oracle", "diagnosed"], min_length=1,
-                                           max_length=4)
+    responses: Annotated[list[Response], Distinct] = Field(
+        ["none", "oracle", "diagnosed"], min_length=1, max_length=len(RESPONSES))
     episodes: int = Field(50, ge=1, le=100_000)
     seed: Seed = 0  # episode i uses seed + i, the same for every run and response
     calibration_episodes: int = Field(50, ge=1, le=100_000)

@@ -27,7 +27,7 @@ from modbot.markdown import markdown_table  # noqa: E402
 from modbot.eval.rollout import wilson_interval  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.study.plan import POLICIES  # noqa: E402
-from modbot.eval.stats import (difference_interval, holm, mean_interval, rank_test,  # noqa: E402
+from modbot.eval.stats import (TIED, difference_interval, holm, mean_interval, rank_test,  # noqa: E402
                                 seeds_for_power, sign_test, success_area, verdict)
 from modbot.study.report_faults import (adaptation_section, closed_loop_section,  # noqa: E402
                                         diagnosis_section)
@@ -332,7 +332,7 @@ def compare_table(pairs: list[list[str]], measures: list[tuple]
                   else "–" if diff is None else
                   f"{_signed(diff[0], fmt)} ({_signed(diff[1], fmt)} to {_signed(diff[2], fmt)})")
         need = seeds_for_power(x, y)
-        if test["method"] == "every value tied":  # no test to adjust: one value everywhere
+        if test["method"] == TIED:  # no test to adjust: one value everywhere
             verdict_text = verdict(test)
         elif p_primary is not None:
             verdict_text = verdict({**test, "p": p_primary}) + " after Holm over the primary family"
