@@ -11,7 +11,7 @@ from typing import Any
 from modbot.cli.train_cmds import ci_text
 from modbot.cli import count_arg, file_out_arg, seed_arg
 from modbot.errors import UserError
-from modbot.faults.responses import RESPONSES
+from modbot.spec.responses import RESPONSES
 
 
 def _faults_list(args: argparse.Namespace) -> dict[str, Any]:

@@ -9,7 +9,7 @@ from typing import Any
 
 from modbot.cli import count_arg, file_out_arg, seed_arg
 from modbot.errors import UserError
-from modbot.faults.responses import RESPONSES
+from modbot.spec.responses import RESPONSES
 
 
 def _train(args: argparse.Namespace) -> dict[str, Any]:

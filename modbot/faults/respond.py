@@ -31,7 +31,7 @@ import yaml
 from modbot.errors import UserError
 from modbot.eval.rollout import Policy
 from modbot.faults.diagnosis import Calibration, Diagnoser
-from modbot.faults.responses import RESPONSES, Response
+from modbot.spec.responses import RESPONSES, Response
 from modbot.spec.base import StrictModel, read_format_json
 
 FORMAT = "modbot-policy-library/1"

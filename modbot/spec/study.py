@@ -9,7 +9,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, Strict, field_validator, model_validator
 
-from modbot.faults.responses import RESPONSES, Response
+from modbot.spec.responses import RESPONSES, Response
 from modbot.spec.base import SafeName, Seed, StrictModel
 from modbot.spec.experiment import StopSpec
 

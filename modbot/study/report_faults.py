@@ -23,7 +23,7 @@ from modbot.files import atomic_path  # noqa: E402
 from modbot.markdown import markdown_table  # noqa: E402
 from modbot.spec.base import safe_file_name  # noqa: E402
 from modbot.eval.stats import paired_bootstrap  # noqa: E402
-from modbot.faults.responses import RESPONSES  # noqa: E402
+from modbot.spec.responses import RESPONSES  # noqa: E402
 from modbot.study.tables import ADAPTATION_COLUMNS, CLOSED_LOOP_COLUMNS, read_csv  # noqa: E402
 
 # The differences the closed-loop table shows, and the goal of issue 22 for the first;
