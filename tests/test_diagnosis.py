@@ -65,6 +65,44 @@ def test_compiled_observer_equals_the_python_one(fault):
     np.testing.assert_allclose(r_c, r_py, rtol=0, atol=1e-8)
 
 
+@pytest.mark.parametrize("backend", ["python", pytest.param("native", marks=pytest.mark.skipif(
+    not has_compiler, reason="no C++ compiler"))])
+def test_the_measured_acceleration_is_the_last_substeps_velocity_difference(backend):
+    """ControlStep.acceleration (the module watch's q̈) is the encoders' velocity difference
+    over the last physics substep [rad/s²], in Pinocchio's order: with one substep per control
+    step, the difference of the velocities before and after the step; both backends equal."""
+    env = make_env(load_env_spec("learn", {"controller": {"backend": backend},
+                                           "timing": {"substeps": 1}})).unwrapped
+    c = env.controller
+    env.reset(seed=2)
+    rng = np.random.default_rng(1)
+    seen = 0.0
+    for _ in range(8):
+        before = env.data.qvel[c.pin_qvel].copy()
+        env.step(rng.uniform(-1, 1, 8))
+        expected = (env.data.qvel[c.pin_qvel] - before) / env.model.opt.timestep
+        np.testing.assert_allclose(env.control_step.acceleration, expected, rtol=1e-9,
+                                   atol=1e-9)
+        seen = max(seen, float(np.abs(expected).max()))
+    assert seen > 0.1  # the arm accelerated [rad/s²]
+
+
+@pytest.mark.skipif(not has_compiler, reason="no C++ compiler: only the Python observer")
+def test_both_backends_measure_the_same_acceleration():
+    python_env, native_env = _env("python"), _env("native")
+    accelerations = []
+    for env in (python_env, native_env):
+        env.reset(seed=4)
+        rng = np.random.default_rng(3)
+        rows = []
+        for _ in range(20):
+            env.step(rng.uniform(-1, 1, 8))
+            rows.append(env.control_step.acceleration.copy())
+        accelerations.append(np.array(rows))
+    assert np.abs(accelerations[0]).max() > 0.1
+    np.testing.assert_allclose(accelerations[1], accelerations[0], rtol=0, atol=1e-6)
+
+
 def test_residual_is_the_missing_torque_of_a_weak_motor_and_zero_in_free_motion():
     env = _env()
     # Free motion (the approach, before any contact): the model explains everything.

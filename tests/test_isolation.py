@@ -9,6 +9,8 @@ from the injected fault, never from the diagnoser."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -157,6 +159,39 @@ def test_a_weak_shoulder_that_lets_the_hand_down_on_the_table_is_weak_with_its_k
                              for d, _ in found]
 
 
+@pytest.fixture(scope="module")
+def learned():
+    """The shipped two-agent grasp policy and its committed calibration (force contact model,
+    docs/results/diagnosis/)."""
+    from modbot.faults.diagnosis_bench import _partition
+    from modbot.faults.diagnosis_calibration import load_calibration
+    from modbot.train.policy import policy_from_run
+
+    root = Path(__file__).resolve().parents[1]
+    policy = policy_from_run(str(root / "modbot" / "examples" / "grasp-two-sac"))
+    cal = load_calibration(root / "docs" / "results" / "diagnosis" /
+                           "calibration-grasp-two-sac.json", policy.env.unwrapped,
+                           _partition(policy))
+    return policy, cal
+
+
+def _outcomes(policy, calibration, scenario, seeds):
+    from modbot.faults.scenario import load_scenario
+
+    env = policy.env.unwrapped
+    faults = [f.model_dump() for f in load_scenario(scenario, env).faults]
+    outcomes = []
+    for seed in seeds:
+        injector = FaultInjector(env, FaultScenario.model_validate(
+            {"name": scenario, "faults": faults}), seed=seed)
+        diagnoser = Diagnoser(env, calibration, policy.groups)
+        diagnoser.reset()
+        run_episode(injector, policy, seed, on_step=lambda *_: diagnoser.update())
+        injector.close()
+        outcomes.append(diagnoser.outcome())
+    return outcomes
+
+
 @pytest.mark.parametrize("scenario, fault_class, joint", [
     ("swapped-wrist", "model_mismatch", "panda_joint6"),
     ("payload", "payload", None),
@@ -165,29 +200,69 @@ def test_a_heavier_wrist_and_a_payload_are_told_apart_over_a_window(expert, scen
                                                                     fault_class, joint):
     """From one configuration the wrist module 3 times heavier and a 0.5-1.5 kg payload on the
     hand fit alike (before the window, the swap was taken for a payload in every episode); over
-    the first 15 steps of motion the payload's single weight leaves about 3 times the error of
-    the module's four parameters for the swap, and about the same for a payload."""
+    the contact-free steps of the window, fitted with the dynamic regressor, the payload's
+    single mass leaves several times the error of the module's four parameters for the swap,
+    and no more than they do for a payload."""
     from modbot.faults.module_watch import WINDOW_STEPS
-    from modbot.faults.scenario import load_scenario
 
     policy, calibration = expert
-    env = policy.env.unwrapped
-    faults = [f.model_dump() for f in load_scenario(scenario, env).faults]
-    outcomes = []
-    for seed in range(4):
-        injector = FaultInjector(env, FaultScenario.model_validate(
-            {"name": scenario, "faults": faults}), seed=seed)
-        diagnoser = Diagnoser(env, calibration, policy.groups)
-        diagnoser.reset()
-        run_episode(injector, policy, seed, on_step=lambda *_: diagnoser.update())
-        injector.close()
-        outcomes.append(diagnoser.outcome())
+    outcomes = _outcomes(policy, calibration, scenario, range(4))
     right = [d for d in outcomes if d is not None and d.fault_class == fault_class
              and d.joint == joint]
     assert len(right) >= 3, [None if d is None else (d.fault_class, d.joint) for d in outcomes]
     for d in right:
         assert d.step <= 1  # detected at once (a fault from the start)
         assert d.isolated_step - d.step >= WINDOW_STEPS - 1  # decided after the window
+
+
+def test_a_learned_policys_swapped_wrist_is_a_module_not_a_payload(learned):
+    """The shipped two-agent policy moves fast and pushes the cube with open fingers: a fit of
+    gravity alone over every step took its swapped wrist for a payload in all 50 benchmark
+    episodes. The watch's dynamic fit over contact-free steps finds the module (50 of 50 in the
+    benchmark, docs/diagnosis.md §3); a payload it watches stays a payload."""
+    from modbot.faults.module_watch import WINDOW_STEPS
+
+    policy, calibration = learned
+    swaps = _outcomes(policy, calibration, "swapped-wrist", range(6))
+    right = [d for d in swaps if d is not None and d.fault_class == "model_mismatch"
+             and d.joint == "panda_joint6" and d.module]
+    assert len(right) >= 5, [None if d is None else (d.fault_class, d.joint) for d in swaps]
+    payloads = _outcomes(policy, calibration, "payload", range(6))
+    # A payload isolated at its alarm never reaches the watch (a minority is taken for a
+    # mismatch there, before and after this fit: the benchmark's 88-92 %); every one watched
+    # (isolated a window later) must stay a payload.
+    watched = [d for d in payloads if d is not None and
+               d.isolated_step - d.step >= WINDOW_STEPS - 1]
+    assert len(watched) >= 3 and all(d.fault_class == "payload" for d in watched), \
+        [None if d is None else (d.fault_class, d.joint, d.step, d.isolated_step)
+         for d in payloads]
+
+
+def test_a_point_mass_at_the_grip_point_is_one_regressor_column():
+    """The payload's column (the hand joint's regressor times a unit point mass's parameters)
+    equals the torque Pinocchio's RNEA gives for a model with 1 kg added at the grip point,
+    less the nominal model's, in motion."""
+    import pinocchio as pin
+
+    from modbot.faults.module_watch import point_mass_parameters
+
+    env = make_env("learn").unwrapped
+    model = env.controller.nominal_pin_model
+    frame = model.getFrameId(env.robot.tip_link)
+    offset = env.model.site_pos[env.index.grip_site]
+    joint, params = point_mass_parameters(model, frame, offset)
+    heavier = model.copy()
+    at = model.frames[frame].placement.act(offset)  # the grip point in the joint's frame [m]
+    heavier.inertias[joint] = heavier.inertias[joint] + pin.Inertia(1.0, at, np.zeros((3, 3)))
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = pin.randomConfiguration(model)
+        v, a = rng.uniform(-1, 1, model.nv), rng.uniform(-3, 3, model.nv)
+        column = pin.computeJointTorqueRegressor(model, model.createData(), q, v, a)[
+            :, 10 * (joint - 1):10 * joint] @ params
+        expected = pin.rnea(heavier, heavier.createData(), q, v, a) - \
+            pin.rnea(model, model.createData(), q, v, a)
+        np.testing.assert_allclose(column, expected, atol=1e-9)
 
 
 def test_what_the_observer_sees_of_a_held_cube_is_the_contacts_torque():

@@ -47,9 +47,14 @@ class MomentumObserver:
         self._rows = np.zeros((n, nv))  # the arm rows of B(q) at the substep [kg·m²]
         self._u = np.zeros(n)  # τ_cmd − n − τ_f at the substep [N·m]
         self._v = np.zeros(nv)  # q̇ before the substep [rad/s]
+        # The last substep's measured acceleration Δq̇/Δt [rad/s²] (Pinocchio's velocity order):
+        # the encoders' velocity difference at the physics rate, for the module watch's
+        # regressor (modbot.faults.module_watch); not used by the residual itself.
+        self.acceleration = np.zeros(nv)
 
     def reset(self) -> None:
         self.residual[:] = 0.0
+        self.acceleration[:] = 0.0
 
     def before_substep(self, qpos: np.ndarray, qvel: np.ndarray, tau_law: np.ndarray,
                        kv_ref: np.ndarray) -> None:
@@ -74,5 +79,6 @@ class MomentumObserver:
     def after_substep(self, qvel: np.ndarray) -> None:
         """After MuJoCo stepped: integrate the residual over the substep."""
         dv = qvel[self.controller.pin_qvel] - self._v
+        np.divide(dv, self.dt, out=self.acceleration)
         r = self.residual
         r += self.gain * (self._rows @ dv - self.dt * (self._u + r))

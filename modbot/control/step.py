@@ -53,7 +53,7 @@ class ControlStep:
             self.native.bind_motors(self.motors.scale, self.motors.limit)
             if self.observer is not None:
                 self.native.bind_observer(self.observer.gain, self.observer.dt, controller.effort,
-                                          self.observer.residual)
+                                          self.observer.residual, self.observer.acceleration)
             self._cmd_address = self.cmd.__array_interface__["data"][0]
 
     @property
@@ -81,6 +81,12 @@ class ControlStep:
         """The observer's residual r per arm joint after the last substep [N·m] (a view that
         the next step overwrites), or None where the observer is off."""
         return None if self.observer is None else self.observer.residual
+
+    @property
+    def acceleration(self) -> np.ndarray | None:
+        """The joints' measured acceleration over the last substep, Δq̇/Δt [rad/s²], in the
+        controller's Pinocchio velocity order (a view), or None where the observer is off."""
+        return None if self.observer is None else self.observer.acceleration
 
     @property
     def last_commanded_torque(self) -> np.ndarray:

@@ -162,7 +162,7 @@ class Diagnoser:
                                        float(r[stalled]), isolated_step=step)
             return self.diagnosis
         if self._watching is not None:
-            self.watch.push(r, jz)
+            self.watch.push(r, self._contact_free(where))
             if not self.watch.full:
                 return None
             self.diagnosis = self._watched(r)
@@ -229,7 +229,7 @@ class Diagnoser:
             # A load on an empty hand, or a heavier last link: the window of configurations
             # tells them apart (modbot.faults.module_watch); the detection step stays.
             self._watching, self.diagnosis = self.diagnosis, None
-            self.watch.push(r, jz)
+            self.watch.push(r, self._contact_free(where))
             return None
         self.diagnosis.isolated_step = step
         return self.diagnosis
@@ -241,6 +241,11 @@ class Diagnoser:
         if module is None:
             return payload
         return self._mismatch(payload.step, module, r, payload.confidence)
+
+    def _contact_free(self, where: str) -> bool:
+        """Nothing but the robot touches the robot: the far regime, or every step where the
+        calibration has none (no near height)."""
+        return where == "far" or self.cal.near_height is None
 
     def _early_alarm(self, seen: np.ndarray, r: np.ndarray, where: str) -> bool:
         """The early-warning thresholds (force-scaled, calibration's early_scale_*) passed."""

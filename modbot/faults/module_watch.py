@@ -1,12 +1,14 @@
 """Faults stage: a payload or a swapped module, told apart over several configurations
 (docs/diagnosis.md §2). From one configuration a heavier last link before the hand and a mass on
 the hand put the same gravity torques on the same joints. As the arm moves they part: a payload
-is a mass at the grip point (one parameter: its weight along J_z, the grip point's vertical
-Jacobian row, at every step), a swapped module a link of other mass and mass distribution (four
-parameters per link, m and m·c, through Pinocchio's joint torque regressor at q̇ = q̈ = 0). Fitted
-over a window of steps, a swapped module leaves the payload model several times the error of its
-own, while a payload is fitted about as well by either (the hand's mass rides on the last link
-too).
+is a point mass at the grip point (one parameter, its mass), a swapped module a link of other
+mass and mass distribution (four parameters per link, m and m·c). Both are fitted through
+Pinocchio's joint torque regressor Y(q, q̇, q̈), gravity and motion alike, from what the robot
+measures: q and q̇ at the control step, q̈ as the encoders' velocity difference over the last
+physics substep (`ControlStep.acceleration`). Fitted over a window of steps away from the table
+(where nothing but the robot touches the robot), a swapped module leaves the payload model
+several times the error of its own, while a payload is fitted about as well by either (the
+hand's mass rides on the last link too).
 """
 
 from __future__ import annotations
@@ -14,51 +16,78 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-# Steps of the window (0.6 s at 25 Hz), and how much worse than the best module's fit the
-# payload's must be to call it a swapped module (measured: about 3 for the swapped wrist and
-# forearm, 1.0-1.1 for payloads of 0.5-1.5 kg, scripted expert; docs/diagnosis.md §3).
-WINDOW_STEPS = 15
-MODULE_RATIO = 2.0
-# Both fits are of gravity alone (q̇ = q̈ = 0): they mean something only where the arm moves
-# slowly enough for gravity to explain the window, the module's fit leaving at most this share
-# of its energy (the scripted expert: 0.1-0.3 %; a learned policy's fast motion: 4-25 %, where
-# the decision stays a payload).
+# Contact-free steps in the window (0.4 s at 25 Hz), the most steps the watch waits for them,
+# and the fewest it decides on (else the payload stays).
+WINDOW_STEPS = 10
+MAX_WATCH_STEPS = 30
+MIN_STEPS = 5
+# How much worse than the best module's fit the payload's must be to call it a swapped module,
+# and the most of the window's energy the module's fit may leave. Measured with
+# tools/module_watch_fits.py, 10 episodes each (docs/diagnosis.md §2): the swapped wrist gives
+# ratios of 7.5-18 leaving 0.2-0.7 % with both shipped learned policies; payloads of 0.5-1.5 kg
+# 0.31-0.43. With gravity alone (q̇ = q̈ = 0) a learned policy's fast motion left the module
+# fit 4-20 %, the ratio 1.1-1.3, and every swap stayed a payload.
+MODULE_RATIO = 2.5
 MODULE_FIT = 0.02
 
 
+def point_mass_parameters(model: pin.Model, frame: int, offset: np.ndarray
+                          ) -> tuple[int, np.ndarray]:
+    """(joint id, its 10 inertial parameters) of a unit point mass [1 kg] at `offset` [m] in
+    frame `frame`: a payload held at the grip point, in Pinocchio's regressor order (m, m·c,
+    then the rotational inertia about the joint's origin Ixx, Ixy, Iyy, Ixz, Iyz, Izz)."""
+    f = model.frames[frame]
+    x, y, z = f.placement.act(np.asarray(offset, float))  # in the joint's frame [m]
+    return f.parentJoint, np.array([1.0, x, y, z, y * y + z * z, -x * y, x * x + z * z, -x * z,
+                                    -y * z, x * x + y * y])
+
+
 class ModuleWatch:
-    """Collects, after a payload alarm with an empty hand, each step's residual r [N·m], J_z [m]
-    and gravity regressor rows, and then tells a payload from a swapped module."""
+    """Collects, after a payload alarm with an empty hand, each contact-free step's residual r
+    [N·m] and joint torque regressor rows, and then tells a payload from a swapped module."""
 
     def __init__(self, env, columns: list[slice]):
         self.env = env
         self.columns = columns  # the regressor's 4 columns (m, m·c) of each arm joint's link
+        c = env.controller
+        joint, self.point = point_mass_parameters(
+            c.nominal_pin_model, c.nominal_pin_model.getFrameId(env.robot.tip_link),
+            env.model.site_pos[env.index.grip_site])
+        self.hand = slice(10 * (joint - 1), 10 * joint)  # the columns of the hand's joint
         self.rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.watched = 0  # steps since the watch began
 
     def reset(self) -> None:
         self.rows = []
+        self.watched = 0
 
-    def push(self, r: np.ndarray, jz: np.ndarray) -> None:
-        c = self.env.controller
-        q = np.ascontiguousarray(self.env.data.qpos[c.pin_qpos])  # the measured angles
-        zeros = np.zeros(c.pin_model.nv)
-        regressor = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, zeros, zeros)
-        self.rows.append((r.copy(), jz.copy(), regressor[c.arm_pin].copy()))
+    def push(self, r: np.ndarray, contact_free: bool) -> None:
+        """One step's residual r [N·m]; kept where nothing but the robot can touch the robot
+        (a contact's force fits neither hypothesis)."""
+        self.watched += 1
+        if not contact_free:
+            return
+        env, c = self.env, self.env.controller
+        q = np.ascontiguousarray(env.data.qpos[c.pin_qpos])  # the measured angles [rad]
+        v = np.ascontiguousarray(env.data.qvel[c.pin_qvel])  # [rad/s]
+        a = np.ascontiguousarray(env.control_step.acceleration)  # [rad/s²]
+        rows = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, v, a)[c.arm_pin]
+        self.rows.append((r.copy(), rows[:, self.hand] @ self.point, rows.copy()))
 
     @property
     def full(self) -> bool:
-        return len(self.rows) >= WINDOW_STEPS
+        return len(self.rows) >= WINDOW_STEPS or self.watched >= MAX_WATCH_STEPS
 
     def decide(self) -> tuple[int, float] | None:
         """(module j, payload error / module j's error) where a swapped module at joint j
-        explains the window MODULE_RATIO times better than a payload does, and gravity explains
-        it (MODULE_FIT), else None."""
-        if len(self.rows) < 2:
+        explains the window MODULE_RATIO times better than a payload does, and its fit explains
+        the window (MODULE_FIT), else None (fewer than MIN_STEPS contact-free steps: None)."""
+        if len(self.rows) < MIN_STEPS:
             return None
         r = np.concatenate([x[0] for x in self.rows])
-        jz = np.concatenate([x[1] for x in self.rows])
-        force = float(jz @ r) / max(float(jz @ jz), 1e-12)
-        payload_error = float(np.sum((r - force * jz) ** 2))
+        point = np.concatenate([x[1] for x in self.rows])
+        mass = float(point @ r) / max(float(point @ point), 1e-12)  # the payload's fit [kg]
+        payload_error = float(np.sum((r - mass * point) ** 2))
         best = None
         for j in range(self.env.n_arm - 1):  # the hand's own module is a payload's place
             a = np.concatenate([x[2][:, self.columns[j]] for x in self.rows])
@@ -66,8 +95,6 @@ class ModuleWatch:
             error = float(np.sum((r - a @ theta) ** 2))
             if best is None or error < best[1]:
                 best = (j, error)
-        if best is None:
-            return None
         ratio = payload_error / max(best[1], 1e-12)
-        static = best[1] <= MODULE_FIT * (float(r @ r) + 1e-12)
-        return (best[0], ratio) if static and ratio > MODULE_RATIO else None
+        explained = best[1] <= MODULE_FIT * (float(r @ r) + 1e-12)
+        return (best[0], ratio) if explained and ratio > MODULE_RATIO else None

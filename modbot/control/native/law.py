@@ -38,7 +38,8 @@ class StepArrays(ctypes.Structure):  # ModbotStepArrays
 
 
 class Observer(ctypes.Structure):  # ModbotObserver
-    _fields_ = [("gain", _f64), ("dt", _f64), ("effort", _p), ("residual", _p)]
+    _fields_ = [("gain", _f64), ("dt", _f64), ("effort", _p), ("residual", _p),
+                ("acceleration", _p)]
 
 
 STRUCTS = {"ModbotModelSpec": ModelSpec, "ModbotConfig": Config, "ModbotMujoco": Mujoco,
@@ -164,13 +165,16 @@ class NativeLaw:
         self.lib.modbot_controller_bind_motors(self.ctx, _address(scale), _address(limit))
 
     def bind_observer(self, gain: float, dt: float, effort: np.ndarray,
-                      residual: np.ndarray) -> None:
+                      residual: np.ndarray, acceleration: np.ndarray) -> None:
         """Run the momentum observer (modbot.control.observer) inside every substep, updating
-        `residual` [N·m] in place; `effort` [N·m] is the drive's clip of the commanded torque."""
+        `residual` [N·m] and `acceleration` (the last substep's Δq̇/Δt [rad/s²], Pinocchio's
+        velocity order) in place; `effort` [N·m] is the drive's clip of the commanded torque."""
         for a in (effort, residual):
             assert a.dtype == np.float64 and a.flags.c_contiguous and len(a) == len(self.tau)
-        self._observer_arrays = (effort, residual)
-        self._observer = Observer(float(gain), float(dt), _address(effort), _address(residual))
+        assert acceleration.dtype == np.float64 and acceleration.flags.c_contiguous
+        self._observer_arrays = (effort, residual, acceleration)
+        self._observer = Observer(float(gain), float(dt), _address(effort), _address(residual),
+                                  _address(acceleration))
         self.lib.modbot_controller_bind_observer(self.ctx, ctypes.byref(self._observer))
 
     def step(self, cmd_address: int) -> int:

@@ -58,6 +58,7 @@ struct ModbotObserver {  // the momentum observer (modbot/control/observer.py), 
   double dt;              // physics substep [s]
   const double *effort;   // the drive's effort limits [N·m], n_arm
   double *residual;       // r [N·m], n_arm, updated in place
+  double *acceleration;   // the last substep's measured q̈ = Δq̇/Δt [rad/s²], nv (Pinocchio order)
 };
 }
 
@@ -110,6 +111,7 @@ struct Controller {
   // every substep (observer.py has the derivation); off while residual is null.
   double obs_gain = 0.0, obs_dt = 0.0;
   const double *obs_effort = nullptr;
+  double *obs_acceleration = nullptr;  // Python-owned, nv
   double *residual = nullptr;
   std::vector<double> obs_dv;  // Δq̇ over the substep (less Δt·a for computed_torque), nv
   Eigen::VectorXd obs_u;       // the torque part of the update (n_arm), see observer_before
@@ -229,6 +231,7 @@ inline void observer_after(Controller *c) {
   const double dt = c->obs_dt;
   for (int m = 0; m < nv; ++m) {
     w[m] = c->qvel[c->qvel_adr[m]] - c->v[m];
+    c->obs_acceleration[m] = w[m] / dt;  // what the encoders' difference gives
     if (c->law == 0) w[m] -= dt * c->a[m];
   }
   mass_times(c, w);
@@ -287,7 +290,8 @@ MODBOT_API const char *modbot_struct_layouts() {
              FIELD(ModbotStepArrays, bad_qpos) FIELD(ModbotStepArrays, bad_qvel)
              FIELD(ModbotStepArrays, bad_qacc)) +
       LAYOUT(ModbotObserver, FIELD(ModbotObserver, gain) FIELD(ModbotObserver, dt)
-             FIELD(ModbotObserver, effort) FIELD(ModbotObserver, residual));
+             FIELD(ModbotObserver, effort) FIELD(ModbotObserver, residual)
+             FIELD(ModbotObserver, acceleration));
   return layouts.c_str();
 }
 
@@ -378,6 +382,7 @@ MODBOT_API void modbot_controller_bind_observer(void *ctx, const ModbotObserver 
   c->obs_dt = obs->dt;
   c->obs_effort = obs->effort;
   c->residual = obs->residual;
+  c->obs_acceleration = obs->acceleration;
   c->obs_dv.assign(c->model.nv, 0.0);
   c->obs_u = Eigen::VectorXd::Zero(c->n_arm);
   c->obs_bw = Eigen::VectorXd::Zero(c->model.nv);
