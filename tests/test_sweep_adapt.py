@@ -308,10 +308,22 @@ def test_adapt_refuses_options_the_run_cannot_give(two_agent_run, tmp_path):
     assert "trained without `demonstrations:`" in r.stderr and "none" in r.stderr
 
 
+TINY_SWEEP = """name: tiny
+preset: learn
+episodes: 1
+seed: 0
+cells:
+  - {type: locked_joint, joints: [panda_joint4]}
+  - {type: weak_motor, joints: [panda_joint4], param: scale, values: [0.5]}
+"""
+
+
 def test_sweep_journal_drops_a_torn_last_line_and_refuses_other_settings(tmp_path):
     out = tmp_path / "sweep"
-    cmd = CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", "quick", "--out", str(out),
-                 "--json"]
+    tiny = tmp_path / "tiny.yaml"  # the journal's behaviour needs lines, not long episodes
+    tiny.write_text(TINY_SWEEP)
+    cmd = CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", str(tiny), "--out",
+                 str(out), "--json"]
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
     log = out / "cells.jsonl"
     lines = log.read_text().splitlines()
@@ -323,12 +335,11 @@ def test_sweep_journal_drops_a_torn_last_line_and_refuses_other_settings(tmp_pat
     assert redone[:-1] == lines[:-1] and json.loads(redone[-1])["key"] == json.loads(lines[-1])["key"]
     # the same folder with other settings: refused, nothing mixed
     other = tmp_path / "other.yaml"
-    other.write_text((SCENARIOS_DIR / "sweeps" / "quick.yaml").read_text().replace(
-        "episodes: 2", "episodes: 3"))
+    other.write_text(TINY_SWEEP.replace("episodes: 1", "episodes: 2"))
     mixed = subprocess.run(CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", str(other),
                                   "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert mixed.returncode != 0 and "Traceback" not in mixed.stderr
-    assert "episodes: 2 there, 3 now" in mixed.stderr and "another --out" in mixed.stderr
+    assert "episodes: 1 there, 2 now" in mixed.stderr and "another --out" in mixed.stderr
     assert log.read_text().splitlines() == redone
     # a bad line before the last one names the line
     log.write_text("not json\n" + "\n".join(redone) + "\n")
