@@ -103,6 +103,50 @@ def test_both_backends_measure_the_same_acceleration():
     np.testing.assert_allclose(accelerations[1], accelerations[0], rtol=0, atol=1e-6)
 
 
+@pytest.mark.parametrize("backend", ["python", pytest.param("native", marks=pytest.mark.skipif(
+    not has_compiler, reason="no C++ compiler"))])
+def test_the_filtered_commanded_torque_is_the_residuals_filter_on_the_drives_torque(backend):
+    """With one substep per control step the filter's input is each step's clipped commanded
+    torque, so the test filters it itself, τ̄ ← τ̄ + K_O Δt (clip(τ_cmd) − τ̄), from zero."""
+    env = make_env(load_env_spec("learn", {"controller": {"backend": backend},
+                                           "timing": {"substeps": 1}})).unwrapped
+    c = env.controller
+    env.reset(seed=6)
+    observer = env.control_step.observer
+    a = observer.gain * observer.dt
+    mine = np.zeros(env.n_arm)
+    rng = np.random.default_rng(2)
+    for _ in range(12):
+        env.step(rng.uniform(-1, 1, 8))
+        mine += a * (np.clip(env.last_commanded_torque, -c.effort, c.effort) - mine)
+        np.testing.assert_allclose(env.control_step.filtered_commanded_torque, mine,
+                                   rtol=1e-12, atol=1e-12)
+    assert np.abs(mine).max() > 1.0  # [N·m]
+
+
+@pytest.mark.parametrize("backend", ["python", pytest.param("native", marks=pytest.mark.skipif(
+    not has_compiler, reason="no C++ compiler"))])
+def test_a_weak_motors_residual_is_k_minus_one_times_the_filtered_torque(backend):
+    """The residual is the fault torque through a first-order filter; so is τ̄. For a motor at
+    k = 0.5 (the injected fault's k, not an estimate) r_j = (k − 1)·τ̄_j at every control step
+    of free motion, to a few hundredths of a N·m, where against the last substep's torque it
+    is off by up to 15 % (test below). (Not at the shoulder: there τ_law passes the drive's
+    87 N·m, where the drive clips and the motor scales the unclipped torque.)"""
+    env = _env(backend)
+    from modbot.expert.scripted import ScriptedExpert
+
+    wrapped = FaultInjector(env, FaultScenario.model_validate({"name": "t", "faults": [
+        {"type": "weak_motor", "params": {"joint": "panda_joint4", "scale": 0.5}}]}))
+    expert = ScriptedExpert(env)
+    obs, _ = wrapped.reset(seed=3)
+    expert.reset()
+    for step in range(10):  # the approach: nothing touched
+        obs, _, _, _, info = wrapped.step(expert.act(obs))
+        bar = env.control_step.filtered_commanded_torque[3]
+        assert abs(bar) > 5.0  # [N·m]: the elbow carries the forearm, under its 87 N·m limit
+        assert info["residual"][3] == pytest.approx(-0.5 * bar, abs=0.05), step
+
+
 def test_residual_is_the_missing_torque_of_a_weak_motor_and_zero_in_free_motion():
     env = _env()
     # Free motion (the approach, before any contact): the model explains everything.

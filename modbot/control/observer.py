@@ -51,10 +51,14 @@ class MomentumObserver:
         # the encoders' velocity difference at the physics rate, for the module watch's
         # regressor (modbot.faults.module_watch); not used by the residual itself.
         self.acceleration = np.zeros(nv)
+        # The clipped commanded torque through the residual's own first-order filter [N·m]: a
+        # weak motor's r is (k − 1)·filtered_torque at every substep (the severity fit's τ).
+        self.filtered_torque = np.zeros(n)
 
     def reset(self) -> None:
         self.residual[:] = 0.0
         self.acceleration[:] = 0.0
+        self.filtered_torque[:] = 0.0
 
     def before_substep(self, qpos: np.ndarray, qvel: np.ndarray, tau_law: np.ndarray,
                        kv_ref: np.ndarray) -> None:
@@ -68,6 +72,7 @@ class MomentumObserver:
         self._rows[:] = full[c.arm_pin]
         qd = v[c.arm_pin]
         commanded = np.clip(tau_law, -c.effort, c.effort)
+        self.filtered_torque += self.gain * self.dt * (commanded - self.filtered_torque)
         if c.law == "computed_torque":
             acc = np.zeros(len(v))
             acc[c.arm_pin] = kv_ref - c.kv * qd

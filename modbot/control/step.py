@@ -53,7 +53,8 @@ class ControlStep:
             self.native.bind_motors(self.motors.scale, self.motors.limit)
             if self.observer is not None:
                 self.native.bind_observer(self.observer.gain, self.observer.dt, controller.effort,
-                                          self.observer.residual, self.observer.acceleration)
+                                          self.observer.residual, self.observer.acceleration,
+                                          self.observer.filtered_torque)
             self._cmd_address = self.cmd.__array_interface__["data"][0]
 
     @property
@@ -87,6 +88,12 @@ class ControlStep:
         """The joints' measured acceleration over the last substep, Δq̇/Δt [rad/s²], in the
         controller's Pinocchio velocity order (a view), or None where the observer is off."""
         return None if self.observer is None else self.observer.acceleration
+
+    @property
+    def filtered_commanded_torque(self) -> np.ndarray | None:
+        """The clipped commanded arm torques through the residual's own filter [N·m] (a view):
+        what a weak motor's residual is (k − 1) times. None where the observer is off."""
+        return None if self.observer is None else self.observer.filtered_torque
 
     @property
     def last_commanded_torque(self) -> np.ndarray:

@@ -395,9 +395,11 @@ class Diagnoser:
         return d
 
     def _commanded(self, j: int) -> float:
-        """The torque the controller commanded of joint j, clipped as the drive clips [N·m]."""
-        effort = self.env.controller.effort[j]
-        return float(np.clip(self.env.last_commanded_torque[j], -effort, effort))
+        """The torque the controller commanded of joint j, clipped as the drive clips, through
+        the residual's own filter [N·m]: r lags a changing fault torque by 1/K_O, and the same
+        lag on τ keeps k = 1 + s/τ unbiased (against the last substep's τ a learned policy's
+        fast torques put k off by 0.1-0.3; docs/diagnosis.md §2)."""
+        return float(self.env.control_step.filtered_commanded_torque[j])
 
     def _k(self) -> float | None:
         st, tt = self._fit

@@ -39,7 +39,7 @@ class StepArrays(ctypes.Structure):  # ModbotStepArrays
 
 class Observer(ctypes.Structure):  # ModbotObserver
     _fields_ = [("gain", _f64), ("dt", _f64), ("effort", _p), ("residual", _p),
-                ("acceleration", _p)]
+                ("acceleration", _p), ("filtered_torque", _p)]
 
 
 STRUCTS = {"ModbotModelSpec": ModelSpec, "ModbotConfig": Config, "ModbotMujoco": Mujoco,
@@ -165,16 +165,19 @@ class NativeLaw:
         self.lib.modbot_controller_bind_motors(self.ctx, _address(scale), _address(limit))
 
     def bind_observer(self, gain: float, dt: float, effort: np.ndarray,
-                      residual: np.ndarray, acceleration: np.ndarray) -> None:
+                      residual: np.ndarray, acceleration: np.ndarray,
+                      filtered_torque: np.ndarray) -> None:
         """Run the momentum observer (modbot.control.observer) inside every substep, updating
-        `residual` [N·m] and `acceleration` (the last substep's Δq̇/Δt [rad/s²], Pinocchio's
-        velocity order) in place; `effort` [N·m] is the drive's clip of the commanded torque."""
-        for a in (effort, residual):
+        `residual` [N·m], `acceleration` (the last substep's Δq̇/Δt [rad/s²], Pinocchio's
+        velocity order) and `filtered_torque` (the clipped commanded torque through the
+        residual's filter [N·m]) in place; `effort` [N·m] is the drive's clip of the commanded
+        torque."""
+        for a in (effort, residual, filtered_torque):
             assert a.dtype == np.float64 and a.flags.c_contiguous and len(a) == len(self.tau)
         assert acceleration.dtype == np.float64 and acceleration.flags.c_contiguous
-        self._observer_arrays = (effort, residual, acceleration)
+        self._observer_arrays = (effort, residual, acceleration, filtered_torque)
         self._observer = Observer(float(gain), float(dt), _address(effort), _address(residual),
-                                  _address(acceleration))
+                                  _address(acceleration), _address(filtered_torque))
         self.lib.modbot_controller_bind_observer(self.ctx, ctypes.byref(self._observer))
 
     def step(self, cmd_address: int) -> int:

@@ -59,6 +59,7 @@ struct ModbotObserver {  // the momentum observer (modbot/control/observer.py), 
   const double *effort;   // the drive's effort limits [N·m], n_arm
   double *residual;       // r [N·m], n_arm, updated in place
   double *acceleration;   // the last substep's measured q̈ = Δq̇/Δt [rad/s²], nv (Pinocchio order)
+  double *filtered_torque;  // the clipped commanded torque through r's own filter [N·m], n_arm
 };
 }
 
@@ -112,6 +113,7 @@ struct Controller {
   double obs_gain = 0.0, obs_dt = 0.0;
   const double *obs_effort = nullptr;
   double *obs_acceleration = nullptr;  // Python-owned, nv
+  double *obs_filtered_torque = nullptr;  // Python-owned, n_arm
   double *residual = nullptr;
   std::vector<double> obs_dv;  // Δq̇ over the substep (less Δt·a for computed_torque), nv
   Eigen::VectorXd obs_u;       // the torque part of the update (n_arm), see observer_before
@@ -187,6 +189,10 @@ inline void observer_before(Controller *c, const double *kv_ref, const double *t
   for (int j = 0; j < c->n_arm; ++j) {
     const double limit = c->obs_effort[j];
     const double commanded = tau[j] > limit ? limit : (tau[j] < -limit ? -limit : tau[j]);
+    // τ̄ ← τ̄ + K_O Δt (τ_cmd − τ̄): the first-order filter r applies to the fault torque, so a
+    // weak motor's r is (k − 1)·τ̄ at every substep, not (k − 1)·τ_cmd one time constant late.
+    double &filtered = c->obs_filtered_torque[j];
+    filtered += c->obs_gain * c->obs_dt * (commanded - filtered);
     if (c->law == 0) {  // n + τ_f = τ_law − B·a: the B·a part goes into the product after
       c->obs_u[j] = commanded - tau[j];
     } else {  // n = τ_law − kv⊙(q̇_ref − q̇); the friction model as the Python controller's
@@ -291,7 +297,7 @@ MODBOT_API const char *modbot_struct_layouts() {
              FIELD(ModbotStepArrays, bad_qacc)) +
       LAYOUT(ModbotObserver, FIELD(ModbotObserver, gain) FIELD(ModbotObserver, dt)
              FIELD(ModbotObserver, effort) FIELD(ModbotObserver, residual)
-             FIELD(ModbotObserver, acceleration));
+             FIELD(ModbotObserver, acceleration) FIELD(ModbotObserver, filtered_torque));
   return layouts.c_str();
 }
 
@@ -383,6 +389,7 @@ MODBOT_API void modbot_controller_bind_observer(void *ctx, const ModbotObserver 
   c->obs_effort = obs->effort;
   c->residual = obs->residual;
   c->obs_acceleration = obs->acceleration;
+  c->obs_filtered_torque = obs->filtered_torque;
   c->obs_dv.assign(c->model.nv, 0.0);
   c->obs_u = Eigen::VectorXd::Zero(c->n_arm);
   c->obs_bw = Eigen::VectorXd::Zero(c->model.nv);
