@@ -604,3 +604,29 @@ def test_a_calibration_file_from_before_the_contact_switch_loads_as_vertical(
         load_calibration(path, policy.env.unwrapped)
     with pytest.raises(UserError, match="'table' is not one of 'force', 'vertical'"):
         calibrate(policy, episodes=1, progress=False, contact="table")
+
+
+def test_bench_compare_prints_the_goal_figures_of_two_files(tmp_path):
+    """tools/bench_compare.py on two hand-made bench files: means over the goal cells."""
+    def bench_file(name, k_start, k_mid, cls):
+        cells = [{"cell": "nominal", "false_alarm_rate": 0.0},
+                 {"cell": "weak0.5-panda_joint1-at0", "severity_within_0.1_rate": k_start,
+                  "class_accuracy": cls, "isolation_accuracy": 1.0},
+                 {"cell": "free-panda_joint2-at50", "severity_within_0.1_rate": k_mid,
+                  "class_accuracy": cls, "isolation_accuracy": 0.5},
+                 {"cell": "locked-panda_joint2-at0", "class_accuracy": 1.0,
+                  "isolation_accuracy": 1.0},
+                 {"cell": "weak0.75-panda_joint1-at0", "severity_within_0.1_rate": 0.0}]
+        path = tmp_path / name
+        path.write_text(json.dumps({"cells": cells, "detection_rate": 0.9,
+                                    "isolation_accuracy": 0.8, "false_alarm_rate": 0.0}))
+        return path
+
+    old, new = bench_file("old.json", 0.5, 0.25, 0.5), bench_file("new.json", 1.0, 0.75, 1.0)
+    tool = Path(__file__).resolve().parents[1] / "tools" / "bench_compare.py"
+    out = subprocess.run([sys.executable, str(tool), str(old), str(new)], capture_output=True,
+                         text=True, check=True).stdout
+    lines = {line.split("  ")[0].strip(): " ".join(line.split()) for line in out.splitlines()}
+    assert "50.0 % → 100.0 % (1 cells)" in lines["k within ± 0.1, from the start"]
+    assert "37.5 % → 87.5 % (2 cells)" in lines["k within ± 0.1, both"]  # weak 0.75 left out
+    assert "66.7 % → 100.0 % (3 cells)" in lines["class right"]  # (0.5 + 0.5 + 1) / 3
