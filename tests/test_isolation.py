@@ -291,3 +291,33 @@ def test_what_the_observer_sees_of_a_held_cube_is_the_contacts_torque():
     injector.close()
     assert max(sizes) > 1.0  # the held cube loads the arm [N·m]
     assert max(gaps) < 0.1, gaps  # ... and the observer sees just that [N·m]
+
+
+def test_a_wrist_that_gives_way_while_holding_is_its_joint_not_a_payload(learned):
+    """A free joint 5 at step 50, the shipped two-agent policy holding or releasing the cube:
+    the tilting hand drops or lets the cube slip, so the running estimate of its weight goes
+    stale and r is joint 5's torque beside another vertical force. Fitted beside a free
+    vertical force the joint is found (50 of 50 in the benchmark, from 32 of 50 taken for a
+    payload or another fit; docs/diagnosis.md §3); a payload on the held cube stays one."""
+    policy, calibration = learned
+    env = policy.env.unwrapped
+
+    def outcomes(fault, seeds):
+        injector = FaultInjector(env, FaultScenario.model_validate({"name": "t",
+                                                                    "faults": [fault]}))
+        diagnoser = Diagnoser(env, calibration, policy.groups)
+        found = []
+        for seed in seeds:
+            diagnoser.reset()
+            run_episode(injector, policy, seed, on_step=lambda *_: diagnoser.update())
+            found.append(diagnoser.outcome())
+        injector.close()
+        return found
+
+    wrist = outcomes({"type": "free_joint", "params": {"joint": "panda_joint5"},
+                      "onset_step": 50}, range(8))
+    at_joint = [d for d in wrist if d is not None and d.joint == "panda_joint5"]
+    assert len(at_joint) >= 7, [None if d is None else (d.fault_class, d.joint) for d in wrist]
+    payload = outcomes({"type": "payload", "params": {"mass": 1.0}, "onset_step": 50}, range(6))
+    assert sum(d is not None and d.fault_class == "payload" for d in payload) >= 5, \
+        [None if d is None else (d.fault_class, d.joint) for d in payload]

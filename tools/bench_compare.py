@@ -6,7 +6,7 @@ cells (docs/diagnosis.md §3), before → after.
 k within ± 0.1: the mean, over the effective cells of free and weak k ≤ 0.5 motors that have
 the figure, of the share of detected episodes whose k is within ± 0.1 (from the start, at the
 mid-episode onset, both). Class right: the mean over the goal cells (locked, free, weak
-k ≤ 0.5, both onsets) of the share classed right. Then the overall figures of both files.
+k ≤ 0.5, both onsets) of the share classed right; correct joint: the same for the joint. Then the overall figures of both files.
 """
 
 from __future__ import annotations
@@ -33,6 +33,8 @@ def figures(path: str) -> dict[str, tuple[float | None, int]]:
                                ("both", motors))}
     out["class right"] = _mean(goal, "class_accuracy")
     out["correct joint"] = _mean(goal, "isolation_accuracy")
+    out["correct joint, mid-episode"] = _mean(
+        [c for c in goal if not c["cell"].endswith("-at0")], "isolation_accuracy")
     for key in ("detection_rate", "isolation_accuracy", "false_alarm_rate"):
         out[f"overall {key}"] = (data.get(key), len(data["cells"]))
     return out

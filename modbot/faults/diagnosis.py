@@ -51,6 +51,13 @@ from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 
+# How much better than a single joint and than the load direction alone a joint beside a free
+# vertical force must explain r to be taken where the hand may hold something (the fit has one
+# more parameter than either).
+FREE_FORCE_GAIN = 0.25
+FREE_FORCE_MAX_COS = 0.7
+
+
 class Diagnoser:
     """Per control step: `update()` after `env.step`; returns the Diagnosis at detection and
     refines its severity for `refine_steps` more steps. `groups` maps agent → action indices.
@@ -343,8 +350,23 @@ class Diagnoser:
             # What the class reads is what the projected fit leaves, not the raw fit's rest
             # (which holds the grip force: a weak joint 2 pressed on the table is no mismatch).
             errors[best] = projected_unexplained(rest, self.load.linear, best) * total
-        confidence = float(np.clip(1.0 - errors[best] / max(errors[second], 1e-12), 0, 1))
         thresholds = self.thresholds[self._regime]
+        if not self._projected and (holding or not hand_empty(env)):
+            # Something may be in the hand whose weight the running estimate no longer gives
+            # (a wrist that gives way tilts, drops or lets the object slip): each joint beside a
+            # free vertical force, where that explains r far better than both fits above.
+            free_errors, free_torques, _ = joint_with_vertical_force(r, jz)
+            j = int(np.argmin(free_errors))
+            if free_errors[j] < FREE_FORCE_GAIN * min(errors[best], errors[n]) and \
+                    abs(free_torques[j]) > thresholds[j]:
+                second, best = best if best != j else n, j
+                # The joint, but not its fault torque, for a joint whose own direction lies
+                # near J_z (the shoulder, which carries the arm: |cos| 0.83 on the working
+                # pose): there the free force takes part of the torque, and k would be off.
+                if abs(jz[j]) <= FREE_FORCE_MAX_COS * (np.linalg.norm(jz) + 1e-12):
+                    torques[j], errors[j] = free_torques[j], free_errors[j]
+                    self._vertical_free = True
+        confidence = float(np.clip(1.0 - errors[best] / max(errors[second], 1e-12), 0, 1))
         if best == n or (load_alarm and errors[n] < 0.1 * total):
             # A load at the hand would reach the joints after the last one the residual
             # reaches; where it stops short of them, a swapped module it reaches explains it.
