@@ -297,22 +297,14 @@ def test_a_wrist_that_gives_way_while_holding_is_its_joint_not_a_payload(learned
     """A free joint 5 at step 50, the shipped two-agent policy holding or releasing the cube:
     the tilting hand drops or lets the cube slip, so the running estimate of its weight goes
     stale and r is joint 5's torque beside another vertical force. Fitted beside a free
-    vertical force the joint is found (50 of 50 in the benchmark, from 32 of 50 taken for a
-    payload or another fit; docs/diagnosis.md §3); a payload on the held cube stays one."""
+    vertical force the joint is found (50 of 50 in the benchmark, from 32 of 50, with 18 taken
+    for a payload; docs/diagnosis.md §3); a payload on the held cube stays one."""
+    from test_stall import _outcomes as outcomes_of  # one fault, the same diagnoser
+
     policy, calibration = learned
-    env = policy.env.unwrapped
 
     def outcomes(fault, seeds):
-        injector = FaultInjector(env, FaultScenario.model_validate({"name": "t",
-                                                                    "faults": [fault]}))
-        diagnoser = Diagnoser(env, calibration, policy.groups)
-        found = []
-        for seed in seeds:
-            diagnoser.reset()
-            run_episode(injector, policy, seed, on_step=lambda *_: diagnoser.update())
-            found.append(diagnoser.outcome())
-        injector.close()
-        return found
+        return outcomes_of(policy, calibration, fault, seeds)
 
     wrist = outcomes({"type": "free_joint", "params": {"joint": "panda_joint5"},
                       "onset_step": 50}, range(8))
