@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-import pinocchio as pin
 
 import modbot.faults.module_watch as mw
 from modbot.eval.rollout import run_episode, scripted_policy
@@ -37,39 +36,27 @@ class Variant(mw.ModuleWatch):
     def reset(self) -> None:
         super().reset()
         self.last_v = None
+        self.control_a = None
 
     def push(self, r, contact_free):
         env, c = self.env, self.env.controller
         v = np.ascontiguousarray(env.data.qvel[c.pin_qvel]).copy()
-        a_control = None if self.last_v is None else (v - self.last_v) / env.control_dt
+        self.control_a = None if self.last_v is None else (v - self.last_v) / env.control_dt
         self.last_v = v
-        self.watched += 1
-        if not (contact_free or self.every_step):
-            return
-        q = np.ascontiguousarray(env.data.qpos[c.pin_qpos])
-        zeros = np.zeros_like(v)
+        super().push(r, contact_free or self.every_step)
+
+    def measured_state(self):
+        q, v, a = super().measured_state()
         if self.gravity:
-            v, a = zeros, zeros
-        elif self.control_rate:
-            a = zeros if a_control is None else a_control
-        else:
-            a = np.ascontiguousarray(env.control_step.acceleration)
-        rows = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, v, a)[c.arm_pin]
-        self.rows.append((r.copy(), rows[:, self.hand] @ self.point, rows.copy()))
+            return q, np.zeros_like(v), np.zeros_like(a)
+        if self.control_rate:
+            return q, v, np.zeros_like(a) if self.control_a is None else self.control_a
+        return q, v, a
 
     def decide(self):
-        out = super().decide()
         if len(self.rows) >= 2:
-            r = np.concatenate([x[0] for x in self.rows])
-            point = np.concatenate([x[1] for x in self.rows])
-            mass = float(point @ r) / max(float(point @ point), 1e-12)
-            payload = float(np.sum((r - mass * point) ** 2))
-            best = min(float(np.sum((r - a @ np.linalg.lstsq(a, r, rcond=None)[0]) ** 2))
-                       for a in (np.concatenate([x[2][:, cols] for x in self.rows])
-                                 for cols in self.columns[:-1]))
-            Variant.seen.append((len(self.rows), payload / max(best, 1e-12),
-                                 best / float(r @ r), -mass))
-        return out
+            Variant.seen.append((len(self.rows), *self.fits()[1:]))
+        return super().decide()
 
 
 def main() -> None:

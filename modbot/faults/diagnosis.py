@@ -53,7 +53,8 @@ from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-e
 
 # How much better than a single joint and than the load direction alone a joint beside a free
 # vertical force must explain r to be taken where the hand may hold something (the fit has one
-# more parameter than either).
+# more parameter than either), and the |cos| to J_z above which a joint is taken from that fit
+# but keeps its single-joint fault torque (the free force would absorb part of it).
 FREE_FORCE_GAIN = 0.25
 FREE_FORCE_MAX_COS = 0.7
 

@@ -61,16 +61,21 @@ class ModuleWatch:
         self.rows = []
         self.watched = 0
 
+    def measured_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q [rad], q̇ [rad/s] and q̈ [rad/s²] as the robot measures them, Pinocchio's order."""
+        env, c = self.env, self.env.controller
+        return (np.ascontiguousarray(env.data.qpos[c.pin_qpos]),
+                np.ascontiguousarray(env.data.qvel[c.pin_qvel]),
+                np.ascontiguousarray(env.control_step.acceleration))
+
     def push(self, r: np.ndarray, contact_free: bool) -> None:
         """One step's residual r [N·m]; kept where nothing but the robot can touch the robot
         (a contact's force fits neither hypothesis)."""
         self.watched += 1
         if not contact_free:
             return
-        env, c = self.env, self.env.controller
-        q = np.ascontiguousarray(env.data.qpos[c.pin_qpos])  # the measured angles [rad]
-        v = np.ascontiguousarray(env.data.qvel[c.pin_qvel])  # [rad/s]
-        a = np.ascontiguousarray(env.control_step.acceleration)  # [rad/s²]
+        c = self.env.controller
+        q, v, a = self.measured_state()
         rows = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, v, a)[c.arm_pin]
         self.rows.append((r.copy(), rows[:, self.hand] @ self.point, rows.copy()))
 
@@ -78,15 +83,12 @@ class ModuleWatch:
     def full(self) -> bool:
         return len(self.rows) >= WINDOW_STEPS or self.watched >= MAX_WATCH_STEPS
 
-    def decide(self) -> tuple[int, float] | None:
-        """(module j, payload error / module j's error) where a swapped module at joint j
-        explains the window MODULE_RATIO times better than a payload does, and its fit explains
-        the window (MODULE_FIT), else None (fewer than MIN_STEPS contact-free steps: None)."""
-        if len(self.rows) < MIN_STEPS:
-            return None
+    def fits(self) -> tuple[int, float, float, float]:
+        """Both fits of the window so far: (the best module j, the payload's error over module
+        j's, the share of the window's energy module j leaves, the payload's mass [kg])."""
         r = np.concatenate([x[0] for x in self.rows])
         point = np.concatenate([x[1] for x in self.rows])
-        mass = float(point @ r) / max(float(point @ point), 1e-12)  # the payload's fit [kg]
+        mass = float(point @ r) / max(float(point @ point), 1e-12)
         payload_error = float(np.sum((r - mass * point) ** 2))
         best = None
         for j in range(self.env.n_arm - 1):  # the hand's own module is a payload's place
@@ -95,6 +97,14 @@ class ModuleWatch:
             error = float(np.sum((r - a @ theta) ** 2))
             if best is None or error < best[1]:
                 best = (j, error)
-        ratio = payload_error / max(best[1], 1e-12)
-        explained = best[1] <= MODULE_FIT * (float(r @ r) + 1e-12)
-        return (best[0], ratio) if explained and ratio > MODULE_RATIO else None
+        j, error = best
+        return j, payload_error / max(error, 1e-12), error / (float(r @ r) + 1e-12), -mass
+
+    def decide(self) -> tuple[int, float] | None:
+        """(module j, payload error / module j's error) where a swapped module at joint j
+        explains the window MODULE_RATIO times better than a payload does, and its fit explains
+        the window (MODULE_FIT), else None (fewer than MIN_STEPS contact-free steps: None)."""
+        if len(self.rows) < MIN_STEPS:
+            return None
+        j, ratio, share, _ = self.fits()
+        return (j, ratio) if share <= MODULE_FIT and ratio > MODULE_RATIO else None
