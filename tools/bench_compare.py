@@ -23,7 +23,12 @@ def _mean(cells: list[dict], key: str) -> tuple[float | None, int]:
 
 
 def figures(path: str) -> dict[str, tuple[float | None, int]]:
-    data = json.loads(open(path).read())
+    try:
+        data = json.loads(open(path).read())
+        cells = data["cells"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        sys.exit(f"{path}: not a `modbot diagnose bench --out` file ({err})")
+    data = {**data, "cells": [c for c in cells if isinstance(c, dict) and "cell" in c]}
     goal = [c for c in data["cells"] if c["cell"].startswith(GOAL)]
     motors = [c for c in goal if not c["cell"].startswith("locked")]
     start = [c for c in motors if c["cell"].endswith("-at0")]

@@ -100,4 +100,9 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from modbot.errors import UserError
+
+    try:
+        main()
+    except UserError as err:  # a bad run folder, calibration or scenario: named, no traceback
+        raise SystemExit(f"error: {err}")
