@@ -47,7 +47,7 @@ from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-e
     CLEAR, EARLY_WAIT, FAULT_CLASSES, GRAVITY, LIFT_WAIT, MISMATCH_SHARE, NEAR_HEIGHT, RAW_FIT,
     SETTLE_STEPS, SEVERITY_REACH, Diagnosis, LoadDirection, ModuleFit, RegimeWindow, hand_empty,
     project_off, regime, seen_residual, vertical_force)
-from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch
+from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, on_stop
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 
@@ -57,6 +57,10 @@ from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-e
 # but keeps its single-joint fault torque (the free force would absorb part of it).
 FREE_FORCE_GAIN = 0.25
 FREE_FORCE_MAX_COS = 0.7
+# [kg]: a payload is isolated as one where the vertical force says the hand carries at least
+# this much more than nominal episodes ever showed (or the load alarm fired); a load-direction
+# fit with no weight behind it is a joint's (docs/diagnosis.md §2).
+MIN_PAYLOAD_MASS = 0.1
 
 
 class Diagnoser:
@@ -121,6 +125,7 @@ class Diagnoser:
         self._vertical_free = False  # the diagnosis's joint was fitted beside a free f_z
         self._projected = False  # ... or beside an unknown grip force
         self._regime = "free"
+        self._on_stop = np.zeros(self.env.n_arm, dtype=bool)  # the last update's stops
         self.window.reset()
 
     def _agent_of(self, joint: int) -> str | None:
@@ -143,7 +148,7 @@ class Diagnoser:
 
     def update(self) -> Diagnosis | None:
         env = self.env
-        r = env.control_step.residual
+        r = self._off_stops(env.control_step.residual)
         step, self.step = self.step, self.step + 1
         jz = self.load()
         holding = self.is_holding()
@@ -242,6 +247,14 @@ class Diagnoser:
         self.diagnosis.isolated_step = step
         return self.diagnosis
 
+    def _off_stops(self, r: np.ndarray) -> np.ndarray:
+        """r with the joints resting on a range stop taken out (`on_stop`): what the stop holds
+        is neither a joint's nor the load's torque."""
+        env = self.env
+        self._on_stop = on_stop(r, env.data.qpos[env.index.arm_qpos], env.robot.arm_lower,
+                                env.robot.arm_upper)
+        return np.where(self._on_stop, 0.0, r)
+
     def _watched(self, r: np.ndarray) -> Diagnosis:
         """The payload being watched, or the swapped module the window's fit found."""
         payload, self._watching = self._watching, None
@@ -275,7 +288,7 @@ class Diagnoser:
             return self._fallback
         if self.diagnosis is None and self._watching is not None:
             watching = self._watching
-            d = self._watched(self.env.control_step.residual)
+            d = self._watched(self._off_stops(self.env.control_step.residual))
             self._watching = watching  # outcome() only looks: the watch goes on
             return d
         return self.diagnosis
@@ -352,21 +365,27 @@ class Diagnoser:
             # (which holds the grip force: a weak joint 2 pressed on the table is no mismatch).
             errors[best] = projected_unexplained(rest, self.load.linear, best) * total
         thresholds = self.thresholds[self._regime]
-        if not self._projected and (holding or not hand_empty(env)):
-            # Something may be in the hand whose weight the running estimate no longer gives
-            # (a wrist that gives way tilts, drops or lets the object slip): each joint beside a
-            # free vertical force, where that explains r far better than both fits above.
-            free_errors, free_torques, _ = joint_with_vertical_force(r, jz)
+        # Something may be in the hand whose weight the running estimate no longer gives (a
+        # wrist that gives way tilts, drops or lets the object slip): each joint beside a free
+        # vertical force.
+        maybe_held = not self._projected and (holding or not hand_empty(env))
+        free_errors, free_torques, _ = joint_with_vertical_force(r, jz) if maybe_held \
+            else (None, None, None)
+
+        def beside_free_force(j: int) -> None:
+            # The joint, but not its fault torque, for a joint whose own direction lies near
+            # J_z (the shoulder, which carries the arm: |cos| 0.83 on the working pose): there
+            # the free force takes part of the torque, and k would be off.
+            if abs(jz[j]) <= FREE_FORCE_MAX_COS * (np.linalg.norm(jz) + 1e-12):
+                torques[j], errors[j] = free_torques[j], free_errors[j]
+                self._vertical_free = True
+
+        if maybe_held:  # taken where it explains r far better than both fits above
             j = int(np.argmin(free_errors))
             if free_errors[j] < FREE_FORCE_GAIN * min(errors[best], errors[n]) and \
                     abs(free_torques[j]) > thresholds[j]:
                 second, best = best if best != j else n, j
-                # The joint, but not its fault torque, for a joint whose own direction lies
-                # near J_z (the shoulder, which carries the arm: |cos| 0.83 on the working
-                # pose): there the free force takes part of the torque, and k would be off.
-                if abs(jz[j]) <= FREE_FORCE_MAX_COS * (np.linalg.norm(jz) + 1e-12):
-                    torques[j], errors[j] = free_torques[j], free_errors[j]
-                    self._vertical_free = True
+                beside_free_force(j)
         confidence = float(np.clip(1.0 - errors[best] / max(errors[second], 1e-12), 0, 1))
         if best == n or (load_alarm and errors[n] < 0.1 * total):
             # A load at the hand would reach the joints after the last one the residual
@@ -375,9 +394,20 @@ class Diagnoser:
             if module is not None and module[1] < errors[n] / total and self._stops_short(
                     rest, f * jz, thresholds):
                 return self._mismatch(step, module, rest, confidence)
-            return Diagnosis(step, "payload", None, None, None,
-                             float(max(0.0, -excess_force) / GRAVITY), confidence,
-                             float(f))
+            mass = float(max(0.0, -excess_force) / GRAVITY)  # [kg]
+            if load_alarm or mass >= MIN_PAYLOAD_MASS:
+                return Diagnosis(step, "payload", None, None, None, mass, confidence, float(f))
+            # No heavier than nominal: the load's direction fits, but no load weighs there (a
+            # weak wrist under a held cube: the cube's weight on the grip point changes as the
+            # hand tips): the best joint, alone or beside a free vertical force.
+            best = int(np.argmin(errors[:n]))
+            if maybe_held:
+                j = int(np.argmin(free_errors))
+                if free_errors[j] < errors[best]:
+                    best = j
+                    beside_free_force(j)
+            second = n
+            confidence = float(np.clip(1.0 - errors[best] / max(errors[n], 1e-12), 0, 1))
         j = best
         name = env.robot.arm_joints[j]
         if not self._projected and self._near_contact(self._regime) and \
@@ -449,6 +479,8 @@ class Diagnoser:
                 self.step - d.step > self.refine_steps:
             return
         j = d.joint_index
+        if self._on_stop[j]:  # what the joint's own torque is, its stop hides: no fit this step
+            return
         rest = self._load_free(r, jz, holding)
         # Fitted beside an unknown grip force: since the isolation, or from the step a contact
         # may have arrived (a weak joint 2 lets the hand down onto the table).

@@ -61,3 +61,13 @@ class StallWatch:
         if not over.any():
             return None
         return int(np.argmax(np.where(over, self.run, -1)))
+
+
+def on_stop(r: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Per arm joint, whether its residual r_j [N·m] is its range stop pushing back: within
+    AT_LIMIT of the lower limit with r_j > 0, of the upper with r_j < 0. The stop's torque acts
+    on that joint alone and is no fault of the robot's; the robot knows its limits and its
+    encoders, so the diagnoser takes it out (a learned policy's elbow driven onto its stop puts
+    40-60 N·m on joint 4 in one control step, which isolation gave to joint 4 over the locked
+    wrist that drove it there; docs/diagnosis.md §2)."""
+    return ((q < lower + AT_LIMIT) & (r > 0)) | ((q > upper - AT_LIMIT) & (r < 0))
