@@ -159,20 +159,24 @@ def test_a_weak_shoulder_that_lets_the_hand_down_on_the_table_is_weak_with_its_k
                              for d, _ in found]
 
 
-@pytest.fixture(scope="module")
-def learned():
-    """The shipped two-agent grasp policy and its committed calibration (force contact model,
+def _shipped(name: str):
+    """A shipped grasp policy and its committed calibration (force contact model,
     docs/results/diagnosis/)."""
     from modbot.faults.diagnosis_bench import _partition
     from modbot.faults.diagnosis_calibration import load_calibration
     from modbot.train.policy import policy_from_run
 
     root = Path(__file__).resolve().parents[1]
-    policy = policy_from_run(str(root / "modbot" / "examples" / "grasp-two-sac"))
+    policy = policy_from_run(str(root / "modbot" / "examples" / name))
     cal = load_calibration(root / "docs" / "results" / "diagnosis" /
-                           "calibration-grasp-two-sac.json", policy.env.unwrapped,
+                           f"calibration-{name}.json", policy.env.unwrapped,
                            _partition(policy))
     return policy, cal
+
+
+@pytest.fixture(scope="module")
+def learned():
+    return _shipped("grasp-two-sac")
 
 
 def _outcomes(policy, calibration, scenario, seeds):
@@ -313,3 +317,34 @@ def test_a_wrist_that_gives_way_while_holding_is_its_joint_not_a_payload(learned
     payload = outcomes({"type": "payload", "params": {"mass": 1.0}, "onset_step": 50}, range(6))
     assert sum(d is not None and d.fault_class == "payload" for d in payload) >= 5, \
         [None if d is None else (d.fault_class, d.joint) for d in payload]
+
+
+def test_a_weak_wrist_under_a_held_cube_is_no_weightless_payload(learned):
+    """A weak joint 5 (k = 0.25) at step 50 while the shipped two-agent policy holds the cube:
+    the hand tips, the cube's weight on the grip point changes, and r lies near the load
+    direction, so these four benchmark episodes were isolated as payloads, of 0.0 kg. A
+    payload must weigh something beyond what nominal episodes carried (MIN_PAYLOAD_MASS);
+    without it the joint is fitted beside a free vertical force, and found."""
+    from test_stall import _outcomes as outcomes_of
+
+    policy, calibration = learned
+    fault = {"type": "weak_motor", "params": {"joint": "panda_joint5", "scale": 0.25},
+             "onset_step": 50}
+    found = outcomes_of(policy, calibration, fault, [1, 9, 22, 31])
+    at_joint = [d for d in found if d is not None and d.joint == "panda_joint5"]
+    assert len(at_joint) >= 3, [None if d is None else (d.fault_class, d.joint, d.severity)
+                                for d in found]
+
+
+def test_a_locked_wrist_is_not_the_elbow_it_drove_onto_its_stop():
+    """The shipped centralized policy's wrist locked at step 50: in these four benchmark
+    episodes the policy then drives the elbow onto its range stop, whose 40-60 N·m isolated
+    the fault at joint 4. With the stop's torque taken out (`on_stop`), joint 6."""
+    from test_stall import _outcomes as outcomes_of
+
+    policy, calibration = _shipped("grasp-centralized-sac")
+    fault = {"type": "locked_joint", "params": {"joint": "panda_joint6"}, "onset_step": 50}
+    found = outcomes_of(policy, calibration, fault, [4, 23, 39, 49])
+    summary = [None if d is None else (d.fault_class, d.joint) for d in found]
+    assert sum(d is not None and d.joint == "panda_joint6" for d in found) >= 3, summary
+    assert not any(d is not None and d.joint == "panda_joint4" for d in found), summary

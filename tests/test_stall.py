@@ -6,15 +6,16 @@ diagnoser."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
 from modbot.envs import make_env
-from modbot.eval.rollout import run_episode
+from modbot.eval.rollout import run_episode, scripted_policy
 from modbot.faults.diagnosis import Diagnoser
 from modbot.faults.diagnosis_bench import calibrate
 from modbot.faults.scenario import FaultInjector
-from modbot.faults.stall import StallWatch
+from modbot.faults.stall import AT_LIMIT, StallWatch, on_stop
 from modbot.spec.base import PACKAGE_EXAMPLES
 from modbot.spec.faults import FaultScenario
 from modbot.train.policy import policy_from_run
@@ -83,3 +84,35 @@ def test_a_locked_elbow_the_residual_misses_is_found_by_its_stall(two_sac):
 def test_nominal_episodes_raise_no_stall(two_sac):
     policy, calibration = two_sac
     assert all(d is None for d in _outcomes(policy, calibration, None, range(100, 130)))
+
+
+def test_a_residual_is_a_range_stops_only_at_the_stop_and_pushing_inward():
+    lower, upper = np.array([-1.0, -1.0]), np.array([1.0, 1.0])  # [rad]
+    at_lower, mid = np.array([-1.0 + 0.5 * AT_LIMIT, 0.0]), np.array([0.0, 0.0])
+    assert on_stop(np.array([5.0, 5.0]), at_lower, lower, upper).tolist() == [True, False]
+    assert not on_stop(np.array([-5.0, 5.0]), at_lower, lower, upper).any()  # pulled off it
+    assert not on_stop(np.array([5.0, -5.0]), mid, lower, upper).any()
+    at_upper = np.array([0.0, 1.0 - 0.5 * AT_LIMIT])
+    assert on_stop(np.array([-5.0, -5.0]), at_upper, lower, upper).tolist() == [False, True]
+
+
+def test_a_joint_driven_onto_its_range_stop_raises_no_alarm():
+    """The stop holds the elbow with tens of N·m that the model of its free motion does not
+    contain (a learned policy's elbow driven onto it was isolated as the fault, over the locked
+    wrist that drove it there); the robot knows its limits and encoders, so no alarm."""
+    policy = scripted_policy("learn")
+    calibration = calibrate(policy, episodes=3, progress=False)
+    env = policy.env.unwrapped
+    env.reset(seed=0)
+    j = 3  # the elbow, 0.03 rad above its lower stop, asked for full speed down
+    env.data.qpos[env.index.arm_qpos[j]] = env.robot.arm_lower[j] + 0.03
+    mujoco.mj_forward(env.model, env.data)
+    diagnoser = Diagnoser(env, calibration, policy.groups)
+    action = np.zeros(env.action_space.shape)
+    action[j], action[env.n_arm:] = -1.0, -1.0  # the gripper open
+    held = []
+    for _ in range(8):
+        env.step(action)
+        assert diagnoser.update() is None
+        held.append(env.control_step.residual[j])
+    assert max(held) > 10 * max(calibration.thresholds_free[j], calibration.thresholds_far[j])

@@ -1,6 +1,6 @@
 # The commands that made the files of this folder (docs/diagnosis.md), from the repository root.
 # Calibrations use the force contact model, the default since the tenth session (`--contact vertical` gives the files of commit 311ca01).
-# The calibrations and the trade-off were made at 4b7151a, the four bench files at 5955421 (the module watch over motion, the severity against the filtered torque and a joint beside a free vertical force, docs/diagnosis.md §3; they change no calibration and no detection). Those four were run from the checkout at 5955421 with its venv: PYTHONPATH=<worktree> .venv/bin/modbot diagnose bench ... (the lines below).
+# The calibrations and the trade-off were made at 4b7151a, the four bench files at c5c4588 (the module watch over motion, the severity against the filtered torque, a joint beside a free vertical force, range stops and weightless payloads, docs/diagnosis.md §3; they change no calibration). Those four were run from the checkout at c5c4588 with its venv: PYTHONPATH=<worktree> .venv/bin/modbot diagnose bench ... (the lines below).
 set -e
 cd "$(dirname "${BASH_SOURCE[0]}")/../../.."
 D=docs/results/diagnosis
