@@ -566,13 +566,19 @@ def test_the_force_contact_model_lowers_a_learned_policys_thresholds_and_finds_m
     """The shipped two-agent policy pushes the cube and the table with open fingers: under the
     vertical model its near-table thresholds are tens of N·m and a weak joint 3 from mid-episode
     (while it grasps) is mostly missed; taking out any force at the grip point leaves the
-    joints' own faults, with thresholds of a few N·m and no false alarm."""
+    joints' own faults, with thresholds of a few N·m and no false alarm. (Both without the
+    lifted regime, whose thresholds see the fault under either model once the cube is carried:
+    tests/test_regimes.py.)"""
     from modbot.train.policy import policy_from_run
 
     policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
                              / "grasp-two-sac")
-    vertical = calibrate(policy, episodes=15, progress=False, contact="vertical")
-    force = calibrate(policy, episodes=15, progress=False, contact="force")
+    unlifted = {"thresholds_lifted": None, "persistent_lifted": None,
+                "force_floor_lifted": None, "early_scale_lifted": None}
+    vertical = calibrate(policy, episodes=15, progress=False,
+                         contact="vertical").model_copy(update=unlifted)
+    force = calibrate(policy, episodes=15, progress=False,
+                      contact="force").model_copy(update=unlifted)
     assert force.contact == "force" and vertical.contact == "vertical"
     assert max(force.thresholds_free) < 0.25 * max(vertical.thresholds_free)
     assert max(force.thresholds_holding) < 0.5 * max(vertical.thresholds_holding)
@@ -594,8 +600,9 @@ def test_a_calibration_file_from_before_the_contact_switch_loads_as_vertical(
     policy, cal, _ = scripted_calibration
     old = cal.model_dump()
     del old["contact"]
-    for key in ("early_scale_free", "early_scale_holding"):  # later than the contact switch
-        del old[key]
+    for key in ("early_scale_free", "early_scale_holding", "early_scale_lifted",
+                "thresholds_lifted", "persistent_lifted", "force_floor_lifted"):
+        del old[key]  # later than the contact switch
     path = tmp_path / "old.json"
     path.write_text(json.dumps(old))
     assert load_calibration(path, policy.env.unwrapped).contact == "vertical"

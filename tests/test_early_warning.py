@@ -77,8 +77,12 @@ def _detections(policy, calibration, fault, seeds):
 def test_early_warning_detects_a_mid_episode_fault_no_later_and_sometimes_sooner(two_sac):
     """A weak joint 3 from step 50, while the policy holds the cube: with the early thresholds
     the detection step is never later than with the fixed ones alone (they are the lower of
-    the two), never before the onset, and sooner in some episodes."""
+    the two), never before the onset, and sooner in some episodes. (Near the table: without
+    the lifted regime, whose thresholds see this fault at once once the cube is carried.)"""
     policy, calibration = two_sac
+    calibration = calibration.model_copy(update={
+        "thresholds_lifted": None, "persistent_lifted": None, "force_floor_lifted": None,
+        "early_scale_lifted": None})
     fixed_only = calibration.model_copy(update={"early_scale_free": None,
                                                 "early_scale_holding": None})
     fault = {"type": "weak_motor", "params": {"joint": "panda_joint3", "scale": 0.5},

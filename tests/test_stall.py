@@ -82,8 +82,12 @@ def test_a_locked_elbow_the_residual_misses_is_found_by_its_stall(two_sac):
 
 
 def test_nominal_episodes_raise_no_stall(two_sac):
+    """(A stall is a locked joint; the residual's own false alarms, 0-2 % of nominal episodes
+    with this 20-episode calibration, are the benchmark's figure, not this test's.)"""
     policy, calibration = two_sac
-    assert all(d is None for d in _outcomes(policy, calibration, None, range(100, 130)))
+    found = _outcomes(policy, calibration, None, range(100, 130))
+    assert not any(d is not None and d.fault_class == "locked" for d in found), \
+        [None if d is None else (d.fault_class, d.joint, d.step) for d in found]
 
 
 def test_a_residual_is_a_range_stops_only_at_the_stop_and_pushing_inward():

@@ -41,9 +41,15 @@ def _calibrate_text(r: dict[str, Any]) -> str:
                f"higher [N·m]: {fmt(r['thresholds_far'])}\n" if r.get("thresholds_far") else "")
             + f"  thresholds, gripper open{' near it' if r.get('thresholds_far') else ''} "
             f"[N·m]: {fmt(r['thresholds_free'])}\n"
-            f"  thresholds, gripper closed [N·m]: {fmt(r['thresholds_holding'])}\n"
-            f"  most downward grip force seen [N]: open {r['force_floor_free']:.2f}, "
+            + f"  thresholds, gripper closed{' near it' if r.get('thresholds_lifted') else ''} "
+            f"[N·m]: {fmt(r['thresholds_holding'])}\n"
+            + (f"  thresholds, gripper closed, {r['near_height']:.2f} m above the table or "
+               f"higher [N·m]: {fmt(r['thresholds_lifted'])}\n"
+               if r.get("thresholds_lifted") else "")
+            + f"  most downward grip force seen [N]: open {r['force_floor_free']:.2f}, "
             f"closed {r['force_floor_holding']:.2f}"
+            + (f", closed and lifted {r['force_floor_lifted']:.2f}"
+               if r.get("force_floor_lifted") is not None else "")
             + ("" if r.get("stall_steps") is None else "\n  longest stall per joint "
                f"[control steps]: {', '.join(str(v) for v in r['stall_steps'])}"))
 

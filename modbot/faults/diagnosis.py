@@ -90,9 +90,17 @@ class Diagnoser:
         self.floors = {"free": calibration.force_floor_free,
                        "far": calibration.force_floor_free if far_floor is None else far_floor,
                        "holding": calibration.force_floor_holding}
-        self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
         self.early = {k: None if v is None else np.array(v) for k, v in (
             ("free", calibration.early_scale_free), ("holding", calibration.early_scale_holding))}
+        # A file without the lifted regime judges a lifted hand by the closed gripper's.
+        self.has_lifted = calibration.thresholds_lifted is not None
+        if self.has_lifted:
+            self.thresholds["lifted"] = np.array(calibration.thresholds_lifted)
+            self.persistent["lifted"] = np.array(calibration.persistent_lifted)
+            self.floors["lifted"] = calibration.force_floor_lifted
+            self.early["lifted"] = None if calibration.early_scale_lifted is None else \
+                np.array(calibration.early_scale_lifted)
+        self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
         self.load = LoadDirection(self.env)
         self.stalls = StallWatch(self.env)
         self.stall_limit = None if calibration.stall_steps is None else np.array(
@@ -152,8 +160,8 @@ class Diagnoser:
         step, self.step = self.step, self.step + 1
         jz = self.load()
         holding = self.is_holding()
-        self._regime = where = regime(holding, hand_empty(env), self.load.height,
-                                      self.cal.near_height)
+        where = regime(holding, hand_empty(env), self.load.height, self.cal.near_height)
+        self._regime = where = where if where != "lifted" or self.has_lifted else "holding"
         seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact)
         force = vertical_force(r, jz)
         if self.stall_limit is not None:  # the stall watch is on (calibrated with --stalls)

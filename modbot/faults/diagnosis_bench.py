@@ -44,10 +44,11 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
               near_height: float = NEAR_HEIGHT, contact: str = "force",
               stalls: bool = False) -> Calibration:
     """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open far
-    above the table, open near it, closed: see `regime`) and joint, (1 + margin) × the largest
-    |r_j| seen (closed: projected off J_z) plus 0.2 N·m, and the same of its mean over `window`
-    steps; the most downward vertical force seen with the gripper open and closed. A regime
-    never seen gets the thresholds of the one next to it (far: the near ones). The seeds
+    above the table, open near it, closed near it, closed far above it: see `regime`) and
+    joint, (1 + margin) × the largest |r_j| seen (closed: projected off J_z) plus 0.2 N·m, and
+    the same of its mean over `window` steps; the most downward vertical force seen per
+    regime. A regime never seen gets the thresholds of the one next to it (far: the open
+    gripper's near the table, lifted: the closed gripper's near it). The seeds
     default to a range no evaluation uses (evaluations start at 0), so calibration and
     benchmark episodes differ. `contact`: what is taken out of r near the table and while
     holding before the peaks are taken (Calibration.contact). `stalls`: also record each
@@ -64,14 +65,14 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                         "(controller.observer.enabled: true).")
     load = LoadDirection(env)
     n = env.n_arm
-    keys = ("far", "free", "holding")
+    keys = ("far", "free", "holding", "lifted")
     peak = {k: np.zeros(n) for k in keys}
     lasting = {k: np.zeros(n) for k in keys}
     seen_in = dict.fromkeys(keys, 0)  # steps per regime
     floor = dict.fromkeys(keys, 0.0)
 
     recent = RegimeWindow(window, n)
-    early = {k: np.zeros(n) for k in ("free", "holding")}  # max |seen_j| per newton of grip
+    early = {k: np.zeros(n) for k in ("free", "holding", "lifted")}  # max |seen_j| per N of grip
     # (not named `stalls`: that is the switch, read again below)
     stall_watch, longest_stall = StallWatch(env), np.zeros(n, dtype=int)
 
@@ -118,10 +119,22 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        persistent_holding=threshold(lasting["holding"]),
                        force_floor_free=round(floor["free"], 4),
                        force_floor_holding=round(floor["holding"], 4),
+                       # lifted: where nominal episodes never carried anything up, the closed
+                       # gripper's near the table
+                       **_lifted(peak, lasting, floor, seen_in, threshold),
                        stall_steps=[int(v) for v in longest_stall] if stalls else None,
                        # rounded up: a scale is an envelope, rounding down would cut it
-                       **({f"early_scale_{k}": (np.ceil(early[k] * 1e5) / 1e5).tolist()
+                       **({f"early_scale_{k}": (np.ceil(early[k if k != "lifted" or
+                                                               seen_in["lifted"] else "holding"]
+                                                         * 1e5) / 1e5).tolist()
                            for k in early} if contact == "force" else {}))
+
+
+def _lifted(peak, lasting, floor, seen_in, threshold) -> dict[str, Any]:
+    key = "lifted" if seen_in["lifted"] else "holding"
+    return {"thresholds_lifted": threshold(peak[key]),
+            "persistent_lifted": threshold(lasting[key]),
+            "force_floor_lifted": round(floor[key], 4)}
 
 
 def default_cells(env, onsets: tuple[int, ...] | None = None) -> list[dict[str, Any]]:
@@ -367,7 +380,8 @@ def with_margin(calibration: Calibration, margin: float) -> Calibration:
     return calibration.model_copy(update={
         "margin": margin, **{key: scale(getattr(calibration, key)) for key in (
             "thresholds_free", "thresholds_holding", "persistent_free", "persistent_holding",
-            "thresholds_far", "persistent_far") if getattr(calibration, key) is not None}})
+            "thresholds_far", "persistent_far", "thresholds_lifted", "persistent_lifted")
+        if getattr(calibration, key) is not None}})
 
 
 def tradeoff(policy: Policy, calibration: Calibration, margins: list[float],

@@ -62,6 +62,14 @@ class Calibration(StrictModel):
     # detection uses the lower of the two; isolation waits for the fixed one (or EARLY_WAIT).
     early_scale_free: list[float] | None = None
     early_scale_holding: list[float] | None = None
+    # The closed-gripper regime split by height as the open one is: more than near_height [m]
+    # above the table top the hand carries what it holds and touches nothing else, so the
+    # grasp's pushes on the cube and the table (tens of N·m for a learned policy) are not in
+    # its thresholds. None (files before the split): the closed gripper's everywhere.
+    thresholds_lifted: list[float] | None = None
+    persistent_lifted: list[float] | None = None
+    force_floor_lifted: float | None = None  # [N]
+    early_scale_lifted: list[float] | None = None
     # Per arm joint, the most control steps in a row it stood still while its reference asked
     # for motion (modbot/faults/stall.py); a longer stall is a locked joint. None: files
     # before the stall watch, which detect locked joints from the residual alone.
@@ -95,15 +103,22 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
             (cal.thresholds_far is None) != (cal.persistent_far is None):
         raise UserError(f"{path}: keys 'near_height', 'thresholds_far' and 'persistent_far' "
                         "come together (all three, or none for one open-gripper regime).")
+    lifted = ("thresholds_lifted", "persistent_lifted", "force_floor_lifted")
+    if len({getattr(cal, key) is None for key in lifted}) > 1 or \
+            (cal.thresholds_lifted is not None and cal.near_height is None):
+        raise UserError(f"{path}: keys 'thresholds_lifted', 'persistent_lifted' and "
+                        "'force_floor_lifted' come together (all three, with 'near_height', or "
+                        "none for one closed-gripper regime).")
     for key in ("thresholds_free", "thresholds_holding", "persistent_free",
-                "persistent_holding", "thresholds_far", "persistent_far"):
+                "persistent_holding", "thresholds_far", "persistent_far", "thresholds_lifted",
+                "persistent_lifted"):
         values = getattr(cal, key)
         if values is None:
             continue
         if len(values) != n or not all(np.isfinite(values)) or min(values) <= 0:
             raise UserError(f"{path}: key '{key}' needs {n} positive finite thresholds [N·m], "
                             f"got {values!r}.")
-    for key in ("early_scale_free", "early_scale_holding"):
+    for key in ("early_scale_free", "early_scale_holding", "early_scale_lifted"):
         values = getattr(cal, key)
         if values is None:
             continue

@@ -40,7 +40,7 @@ class Diagnosis:
 
 
 class RegimeWindow:
-    """The last `size` residuals seen in one regime (`regime`: far, free or holding); a change
+    """The last `size` residuals seen in one regime (`regime`: far, free, holding, lifted); a change
     of regime starts it anew. `push` returns their mean once it is full, else None."""
 
     def __init__(self, size: int, n: int):
@@ -105,7 +105,7 @@ def seen_residual(r: np.ndarray, jz: np.ndarray, linear: np.ndarray, where: str,
         return r
     if contact == "force":
         return project_off_basis(r, contact_basis(linear))
-    return project_off(r, jz)[0] if where == "holding" else r
+    return project_off(r, jz)[0] if where in ("holding", "lifted") else r
 
 
 def vertical_force(r: np.ndarray, jz: np.ndarray) -> float:
@@ -149,14 +149,16 @@ def hand_empty(env: ManipulatorEnv) -> bool:
 
 
 def regime(holding: bool, empty: bool, height: float, near_height: float | None) -> str:
-    """Which thresholds a step is judged by: 'holding' (gripper commanded closed), 'far'
-    (commanded open, nothing between the fingers, the grip point more than near_height above
-    the table top: nothing but the robot touches the robot) or 'free' (open, near the table or
-    still holding something; or anywhere where the calibration has no far regime)."""
+    """Which thresholds a step is judged by: 'lifted' (gripper commanded closed, the grip
+    point more than near_height above the table top: it carries what it holds and touches
+    nothing else), 'holding' (closed, nearer the table), 'far' (commanded open, nothing between
+    the fingers, more than near_height above the table top: nothing but the robot touches the
+    robot) or 'free' (open, near the table or still holding something). Without a near height
+    (calibrations before the split): 'holding' and 'free' only."""
+    high = near_height is not None and height > near_height
     if holding:
-        return "holding"
-    far = near_height is not None and empty and height > near_height
-    return "far" if far else "free"
+        return "lifted" if high else "holding"
+    return "far" if high and empty else "free"
 
 
 class ModuleFit:

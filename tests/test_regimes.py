@@ -1,0 +1,76 @@
+"""The regimes a residual is judged in (modbot/faults/residual.py `regime`, docs/diagnosis.md
+§2): open or closed gripper, near the table or more than `near_height` above it. Expected
+values come from hand-set states, the injected fault and the calibration's own peaks, never
+from the diagnoser."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from modbot.errors import UserError
+from modbot.faults.diagnosis import load_calibration, save_calibration
+from modbot.faults.diagnosis_bench import bench, calibrate
+from modbot.faults.residual import regime
+from modbot.train.policy import policy_from_run
+
+
+def test_the_regime_of_a_step():
+    near = 0.10  # [m]
+    assert regime(True, False, 0.30, near) == "lifted"  # closed, carrying, 30 cm up
+    assert regime(True, False, 0.05, near) == "holding"  # closed, at the table
+    assert regime(False, True, 0.30, near) == "far"  # open, empty, 30 cm up
+    assert regime(False, False, 0.30, near) == "free"  # open, something between the fingers
+    assert regime(False, True, 0.05, near) == "free"
+    # A file from before the split by height: one open and one closed regime.
+    assert regime(True, False, 0.30, None) == "holding"
+    assert regime(False, True, 0.30, None) == "free"
+
+
+@pytest.fixture(scope="module")
+def two_sac():
+    policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
+                             / "grasp-two-sac")
+    return policy, calibrate(policy, episodes=20, progress=False)
+
+
+def test_a_payload_on_the_carried_cube_is_seen_at_once_by_the_lifted_thresholds(two_sac):
+    """The shipped two-agent policy grasps with the cube pressed on the table, which puts up to
+    2 N·m on the closed gripper's thresholds; carried more than 10 cm up, the hand touches
+    nothing but the cube, and its thresholds are 0.2-0.6 N·m. A 0.5 kg payload added at step
+    50, while the cube is carried, is then detected within 2 control steps; judged by the
+    closed gripper's thresholds everywhere (a file from before the split), mostly later (the
+    benchmark: 12 % within 2 steps before the split, docs/diagnosis.md §3)."""
+    policy, cal = two_sac
+    assert max(cal.thresholds_lifted) < 0.5 * max(cal.thresholds_holding)  # [N·m]
+    before = cal.model_copy(update={"thresholds_lifted": None, "persistent_lifted": None,
+                                    "force_floor_lifted": None, "early_scale_lifted": None})
+    cells = [{"name": "nominal", "faults": []},
+             {"name": "payload", "faults": [{"type": "payload", "onset_step": 50,
+                                             "params": {"mass": 0.5}}]}]
+    split = bench(policy, cal, cells, episodes=6, seed=0, progress=False)["cells"]
+    single = bench(policy, before, cells, episodes=6, seed=0, progress=False)["cells"]
+    assert split[1]["detected_within_2_steps_rate"] >= 5 / 6
+    assert (single[1]["detected_within_2_steps_rate"] or 0.0) <= 3 / 6
+    assert split[1]["class_accuracy"] >= 5 / 6  # still a payload
+    assert split[0]["false_alarm_rate"] == 0.0
+
+
+def test_the_lifted_keys_come_together(two_sac, tmp_path):
+    policy, cal = two_sac
+    env = policy.env.unwrapped
+    bad = tmp_path / "cal.json"
+    save_calibration(cal.model_copy(update={"persistent_lifted": None}), bad)
+    with pytest.raises(UserError, match="'thresholds_lifted', 'persistent_lifted' and "
+                                        "'force_floor_lifted' come together"):
+        load_calibration(bad, env)
+    save_calibration(cal.model_copy(update={"thresholds_lifted": [0.3] * (env.n_arm - 1)}),
+                     bad)
+    with pytest.raises(UserError, match="'thresholds_lifted' needs 7 positive finite"):
+        load_calibration(bad, env)
+    # A file from before the split loads, and judges a lifted hand by the closed gripper's.
+    save_calibration(cal.model_copy(update={"thresholds_lifted": None, "persistent_lifted": None,
+                                            "force_floor_lifted": None,
+                                            "early_scale_lifted": None}), bad)
+    assert load_calibration(bad, env).thresholds_lifted is None
