@@ -637,3 +637,17 @@ def test_bench_compare_prints_the_goal_figures_of_two_files(tmp_path):
     assert "50.0 % → 100.0 % (1 cells)" in lines["k within ± 0.1, from the start"]
     assert "37.5 % → 87.5 % (2 cells)" in lines["k within ± 0.1, both"]  # weak 0.75 left out
     assert "66.7 % → 100.0 % (3 cells)" in lines["class right"]  # (0.5 + 0.5 + 1) / 3
+
+
+def test_the_bench_text_counts_false_alarms_a_percentage_would_round_away():
+    """1 of 200 nominal episodes is 0.5 %, which a whole-percent figure prints as 0 %."""
+    from modbot.faults.diagnosis_bench import format_bench
+
+    nominal = {"cell": "nominal", "truth": {"kind": "nominal"}, "episodes_n": 200,
+               "false_alarm_rate": 0.005}
+    text = format_bench({"policy": "p", "episodes_per_cell": 200, "seed": 0,
+                         "cells": [nominal], "detection_rate": None,
+                         "median_delay_steps": None, "isolation_accuracy": None,
+                         "false_alarm_rate": 0.005})
+    assert "false alarms in 1 of 200 nominal episodes (0.5%)" in text
+    assert "false alarms in 0.5% of nominal episodes" in text

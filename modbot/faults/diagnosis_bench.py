@@ -337,9 +337,11 @@ def format_bench(result: dict[str, Any]) -> str:
              f"  {'cell':<34} {'eff':>4} {'detect':>7} {'≤2 st':>6} {'≤2 vis':>6} {'delay':>6} "
              f"{'isol.':>6} {'joint':>6} {'agent':>6} {'class':>6} {'k±0.1':>6} {'false':>6}"]
     for r in result["cells"]:
-        if r["truth"]["kind"] == "nominal":
-            lines.append(f"  {r['cell']:<34} false alarms in {pct(r['false_alarm_rate'])} of "
-                         f"{r['episodes_n']} nominal episodes")
+        if r["truth"]["kind"] == "nominal":  # the count too: 1 of 200 is no "0%"
+            n, rate = r["episodes_n"], r["false_alarm_rate"]
+            count = "–" if rate is None else f"{round(rate * n)}"
+            lines.append(f"  {r['cell']:<34} false alarms in {count} of {n} nominal episodes "
+                         f"({'–' if rate is None else f'{rate:.1%}'})")
             continue
         delay = "–" if r["median_delay_steps"] is None else f"{r['median_delay_steps']:.0f}"
         isolated = r.get("median_isolation_delay_steps")  # absent in files before the field
@@ -356,8 +358,9 @@ def format_bench(result: dict[str, Any]) -> str:
                  "torque passing its joint's threshold)")
     lines.append(f"overall: detection {pct(result['detection_rate'])}, median delay "
                  f"{result['median_delay_steps']} control steps, isolation "
-                 f"{pct(result['isolation_accuracy'])}, false alarms "
-                 f"{pct(result['false_alarm_rate'])} of nominal episodes")
+                 f"{pct(result['isolation_accuracy'])}, false alarms in "
+                 + ("–" if result["false_alarm_rate"] is None else
+                    f"{result['false_alarm_rate']:.1%}") + " of nominal episodes")
     return "\n".join(lines)
 
 
