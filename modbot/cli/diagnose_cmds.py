@@ -121,7 +121,8 @@ def add_diagnose_commands(sub, emit) -> None:
                                             "grid")
             p.add_argument("--seed", type=seed_arg, default=0)
             p.add_argument("--out", type=file_out_arg,
-                           help="also write the whole result, per episode, as JSON")
+                           help="also write the result as JSON (with --per-episode: its "
+                                "per-episode records too)")
             p.add_argument("--lasting", action="store_true",
                            help="also alarm when the mean over the calibration's window passes "
                                 "its (lower) threshold: earlier detection of small lasting "
@@ -130,7 +131,8 @@ def add_diagnose_commands(sub, emit) -> None:
                            help="after an alarm, wait up to N control steps for one hypothesis "
                                 "to explain the residual before isolating (default 0)")
             p.add_argument("--per-episode", action="store_true",
-                           help="keep the per-episode records in the printed JSON")
+                           help="keep the per-episode records in the printed JSON and "
+                                "the --out file")
             p.set_defaults(func=lambda a: emit(_bench(a), a.json, format_bench))
     add_library_command(diag, emit)
     add_tradeoff_command(diag, emit)
