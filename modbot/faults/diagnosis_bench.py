@@ -124,14 +124,19 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        **_lifted(peak, lasting, floor, seen_in, threshold),
                        stall_steps=[int(v) for v in longest_stall] if stalls else None,
                        # rounded up: a scale is an envelope, rounding down would cut it
-                       **({f"early_scale_{k}": (np.ceil(early[k if k != "lifted" or
-                                                               seen_in["lifted"] else "holding"]
-                                                         * 1e5) / 1e5).tolist()
+                       **({f"early_scale_{k}": (np.ceil(early[_seen(k, seen_in)] * 1e5)
+                                                / 1e5).tolist()
                            for k in early} if contact == "force" else {}))
 
 
+def _seen(key: str, seen_in: dict[str, int]) -> str:
+    """The regime whose peaks stand for `key`'s: lifted, never seen, takes the closed
+    gripper's near the table."""
+    return "holding" if key == "lifted" and not seen_in["lifted"] else key
+
+
 def _lifted(peak, lasting, floor, seen_in, threshold) -> dict[str, Any]:
-    key = "lifted" if seen_in["lifted"] else "holding"
+    key = _seen("lifted", seen_in)
     return {"thresholds_lifted": threshold(peak[key]),
             "persistent_lifted": threshold(lasting[key]),
             "force_floor_lifted": round(floor[key], 4)}

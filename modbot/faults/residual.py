@@ -40,8 +40,8 @@ class Diagnosis:
 
 
 class RegimeWindow:
-    """The last `size` residuals seen in one regime (`regime`: far, free, holding, lifted); a change
-    of regime starts it anew. `push` returns their mean once it is full, else None."""
+    """The last `size` residuals seen in one regime (`regime`: far, free, holding, lifted); a
+    change of regime starts it anew. `push` returns their mean once it is full, else None."""
 
     def __init__(self, size: int, n: int):
         self.values = np.zeros((size, n))
