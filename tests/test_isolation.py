@@ -348,3 +348,39 @@ def test_a_locked_wrist_is_not_the_elbow_it_drove_onto_its_stop():
     summary = [None if d is None else (d.fault_class, d.joint) for d in found]
     assert sum(d is not None and d.joint == "panda_joint6" for d in found) >= 3, summary
     assert not any(d is not None and d.joint == "panda_joint4" for d in found), summary
+
+
+def test_a_payload_in_a_fast_start_is_a_mass_at_the_hand():
+    """A 1 kg payload from the start, the arm swung hard about joints 1 and 3 at once (what a
+    learned policy's first steps do): the payload's inertia puts r on joints 1 and 3, which a
+    vertical force at the hand does not reach, and such episodes were isolated as a model
+    mismatch (the shipped two-agent policy: 8-12 % of the benchmark's payloads from the start).
+    A mass at the grip point, its weight and inertia from Pinocchio's regressor at the measured
+    q, q̇, q̈, explains it; the diagnosis is a payload."""
+    from modbot.faults.module_watch import ModuleWatch
+    from modbot.faults.residual import ModuleFit
+
+    policy = scripted_policy("learn")
+    calibration = calibrate(policy, episodes=3, progress=False)
+    env = policy.env.unwrapped
+    injector = FaultInjector(env, FaultScenario.model_validate({"name": "p", "faults": [
+        {"type": "payload", "params": {"mass": 1.0}, "onset_step": 0}]}))
+    injector.reset(seed=0)
+    diagnoser = Diagnoser(env, calibration, policy.groups)
+    action = np.zeros(env.action_space.shape)
+    action[[0, 2]], action[env.n_arm:] = 1.0, -1.0  # joints 1 and 3 at full speed, hand open
+    injector.step(action)
+    r = env.control_step.residual
+    jz = LoadDirection(env)()
+    column = ModuleWatch(env, ModuleFit(env).columns).point_column()
+    vertical_left = np.sum((r - (jz @ r) / (jz @ jz) * jz) ** 2)
+    mass_left = np.sum((r - (column @ r) / (column @ column) * column) ** 2)
+    assert abs(r[0]) > 0.3 and mass_left < 0.2 * vertical_left, (r, vertical_left, mass_left)
+    found = diagnoser.update()
+    for _ in range(40):
+        if found is not None:
+            break
+        injector.step(action)
+        found = diagnoser.update()
+    injector.close()
+    assert found is not None and found.fault_class == "payload", found

@@ -359,6 +359,14 @@ class Diagnoser:
         errors = np.append(total - rest ** 2, 0.0)  # one joint e_j: the rest of r unexplained
         _, f = project_off(rest, jz)
         errors[n] = float(np.sum((rest - f * jz) ** 2))  # a force along the load direction
+        static_load_error = errors[n]  # what a swapped module is weighed against, as before
+        if self._contact_free(self._regime) and self.cal.near_height is not None:
+            # Nothing touches the robot: a load at the hand is a mass there, whose inertia
+            # shows while the arm accelerates (a payload from the start, at the first step of
+            # a learned policy's fast approach: r at joints 1 and 3, which J_z does not reach).
+            column = self.watch.point_column()
+            _, m = project_off(rest, column)
+            errors[n] = min(errors[n], float(np.sum((rest - m * column) ** 2)))
         torques = rest.copy()
         order = np.argsort(errors)
         best, second = int(order[0]), int(order[1])
@@ -399,7 +407,7 @@ class Diagnoser:
             # A load at the hand would reach the joints after the last one the residual
             # reaches; where it stops short of them, a swapped module it reaches explains it.
             module = self.modules(rest, thresholds)
-            if module is not None and module[1] < errors[n] / total and self._stops_short(
+            if module is not None and module[1] < static_load_error / total and self._stops_short(
                     rest, f * jz, thresholds):
                 return self._mismatch(step, module, rest, confidence)
             mass = float(max(0.0, -excess_force) / GRAVITY)  # [kg]

@@ -68,6 +68,14 @@ class ModuleWatch:
                 np.ascontiguousarray(env.data.qvel[c.pin_qvel]),
                 np.ascontiguousarray(env.control_step.acceleration))
 
+    def point_column(self) -> np.ndarray:
+        """The joint torques [N·m] a 1 kg point mass at the grip point takes at this step's
+        measured q, q̇, q̈: its weight, and its inertia while the arm accelerates."""
+        c = self.env.controller
+        q, v, a = self.measured_state()
+        rows = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, v, a)[c.arm_pin]
+        return rows[:, self.hand] @ self.point
+
     def push(self, r: np.ndarray, contact_free: bool) -> None:
         """One step's residual r [N·m]; kept where nothing but the robot can touch the robot
         (a contact's force fits neither hypothesis)."""
