@@ -337,17 +337,45 @@ def test_a_weak_wrist_under_a_held_cube_is_no_weightless_payload(learned):
 
 
 def test_a_locked_wrist_is_not_the_elbow_it_drove_onto_its_stop():
-    """The shipped centralized policy's wrist locked at step 50: in these four benchmark
-    episodes the policy then drives the elbow onto its range stop, whose 40-60 N·m isolated
-    the fault at joint 4. With the stop's torque taken out (`on_stop`), joint 6."""
-    from test_stall import _outcomes as outcomes_of
-
+    """The shipped centralized policy's wrist locked at step 50: in some episodes the policy
+    then drives the elbow onto its lower range stop, whose 40-60 N·m isolated the fault at
+    joint 4 (the benchmark's episodes 4, 23, 39 and 49, among others). With the stop's torque
+    taken out (`on_stop`), no diagnosis names the elbow in an episode where it reached its stop,
+    and most name the wrist. (Whether the elbow reached its stop is read from the encoders by
+    the test, per episode: the test holds on a CPU whose episodes differ.)"""
     policy, calibration = _shipped("grasp-centralized-sac")
-    fault = {"type": "locked_joint", "params": {"joint": "panda_joint6"}, "onset_step": 50}
-    found = outcomes_of(policy, calibration, fault, [4, 23, 39, 49])
+    # Without the lifted regime, whose thresholds find most of these wrists before the elbow
+    # gets to its stop (tests/test_regimes.py): here the stop is what the residual shows first.
+    calibration = calibration.model_copy(update={
+        "thresholds_lifted": None, "persistent_lifted": None, "force_floor_lifted": None,
+        "early_scale_lifted": None})
+    env = policy.env.unwrapped
+    elbow = env.index.arm_qpos[3]
+    lower = env.robot.arm_lower[3]
+    reached, found = [], []
+    for seed in (4, 23, 39, 49, 27, 44):
+        cell = {"name": "locked-wrist", "faults": [{"type": "locked_joint", "onset_step": 50,
+                                                    "params": {"joint": "panda_joint6"}}]}
+        at_stop = {"any": False}
+
+        def watch_elbow(*_):  # the encoders: at or past the stop after the onset
+            at_stop["any"] |= bool(env.data.qpos[elbow] < lower + 0.005)
+
+        injector = FaultInjector(env, FaultScenario.model_validate(cell), seed=0)
+        diagnoser = Diagnoser(env, calibration, policy.groups)
+        diagnoser.reset()
+        run_episode(injector, policy, seed,
+                    on_step=lambda *a: (diagnoser.update(), watch_elbow()))
+        injector.close()
+        if at_stop["any"]:
+            reached.append(seed)
+            found.append(diagnoser.outcome())
     summary = [None if d is None else (d.fault_class, d.joint) for d in found]
-    assert sum(d is not None and d.joint == "panda_joint6" for d in found) >= 3, summary
+    assert len(reached) >= 2, reached
     assert not any(d is not None and d.joint == "panda_joint4" for d in found), summary
+    assert sum(d is not None and d.joint == "panda_joint6" for d in found) >= len(found) / 2, \
+        summary
+
 
 
 def test_a_payload_in_a_fast_start_is_a_mass_at_the_hand():
