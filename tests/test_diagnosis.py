@@ -18,7 +18,7 @@ import pytest
 
 from modbot.envs import make_env
 from modbot.errors import UserError
-from modbot.eval.rollout import scripted_policy
+from modbot.eval.rollout import run_episode, scripted_policy
 from modbot.faults.diagnosis import load_calibration, save_calibration
 from modbot.faults.diagnosis_bench import bench, calibrate
 from modbot.faults.scenario import FaultInjector
@@ -651,3 +651,39 @@ def test_the_bench_text_counts_false_alarms_a_percentage_would_round_away():
                          "false_alarm_rate": 0.005})
     assert "false alarms in 1 of 200 nominal episodes (0.5%)" in text
     assert "false alarms in 0.5% of nominal episodes" in text
+
+
+def test_a_locks_torque_is_its_own_constraint_force_not_the_contacts():
+    """The benchmark counts a locked joint from the step its lock holds more than 1 N·m. In
+    free space that is the joint's whole constraint torque; with the cube held, the joint's
+    constraint torque also carries the contacts' share (about 1 N·m at the elbow), which the
+    lock does not cause and which counted a lock holding nothing as effective."""
+    from modbot.faults.diagnosis_bench import lock_torque
+
+    env = make_env("learn").unwrapped
+    injector = FaultInjector(env, FaultScenario.model_validate({"name": "lock", "faults": [
+        {"type": "locked_joint", "params": {"joint": "panda_joint4"}, "onset_step": 0}]}))
+    injector.reset(seed=0)
+    action = np.zeros(env.action_space.shape)
+    action[3] = 1.0  # asked to move: the lock holds it
+    injector.step(action)
+    others = np.delete(env.data.qfrc_constraint[env.index.arm_qvel], 3)
+    assert np.abs(others).max() < 1e-9  # the arm touches nothing
+    held = lock_torque(env, "panda_joint4")
+    assert held > 1.0
+    assert held == pytest.approx(abs(env.data.qfrc_constraint[env.index.arm_qvel[3]]), rel=1e-9)
+    injector.close()
+    # The scripted expert carrying the cube, nothing locked: no lock torque, though the
+    # contacts put torque on the elbow.
+    policy = scripted_policy("learn")
+    env = policy.env.unwrapped
+    seen = []
+
+    def on_step(*_):
+        if env.data.ncon and env.last_action[env.n_arm] > 0:  # gripper closed, in contact
+            seen.append((lock_torque(env, "panda_joint4"),
+                         abs(env.data.qfrc_constraint[env.index.arm_qvel[3]])))
+
+    run_episode(env, policy, 0, on_step=on_step)
+    assert seen and all(lock == 0.0 for lock, _ in seen)
+    assert max(contacts for _, contacts in seen) > 0.3

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 from tqdm import tqdm
 
@@ -184,6 +185,17 @@ def _truth(cell: dict[str, Any], env) -> dict[str, Any]:
             "joint_index": list(env.robot.arm_joints).index(joint) if joint else None}
 
 
+def lock_torque(env, joint: str) -> float:
+    """|The torque a locked joint's lock holds| [N·m]: the force of its equality constraint
+    alone (scoring only). The joint's whole constraint torque would also hold the contacts'
+    share at that joint (a held cube loads the elbow by about 1 N·m), which no lock causes."""
+    data = env.data
+    eq = env.model.equality(f"lock_{joint}").id
+    n = data.nefc
+    rows = (data.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (data.efc_id[:n] == eq)
+    return float(np.abs(data.efc_force[:n][rows]).sum())
+
+
 EXPECTED_CLASS = {"locked_joint": "locked", "free_joint": "free", "weak_motor": "weak",
                   "payload": "payload", "swapped_module": "model_mismatch"}
 
@@ -213,7 +225,7 @@ def run_cell(policy: Policy, cell: dict[str, Any], calibration: Calibration, epi
                 torque = abs(float(np.clip(base.last_commanded_torque[j], -c.effort[j],
                                            c.effort[j])) - float(base.applied_torque[j]))
             elif truth["kind"] == "locked_joint" and t >= truth["onset"]:
-                torque = abs(float(base.data.qfrc_constraint[base.index.arm_qvel[j]]))
+                torque = lock_torque(base, truth["joint"])
             elif truth["kind"] not in ("nominal",) and t >= (truth["onset"] or 0) and \
                     state["effective"] is None and truth["kind"] not in (
                         "weak_motor", "free_joint", "locked_joint"):
