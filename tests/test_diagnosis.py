@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -653,11 +654,13 @@ def test_the_bench_text_counts_false_alarms_a_percentage_would_round_away():
     assert "false alarms in 0.5% of nominal episodes" in text
 
 
-def test_a_locks_torque_is_its_own_constraint_force_not_the_contacts():
-    """The benchmark counts a locked joint from the step its lock holds more than 1 N·m. In
-    free space that is the joint's whole constraint torque; with the cube held, the joint's
-    constraint torque also carries the contacts' share (about 1 N·m at the elbow), which the
-    lock does not cause and which counted a lock holding nothing as effective."""
+def test_a_locks_torque_is_what_it_holds_not_the_contacts_share_nor_a_loops():
+    """The benchmark counts a locked joint from the step its lock holds more than 1 N·m: the
+    lesser of the lock's own constraint force and the joint's whole constraint torque. In free
+    space the two are the same; with the cube held and nothing locked, the joint's constraint
+    torque carries the contacts' share (about 1 N·m at the elbow), which counted a lock holding
+    nothing as effective; in a loop closed through the grasped cube and the table, the lock's
+    own force is internal."""
     from modbot.faults.diagnosis_bench import lock_torque
 
     env = make_env("learn").unwrapped
@@ -687,3 +690,22 @@ def test_a_locks_torque_is_its_own_constraint_force_not_the_contacts():
     run_episode(env, policy, 0, on_step=on_step)
     assert seen and all(lock == 0.0 for lock, _ in seen)
     assert max(contacts for _, contacts in seen) > 0.3
+    # The hand's rotation (joint 7) locked from the start, the expert grasping the cube on the
+    # table: the lock closes a loop through the fingers, the cube and the table, and its own
+    # force grows to thousands of N·m that the contacts cancel at the joint.
+    injector = FaultInjector(env, FaultScenario.model_validate({"name": "lock7", "faults": [
+        {"type": "locked_joint", "params": {"joint": "panda_joint7"}, "onset_step": 0}]}))
+    loop = []
+
+    def in_loop(*_):
+        data, eq = env.data, env.model.equality("lock_panda_joint7").id
+        rows = (data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & \
+            (data.efc_id[:data.nefc] == eq)
+        own = float(np.abs(data.efc_force[:data.nefc][rows]).sum())
+        if own > 100.0:
+            loop.append(lock_torque(env, "panda_joint7"))
+
+    for seed in (9, 11, 12, 14):
+        run_episode(injector, policy, seed, on_step=in_loop)
+    injector.close()
+    assert loop and max(loop) < 1.0, loop

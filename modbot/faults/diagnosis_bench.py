@@ -186,14 +186,19 @@ def _truth(cell: dict[str, Any], env) -> dict[str, Any]:
 
 
 def lock_torque(env, joint: str) -> float:
-    """|The torque a locked joint's lock holds| [N·m]: the force of its equality constraint
-    alone (scoring only). The joint's whole constraint torque would also hold the contacts'
-    share at that joint (a held cube loads the elbow by about 1 N·m), which no lock causes."""
+    """What a locked joint's lock holds [N·m] (scoring only): the lesser of its equality
+    constraint's force and the joint's whole constraint torque. The whole torque alone also
+    holds the contacts' share at that joint (a held cube loads the elbow by about 1 N·m), which
+    no lock causes; the lock's force alone, where the lock closes a loop through the grasped
+    cube and the table, carries internal forces of up to thousands of N·m that the contacts
+    cancel and nothing outside the loop feels."""
     data = env.data
     eq = env.model.equality(f"lock_{joint}").id
     n = data.nefc
     rows = (data.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (data.efc_id[:n] == eq)
-    return float(np.abs(data.efc_force[:n][rows]).sum())
+    lock = float(np.abs(data.efc_force[:n][rows]).sum())
+    whole = abs(float(data.qfrc_constraint[env.index.arm_qvel[env.robot.arm_joints.index(joint)]]))
+    return min(lock, whole)
 
 
 EXPECTED_CLASS = {"locked_joint": "locked", "free_joint": "free", "weak_motor": "weak",
