@@ -318,34 +318,38 @@ cells:
 """
 
 
-def test_sweep_journal_drops_a_torn_last_line_and_refuses_other_settings(tmp_path):
+def test_sweep_journal_drops_a_torn_last_line_and_refuses_other_settings(tmp_path, capsys):
+    # In this process (modbot.cli.main.main, as the console script calls it): four sweeps
+    # would pay four interpreter starts; an exception a user would see as a traceback fails
+    # the test here.
+    from modbot.cli.main import main
+
     out = tmp_path / "sweep"
     tiny = tmp_path / "tiny.yaml"  # the journal's behaviour needs lines, not long episodes
     tiny.write_text(TINY_SWEEP)
-    cmd = CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", str(tiny), "--out",
-                 str(out), "--json"]
-    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    cmd = ["faults", "sweep", "--policy", "scripted", "--sweep", str(tiny), "--out", str(out),
+           "--json"]
+    assert main(cmd) == 0
+    capsys.readouterr()
     log = out / "cells.jsonl"
     lines = log.read_text().splitlines()
     log.write_text("\n".join(lines[:-1]) + "\n" + lines[-1][: len(lines[-1]) // 2])  # torn
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert again.returncode == 0, again.stderr
-    assert "dropping its unfinished last line" in again.stderr
+    assert main(cmd) == 0
+    assert "dropping its unfinished last line" in capsys.readouterr().err
     redone = log.read_text().splitlines()
     assert redone[:-1] == lines[:-1] and json.loads(redone[-1])["key"] == json.loads(lines[-1])["key"]
     # the same folder with other settings: refused, nothing mixed
     other = tmp_path / "other.yaml"
     other.write_text(TINY_SWEEP.replace("episodes: 1", "episodes: 2"))
-    mixed = subprocess.run(CLI + ["faults", "sweep", "--policy", "scripted", "--sweep", str(other),
-                                  "--out", str(out)], capture_output=True, text=True, timeout=300)
-    assert mixed.returncode != 0 and "Traceback" not in mixed.stderr
-    assert "episodes: 1 there, 2 now" in mixed.stderr and "another --out" in mixed.stderr
+    assert main(["faults", "sweep", "--policy", "scripted", "--sweep", str(other), "--out",
+                 str(out)]) != 0
+    err = capsys.readouterr().err
+    assert "episodes: 1 there, 2 now" in err and "another --out" in err
     assert log.read_text().splitlines() == redone
     # a bad line before the last one names the line
     log.write_text("not json\n" + "\n".join(redone) + "\n")
-    bad = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert bad.returncode != 0 and "line 1 is not a cell record" in bad.stderr
-    assert "Traceback" not in bad.stderr
+    assert main(cmd) != 0
+    assert "line 1 is not a cell record" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("cell, fragment", [
