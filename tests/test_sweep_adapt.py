@@ -337,7 +337,8 @@ def test_sweep_journal_drops_a_torn_last_line_and_refuses_other_settings(tmp_pat
     assert main(cmd) == 0
     assert "dropping its unfinished last line" in capsys.readouterr().err
     redone = log.read_text().splitlines()
-    assert redone[:-1] == lines[:-1] and json.loads(redone[-1])["key"] == json.loads(lines[-1])["key"]
+    assert redone[:-1] == lines[:-1]
+    assert json.loads(redone[-1])["key"] == json.loads(lines[-1])["key"]
     # the same folder with other settings: refused, nothing mixed
     other = tmp_path / "other.yaml"
     other.write_text(TINY_SWEEP.replace("episodes: 1", "episodes: 2"))

@@ -6,7 +6,8 @@ cells (docs/diagnosis.md §3), before → after.
 k within ± 0.1: the mean, over the effective cells of free and weak k ≤ 0.5 motors that have
 the figure, of the share of detected episodes whose k is within ± 0.1 (from the start, at the
 mid-episode onset, both). Class right: the mean over the goal cells (locked, free, weak
-k ≤ 0.5, both onsets) of the share classed right; correct joint: the same for the joint. Then the overall figures of both files.
+k ≤ 0.5, both onsets) of the share classed right; correct joint: the same for the joint. Then
+the overall figures of both files.
 """
 
 from __future__ import annotations

@@ -47,7 +47,7 @@ from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-e
     CLEAR, EARLY_WAIT, FAULT_CLASSES, GRAVITY, LIFT_WAIT, MISMATCH_SHARE, NEAR_HEIGHT, RAW_FIT,
     SETTLE_STEPS, SEVERITY_REACH, Diagnosis, LoadDirection, ModuleFit, RegimeWindow, hand_empty,
     project_off, regime, seen_residual, vertical_force)
-from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, on_stop
+from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, off_stops
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 
@@ -256,12 +256,10 @@ class Diagnoser:
         return self.diagnosis
 
     def _off_stops(self, r: np.ndarray) -> np.ndarray:
-        """r with the joints resting on a range stop taken out (`on_stop`): what the stop holds
-        is neither a joint's nor the load's torque."""
-        env = self.env
-        self._on_stop = on_stop(r, env.data.qpos[env.index.arm_qpos], env.robot.arm_lower,
-                                env.robot.arm_upper)
-        return np.where(self._on_stop, 0.0, r)
+        """r with the joints resting on a range stop taken out (`off_stops`): what the stop
+        holds is neither a joint's nor the load's torque."""
+        r, self._on_stop = off_stops(self.env, r)
+        return r
 
     def _watched(self, r: np.ndarray) -> Diagnosis:
         """The payload being watched, or the swapped module the window's fit found."""

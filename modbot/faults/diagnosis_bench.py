@@ -26,7 +26,7 @@ from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser,
                                      hand_empty, regime, seen_residual, vertical_force)
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
-from modbot.faults.stall import StallWatch, on_stop
+from modbot.faults.stall import StallWatch, off_stops
 from modbot.spec.faults import FaultScenario
 
 EFFECTIVE_TORQUE = 1.0  # [N·m]: a fault counts once it removes more than this
@@ -79,9 +79,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
 
     def on_step(action, reward, info):
         np.maximum(longest_stall, stall_watch.push(), out=longest_stall)
-        r = env.control_step.residual  # less what a range stop holds, as the diagnoser sees it
-        r = np.where(on_stop(r, env.data.qpos[env.index.arm_qpos], env.robot.arm_lower,
-                             env.robot.arm_upper), 0.0, r)
+        r, _ = off_stops(env, env.control_step.residual)  # as the diagnoser sees it
         jz = load()
         holding = env.robot.has_gripper and env.last_action[n] > 0.0
         key = regime(holding, hand_empty(env), load.height, near_height)

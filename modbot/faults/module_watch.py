@@ -68,13 +68,16 @@ class ModuleWatch:
                 np.ascontiguousarray(env.data.qvel[c.pin_qvel]),
                 np.ascontiguousarray(env.control_step.acceleration))
 
+    def _regressor(self) -> np.ndarray:
+        """Pinocchio's joint torque regressor's arm rows at the measured state (a copy)."""
+        c = self.env.controller
+        return pin.computeJointTorqueRegressor(c.pin_model, c.pin_data,
+                                               *self.measured_state())[c.arm_pin]
+
     def point_column(self) -> np.ndarray:
         """The joint torques [N·m] a 1 kg point mass at the grip point takes at this step's
         measured q, q̇, q̈: its weight, and its inertia while the arm accelerates."""
-        c = self.env.controller
-        q, v, a = self.measured_state()
-        rows = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, v, a)[c.arm_pin]
-        return rows[:, self.hand] @ self.point
+        return self._regressor()[:, self.hand] @ self.point
 
     def push(self, r: np.ndarray, contact_free: bool) -> None:
         """One step's residual r [N·m]; kept where nothing but the robot can touch the robot
@@ -82,10 +85,8 @@ class ModuleWatch:
         self.watched += 1
         if not contact_free:
             return
-        c = self.env.controller
-        q, v, a = self.measured_state()
-        rows = pin.computeJointTorqueRegressor(c.pin_model, c.pin_data, q, v, a)[c.arm_pin]
-        self.rows.append((r.copy(), rows[:, self.hand] @ self.point, rows.copy()))
+        rows = self._regressor()
+        self.rows.append((r.copy(), rows[:, self.hand] @ self.point, rows))
 
     @property
     def full(self) -> bool:

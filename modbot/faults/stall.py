@@ -71,3 +71,11 @@ def on_stop(r: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) 
     40-60 N·m on joint 4 in one control step, which isolation gave to joint 4 over the locked
     wrist that drove it there; docs/diagnosis.md §2)."""
     return ((q < lower + AT_LIMIT) & (r > 0)) | ((q > upper - AT_LIMIT) & (r < 0))
+
+
+def off_stops(env: ManipulatorEnv, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """r [N·m] with the joints resting on their range stops (`on_stop`, at the env's measured
+    angles and its robot's limits) set to 0, and which those joints are."""
+    stopped = on_stop(r, env.data.qpos[env.index.arm_qpos], env.robot.arm_lower,
+                      env.robot.arm_upper)
+    return np.where(stopped, 0.0, r), stopped
