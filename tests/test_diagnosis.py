@@ -108,21 +108,30 @@ def test_both_backends_measure_the_same_acceleration():
     not has_compiler, reason="no C++ compiler"))])
 def test_the_filtered_commanded_torque_is_the_residuals_filter_on_the_drives_torque(backend):
     """With one substep per control step the filter's input is each step's clipped commanded
-    torque, so the test filters it itself, τ̄ ← τ̄ + K_O Δt (clip(τ_cmd) − τ̄), from zero."""
+    torque, so the test filters it itself, τ̄ ← τ̄ + K_O Δt (clip(τ_cmd) − τ̄), from zero; and
+    the law's unclipped torque through the same filter."""
     env = make_env(load_env_spec("learn", {"controller": {"backend": backend},
                                            "timing": {"substeps": 1}})).unwrapped
     c = env.controller
     env.reset(seed=6)
     observer = env.control_step.observer
     a = observer.gain * observer.dt
-    mine = np.zeros(env.n_arm)
+    mine, law = np.zeros(env.n_arm), np.zeros(env.n_arm)
     rng = np.random.default_rng(2)
+    saturated, apart = 0, 0.0  # steps where a law's torque passed its limit; most |law − mine|
     for _ in range(12):
         env.step(rng.uniform(-1, 1, 8))
         mine += a * (np.clip(env.last_commanded_torque, -c.effort, c.effort) - mine)
+        law += a * (env.last_commanded_torque - law)
+        saturated += int(np.any(np.abs(env.last_commanded_torque) > c.effort))
+        apart = max(apart, float(np.abs(law - mine).max()))
         np.testing.assert_allclose(env.control_step.filtered_commanded_torque, mine,
                                    rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(env.control_step.filtered_law_torque, law,
+                                   rtol=1e-12, atol=1e-12)
     assert np.abs(mine).max() > 1.0  # [N·m]
+    # random commands at one substep per step ask more than the drives give: the two differ
+    assert saturated > 0 and apart > 1.0
 
 
 @pytest.mark.parametrize("backend", ["python", pytest.param("native", marks=pytest.mark.skipif(

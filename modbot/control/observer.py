@@ -51,9 +51,11 @@ class MomentumObserver:
         # the encoders' velocity difference at the physics rate, for the module watch's
         # regressor (modbot.faults.module_watch); not used by the residual itself.
         self.acceleration = np.zeros(nv)
-        # The clipped commanded torque through the residual's own first-order filter [N·m]: a
-        # weak motor's r is (k − 1)·filtered_torque at every substep (the severity fit's τ).
-        self.filtered_torque = np.zeros(n)
+        # Through the residual's own first-order filter [N·m], row 0 the clipped commanded
+        # torque (a weak motor's r is (k − 1)·row 0 at every substep: the severity fit's τ),
+        # row 1 the law's unclipped torque (where the law asks more than the drive gives, the
+        # motor map scales that: the fit's other hypothesis, docs/diagnosis.md §2).
+        self.filtered_torque = np.zeros((2, n))
 
     def reset(self) -> None:
         self.residual[:] = 0.0
@@ -72,7 +74,8 @@ class MomentumObserver:
         self._rows[:] = full[c.arm_pin]
         qd = v[c.arm_pin]
         commanded = np.clip(tau_law, -c.effort, c.effort)
-        self.filtered_torque += self.gain * self.dt * (commanded - self.filtered_torque)
+        self.filtered_torque[0] += self.gain * self.dt * (commanded - self.filtered_torque[0])
+        self.filtered_torque[1] += self.gain * self.dt * (tau_law - self.filtered_torque[1])
         if c.law == "computed_torque":
             acc = np.zeros(len(v))
             acc[c.arm_pin] = kv_ref - c.kv * qd

@@ -93,7 +93,14 @@ class ControlStep:
     def filtered_commanded_torque(self) -> np.ndarray | None:
         """The clipped commanded arm torques through the residual's own filter [N·m] (a view):
         what a weak motor's residual is (k − 1) times. None where the observer is off."""
-        return None if self.observer is None else self.observer.filtered_torque
+        return None if self.observer is None else self.observer.filtered_torque[0]
+
+    @property
+    def filtered_law_torque(self) -> np.ndarray | None:
+        """The torque law's unclipped arm torques through the same filter [N·m] (a view): where
+        the law asks more than the drive's limit, the motor map scales this, not the clipped
+        torque (modbot.control.motors). None where the observer is off."""
+        return None if self.observer is None else self.observer.filtered_torque[1]
 
     @property
     def last_commanded_torque(self) -> np.ndarray:

@@ -45,7 +45,8 @@ from modbot.faults.contact import (  # noqa: F401  (contact_basis, project_off_b
 from modbot.faults.module_watch import ModuleWatch
 from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-exported)
     CLEAR, EARLY_WAIT, FAULT_CLASSES, GRAVITY, LIFT_WAIT, MISMATCH_SHARE, NEAR_HEIGHT, RAW_FIT,
-    SETTLE_STEPS, SEVERITY_REACH, Diagnosis, LoadDirection, ModuleFit, RegimeWindow, hand_empty,
+    SETTLE_STEPS, SEVERITY_REACH, Diagnosis, LoadDirection, ModuleFit, RegimeWindow, SeverityFit,
+    hand_empty,
     project_off, regime, seen_residual, vertical_force)
 from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, off_stops
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
@@ -119,7 +120,7 @@ class Diagnoser:
     def reset(self) -> None:
         self.step = 0
         self.diagnosis: Diagnosis | None = None
-        self._fit = (0.0, 0.0)  # Σ s·τ, Σ τ² for the k estimate
+        self._fit = SeverityFit()  # the k estimate
         self._rest_steps = 0
         self.held_force = 0.0  # the held object's vertical force, estimated while held [N]
         self._alarm_step: int | None = None  # the first alarm, while isolation waits
@@ -330,8 +331,7 @@ class Diagnoser:
         if self._vertical_explains(r, jz):
             return Diagnosis(step, "payload", None, None, None, 0.0, confidence, float(f))
         self._vertical_free = True
-        tau = self._commanded(j)
-        self._fit = (torques[j] * tau, tau * tau)
+        self._fit.start(torques[j], *self._commanded(j))
         d = Diagnosis(step, "weak", self.env.robot.arm_joints[j], j, self._agent_of(j), None,
                       confidence, float(torques[j]))
         self._classify(d, float(errors[j]) / max(load_error, 1e-12))
@@ -432,8 +432,7 @@ class Diagnoser:
             torques[j] = projected_torque(rest, self.load.linear, j)
             errors[best] = projected_unexplained(rest, self.load.linear, j) * total
             self._projected = True
-        tau = self._commanded(j)
-        self._fit = (torques[j] * tau, tau * tau)
+        self._fit.start(torques[j], *self._commanded(j))
         d = Diagnosis(step, "weak", name, j, self._agent_of(j), None, confidence,
                       float(torques[j]))
         self._classify(d, errors[best] / total)
@@ -461,16 +460,17 @@ class Diagnoser:
         d.module = True
         return d
 
-    def _commanded(self, j: int) -> float:
-        """The torque the controller commanded of joint j, clipped as the drive clips, through
-        the residual's own filter [N·m]: r lags a changing fault torque by 1/K_O, and the same
-        lag on τ keeps k = 1 + s/τ unbiased (against the last substep's τ a learned policy's
-        fast torques put k off by 0.1-0.3; docs/diagnosis.md §2)."""
-        return float(self.env.control_step.filtered_commanded_torque[j])
+    def _commanded(self, j: int) -> tuple[float, float]:
+        """The torque the controller commanded of joint j, clipped as the drive clips, and the
+        law's unclipped torque, both through the residual's own filter [N·m]: r lags a changing
+        fault torque by 1/K_O, and the same lag on τ keeps k = 1 + s/τ unbiased (against the
+        last substep's τ a learned policy's fast torques put k off by 0.1-0.3;
+        docs/diagnosis.md §2)."""
+        step = self.env.control_step
+        return float(step.filtered_commanded_torque[j]), float(step.filtered_law_torque[j])
 
     def _k(self) -> float | None:
-        st, tt = self._fit
-        return None if tt < 1e-6 else float(1.0 + st / tt)
+        return self._fit.k()
 
     def _classify(self, d: Diagnosis, unexplained: float) -> None:
         env, j = self.env, d.joint_index
@@ -506,9 +506,7 @@ class Diagnoser:
         elif projected:
             rest = rest.copy()
             rest[j] = projected_torque(r, self.load.linear, j)
-        tau = self._commanded(j)
-        st, tt = self._fit
-        self._fit = (st + rest[j] * tau, tt + tau * tau)
+        self._fit.push(float(rest[j]), *self._commanded(j))
         d.history.append(float(rest[j]))
         total = float(rest @ rest) + 1e-12
         unexplained = projected_unexplained(r, self.load.linear, j) if projected \

@@ -39,6 +39,40 @@ class Diagnosis:
                                               "fault_torque")}
 
 
+class SeverityFit:
+    """A motor's k by least squares over the steps since its isolation: the torque the motor
+    gave, s + τ̄ (fault torque s plus the filtered clipped commanded torque τ̄, both through the
+    residual's filter), as k times what it scales. Two hypotheses of where the drive's limit
+    acts: the motor scales the clipped command (k·τ̄) or the law's own torque (k·τ̄_law, as
+    modbot's motor map does: modbot.control.motors), which differ only where the law asks more
+    than the drive's limit (a weak shoulder in a sagging arm asks 200 of its 87 N·m). The one
+    that fits better gives k; where the law never passes the limit they are one and the same,
+    k = 1 + Σ s·τ̄ / Σ τ̄²."""
+
+    def __init__(self):
+        self.sums = np.zeros(5)  # Σ y·τ̄, Σ τ̄², Σ y·τ̄_law, Σ τ̄_law², Σ y² with y = s + τ̄
+
+    def start(self, s: float, commanded: float, law: float) -> None:
+        self.sums[:] = 0.0
+        self.push(s, commanded, law)
+
+    def push(self, s: float, commanded: float, law: float) -> None:
+        y = s + commanded
+        self.sums += (y * commanded, commanded * commanded, y * law, law * law, y * y)
+
+    def k(self) -> float | None:
+        yc, cc, yl, ll, yy = self.sums
+        if cc < 1e-6:
+            return None
+        k_clipped = float(yc / cc)
+        if ll < 1e-6:
+            return k_clipped
+        # least-squares errors of the two one-parameter fits: Σy² − (Σ y·x)² / Σ x²
+        if yy - yl * yl / ll < yy - yc * yc / cc:
+            return float(yl / ll)
+        return k_clipped
+
+
 class RegimeWindow:
     """The last `size` residuals seen in one regime (`regime`: far, free, holding, lifted); a
     change of regime starts it anew. `push` returns their mean once it is full, else None."""

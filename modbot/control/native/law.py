@@ -169,11 +169,13 @@ class NativeLaw:
                       filtered_torque: np.ndarray) -> None:
         """Run the momentum observer (modbot.control.observer) inside every substep, updating
         `residual` [N·m], `acceleration` (the last substep's Δq̇/Δt [rad/s²], Pinocchio's
-        velocity order) and `filtered_torque` (the clipped commanded torque through the
-        residual's filter [N·m]) in place; `effort` [N·m] is the drive's clip of the commanded
-        torque."""
-        for a in (effort, residual, filtered_torque):
+        velocity order) and `filtered_torque` (2 × n_arm: the clipped commanded torque and the
+        law's unclipped one through the residual's filter [N·m]) in place; `effort` [N·m] is
+        the drive's clip of the commanded torque."""
+        for a in (effort, residual):
             assert a.dtype == np.float64 and a.flags.c_contiguous and len(a) == len(self.tau)
+        assert filtered_torque.dtype == np.float64 and filtered_torque.flags.c_contiguous
+        assert filtered_torque.shape == (2, len(self.tau))
         assert acceleration.dtype == np.float64 and acceleration.flags.c_contiguous
         self._observer_arrays = (effort, residual, acceleration, filtered_torque)
         self._observer = Observer(float(gain), float(dt), _address(effort), _address(residual),

@@ -59,7 +59,8 @@ struct ModbotObserver {  // the momentum observer (modbot/control/observer.py), 
   const double *effort;   // the drive's effort limits [N·m], n_arm
   double *residual;       // r [N·m], n_arm, updated in place
   double *acceleration;   // the last substep's measured q̈ = Δq̇/Δt [rad/s²], nv (Pinocchio order)
-  double *filtered_torque;  // the clipped commanded torque through r's own filter [N·m], n_arm
+  // through r's own filter [N·m], 2 × n_arm: the clipped commanded torque, then the law's own
+  double *filtered_torque;
 };
 }
 
@@ -113,7 +114,7 @@ struct Controller {
   double obs_gain = 0.0, obs_dt = 0.0;
   const double *obs_effort = nullptr;
   double *obs_acceleration = nullptr;  // Python-owned, nv
-  double *obs_filtered_torque = nullptr;  // Python-owned, n_arm
+  double *obs_filtered_torque = nullptr;  // Python-owned, 2 × n_arm
   double *residual = nullptr;
   std::vector<double> obs_dv;  // Δq̇ over the substep (less Δt·a for computed_torque), nv
   Eigen::VectorXd obs_u;       // the torque part of the update (n_arm), see observer_before
@@ -193,6 +194,9 @@ inline void observer_before(Controller *c, const double *kv_ref, const double *t
     // weak motor's r is (k − 1)·τ̄ at every substep, not (k − 1)·τ_cmd one time constant late.
     double &filtered = c->obs_filtered_torque[j];
     filtered += c->obs_gain * c->obs_dt * (commanded - filtered);
+    // and the law's unclipped torque, which the motor map scales where the law passes the limit
+    double &law = c->obs_filtered_torque[c->n_arm + j];
+    law += c->obs_gain * c->obs_dt * (tau[j] - law);
     if (c->law == 0) {  // n + τ_f = τ_law − B·a: the B·a part goes into the product after
       c->obs_u[j] = commanded - tau[j];
     } else {  // n = τ_law − kv⊙(q̇_ref − q̇); the friction model as the Python controller's
