@@ -55,7 +55,7 @@ def _calibrate_text(r: dict[str, Any]) -> str:
 
 
 def _bench(args: argparse.Namespace) -> dict[str, Any]:
-    from modbot.faults.diagnosis import load_calibration
+    from modbot.faults.diagnosis import REFINE_STEPS, load_calibration
     from modbot.faults.diagnosis_bench import _partition, bench, default_cells, write_json
     from modbot.faults.scenario import load_scenario
 
@@ -69,7 +69,8 @@ def _bench(args: argparse.Namespace) -> dict[str, Any]:
     else:
         cells = default_cells(env)
     result = bench(policy, cal, cells, args.episodes, args.seed, progress=not args.json,
-                   lasting=args.lasting, defer_steps=args.defer_steps)
+                   lasting=args.lasting, defer_steps=args.defer_steps,
+                   refine_steps=args.refine_steps or REFINE_STEPS)
     if not args.per_episode:
         for cell in result["cells"]:
             cell.pop("episodes", None)
@@ -130,6 +131,9 @@ def add_diagnose_commands(sub, emit) -> None:
             p.add_argument("--defer-steps", type=int, default=0, metavar="N",
                            help="after an alarm, wait up to N control steps for one hypothesis "
                                 "to explain the residual before isolating (default 0)")
+            p.add_argument("--refine-steps", type=count_arg, default=None, metavar="N",
+                           help="control steps after the isolation over which a motor's k is "
+                                "refitted (default: the diagnoser's, 5)")
             p.add_argument("--per-episode", action="store_true",
                            help="keep the per-episode records in the printed JSON and "
                                 "the --out file")

@@ -62,6 +62,8 @@ FREE_FORCE_MAX_COS = 0.7
 # this much more than nominal episodes ever showed (or the load alarm fired); a load-direction
 # fit with no weight behind it is a joint's (docs/diagnosis.md §2).
 MIN_PAYLOAD_MASS = 0.1
+# Control steps after the isolation over which a motor's k is refitted (docs/diagnosis.md §2).
+REFINE_STEPS = 5
 
 
 class Diagnoser:
@@ -71,7 +73,8 @@ class Diagnoser:
     (docs/diagnosis.md); the other settings trade it for earlier detection."""
 
     def __init__(self, env: ManipulatorEnv, calibration: Calibration,
-                 groups: dict[str, list[int]] | None = None, refine_steps: int = 5,
+                 groups: dict[str, list[int]] | None = None,
+                 refine_steps: int = REFINE_STEPS,
                  lasting: bool = False, defer_steps: int = 0):
         self.env = env.unwrapped
         if self.env.control_step.residual is None:

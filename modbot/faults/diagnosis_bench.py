@@ -21,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from modbot.eval.rollout import Policy, run_episode
-from modbot.faults.diagnosis import (NEAR_HEIGHT, Calibration, Diagnoser,
+from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Diagnoser,
                                      LoadDirection, RegimeWindow, controller_fingerprint,
                                      hand_empty, regime, seen_residual, vertical_force)
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
@@ -204,14 +204,15 @@ EXPECTED_CLASS = {"locked_joint": "locked", "free_joint": "free", "weak_motor": 
 
 
 def run_cell(policy: Policy, cell: dict[str, Any], calibration: Calibration, episodes: int,
-             seed: int, lasting: bool = False, defer_steps: int = 0) -> dict[str, Any]:
+             seed: int, lasting: bool = False, defer_steps: int = 0,
+             refine_steps: int = REFINE_STEPS) -> dict[str, Any]:
     base = policy.env.unwrapped
     truth = _truth(cell, base)
     env = base if not cell["faults"] else FaultInjector(
         base, FaultScenario.model_validate({"name": cell["name"], "faults": cell["faults"]}),
         seed=seed)
     diagnoser = Diagnoser(base, calibration, policy.groups, lasting=lasting,
-                          defer_steps=defer_steps)
+                          defer_steps=defer_steps, refine_steps=refine_steps)
     agent_of = {j: a for a, idx in policy.groups.items() for j in idx}
     records = []
     for i in range(episodes):
@@ -327,9 +328,10 @@ def cell_figures(records: list[dict[str, Any]], truth: dict[str, Any],
 
 def bench(policy: Policy, calibration: Calibration, cells: list[dict[str, Any]],
           episodes: int, seed: int = 0, progress: bool = True, lasting: bool = False,
-          defer_steps: int = 0) -> dict[str, Any]:
+          defer_steps: int = 0, refine_steps: int = REFINE_STEPS) -> dict[str, Any]:
     """Every cell on the same seeded episodes; overall figures pooled over the fault cells."""
-    results = [run_cell(policy, cell, calibration, episodes, seed, lasting, defer_steps)
+    results = [run_cell(policy, cell, calibration, episodes, seed, lasting, defer_steps,
+                        refine_steps)
                for cell in tqdm(cells, desc="diagnosis cells", unit="cell",
                                 disable=not (progress and sys.stderr.isatty()))]
     faulted = [r for r in results if r["truth"]["kind"] not in ("nominal",)]
@@ -339,7 +341,8 @@ def bench(policy: Policy, calibration: Calibration, cells: list[dict[str, Any]],
         if pooled else {}
     false_alarm = nominal[0]["false_alarm_rate"] if nominal else None
     return {"policy": policy.label, "episodes_per_cell": episodes, "seed": seed,
-            "settings": {"lasting": lasting, "defer_steps": defer_steps},
+            "settings": {"lasting": lasting, "defer_steps": defer_steps,
+                         "refine_steps": refine_steps},
             "calibration": {"policy": calibration.policy, "episodes": calibration.episodes},
             "detection_rate": figures.get("detection_rate"),
             "median_delay_steps": figures.get("median_delay_steps"),
