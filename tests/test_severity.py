@@ -42,6 +42,11 @@ def test_a_motor_that_scales_the_laws_torque_past_the_limit():
     assert 1 + np.sum(s * LIMIT) / (3 * LIMIT ** 2) == pytest.approx(0.46, abs=0.01)
 
 
+def test_one_step_fits_both_hypotheses_exactly_and_keeps_the_clipped_ones_k():
+    # 0.25 × 200 against a command of 87 and a law of 200: one step cannot tell them apart
+    assert _fit([(0.25 * 200.0 - LIMIT, LIMIT, 200.0)]) == pytest.approx(50.0 / LIMIT)
+
+
 def test_a_motor_that_scales_the_clipped_command():
     # The motor gives 0.25 × the drive's 87 whatever the law asks: the clipped fit explains it.
     law = np.array([120.0, 160.0, 200.0])

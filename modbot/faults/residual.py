@@ -45,12 +45,12 @@ class SeverityFit:
     residual's filter), as k times what it scales. Two hypotheses of where the drive's limit
     acts: the motor scales the clipped command (k·τ̄) or the law's own torque (k·τ̄_law, as
     modbot's motor map does: modbot.control.motors), which differ only where the law asks more
-    than the drive's limit (a weak shoulder in a sagging arm asks 200 of its 87 N·m). The one
-    that fits better gives k; where the law never passes the limit they are one and the same,
-    k = 1 + Σ s·τ̄ / Σ τ̄²."""
+    than the drive's limit (a weak shoulder in a sagging arm asks 200 of its 87 N·m). The law's
+    gives k where it fits clearly better (half the error), else the clipped one's; where the
+    law never passed the limit they are one and the same, k = 1 + Σ s·τ̄ / Σ τ̄²."""
 
     def __init__(self):
-        self.sums = np.zeros(5)  # Σ y·τ̄, Σ τ̄², Σ y·τ̄_law, Σ τ̄_law², Σ y² with y = s + τ̄
+        self.sums = np.zeros(6)  # Σ y·τ̄, Σ τ̄², Σ y·τ̄_law, Σ τ̄_law², Σ y² (y = s + τ̄), steps
 
     def start(self, s: float, commanded: float, law: float) -> None:
         self.sums[:] = 0.0
@@ -58,17 +58,18 @@ class SeverityFit:
 
     def push(self, s: float, commanded: float, law: float) -> None:
         y = s + commanded
-        self.sums += (y * commanded, commanded * commanded, y * law, law * law, y * y)
+        self.sums += (y * commanded, commanded * commanded, y * law, law * law, y * y, 1)
 
     def k(self) -> float | None:
-        yc, cc, yl, ll, yy = self.sums
+        yc, cc, yl, ll, yy, n = self.sums
         if cc < 1e-6:
             return None
         k_clipped = float(yc / cc)
-        if ll < 1e-6:
-            return k_clipped
-        # least-squares errors of the two one-parameter fits: Σy² − (Σ y·x)² / Σ x²
-        if yy - yl * yl / ll < yy - yc * yc / cc:
+        # Least-squares errors of the two one-parameter fits, Σy² − (Σ y·x)² / Σ x². One step
+        # fits either exactly (both errors 0 to rounding), so the law's takes over only from
+        # two steps on and where it fits clearly better: never on rounding.
+        if n >= 2 and ll >= 1e-6 and \
+                yy - yl * yl / ll < 0.5 * (yy - yc * yc / cc) - 1e-9 * yy:
             return float(yl / ll)
         return k_clipped
 
