@@ -62,8 +62,13 @@ FREE_FORCE_MAX_COS = 0.7
 # this much more than nominal episodes ever showed (or the load alarm fired); a load-direction
 # fit with no weight behind it is a joint's (docs/diagnosis.md §2).
 MIN_PAYLOAD_MASS = 0.1
-# Control steps after the isolation over which a motor's k is refitted (docs/diagnosis.md §2).
+FREE_K = 0.15  # a motor fitted below this k gives no torque to speak of: `free`
+# Control steps after the detection over which a motor's class and k are refitted, and up to
+# which k alone goes on being refitted while nothing changes: the same regime, the joint moving
+# and off its stops (docs/diagnosis.md §2: a free wrist under a held cube reads k ≈ 0.2 over
+# the first 5 steps of its fall, the cube's lag in the grip, and ≈ 0.05 over 12).
 REFINE_STEPS = 5
+SEVERITY_STEPS = 12
 
 
 class Diagnoser:
@@ -75,7 +80,8 @@ class Diagnoser:
     def __init__(self, env: ManipulatorEnv, calibration: Calibration,
                  groups: dict[str, list[int]] | None = None,
                  refine_steps: int = REFINE_STEPS,
-                 lasting: bool = False, defer_steps: int = 0):
+                 lasting: bool = False, defer_steps: int = 0,
+                 severity_steps: int = SEVERITY_STEPS):
         self.env = env.unwrapped
         if self.env.control_step.residual is None:
             raise UserError("fault diagnosis needs the momentum observer "
@@ -113,6 +119,7 @@ class Diagnoser:
         self.watch = ModuleWatch(self.env, self.modules.columns)
         self.groups = groups or {}
         self.refine_steps = refine_steps
+        self.severity_steps = max(severity_steps, refine_steps)
         # lasting: also alarm on the window mean (earlier detection of small lasting faults,
         # worse isolation under contact: docs/diagnosis.md); defer_steps: wait up to that many
         # steps after an alarm for one hypothesis to explain the residual.
@@ -124,6 +131,8 @@ class Diagnoser:
         self.step = 0
         self.diagnosis: Diagnosis | None = None
         self._fit = SeverityFit()  # the k estimate
+        self._refine_regime: str | None = None  # the regime of the first refitted step
+        self._extending = True  # k still refitted past refine_steps (until something changes)
         self._rest_steps = 0
         self.held_force = 0.0  # the held object's vertical force, estimated while held [N]
         self._alarm_step: int | None = None  # the first alarm, while isolation waits
@@ -485,19 +494,24 @@ class Diagnoser:
             d.fault_class, d.severity = "locked", None
         elif unexplained > MISMATCH_SHARE:
             d.fault_class, d.severity = "model_mismatch", d.fault_torque
-        elif k is not None and k < 0.15:
+        elif k is not None and k < FREE_K:
             d.fault_class, d.severity = "free", k
         else:
             d.fault_class, d.severity = "weak", k
 
     def _refine(self, r: np.ndarray, jz: np.ndarray, holding: bool) -> None:
         d = self.diagnosis
-        if d is None or d.joint_index is None or d.module or \
-                self.step - d.step > self.refine_steps:
+        if d is None or d.joint_index is None or d.module:
+            return
+        since = self.step - d.step
+        extended = since > self.refine_steps
+        if extended and not self._keeps_refining(d):
             return
         j = d.joint_index
         if self._on_stop[j]:  # what the joint's own torque is, its stop hides: no fit this step
             return
+        if self._refine_regime is None:
+            self._refine_regime = self._regime
         rest = self._load_free(r, jz, holding)
         # Fitted beside an unknown grip force: since the isolation, or from the step a contact
         # may have arrived (a weak joint 2 lets the hand down onto the table).
@@ -511,8 +525,24 @@ class Diagnoser:
             rest[j] = projected_torque(r, self.load.linear, j)
         self._fit.push(float(rest[j]), *self._commanded(j))
         d.history.append(float(rest[j]))
+        if extended:  # k alone: the class stays what the first steps made it, free or weak
+            k = self._k()
+            if k is not None:
+                d.fault_class, d.severity = ("free" if k < FREE_K else "weak"), k
+            return
         total = float(rest @ rest) + 1e-12
         unexplained = projected_unexplained(r, self.load.linear, j) if projected \
             and not self._vertical_free else float(total - rest[j] ** 2) / total
         if d.fault_class != "locked":
             self._classify(d, unexplained)
+
+    def _keeps_refining(self, d: Diagnosis) -> bool:
+        """Past refine_steps: k goes on being refitted, up to severity_steps, while the motor
+        fault's setting holds: the regime of the first refitted step, the joint moving (a
+        resting joint leans on something) and off its stops. Once not, never again."""
+        env, j = self.env, d.joint_index
+        moving = abs(env.data.qvel[env.index.arm_qvel[j]]) >= STILL_VELOCITY  # [rad/s]
+        self._extending = self._extending and d.fault_class in ("weak", "free") and \
+            self.step - d.step <= self.severity_steps and self._regime == self._refine_regime \
+            and moving and not self._on_stop[j]
+        return self._extending
