@@ -76,3 +76,57 @@ def test_a_weak_shoulder_whose_law_passes_the_drives_limit_is_estimated_at_its_k
     assert max(asked[:8]) > 1.5 * env.controller.effort[j]  # the law passed the limit
     assert d is not None and d.joint == "panda_joint2" and d.fault_class == "weak"
     assert d.severity == pytest.approx(0.25, abs=0.02)
+
+
+@pytest.fixture(scope="module")
+def two_sac():
+    """The shipped two-agent policy and a small calibration of its own."""
+    from pathlib import Path
+
+    from modbot.train.policy import policy_from_run
+
+    policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
+                             / "grasp-two-sac")
+    return policy, calibrate(policy, episodes=10, progress=False)
+
+
+def _severity(policy, calibration, fault, seeds, **settings):
+    env = policy.env.unwrapped
+    faulted = FaultInjector(env, FaultScenario.model_validate({"name": "f", "faults": [fault]}))
+    diagnoser = Diagnoser(env, calibration, policy.groups, **settings)
+    found = []
+    for seed in seeds:
+        diagnoser.reset()
+        run_episode(faulted, policy, seed, on_step=lambda *_: diagnoser.update())
+        d = diagnoser.outcome()
+        found.append((d.joint, d.fault_class, d.severity) if d is not None else None)
+    faulted.close()
+    return found
+
+
+def test_a_free_wrist_under_a_held_cube_is_free_once_its_fall_is_fitted_whole(two_sac):
+    """At step 50 the two-agent policy carries the cube; the free wrist's first control steps
+    of fall read k ≈ 0.2 (the cube lags in the grip: docs/diagnosis.md §6), the 12 steps to
+    SEVERITY_STEPS k ≈ 0.05, while it stays lifted and keeps moving."""
+    policy, calibration = two_sac
+    fault = {"type": "free_joint", "params": {"joint": "panda_joint6"}, "onset_step": 50}
+    seeds = (0, 1, 2)
+    whole = _severity(policy, calibration, fault, seeds)
+    first = _severity(policy, calibration, fault, seeds, severity_steps=5)
+    assert all(f is not None and f[0] == "panda_joint6" for f in whole + first)
+    assert all(f[1] == "free" and abs(f[2]) < 0.1 for f in whole)
+    assert np.median([f[2] for f in first]) > 0.12  # what the 5 steps alone gave
+
+
+def test_a_free_shoulder_that_lands_on_the_table_stops_its_fit_at_the_landing(two_sac):
+    """A free shoulder from the start drops the open hand onto the table: the regime changes and
+    k keeps the fit from before the landing (≈ 0); fitted on through the landing it reads 0.3."""
+    policy, calibration = two_sac
+    fault = {"type": "free_joint", "params": {"joint": "panda_joint2"}}
+    seeds = (0, 1, 2)
+    stopped = _severity(policy, calibration, fault, seeds)
+    through = _severity(policy, calibration, fault, seeds, refine_steps=12)
+    assert all(f is not None and f[:2] == ("panda_joint2", "free") and abs(f[2]) < 0.05
+               for f in stopped)
+    fitted = [f[2] for f in through if f is not None and f[1] in ("free", "weak")]
+    assert fitted and np.median(fitted) > 0.15  # (one seed's landing reads a model mismatch)
