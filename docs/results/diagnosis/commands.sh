@@ -1,6 +1,6 @@
 # The commands that made the files of this folder (docs/diagnosis.md), from the repository root.
 # Calibrations use the force contact model, the default since the tenth session (`--contact vertical` gives the files of commit 311ca01).
-# The calibrations (with the lifted regime) and the trade-off were made at 8705e0a, the four bench files at 654209a (a payload as a mass with its inertia where nothing touches the robot, and a lock's torque as what it holds; docs/diagnosis.md §3), from the checkout of that commit with its venv: PYTHONPATH=<worktree> .venv/bin/modbot diagnose ... (the lines below); The trace screenshot is from 4b7151a's calibration (it needs Chromium, which the machine of the nineteenth session lacked). The 200 more nominal episodes of §3: modbot diagnose bench RUN --calibration CAL --faults payload --episodes 200 --seed 20000.
+# The calibrations (with the lifted regime) and the trade-off were made at 8705e0a, the four bench files at 3cc68d9 (a motor's k under the law's hypothesis where the law passes the drive's limit, and fitted on to 12 steps while nothing changes; docs/diagnosis.md §3), from the checkout of that commit with its venv: PYTHONPATH=<worktree> .venv/bin/modbot diagnose ... (the lines below); The trace screenshot was made again at 4d0a640 with the calibration of this folder (Debian's chromium: apt-get install chromium). The 200 more nominal episodes of §3: modbot diagnose bench RUN --calibration CAL --faults payload --episodes 200 --seed 20000.
 set -e
 cd "$(dirname "${BASH_SOURCE[0]}")/../../.."
 D=docs/results/diagnosis
