@@ -130,3 +130,33 @@ def test_a_free_shoulder_that_lands_on_the_table_stops_its_fit_at_the_landing(tw
                for f in stopped)
     fitted = [f[2] for f in through if f is not None and f[1] in ("free", "weak")]
     assert fitted and np.median(fitted) > 0.15  # (one seed's landing reads a model mismatch)
+
+
+def test_a_free_elbow_landing_on_its_stop_is_not_fitted_there(two_sac):
+    """A free elbow from the start falls onto its range stop at about 2.5 rad/s within 5 control
+    steps; r lags the stop's impulse (−10 N·m against the −87 lost), which fitted in put k at
+    0.22 (seed 2): the steps at the limit are left out of the fit."""
+    from modbot.faults.stall import at_limit
+
+    policy, calibration = two_sac
+    env = policy.env.unwrapped
+    j = env.robot.arm_joints.index("panda_joint4")
+    faulted = FaultInjector(env, FaultScenario.model_validate({"name": "f", "faults": [
+        {"type": "free_joint", "params": {"joint": "panda_joint4"}}]}))
+    diagnoser = Diagnoser(env, calibration, policy.groups)
+    landed = []
+    for seed in (0, 1, 2):
+        diagnoser.reset()
+        steps = []
+
+        def on_step(*_):
+            steps.append(at_limit(env, j))
+            diagnoser.update()
+
+        run_episode(faulted, policy, seed, on_step=on_step)
+        d = diagnoser.outcome()
+        assert d is not None and d.joint == "panda_joint4" and d.fault_class == "free"
+        assert abs(d.severity) < 0.02
+        landed.append(any(steps[:8]))
+    faulted.close()
+    assert all(landed)

@@ -48,7 +48,7 @@ from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-e
     SETTLE_STEPS, SEVERITY_REACH, Diagnosis, LoadDirection, ModuleFit, RegimeWindow, SeverityFit,
     hand_empty,
     project_off, regime, seen_residual, vertical_force)
-from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, off_stops
+from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 
@@ -146,7 +146,6 @@ class Diagnoser:
         self._vertical_free = False  # the diagnosis's joint was fitted beside a free f_z
         self._projected = False  # ... or beside an unknown grip force
         self._regime = "free"
-        self._on_stop = np.zeros(self.env.n_arm, dtype=bool)  # the last update's stops
         self.window.reset()
 
     def _agent_of(self, joint: int) -> str | None:
@@ -271,8 +270,7 @@ class Diagnoser:
     def _off_stops(self, r: np.ndarray) -> np.ndarray:
         """r with the joints resting on a range stop taken out (`off_stops`): what the stop
         holds is neither a joint's nor the load's torque."""
-        r, self._on_stop = off_stops(self.env, r)
-        return r
+        return off_stops(self.env, r)[0]
 
     def _watched(self, r: np.ndarray) -> Diagnosis:
         """The payload being watched, or the swapped module the window's fit found."""
@@ -508,7 +506,7 @@ class Diagnoser:
         if extended and not self._keeps_refining(d):
             return
         j = d.joint_index
-        if self._on_stop[j]:  # what the joint's own torque is, its stop hides: no fit this step
+        if at_limit(self.env, j):  # what the joint's own torque is, its stop hides: no fit
             return
         if self._refine_regime is None:
             self._refine_regime = self._regime
@@ -544,5 +542,5 @@ class Diagnoser:
         moving = abs(env.data.qvel[env.index.arm_qvel[j]]) >= STILL_VELOCITY  # [rad/s]
         self._extending = self._extending and d.fault_class in ("weak", "free") and \
             self.step - d.step <= self.severity_steps and self._regime == self._refine_regime \
-            and moving and not self._on_stop[j]
+            and moving and not at_limit(env, j)
         return self._extending

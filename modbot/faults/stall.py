@@ -63,6 +63,15 @@ class StallWatch:
         return int(np.argmax(np.where(over, self.run, -1)))
 
 
+def at_limit(env: ManipulatorEnv, j: int) -> bool:
+    """Whether arm joint j's measured angle is within AT_LIMIT of a range limit, or past it (a
+    fast joint sinks into its soft stop): its residual then holds the stop's torque whatever
+    its sign, since r lags the stop's impulse by 1/K_O (a free elbow landing on its stop at
+    −2.5 rad/s: r −10 N·m where the lost torque was −87), so a motor's k is not fitted there."""
+    q = float(env.data.qpos[env.index.arm_qpos[j]])
+    return bool(q < env.robot.arm_lower[j] + AT_LIMIT or q > env.robot.arm_upper[j] - AT_LIMIT)
+
+
 def on_stop(r: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """Per arm joint, whether its residual r_j [N·m] is its range stop pushing back: within
     AT_LIMIT of the lower limit with r_j > 0, of the upper with r_j < 0. The stop's torque acts
