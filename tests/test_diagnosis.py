@@ -341,6 +341,17 @@ def test_cli_calibrate_then_bench_one_scenario(tmp_path):
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)
     assert {c["cell"] for c in result["cells"]} == {"nominal", "weak-elbow"}
+    # False alarms alone; with a fault too, refused.
+    done = subprocess.run(run + ["bench", "--policy", "scripted", "--calibration", str(cal),
+                                 "--nominal-only", "--episodes", "2", "--json"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert [c["cell"] for c in json.loads(done.stdout)["cells"]] == ["nominal"]
+    done = subprocess.run(run + ["bench", "--policy", "scripted", "--calibration", str(cal),
+                                 "--nominal-only", "--faults", "weak-elbow"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "drop --faults" in done.stderr
+    assert "Traceback" not in done.stderr
     # A calibration of another preset: a clear error, no traceback.
     done = subprocess.run(run + ["bench", "--policy", "scripted", "--config", "default",
                                  "--calibration", str(cal), "--episodes", "1"],
@@ -659,7 +670,9 @@ def test_the_bench_text_counts_false_alarms_a_percentage_would_round_away():
                          "cells": [nominal], "detection_rate": None,
                          "median_delay_steps": None, "isolation_accuracy": None,
                          "false_alarm_rate": 0.005})
-    assert "false alarms in 1 of 200 nominal episodes (0.5%)" in text
+    # (the interval is scipy's binomtest(1, 200).proportion_ci(method="wilson"): 0.09-2.8 %)
+    assert "false alarms in 1 of 200 nominal episodes (0.5%, Wilson 95 % interval 0.1%-2.8%)" \
+        in text
     assert "false alarms in 0.5% of nominal episodes" in text
 
 

@@ -62,7 +62,11 @@ def _bench(args: argparse.Namespace) -> dict[str, Any]:
     policy = _policy(args)
     env = policy.env.unwrapped
     cal = load_calibration(args.calibration, env, _partition(policy))
-    if args.faults:
+    if args.nominal_only:  # false alarms alone, over many episodes
+        if args.faults:
+            raise UserError("diagnose bench: --nominal-only runs no fault; drop --faults.")
+        cells = [{"name": "nominal", "faults": []}]
+    elif args.faults:
         scenario = load_scenario(args.faults, env)
         cells = [{"name": "nominal", "faults": []},
                  {"name": scenario.name, "faults": [f.model_dump() for f in scenario.faults]}]
@@ -134,6 +138,9 @@ def add_diagnose_commands(sub, emit) -> None:
             p.add_argument("--refine-steps", type=count_arg, default=None, metavar="N",
                            help="control steps after the isolation over which a motor's k is "
                                 "refitted (default: the diagnoser's, 5)")
+            p.add_argument("--nominal-only", action="store_true",
+                           help="only the nominal cell: false alarms over --episodes nominal "
+                                "episodes (a rate of 1 %% needs hundreds to resolve)")
             p.add_argument("--per-episode", action="store_true",
                            help="keep the per-episode records in the printed JSON and "
                                 "the --out file")

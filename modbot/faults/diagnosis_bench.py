@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
-from modbot.eval.rollout import Policy, run_episode
+from modbot.eval.rollout import Policy, run_episode, wilson_interval
 from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Diagnoser,
                                      LoadDirection, RegimeWindow, controller_fingerprint,
                                      hand_empty, regime, seen_residual, vertical_force)
@@ -363,8 +363,10 @@ def format_bench(result: dict[str, Any]) -> str:
         if r["truth"]["kind"] == "nominal":  # the count too: 1 of 200 is no "0%"
             n, rate = r["episodes_n"], r["false_alarm_rate"]
             count = "–" if rate is None else f"{round(rate * n)}"
+            share = "–" if rate is None else f"{rate:.1%}, Wilson 95 % interval " + \
+                "{:.1%}-{:.1%}".format(*wilson_interval(round(rate * n), n))
             lines.append(f"  {r['cell']:<34} false alarms in {count} of {n} nominal episodes "
-                         f"({'–' if rate is None else f'{rate:.1%}'})")
+                         f"({share})")
             continue
         delay = "–" if r["median_delay_steps"] is None else f"{r['median_delay_steps']:.0f}"
         isolated = r.get("median_isolation_delay_steps")  # absent in files before the field
