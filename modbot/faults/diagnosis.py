@@ -46,8 +46,7 @@ from modbot.faults.module_watch import ModuleWatch
 from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-exported)
     CLEAR, EARLY_WAIT, FAULT_CLASSES, GRAVITY, LIFT_WAIT, MISMATCH_SHARE, NEAR_HEIGHT, RAW_FIT,
     SETTLE_STEPS, SEVERITY_REACH, Diagnosis, LoadDirection, ModuleFit, RegimeWindow, SeverityFit,
-    hand_empty,
-    project_off, regime, seen_residual, vertical_force)
+    hand_empty, project_off, regime, seen_residual, vertical_force)
 from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
