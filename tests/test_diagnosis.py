@@ -676,6 +676,27 @@ def test_the_bench_text_counts_false_alarms_a_percentage_would_round_away():
     assert "false alarms in 0.5% of nominal episodes" in text
 
 
+def test_the_bench_text_says_how_many_false_alarms_fall_in_failed_episodes():
+    """A nominal cell counts the episodes the policy failed and the alarms among them (a
+    learned policy's alarms come where it presses the held cube on the table and fails)."""
+    from modbot.faults.diagnosis_bench import cell_figures, format_bench
+
+    alarm = {"step": 60}
+    records = [{"success": False, "diagnosis": alarm}, {"success": False, "diagnosis": None},
+               {"success": False, "diagnosis": None}, {"success": True, "diagnosis": alarm}] + \
+        [{"success": True, "diagnosis": None}] * 6
+    figures = cell_figures(records, {"kind": "nominal"}, 0.04)
+    assert figures == {"episodes_n": 10, "false_alarm_rate": 0.2, "failed_n": 3,
+                       "false_alarms_in_failed_n": 1}
+    nominal = {"cell": "nominal", "truth": {"kind": "nominal"}, **figures}
+    text = format_bench({"policy": "p", "episodes_per_cell": 10, "seed": 0,
+                         "cells": [nominal], "detection_rate": None,
+                         "median_delay_steps": None, "isolation_accuracy": None,
+                         "false_alarm_rate": 0.2})
+    assert "false alarms in 2 of 10 nominal episodes (20.0%, Wilson 95 % interval " \
+        "5.7%-51.0%; 1 of them in the 3 the policy failed)" in text
+
+
 def test_a_locks_torque_is_what_it_holds_not_the_contacts_share_nor_a_loops():
     """The benchmark counts a locked joint from the step its lock holds more than 1 N·m: the
     lesser of the lock's own constraint force and the joint's whole constraint torque. In free

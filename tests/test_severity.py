@@ -119,8 +119,9 @@ def test_a_free_wrist_under_a_held_cube_is_free_once_its_fall_is_fitted_whole(tw
 
 
 def test_a_free_shoulder_that_lands_on_the_table_stops_its_fit_at_the_landing(two_sac):
-    """A free shoulder from the start drops the open hand onto the table: the regime changes and
-    k keeps the fit from before the landing (≈ 0); fitted on through the landing it reads 0.3."""
+    """A free shoulder from the start drops the open hand onto the table: the regime changes, its
+    steps are left out, and k keeps the fit from before the landing (≈ 0); fitted on through
+    the landing it reads 0.3."""
     policy, calibration = two_sac
     fault = {"type": "free_joint", "params": {"joint": "panda_joint2"}}
     seeds = (0, 1, 2)
@@ -160,3 +161,35 @@ def test_a_free_elbow_landing_on_its_stop_is_not_fitted_there(two_sac):
         landed.append(any(steps[:8]))
     faulted.close()
     assert all(landed)
+
+
+def test_a_free_wrist_fit_outlasts_a_one_step_open_gripper_command():
+    """The centralized policy, its wrist free at step 50 under the carried cube, commands its
+    gripper open for one control step 7-8 steps into the fall (the regime reads `free`) and
+    closed again: that step is left out of k's fit, which goes on (k ≈ 0.2 had it ended
+    there, and a free wrist read as weak)."""
+    from pathlib import Path
+
+    from modbot.train.policy import policy_from_run
+
+    policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
+                             / "grasp-centralized-sac")
+    calibration = calibrate(policy, episodes=10, progress=False)
+    env = policy.env.unwrapped
+    faulted = FaultInjector(env, FaultScenario.model_validate({"name": "f", "faults": [
+        {"type": "free_joint", "params": {"joint": "panda_joint6"}, "onset_step": 50}]}))
+    diagnoser = Diagnoser(env, calibration, policy.groups)
+    for seed in (2, 7, 13):
+        diagnoser.reset()
+        opened = []
+
+        def on_step(*_):
+            diagnoser.update()
+            opened.append(not diagnoser.is_holding())
+
+        run_episode(faulted, policy, seed, on_step=on_step)
+        d = diagnoser.outcome()
+        assert d is not None and d.joint == "panda_joint6" and d.step == 50
+        assert any(opened[51:60]) and not all(opened[51:62])  # opened, then closed again
+        assert d.fault_class == "free" and abs(d.severity) < 0.1
+    faulted.close()

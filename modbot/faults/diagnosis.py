@@ -536,10 +536,11 @@ class Diagnoser:
     def _keeps_refining(self, d: Diagnosis) -> bool:
         """Past refine_steps: k goes on being refitted, up to severity_steps, while the motor
         fault's setting holds: the regime of the first refitted step, the joint moving (a
-        resting joint leans on something) and off its stops. Once not, never again."""
+        resting joint leans on something) and off its stops. Once not, never again; a step
+        in another regime is only left out (a policy that opens its gripper command for one
+        step as the wrist drops under its cube: docs/diagnosis.md §2)."""
         env, j = self.env, d.joint_index
         moving = abs(env.data.qvel[env.index.arm_qvel[j]]) >= STILL_VELOCITY  # [rad/s]
         self._extending = self._extending and d.fault_class in ("weak", "free") and \
-            self.step - d.step <= self.severity_steps and self._regime == self._refine_regime \
-            and moving and not at_limit(env, j)
-        return self._extending
+            self.step - d.step <= self.severity_steps and moving and not at_limit(env, j)
+        return self._extending and self._regime == self._refine_regime

@@ -287,8 +287,13 @@ def cell_figures(records: list[dict[str, Any]], truth: dict[str, Any],
                  control_dt: float) -> dict[str, Any]:
     """The figures of one cell, over its effective episodes (nominal: false alarms)."""
     if truth["kind"] == "nominal":
+        # Where the alarms fall: in the episodes the policy failed (a learned policy pressing
+        # the held cube on the table, docs/diagnosis.md §3) or in ones it succeeded.
+        failed = [r for r in records if not r["success"]]
         return {"episodes_n": len(records), "false_alarm_rate":
-                _rate([r["diagnosis"] is not None for r in records])}
+                _rate([r["diagnosis"] is not None for r in records]),
+                "failed_n": len(failed),
+                "false_alarms_in_failed_n": sum(r["diagnosis"] is not None for r in failed)}
     effective = [r for r in records if r["effective_step"] is not None]
     detected = [r for r in effective if r["diagnosis"] is not None and not r["false_alarm"]]
     delays = [r["delay_steps"] for r in detected if r["delay_steps"] is not None]
@@ -365,8 +370,11 @@ def format_bench(result: dict[str, Any]) -> str:
             count = "–" if rate is None else f"{round(rate * n)}"
             share = "–" if rate is None else f"{rate:.1%}, Wilson 95 % interval " + \
                 "{:.1%}-{:.1%}".format(*wilson_interval(round(rate * n), n))
+            failed = r.get("failed_n")  # absent in files before the field
+            where = "" if failed is None or rate is None else \
+                f"; {r['false_alarms_in_failed_n']} of them in the {failed} the policy failed"
             lines.append(f"  {r['cell']:<34} false alarms in {count} of {n} nominal episodes "
-                         f"({share})")
+                         f"({share}{where})")
             continue
         delay = "–" if r["median_delay_steps"] is None else f"{r['median_delay_steps']:.0f}"
         isolated = r.get("median_isolation_delay_steps")  # absent in files before the field
