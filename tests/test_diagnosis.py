@@ -694,7 +694,12 @@ def test_the_bench_text_says_how_many_false_alarms_fall_in_failed_episodes():
                          "median_delay_steps": None, "isolation_accuracy": None,
                          "false_alarm_rate": 0.2})
     assert "false alarms in 2 of 10 nominal episodes (20.0%, Wilson 95 % interval " \
-        "5.7%-51.0%; 1 of them in the 3 the policy failed)" in text
+        "5.7%-51.0%; 3 failed episodes, 1 of them with an alarm)" in text
+    nominal.update(failed_n=0, false_alarms_in_failed_n=0)
+    assert "interval 5.7%-51.0%; no failed episode)" in format_bench(
+        {"policy": "p", "episodes_per_cell": 10, "seed": 0, "cells": [nominal],
+         "detection_rate": None, "median_delay_steps": None, "isolation_accuracy": None,
+         "false_alarm_rate": 0.2})
 
 
 def test_a_locks_torque_is_what_it_holds_not_the_contacts_share_nor_a_loops():

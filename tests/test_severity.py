@@ -193,3 +193,58 @@ def test_a_free_wrist_fit_outlasts_a_one_step_open_gripper_command():
         assert any(opened[51:60]) and not all(opened[51:62])  # opened, then closed again
         assert d.fault_class == "free" and abs(d.severity) < 0.1
     faulted.close()
+
+
+def test_a_wrist_detected_at_its_first_half_newton_metre_is_fitted_until_its_fault_is_large():
+    """The centralized policy's wrist at k = 0.25 from step 50: its deficit stays under 1 N·m
+    for over 10 steps after the detection, where the grasp's own moments at the fingers bias
+    the fit (k 0.39-0.40 over SEVERITY_STEPS for these seeds); k goes on being fitted until the
+    fault has given refine_steps steps of 1 N·m or more, up to WEAK_FIT_STEPS (0.31-0.32)."""
+    from pathlib import Path
+
+    from modbot.faults.diagnosis import SEVERITY_STEPS, STRONG_FAULT_TORQUE
+    from modbot.train.policy import policy_from_run
+
+    policy = policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
+                             / "grasp-centralized-sac")
+    calibration = calibrate(policy, episodes=10, progress=False)
+    fault = {"type": "weak_motor", "params": {"joint": "panda_joint5", "scale": 0.25},
+             "onset_step": 50}
+    seeds = (14, 20, 24)
+    env = policy.env.unwrapped
+    faulted = FaultInjector(env, FaultScenario.model_validate({"name": "f", "faults": [fault]}))
+    for seed in seeds:
+        diagnoser = Diagnoser(env, calibration, policy.groups)
+        run_episode(faulted, policy, seed, on_step=lambda *_: diagnoser.update())
+        d = diagnoser.outcome()
+        assert d is not None and d.joint == "panda_joint5" and d.fault_class == "weak"
+        weak_first = [abs(s) < STRONG_FAULT_TORQUE for s in d.history[:10]]
+        assert all(weak_first)  # the first 10 fitted steps saw under 1 N·m of fault torque
+        assert len(d.history) > SEVERITY_STEPS
+        assert d.severity == pytest.approx(0.25, abs=0.1)
+    faulted.close()
+
+
+def test_a_free_shoulder_that_bounces_off_the_table_keeps_the_fit_of_its_fall():
+    """The scripted expert's free shoulder from the start: the arm falls (87 N·m lost at once),
+    hits the table near its 6th step and comes off it about 14 steps later. The fall's steps
+    saw the fault whole, so the fit stops at SEVERITY_STEPS; fitted on when the regime came
+    back, the step off the table (r 14 N·m) read k 0.17, a weak motor (seed 26)."""
+    policy = scripted_policy("learn")
+    env = policy.env.unwrapped
+    calibration = calibrate(policy, episodes=3, progress=False)
+    fault = {"type": "free_joint", "params": {"joint": "panda_joint2"}}
+    faulted = FaultInjector(env, FaultScenario.model_validate({"name": "f", "faults": [fault]}))
+    diagnoser = Diagnoser(env, calibration, policy.groups)
+    regimes = []
+
+    def on_step(*_):
+        diagnoser.update()
+        regimes.append(diagnoser._regime)
+
+    run_episode(faulted, policy, 26, on_step=on_step)
+    d = diagnoser.outcome()
+    faulted.close()
+    assert regimes[2] == "far" and "free" in regimes[5:12] and "far" in regimes[15:25]
+    assert d is not None and d.joint == "panda_joint2" and d.fault_class == "free"
+    assert abs(d.severity) < 0.05

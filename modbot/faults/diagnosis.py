@@ -68,6 +68,12 @@ FREE_K = 0.15  # a motor fitted below this k gives no torque to speak of: `free`
 # the first 5 steps of its fall, the cube's lag in the grip, and ≈ 0.05 over 12).
 REFINE_STEPS = 5
 SEVERITY_STEPS = 12
+# [N·m] A fit whose REFINE_STEPS saw no fault torque this large goes on up to WEAK_FIT_STEPS,
+# until that many of its steps have: below it the grasp's own moments at the fingers (up to
+# 1.6 N·m at the centralized policy's wrist) bias k (a wrist at k = 0.25 detected at its first
+# 0.5 N·m read 0.35, docs/diagnosis.md §2).
+STRONG_FAULT_TORQUE = 1.0
+WEAK_FIT_STEPS = 40
 
 
 class Diagnoser:
@@ -536,11 +542,16 @@ class Diagnoser:
     def _keeps_refining(self, d: Diagnosis) -> bool:
         """Past refine_steps: k goes on being refitted, up to severity_steps, while the motor
         fault's setting holds: the regime of the first refitted step, the joint moving (a
-        resting joint leans on something) and off its stops. Once not, never again; a step
-        in another regime is only left out (a policy that opens its gripper command for one
-        step as the wrist drops under its cube: docs/diagnosis.md §2)."""
+        resting joint leans on something) and off its stops; where none of the refine_steps
+        saw a fault torque of STRONG_FAULT_TORQUE, up to WEAK_FIT_STEPS while fewer than
+        refine_steps of its steps have. Once not, never again; a step in another regime is
+        only left out (a policy that opens its gripper command for one step as the wrist drops
+        under its cube: docs/diagnosis.md §2)."""
         env, j = self.env, d.joint_index
         moving = abs(env.data.qvel[env.index.arm_qvel[j]]) >= STILL_VELOCITY  # [rad/s]
+        strong = [abs(s) >= STRONG_FAULT_TORQUE for s in d.history]
+        weak_start = not any(strong[:self.refine_steps]) and sum(strong) < self.refine_steps
+        last = max(self.severity_steps, WEAK_FIT_STEPS) if weak_start else self.severity_steps
         self._extending = self._extending and d.fault_class in ("weak", "free") and \
-            self.step - d.step <= self.severity_steps and moving and not at_limit(env, j)
+            self.step - d.step <= last and moving and not at_limit(env, j)
         return self._extending and self._regime == self._refine_regime

@@ -371,8 +371,9 @@ def format_bench(result: dict[str, Any]) -> str:
             share = "–" if rate is None else f"{rate:.1%}, Wilson 95 % interval " + \
                 "{:.1%}-{:.1%}".format(*wilson_interval(round(rate * n), n))
             failed = r.get("failed_n")  # absent in files before the field
-            where = "" if failed is None or rate is None else \
-                f"; {r['false_alarms_in_failed_n']} of them in the {failed} the policy failed"
+            where = "" if failed is None or rate is None else "; no failed episode" \
+                if failed == 0 else f"; {failed} failed episodes, " \
+                f"{r['false_alarms_in_failed_n']} of them with an alarm"
             lines.append(f"  {r['cell']:<34} false alarms in {count} of {n} nominal episodes "
                          f"({share}{where})")
             continue
