@@ -695,6 +695,19 @@ def test_the_bench_text_says_how_many_false_alarms_fall_in_failed_episodes():
                          "false_alarm_rate": 0.2})
     assert "false alarms in 2 of 10 nominal episodes (20.0%, Wilson 95 % interval " \
         "5.7%-51.0%; 3 failed episodes, 1 of them with an alarm)" in text
+    assert "alarmed" not in text  # no per-episode records: no list
+    nominal["episodes"] = [{"seed": 7, **records[0]}, {"seed": 8, **records[1]},
+                           {"seed": 9, "success": True, "diagnosis": {
+                               "step": 81, "fault_class": "weak", "joint": "panda_joint6"}}]
+    nominal["episodes"][0]["diagnosis"] = {"step": 60, "fault_class": "payload", "joint": None}
+    listed = format_bench({"policy": "p", "episodes_per_cell": 10, "seed": 0,
+                           "cells": [nominal], "detection_rate": None,
+                           "median_delay_steps": None, "isolation_accuracy": None,
+                           "false_alarm_rate": 0.2}).splitlines()
+    at = next(i for i, line in enumerate(listed) if "alarmed (seed" in line)
+    assert [line.strip() for line in listed[at + 1:at + 3]] == [
+        "7: step 60, payload, failed", "9: step 81, weak at panda_joint6, succeeded"]
+    del nominal["episodes"]
     nominal.update(failed_n=0, false_alarms_in_failed_n=0)
     assert "interval 5.7%-51.0%; no failed episode)" in format_bench(
         {"policy": "p", "episodes_per_cell": 10, "seed": 0, "cells": [nominal],

@@ -356,6 +356,24 @@ def bench(policy: Policy, calibration: Calibration, cells: list[dict[str, Any]],
             "overall": figures, "cells": results}
 
 
+def _alarmed_episodes(records: list[dict[str, Any]], most: int = 20) -> list[str]:
+    """With --per-episode: the nominal episodes that raised an alarm, to replay one with
+    `modbot record ... --calibration CAL --seed SEED` and look at its residual panels."""
+    alarmed = [r for r in records if r.get("diagnosis") is not None]
+    if not alarmed:
+        return []
+    lines = ["    alarmed (seed: step, diagnosis, outcome; `modbot record --seed SEED` "
+             "replays one):"]
+    for r in alarmed[:most]:
+        d = r["diagnosis"]
+        what = d["fault_class"] + (f" at {d['joint']}" if d.get("joint") else "")
+        lines.append(f"      {r['seed']}: step {d['step']}, {what}, "
+                     f"{'succeeded' if r['success'] else 'failed'}")
+    if len(alarmed) > most:
+        lines.append(f"      ... and {len(alarmed) - most} more (in --json and the --out file)")
+    return lines
+
+
 def format_bench(result: dict[str, Any]) -> str:
     def pct(x):
         return "–" if x is None else f"{x:.0%}"
@@ -376,6 +394,7 @@ def format_bench(result: dict[str, Any]) -> str:
                 f"{r['false_alarms_in_failed_n']} of them with an alarm"
             lines.append(f"  {r['cell']:<34} false alarms in {count} of {n} nominal episodes "
                          f"({share}{where})")
+            lines.extend(_alarmed_episodes(r.get("episodes", [])))
             continue
         delay = "–" if r["median_delay_steps"] is None else f"{r['median_delay_steps']:.0f}"
         isolated = r.get("median_isolation_delay_steps")  # absent in files before the field
