@@ -1,7 +1,7 @@
 # False alarms over 1000 more nominal episodes (seeds 30000+) per policy (docs/diagnosis.md §3,
 # "False alarms over 1000 nominal episodes"). Made at d7a9c70 (the same to the episode at
 # 8ae5fff) from its worktree and venv (PYTHONPATH=<worktree> .venv/bin/modbot ...; the .txt
-# rendered from the .json by the next commit's format_bench, which lists the alarmed episodes);
+# rendered from the .json by 23d0b5d's format_bench, which lists the alarmed episodes);
 # the learned policies' files with their
 # per-episode records (which episodes alarmed, when, as what, and whether the episode
 # succeeded), the expert's without (it raised none). From the repository root:
