@@ -583,6 +583,49 @@ def test_a_force_at_the_grip_point_is_taken_out_and_a_joint_torque_is_not():
     assert kept[1] < 0.1 and np.sum(kept > 0.3) >= 5 and kept.mean() > 0.5
 
 
+def test_the_torsion_model_also_takes_out_a_moment_about_the_vertical_while_holding():
+    """force-torsion: while holding near the table, a moment m about the vertical at the hand
+    (a pressed cube resisting its turn) puts twistᵀ m on the joints, twist the z row of the
+    hand's rotational Jacobian: Pinocchio's row is MuJoCo's (mj_jacBody), and the moment with
+    a grip force is taken out there, not in another regime nor by the force model."""
+    from modbot.faults.diagnosis import LoadDirection, seen_residual
+
+    env = _env()
+    env.reset(seed=3)
+    load = LoadDirection(env)
+    jz = load()
+    jacp, jacr = np.zeros((3, env.model.nv)), np.zeros((3, env.model.nv))
+    mujoco.mj_forward(env.model, env.data)
+    mujoco.mj_jacBody(env.model, env.data, jacp, jacr, env.model.body(env.robot.tip_link).id)
+    assert np.allclose(load.twist, jacr[2, env.index.arm_qvel], atol=1e-9)
+    contact = load.linear.T @ np.array([3.0, -2.0, 15.0]) + load.twist * 0.8  # [N·m]
+    assert np.abs(seen_residual(contact, jz, load.linear, "holding", "force-torsion",
+                                load.twist)).max() < 1e-9
+    assert np.abs(seen_residual(contact, jz, load.linear, "holding", "force")).max() > 0.1
+    for where in ("free", "lifted"):
+        assert np.abs(seen_residual(contact, jz, load.linear, where, "force-torsion",
+                                    load.twist)).max() > 0.1
+    # a joint's own torque keeps most of itself at the joints off the vertical's reach
+    joint4 = np.eye(7)[3]
+    assert np.linalg.norm(seen_residual(joint4, jz, load.linear, "holding", "force-torsion",
+                                        load.twist)) > 0.3
+
+
+def test_a_torsion_calibration_round_trips_and_diagnoses(tmp_path):
+    """A calibration with the force-torsion contact model keeps its model and early-warning
+    scales through its file, and the bench diagnoses with it."""
+    policy = scripted_policy("learn")
+    cal = calibrate(policy, episodes=2, progress=False, contact="force-torsion")
+    save_calibration(cal, tmp_path / "cal.json")
+    loaded = load_calibration(tmp_path / "cal.json", policy.env.unwrapped)
+    assert loaded.contact == "force-torsion" and loaded.early_scale_holding is not None
+    result = bench(policy, loaded, [{"name": "weak", "faults": [
+        {"type": "weak_motor", "params": {"joint": "panda_joint4", "scale": 0.25}}]}],
+        episodes=2, seed=0, progress=False)
+    cell = result["cells"][0]
+    assert cell["detection_rate"] == 1.0 and cell["isolation_accuracy"] == 1.0
+
+
 def test_the_force_contact_model_lowers_a_learned_policys_thresholds_and_finds_mid_episode_faults():
     """The shipped two-agent policy pushes the cube and the table with open fingers: under the
     vertical model its near-table thresholds are tens of N·m and a weak joint 3 from mid-episode
@@ -630,7 +673,8 @@ def test_a_calibration_file_from_before_the_contact_switch_loads_as_vertical(
     path.write_text(json.dumps({**old, "contact": "table"}))
     with pytest.raises(UserError, match="contact"):
         load_calibration(path, policy.env.unwrapped)
-    with pytest.raises(UserError, match="'table' is not one of 'force', 'vertical'"):
+    with pytest.raises(UserError,
+                       match="'table' is not one of 'force', 'force-torsion', 'vertical'"):
         calibrate(policy, episodes=1, progress=False, contact="table")
 
 

@@ -35,8 +35,11 @@ def _calibrate_text(r: dict[str, Any]) -> str:
     return (f"calibrated on {r['episodes']} nominal episodes of '{r['policy']}' (preset "
             f"'{r['preset']}', robot '{r['robot']}') → {r['out']}\n"
             f"  contact model: {r['contact']} (near the table and holding, r less "
-            + ("any force at the grip point" if r["contact"] == "force"
-               else "a vertical force while holding") + ")\n"
+            + {"force": "any force at the grip point",
+               "force-torsion": "any force at the grip point, and while holding a moment "
+                                "about the vertical"}.get(r["contact"],
+                                                         "a vertical force while holding")
+            + ")\n"
             + (f"  thresholds, gripper open, {r['near_height']:.2f} m above the table or "
                f"higher [N·m]: {fmt(r['thresholds_far'])}\n" if r.get("thresholds_far") else "")
             + f"  thresholds, gripper open{' near it' if r.get('thresholds_far') else ''} "
@@ -106,10 +109,13 @@ def add_diagnose_commands(sub, emit) -> None:
             p.add_argument("--margin", type=float, default=0.5,
                            help="thresholds = (1 + margin) × the largest nominal residual "
                                 "+ 0.2 N·m")
-            p.add_argument("--contact", choices=("force", "vertical"), default="force",
+            p.add_argument("--contact", choices=("force", "force-torsion", "vertical"),
+                           default="force",
                            help="what is taken out of the residual near the table and while "
-                                "holding: any force at the grip point (default) or only a "
-                                "vertical one while holding (docs/diagnosis.md)")
+                                "holding: any force at the grip point (default), that and, "
+                                "holding, a moment about the vertical (force-torsion: a cube "
+                                "pressed on the table), or only a vertical force while "
+                                "holding (docs/diagnosis.md)")
             p.add_argument("--stalls", action="store_true",
                            help="also record how long each joint stands still against its "
                                 "velocity reference; a longer stall is then a locked joint "

@@ -168,7 +168,7 @@ class Diagnoser:
         """Whether a residual of exactly `torques` [N·m] would pass the last update's fixed
         thresholds, after what its regime takes out for contact (the benchmark's "visible")."""
         seen = seen_residual(torques, self.load.linear[2], self.load.linear, self._regime,
-                             self.cal.contact)
+                             self.cal.contact, self.load.twist)
         return bool(np.any(np.abs(seen) > self.current_thresholds()))
 
     def update(self) -> Diagnosis | None:
@@ -179,7 +179,7 @@ class Diagnoser:
         holding = self.is_holding()
         where = regime(holding, hand_empty(env), self.load.height, self.cal.near_height)
         self._regime = where = where if where != "lifted" or self.has_lifted else "holding"
-        seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact)
+        seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact, self.load.twist)
         force = vertical_force(r, jz)
         if self.stall_limit is not None:  # the stall watch is on (calibrated with --stalls)
             self.stalls.push()
@@ -318,7 +318,7 @@ class Diagnoser:
     def _near_contact(self, where: str) -> bool:
         """Under the `force` contact model, a step where the table or a held object may push
         the grip point: near the table, or holding (not the far regime)."""
-        return (self.cal.contact == "force" and where != "far"
+        return (self.cal.contact in ("force", "force-torsion") and where != "far"
                 and self.cal.near_height is not None
                 and self.load.height < self.cal.near_height)
 

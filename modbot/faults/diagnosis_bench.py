@@ -57,9 +57,9 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     the diagnosis of a longer one as a locked joint."""
     from modbot.errors import UserError
 
-    if contact not in ("force", "vertical"):  # before any episode runs
+    if contact not in ("force", "vertical", "force-torsion"):  # before any episode runs
         raise UserError(f"calibration: contact model '{contact}' is not one of 'force', "
-                        "'vertical'.")
+                        "'force-torsion', 'vertical'.")
     env = policy.env.unwrapped
     if env.control_step.residual is None:
         raise UserError("calibration needs the momentum observer "
@@ -83,14 +83,14 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         jz = load()
         holding = env.robot.has_gripper and env.last_action[n] > 0.0
         key = regime(holding, hand_empty(env), load.height, near_height)
-        seen = seen_residual(r, jz, load.linear, key, contact)
+        seen = seen_residual(r, jz, load.linear, key, contact, load.twist)
         np.maximum(peak[key], np.abs(seen), out=peak[key])
         seen_in[key] += 1
         mean = recent.push(seen, key)
         if mean is not None:
             np.maximum(lasting[key], np.abs(mean), out=lasting[key])
         floor[key] = min(floor[key], vertical_force(r, jz))
-        if contact == "force" and key in early:
+        if contact in ("force", "force-torsion") and key in early:
             force = max(grip_force(r, load.linear), EARLY_FORCE_FLOOR)
             np.maximum(early[key], np.abs(seen) / force, out=early[key])
 
@@ -125,7 +125,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        # rounded up: a scale is an envelope, rounding down would cut it
                        **({f"early_scale_{k}": (np.ceil(early[_seen(k, seen_in)] * 1e5)
                                                 / 1e5).tolist()
-                           for k in early} if contact == "force" else {}))
+                           for k in early} if contact in ("force", "force-torsion") else {}))
 
 
 def _seen(key: str, seen_in: dict[str, int]) -> str:

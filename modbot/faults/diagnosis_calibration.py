@@ -51,10 +51,12 @@ class Calibration(StrictModel):
     # What detection takes out of r near the table and while holding, before thresholds:
     # 'vertical' (a vertical force at the grip point while holding, nothing with the hand open)
     # or 'force' (any force at the grip point, the 3 rows of its linear Jacobian, in both: the
-    # table's push and friction on an open or closed hand, a held object). Isolation fits the
-    # residual as it is either way. Files written before the switch are 'vertical'.
-    contact: Literal["vertical", "force"] = "vertical"
-    # Early warning (`force` model only; None: files before it, or `vertical`): per regime
+    # table's push and friction on an open or closed hand, a held object) or 'force-torsion'
+    # (that, and while holding near the table a moment about the vertical at the hand: a cube
+    # pressed on the table resists turning; docs/diagnosis.md §3). Isolation fits the residual
+    # as it is either way. Files written before the switch are 'vertical'.
+    contact: Literal["vertical", "force", "force-torsion"] = "vertical"
+    # Early warning (`force` models only; None: files before it, or `vertical`): per regime
     # (free, holding) and joint, the largest nominal |projected r_j| per newton of grip force
     # [N·m/N], the force floored at EARLY_FORCE_FLOOR. A nominal residual that is large comes
     # with a large grip force, so a threshold that grows with the force, (1 + margin) · scale ·
@@ -122,7 +124,7 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
         values = getattr(cal, key)
         if values is None:
             continue
-        if cal.contact != "force":
+        if cal.contact not in ("force", "force-torsion"):
             raise UserError(f"{path}: key '{key}' belongs to the 'force' contact model, but "
                             f"the file's contact is {cal.contact!r}.")
         if len(values) != n or not all(np.isfinite(values)) or min(values) < 0:

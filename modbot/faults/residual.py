@@ -106,6 +106,7 @@ class LoadDirection:
         self.table_top = float(env.spec_config.scene.table_height)  # [m]
         self.height = float("inf")  # of the grip point above the table top [m], per call
         self.linear = np.zeros((3, env.n_arm))  # the last call's grip-point Jacobian [m]
+        self.twist = np.zeros(env.n_arm)
 
     def __call__(self) -> np.ndarray:
         c = self.env.controller
@@ -119,6 +120,9 @@ class LoadDirection:
                             - self.table_top)
         linear = J[:3] - pin.skew(lever) @ J[3:]
         self.linear = linear[:, c.arm_pin]  # [3, n]: the grip point's x, y, z rows [m]
+        # The hand's rotation about the vertical per joint [rad/rad]: a moment about it at the
+        # hand puts twist · m on the joints (a cube pressed on the table resists turning).
+        self.twist = J[5, c.arm_pin]
         return self.linear[2]
 
 
@@ -132,13 +136,17 @@ def project_off(r: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, float
 
 
 def seen_residual(r: np.ndarray, jz: np.ndarray, linear: np.ndarray, where: str,
-                  contact: str) -> np.ndarray:
+                  contact: str, twist: np.ndarray | None = None) -> np.ndarray:
     """What the thresholds of regime `where` judge: r as it is far from the table; near it and
     while holding, r less the contact that the calibration's `contact` model allows for
-    (vertical: only while holding, off J_z; force: off every force at the grip point)."""
+    (vertical: only while holding, off J_z; force: off every force at the grip point;
+    force-torsion: that, and while holding near the table also off a moment about the
+    vertical at the hand, `twist` the row of the hand's Jacobian for it)."""
     if where == "far":
         return r
-    if contact == "force":
+    if contact == "force-torsion" and where == "holding" and twist is not None:
+        return project_off_basis(r, contact_basis(np.vstack([linear, twist])))
+    if contact in ("force", "force-torsion"):
         return project_off_basis(r, contact_basis(linear))
     return project_off(r, jz)[0] if where in ("holding", "lifted") else r
 

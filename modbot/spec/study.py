@@ -34,8 +34,9 @@ class StudyDiagnosis(StrictModel):
     # the default grid of `modbot diagnose bench` (every arm joint × fault, payloads, ...).
     faults: str | None = None
     # The calibration's contact model (docs/diagnosis.md §2): 'vertical', what studies have
-    # used from the start (so that finished studies keep their meaning), or 'force'.
-    contact: Literal["vertical", "force"] = "vertical"
+    # used from the start (so that finished studies keep their meaning), 'force' or
+    # 'force-torsion'.
+    contact: Literal["vertical", "force", "force-torsion"] = "vertical"
 
 
 def _no_repeats(values: list) -> list:
@@ -77,7 +78,7 @@ class StudyClosedLoop(StrictModel):
     seed: Seed = 0  # episode i uses seed + i, the same for every run and response
     calibration_episodes: int = Field(50, ge=1, le=100_000)
     calibration_seed: Seed = 10_000  # as `modbot diagnose calibrate`
-    contact: Literal["vertical", "force"] = "vertical"  # as StudyDiagnosis.contact
+    contact: Literal["vertical", "force", "force-torsion"] = "vertical"  # as StudyDiagnosis.contact
 
 
 class StudySpec(StrictModel):
