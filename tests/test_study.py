@@ -200,8 +200,12 @@ def test_killed_driver_loses_no_finished_task_and_training_resumes(tmp_path):
     assert len(log) == 1 + 1500 // 150 + 1  # every evaluation once: resumed, not restarted
 
 
-@pytest.mark.parametrize("backend,signum", [("local", signal.SIGTERM), ("ray", signal.SIGINT)])
-def test_a_stopped_study_resumes_to_the_tables_of_an_uninterrupted_one(tmp_path, backend, signum):
+# Ray's cancel reaches a training task a second or more after the driver's Ctrl-C: its run is
+# longer, so that a fast processor does not finish it first (800 steps did, 2026-12-25).
+@pytest.mark.parametrize("backend,signum,steps", [("local", signal.SIGTERM, 800),
+                                                  ("ray", signal.SIGINT, 2400)])
+def test_a_stopped_study_resumes_to_the_tables_of_an_uninterrupted_one(tmp_path, backend, signum,
+                                                                       steps):
     """`kill` (or `kill -INT`, Ctrl-C) stops the driver cleanly: exit 130, the running training
     task saves a checkpoint at an episode boundary (40-step episodes), and the same command
     then finishes the study with the tables of a study that was never stopped."""
@@ -209,7 +213,7 @@ def test_a_stopped_study_resumes_to_the_tables_of_an_uninterrupted_one(tmp_path,
 
     if backend == "ray" and ray_available():
         pytest.skip(ray_available())
-    study = write_study(tmp_path / "study", seeds=(0,), steps=800, sweeps=[])
+    study = write_study(tmp_path / "study", seeds=(0,), steps=steps, sweeps=[])
     out = tmp_path / "out"
     cmd = CLI + ["study", "run", str(study), "--out", str(out), "--workers", "1",
                  "--backend", backend]
@@ -227,7 +231,7 @@ def test_a_stopped_study_resumes_to_the_tables_of_an_uninterrupted_one(tmp_path,
     assert driver.returncode == 130, err
     assert "Traceback" not in err
     step = json.loads((latest.parent / latest.read_text().strip() / "state.json").read_text())["step"]
-    assert 0 < step < 800 and step % 40 == 0
+    assert 0 < step < steps and step % 40 == 0
     assert "train/reach-two-sac/seed0" not in journal(out)
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
