@@ -41,8 +41,10 @@ def test_sweep_is_resumable_after_a_kill(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "cells.jsonl"
     deadline = time.time() + 120
+    # Polled often: a scripted cell takes about 0.4 s on a fast processor, and the kill must
+    # come before the last three are done.
     while time.time() < deadline and not (log.exists() and log.read_text().count("\n") >= 2):
-        time.sleep(0.2)
+        time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     before = log.read_text().splitlines()
