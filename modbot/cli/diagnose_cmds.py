@@ -8,6 +8,7 @@ from typing import Any
 
 from modbot.cli import count_arg, file_out_arg, folder_out_arg, seed_arg
 from modbot.errors import UserError
+from modbot.spec.contact import CONTACT_MODELS
 
 
 def _policy(args: argparse.Namespace):
@@ -109,7 +110,7 @@ def add_diagnose_commands(sub, emit) -> None:
             p.add_argument("--margin", type=float, default=0.5,
                            help="thresholds = (1 + margin) × the largest nominal residual "
                                 "+ 0.2 N·m")
-            p.add_argument("--contact", choices=("force", "force-torsion", "vertical"),
+            p.add_argument("--contact", choices=CONTACT_MODELS,
                            default="force",
                            help="what is taken out of the residual near the table and while "
                                 "holding: any force at the grip point (default), that and, "

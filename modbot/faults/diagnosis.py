@@ -50,6 +50,7 @@ from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-e
 from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
+from modbot.spec.contact import FORCE_MODELS
 
 # How much better than a single joint and than the load direction alone a joint beside a free
 # vertical force must explain r to be taken where the hand may hold something (the fit has one
@@ -318,7 +319,7 @@ class Diagnoser:
     def _near_contact(self, where: str) -> bool:
         """Under the `force` contact model, a step where the table or a held object may push
         the grip point: near the table, or holding (not the far regime)."""
-        return (self.cal.contact in ("force", "force-torsion") and where != "far"
+        return (self.cal.contact in FORCE_MODELS and where != "far"
                 and self.cal.near_height is not None
                 and self.load.height < self.cal.near_height)
 

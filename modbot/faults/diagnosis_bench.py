@@ -27,6 +27,7 @@ from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Dia
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
 from modbot.faults.stall import StallWatch, off_stops
+from modbot.spec.contact import CONTACT_MODELS, FORCE_MODELS
 from modbot.spec.faults import FaultScenario
 
 EFFECTIVE_TORQUE = 1.0  # [N·m]: a fault counts once it removes more than this
@@ -57,9 +58,9 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     the diagnosis of a longer one as a locked joint."""
     from modbot.errors import UserError
 
-    if contact not in ("force", "vertical", "force-torsion"):  # before any episode runs
-        raise UserError(f"calibration: contact model '{contact}' is not one of 'force', "
-                        "'force-torsion', 'vertical'.")
+    if contact not in CONTACT_MODELS:  # before any episode runs
+        raise UserError(f"calibration: contact model '{contact}' is not one of "
+                        + ", ".join(f"'{m}'" for m in CONTACT_MODELS) + ".")
     env = policy.env.unwrapped
     if env.control_step.residual is None:
         raise UserError("calibration needs the momentum observer "
@@ -90,7 +91,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         if mean is not None:
             np.maximum(lasting[key], np.abs(mean), out=lasting[key])
         floor[key] = min(floor[key], vertical_force(r, jz))
-        if contact in ("force", "force-torsion") and key in early:
+        if contact in FORCE_MODELS and key in early:
             force = max(grip_force(r, load.linear), EARLY_FORCE_FLOOR)
             np.maximum(early[key], np.abs(seen) / force, out=early[key])
 
@@ -125,7 +126,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        # rounded up: a scale is an envelope, rounding down would cut it
                        **({f"early_scale_{k}": (np.ceil(early[_seen(k, seen_in)] * 1e5)
                                                 / 1e5).tolist()
-                           for k in early} if contact in ("force", "force-torsion") else {}))
+                           for k in early} if contact in FORCE_MODELS else {}))
 
 
 def _seen(key: str, seen_in: dict[str, int]) -> str:

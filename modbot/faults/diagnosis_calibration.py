@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -14,6 +14,7 @@ from pydantic import Field
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
 from modbot.spec.base import StrictModel, read_format_json
+from modbot.spec.contact import FORCE_MODELS, ContactModel
 
 FORMAT = "modbot-diagnosis-calibration/1"
 
@@ -55,7 +56,7 @@ class Calibration(StrictModel):
     # (that, and while holding near the table a moment about the vertical at the hand: a cube
     # pressed on the table resists turning; docs/diagnosis.md §3). Isolation fits the residual
     # as it is either way. Files written before the switch are 'vertical'.
-    contact: Literal["vertical", "force", "force-torsion"] = "vertical"
+    contact: ContactModel = "vertical"
     # Early warning (`force` models only; None: files before it, or `vertical`): per regime
     # (free, holding) and joint, the largest nominal |projected r_j| per newton of grip force
     # [N·m/N], the force floored at EARLY_FORCE_FLOOR. A nominal residual that is large comes
@@ -124,7 +125,7 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
         values = getattr(cal, key)
         if values is None:
             continue
-        if cal.contact not in ("force", "force-torsion"):
+        if cal.contact not in FORCE_MODELS:
             raise UserError(f"{path}: key '{key}' belongs to the 'force' contact model, but "
                             f"the file's contact is {cal.contact!r}.")
         if len(values) != n or not all(np.isfinite(values)) or min(values) < 0:

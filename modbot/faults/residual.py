@@ -14,6 +14,7 @@ import pinocchio as pin
 
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.faults.contact import contact_basis, project_off_basis
+from modbot.spec.contact import FORCE_MODELS
 
 GRAVITY = 9.81  # [m/s²]
 FAULT_CLASSES = ("locked", "free", "weak", "model_mismatch", "payload")
@@ -144,9 +145,11 @@ def seen_residual(r: np.ndarray, jz: np.ndarray, linear: np.ndarray, where: str,
     vertical at the hand, `twist` the row of the hand's Jacobian for it)."""
     if where == "far":
         return r
-    if contact == "force-torsion" and where == "holding" and twist is not None:
+    if contact == "force-torsion" and where == "holding":
+        if twist is None:
+            raise ValueError("seen_residual: the force-torsion model needs the hand's twist row")
         return project_off_basis(r, contact_basis(np.vstack([linear, twist])))
-    if contact in ("force", "force-torsion"):
+    if contact in FORCE_MODELS:
         return project_off_basis(r, contact_basis(linear))
     return project_off(r, jz)[0] if where in ("holding", "lifted") else r
 

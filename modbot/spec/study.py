@@ -9,6 +9,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, Strict, field_validator, model_validator
 
+from modbot.spec.contact import ContactModel
 from modbot.spec.responses import RESPONSES, Response
 from modbot.spec.base import SafeName, Seed, StrictModel
 from modbot.spec.experiment import StopSpec
@@ -36,7 +37,7 @@ class StudyDiagnosis(StrictModel):
     # The calibration's contact model (docs/diagnosis.md §2): 'vertical', what studies have
     # used from the start (so that finished studies keep their meaning), 'force' or
     # 'force-torsion'.
-    contact: Literal["vertical", "force", "force-torsion"] = "vertical"
+    contact: ContactModel = "vertical"
 
 
 def _no_repeats(values: list) -> list:
@@ -78,7 +79,7 @@ class StudyClosedLoop(StrictModel):
     seed: Seed = 0  # episode i uses seed + i, the same for every run and response
     calibration_episodes: int = Field(50, ge=1, le=100_000)
     calibration_seed: Seed = 10_000  # as `modbot diagnose calibrate`
-    contact: Literal["vertical", "force", "force-torsion"] = "vertical"  # as StudyDiagnosis.contact
+    contact: ContactModel = "vertical"  # as StudyDiagnosis.contact
 
 
 class StudySpec(StrictModel):

@@ -1,0 +1,13 @@
+"""Specs: the names of the diagnosis calibration's contact models (docs/diagnosis.md §2), in a
+module of their own so that the calibration file, the study spec and the CLI name them from
+one place, as modbot.spec.responses does for the closed loop's responses."""
+
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+ContactModel = Literal["force", "force-torsion", "vertical"]
+CONTACT_MODELS: tuple[str, ...] = get_args(ContactModel)
+# The models that take any force at the grip point out near the table and while holding (and
+# so carry early-warning thresholds that grow with that force).
+FORCE_MODELS: tuple[str, ...] = ("force", "force-torsion")
