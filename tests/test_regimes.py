@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from modbot.errors import UserError
@@ -74,3 +75,62 @@ def test_the_lifted_keys_come_together(two_sac, tmp_path):
                                             "force_floor_lifted": None,
                                             "early_scale_lifted": None}), bad)
     assert load_calibration(bad, env).thresholds_lifted is None
+
+
+def test_a_hand_that_just_let_go_is_not_yet_far_from_everything():
+    """An emptied hand reads 'far' only after RELEASE_STEPS more empty control steps; an
+    episode starts settled."""
+    from modbot.faults.residual import RELEASE_STEPS, EmptyHand
+
+    hand = EmptyHand()
+    assert hand.push(True)  # nothing let go since the reset
+    assert not hand.push(False)
+    assert [hand.push(True) for _ in range(RELEASE_STEPS + 2)] == \
+        [False] * RELEASE_STEPS + [True, True]
+    hand.push(False)
+    hand.reset()
+    assert hand.push(True)
+
+
+def test_letting_go_of_the_cube_in_the_air_raises_no_alarm():
+    """The scripted expert lifts the cube, then opens its gripper slowly (its command ramped down
+    by 0.05 a control step) 12-23 cm above the table. In the control step the hand first reads
+    empty the residual still carries the leaving cube's weight at joint 2, several times the
+    far regime's threshold (the physics: read from the residual the diagnoser gets, against
+    the calibration of nominal episodes). Up there the hand carries the cube until it has left:
+    the steps it is still between the opening fingers, and RELEASE_STEPS more, are judged as
+    'lifted' (where the calibration's open hand knows no weight at all), then 'far'; the
+    episode ends with no alarm."""
+    from modbot.eval.rollout import scripted_policy
+    from modbot.expert.scripted import ScriptedExpert
+    from modbot.faults.diagnosis import Diagnoser
+    from modbot.faults.residual import RELEASE_STEPS, hand_empty
+
+    policy = scripted_policy("learn")
+    cal = calibrate(policy, episodes=6, progress=False)
+    env = policy.env.unwrapped
+    expert, diagnoser = ScriptedExpert(env), Diagnoser(env, cal)
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        expert.reset()
+        diagnoser.reset()
+        command, first_empty, regimes = None, None, []
+        for t in range(env.episode_steps):
+            action = np.array(expert.act(obs), dtype=float)
+            if command is None and diagnoser.load.height > 0.12 and action[env.n_arm] > 0:
+                command = 0.3  # let go: open slowly from here
+            if command is not None:
+                command = max(-1.0, command - 0.05)
+                action[env.n_arm] = command
+            obs, _, terminated, truncated, info = env.step(action)
+            assert diagnoser.update() is None, f"seed {seed}: an alarm at step {t}"
+            regimes.append(diagnoser._regime)
+            if command is not None and first_empty is None and hand_empty(env):
+                first_empty = t
+                assert abs(info["residual"][1]) > 1.5 * cal.thresholds_far[1]  # [N·m]
+            if terminated or truncated:
+                break
+        assert first_empty is not None, f"seed {seed}: the hand never let go"
+        assert set(regimes[first_empty - 3:first_empty + RELEASE_STEPS]) == {"lifted"}
+        assert set(regimes[first_empty + RELEASE_STEPS:]) == {"far"}
+        assert diagnoser.outcome() is None

@@ -185,7 +185,7 @@ def test_a_free_wrist_fit_outlasts_a_one_step_open_gripper_command():
 
         def on_step(*_):
             diagnoser.update()
-            opened.append(not diagnoser.is_holding())
+            opened.append(env.last_action[env.n_arm] <= 0.0)  # the gripper commanded open
 
         run_episode(faulted, policy, seed, on_step=on_step)
         d = diagnoser.outcome()

@@ -45,8 +45,9 @@ from modbot.faults.contact import (  # noqa: F401  (contact_basis, project_off_b
 from modbot.faults.module_watch import ModuleWatch
 from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-exported)
     CLEAR, EARLY_WAIT, FAULT_CLASSES, GRAVITY, LIFT_WAIT, MISMATCH_SHARE, NEAR_HEIGHT, RAW_FIT,
-    SETTLE_STEPS, SEVERITY_REACH, Diagnosis, LoadDirection, ModuleFit, RegimeWindow, SeverityFit,
-    hand_empty, project_off, regime, seen_residual, vertical_force)
+    RELEASE_STEPS, SETTLE_STEPS, SEVERITY_REACH, Diagnosis, EmptyHand, LoadDirection, ModuleFit,
+    RegimeWindow, SeverityFit, carrying, hand_empty, project_off, regime, seen_residual,
+    vertical_force)
 from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
@@ -117,6 +118,7 @@ class Diagnoser:
             self.early["lifted"] = None if calibration.early_scale_lifted is None else \
                 np.array(calibration.early_scale_lifted)
         self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
+        self.empty_hand = EmptyHand()
         self.load = LoadDirection(self.env)
         self.stalls = StallWatch(self.env)
         self.stall_limit = None if calibration.stall_steps is None else np.array(
@@ -153,13 +155,15 @@ class Diagnoser:
         self._projected = False  # ... or beside an unknown grip force
         self._regime = "free"
         self.window.reset()
+        self.empty_hand.reset()
+        self._holding = False
 
     def _agent_of(self, joint: int) -> str | None:
         return next((a for a, idx in self.groups.items() if joint in idx), None)
 
     def is_holding(self) -> bool:
-        env = self.env
-        return env.robot.has_gripper and env.last_action[env.n_arm] > 0.0
+        """The hand carried something (`carrying`) at the last update."""
+        return self._holding
 
     def current_thresholds(self) -> np.ndarray:
         """The per-joint thresholds of the regime of the last update [N·m]."""
@@ -177,8 +181,9 @@ class Diagnoser:
         r = self._off_stops(env.control_step.residual)
         step, self.step = self.step, self.step + 1
         jz = self.load()
-        holding = self.is_holding()
-        where = regime(holding, hand_empty(env), self.load.height, self.cal.near_height)
+        settled = self.empty_hand.push(hand_empty(env))
+        self._holding = holding = carrying(env, settled, self.load.height, self.cal.near_height)
+        where = regime(holding, settled, self.load.height, self.cal.near_height)
         self._regime = where = where if where != "lifted" or self.has_lifted else "holding"
         seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact, self.load.twist)
         force = vertical_force(r, jz)

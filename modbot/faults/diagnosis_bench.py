@@ -22,8 +22,9 @@ from tqdm import tqdm
 
 from modbot.eval.rollout import Policy, run_episode, wilson_interval
 from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Diagnoser,
-                                     LoadDirection, RegimeWindow, controller_fingerprint,
-                                     hand_empty, regime, seen_residual, vertical_force)
+                                     EmptyHand, LoadDirection, RegimeWindow, carrying,
+                                     controller_fingerprint, hand_empty, regime, seen_residual,
+                                     vertical_force)
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
 from modbot.faults.stall import StallWatch, off_stops
@@ -74,6 +75,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     floor = dict.fromkeys(keys, 0.0)
 
     recent = RegimeWindow(window, n)
+    empty_hand = EmptyHand()
     early = {k: np.zeros(n) for k in ("free", "holding", "lifted")}  # max |seen_j| per N of grip
     # (not named `stalls`: that is the switch, read again below)
     stall_watch, longest_stall = StallWatch(env), np.zeros(n, dtype=int)
@@ -82,8 +84,9 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         np.maximum(longest_stall, stall_watch.push(), out=longest_stall)
         r, _ = off_stops(env, env.control_step.residual)  # as the diagnoser sees it
         jz = load()
-        holding = env.robot.has_gripper and env.last_action[n] > 0.0
-        key = regime(holding, hand_empty(env), load.height, near_height)
+        settled = empty_hand.push(hand_empty(env))
+        key = regime(carrying(env, settled, load.height, near_height), settled, load.height,
+                     near_height)
         seen = seen_residual(r, jz, load.linear, key, contact, load.twist)
         np.maximum(peak[key], np.abs(seen), out=peak[key])
         seen_in[key] += 1
@@ -102,6 +105,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                   disable=not (progress and sys.stderr.isatty()), leave=False):
         recent.reset()
         stall_watch.reset()
+        empty_hand.reset()
         run_episode(env, policy, seed + i, on_step=on_step)
     spec = env.spec_config
     return Calibration(robot=spec.robot.name, preset=spec.preset,
