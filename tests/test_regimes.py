@@ -97,10 +97,10 @@ def test_letting_go_of_the_cube_in_the_air_raises_no_alarm():
     by 0.05 a control step) 12-23 cm above the table. In the control step the hand first reads
     empty the residual still carries the leaving cube's weight at joint 2, several times the
     far regime's threshold (the physics: read from the residual the diagnoser gets, against
-    the calibration of nominal episodes). Up there the hand carries the cube until it has left:
-    the steps it is still between the opening fingers, and RELEASE_STEPS more, are judged as
-    'lifted' (where the calibration's open hand knows no weight at all), then 'far'; the
-    episode ends with no alarm."""
+    the calibration of nominal episodes). That step and the next RELEASE_STEPS − 1 are judged
+    as an open hand near something ('free'), then 'far'; while it lets go, the cube's weight is
+    allowed as the lifted regime allows it (the expert's open hand never carries anything in
+    its calibration episodes); the episode ends with no alarm."""
     from modbot.eval.rollout import scripted_policy
     from modbot.expert.scripted import ScriptedExpert
     from modbot.faults.diagnosis import Diagnoser
@@ -131,6 +131,6 @@ def test_letting_go_of_the_cube_in_the_air_raises_no_alarm():
             if terminated or truncated:
                 break
         assert first_empty is not None, f"seed {seed}: the hand never let go"
-        assert set(regimes[first_empty - 3:first_empty + RELEASE_STEPS]) == {"lifted"}
+        assert set(regimes[first_empty - 3:first_empty + RELEASE_STEPS]) == {"free"}
         assert set(regimes[first_empty + RELEASE_STEPS:]) == {"far"}
         assert diagnoser.outcome() is None

@@ -46,7 +46,7 @@ from modbot.faults.module_watch import ModuleWatch
 from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-exported)
     CLEAR, EARLY_WAIT, FAULT_CLASSES, GRAVITY, LIFT_WAIT, MISMATCH_SHARE, NEAR_HEIGHT, RAW_FIT,
     RELEASE_STEPS, SETTLE_STEPS, SEVERITY_REACH, Diagnosis, EmptyHand, LoadDirection, ModuleFit,
-    RegimeWindow, SeverityFit, carrying, hand_empty, project_off, regime, seen_residual,
+    RegimeWindow, SeverityFit, hand_empty, letting_go, project_off, regime, seen_residual,
     vertical_force)
 from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
@@ -156,14 +156,13 @@ class Diagnoser:
         self._regime = "free"
         self.window.reset()
         self.empty_hand.reset()
-        self._holding = False
 
     def _agent_of(self, joint: int) -> str | None:
         return next((a for a, idx in self.groups.items() if joint in idx), None)
 
     def is_holding(self) -> bool:
-        """The hand carried something (`carrying`) at the last update."""
-        return self._holding
+        env = self.env
+        return env.robot.has_gripper and env.last_action[env.n_arm] > 0.0
 
     def current_thresholds(self) -> np.ndarray:
         """The per-joint thresholds of the regime of the last update [N·m]."""
@@ -181,9 +180,10 @@ class Diagnoser:
         r = self._off_stops(env.control_step.residual)
         step, self.step = self.step, self.step + 1
         jz = self.load()
+        holding = self.is_holding()
         settled = self.empty_hand.push(hand_empty(env))
-        self._holding = holding = carrying(env, settled, self.load.height, self.cal.near_height)
         where = regime(holding, settled, self.load.height, self.cal.near_height)
+        letting = letting_go(env, settled, self.load.height, self.cal.near_height)
         self._regime = where = where if where != "lifted" or self.has_lifted else "holding"
         seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact, self.load.twist)
         force = vertical_force(r, jz)
@@ -224,7 +224,9 @@ class Diagnoser:
             self.diagnosis.isolated_step = step
             return self.diagnosis
         thresholds = self.thresholds[where]
-        floor = self.floors[where]
+        # Letting go high up, the object may still weigh on the hand: the carried weight's floor.
+        floor = min(self.floors[where], self.floors["lifted" if self.has_lifted else "holding"]) \
+            if letting else self.floors[where]
         mean = self.window.push(seen, where)
         fixed = bool(np.any(np.abs(seen) > thresholds))
         early = self._early_alarm(seen, r, where) and not fixed

@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from modbot.eval.rollout import Policy, run_episode, wilson_interval
 from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Diagnoser,
-                                     EmptyHand, LoadDirection, RegimeWindow, carrying,
+                                     EmptyHand, LoadDirection, RegimeWindow,
                                      controller_fingerprint, hand_empty, regime, seen_residual,
                                      vertical_force)
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
@@ -84,9 +84,8 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         np.maximum(longest_stall, stall_watch.push(), out=longest_stall)
         r, _ = off_stops(env, env.control_step.residual)  # as the diagnoser sees it
         jz = load()
-        settled = empty_hand.push(hand_empty(env))
-        key = regime(carrying(env, settled, load.height, near_height), settled, load.height,
-                     near_height)
+        holding = env.robot.has_gripper and env.last_action[n] > 0.0
+        key = regime(holding, empty_hand.push(hand_empty(env)), load.height, near_height)
         seen = seen_residual(r, jz, load.linear, key, contact, load.twist)
         np.maximum(peak[key], np.abs(seen), out=peak[key])
         seen_in[key] += 1

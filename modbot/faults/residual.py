@@ -194,9 +194,9 @@ def hand_empty(env: ManipulatorEnv) -> bool:
     return bool(np.all((measured - commanded) * opening < FINGER_BLOCKED))
 
 
-# Control steps a hand that has just let go of something still carries it (`carrying`), not
-# 'far' from everything: an object leaving the fingers during a step leaves its weight in that
-# step's residual (the observer's lag, 1/K_O, and the object sliding off a finger). The scripted expert opening
+# Control steps a hand that has just let go of something is still judged 'free' (`letting_go`),
+# not 'far' from everything: an object leaving the fingers during a step leaves its weight in
+# that step's residual (the observer's lag, 1/K_O, and the object sliding off a finger). The scripted expert opening
 # slowly 12-23 cm up: 0.45-0.95 N·m at joint 2 in the first step its hand reads empty, up to
 # 0.22 in the next, under 0.01 after; the far regime's thresholds are 0.2-0.3 N·m
 # (docs/diagnosis.md §2, "Letting go").
@@ -219,18 +219,17 @@ class EmptyHand:
         return self.steps > RELEASE_STEPS
 
 
-def carrying(env: ManipulatorEnv, settled: bool, height: float,
-             near_height: float | None) -> bool:
-    """Whether the hand carries something: its gripper commanded closed, or, more than
-    near_height above the table, a hand that is not empty and settled (`settled`: `EmptyHand`)
-    as its fingers open. Up there nothing else touches what the fingers hold: a cube being let
-    go weighs on the hand until it has left (the scripted expert's: 3.4 N at the first step its
-    gripper is commanded open, 0.9 N in the first step its hand reads empty, where an open
-    hand's nominal episodes show none)."""
-    if not env.robot.has_gripper:
+def letting_go(env: ManipulatorEnv, settled: bool, height: float,
+               near_height: float | None) -> bool:
+    """Whether the hand is letting go of something high up: its gripper commanded open more
+    than near_height above the table, and the hand not yet empty and settled (`settled`:
+    `EmptyHand`). The object still weighs on the hand until it has left (the scripted expert's
+    cube: 3.4 N at the first step its gripper is commanded open, 0.9 N in the first step its hand
+    reads empty), where the open hand's nominal episodes may have shown no weight at all: the
+    diagnoser then allows the carried object's weight (the lifted regime's force floor)."""
+    if not env.robot.has_gripper or near_height is None:
         return False
-    closed = env.last_action[env.n_arm] > 0.0
-    return bool(closed or (not settled and near_height is not None and height > near_height))
+    return bool(env.last_action[env.n_arm] <= 0.0 and not settled and height > near_height)
 
 
 def regime(holding: bool, empty: bool, height: float, near_height: float | None) -> str:
@@ -238,10 +237,10 @@ def regime(holding: bool, empty: bool, height: float, near_height: float | None)
     point more than near_height above the table top: it carries what it holds and touches
     nothing else), 'holding' (closed, nearer the table), 'far' (commanded open, nothing between
     the fingers, more than near_height above the table top: nothing but the robot touches the
-    robot) or 'free' (open, near the table or still holding something). `holding`: `carrying`;
-    `empty`: the hand empty and settled (`EmptyHand`: a hand that let go in the last
-    RELEASE_STEPS steps is not yet). Without a near height (calibrations before the split):
-    'holding' and 'free' only."""
+    robot) or 'free' (open, near the table or still holding something). `empty`: the hand
+    empty and settled (`EmptyHand`: a hand that let go in the last RELEASE_STEPS steps is not
+    yet, `letting_go`). Without a near height (calibrations before the split): 'holding' and
+    'free' only."""
     high = near_height is not None and height > near_height
     if holding:
         return "lifted" if high else "holding"
