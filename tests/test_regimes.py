@@ -134,3 +134,96 @@ def test_letting_go_of_the_cube_in_the_air_raises_no_alarm():
         assert set(regimes[first_empty - 3:first_empty + RELEASE_STEPS]) == {"free"}
         assert set(regimes[first_empty + RELEASE_STEPS:]) == {"far"}
         assert diagnoser.outcome() is None
+
+
+def test_carrying_under_the_weight_model_only_the_held_objects_weight_is_taken_out():
+    """`lifted: weight`: in the lifted regime a force model takes out a vertical force at the
+    grip point (the held object's weight) and nothing else; a horizontal force stays, which
+    `lifted: force` takes out with it. Near the table both take out every grip force."""
+    from modbot.envs import make_env
+    from modbot.faults.residual import LoadDirection, seen_residual
+    from modbot.spec.env import load_env_spec
+
+    env = make_env(load_env_spec("learn", {})).unwrapped
+    env.reset(seed=3)
+    load = LoadDirection(env)
+    jz = load()
+    weight = load.linear.T @ np.array([0.0, 0.0, -3.4])  # [N·m] from a 3.4 N weight
+    sideways = load.linear.T @ np.array([2.0, -1.0, 0.0])  # [N·m] from a horizontal 2.2 N
+    for contact in ("force", "force-torsion"):
+        assert np.abs(seen_residual(weight, jz, load.linear, "lifted", contact,
+                                    load.twist, "weight")).max() < 1e-9
+        kept = seen_residual(sideways, jz, load.linear, "lifted", contact, load.twist, "weight")
+        assert np.linalg.norm(kept) > 0.5 * np.linalg.norm(sideways)
+        assert np.abs(seen_residual(sideways, jz, load.linear, "lifted", contact,
+                                    load.twist, "force")).max() < 1e-9
+        assert np.abs(seen_residual(sideways, jz, load.linear, "holding", contact,
+                                    load.twist, "weight")).max() < 1e-9
+
+
+def test_a_joint_that_stops_dead_at_an_alarm_where_its_residual_is_largest_is_the_lock():
+    """stall.stopped_dead: one joint moving a step ago, standing still now, asked to move, with
+    the residual furthest past its threshold; not a joint that was already still, not one whose
+    reference lets it rest, not one whose residual another joint's outweighs, not two."""
+    from modbot.faults.stall import STILL_VELOCITY, stopped_dead
+
+    before = np.array([0.05, 0.03, 0.0, 0.04, 0.02, 0.0, 0.0])  # [rad/s]
+    now = np.array([0.05, 0.03, 0.0, 0.0, 0.02, 0.0, 0.0])
+    ref = np.full(7, 0.05)  # [rad/s]
+    over = np.array([0.1, 0.8, 0.1, 2.0, 0.1, 0.5, 0.1])  # |seen r| / threshold
+    assert stopped_dead(before, now, ref, over) == 3
+    assert stopped_dead(now, now, ref, over) is None  # still before: no stop to see
+    assert stopped_dead(before, now, np.where(np.arange(7) == 3, 0.0, ref), over) is None
+    assert stopped_dead(before, now, ref, np.where(np.arange(7) == 1, 3.0, over)) is None
+    assert stopped_dead(before, now, ref, np.where(np.arange(7) == 3, 0.9, over)) is None
+    two = now.copy()
+    two[1] = 0.5 * STILL_VELOCITY  # joint 2 stops too, its residual past its threshold
+    assert stopped_dead(before, two, ref, np.where(np.arange(7) == 1, 1.5, over)) is None
+
+
+@pytest.fixture(scope="module")
+def centralized():
+    return policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
+                           / "grasp-centralized-sac")
+
+
+def test_a_lock_under_the_carried_cube_is_found_at_once_under_the_weight_model(centralized):
+    """The shipped centralized policy carries the cube up by step 50; joint 4 locked there puts
+    its constraint torque mostly in the span of a grip force's (joints 2, 4, 6 have parallel
+    axes), which `lifted: force` takes out: the lock is found late or not at all in most of 12
+    episodes (here 3 of 11 effective within 2 control steps of its first 1 N·m). Judged less
+    the weight alone (`lifted: weight`) it is detected within 2 steps in most of them (8 of
+    11), and isolated to joint 4 by its stop (the residual alone fits a load at the hand as
+    well: the benchmark, docs/diagnosis.md §6)."""
+    cells = [{"name": "nominal", "faults": []},
+             {"name": "locked", "faults": [{"type": "locked_joint", "onset_step": 50,
+                                            "params": {"joint": "panda_joint4"}}]}]
+    figures = {}
+    for lifted in ("force", "weight"):
+        cal = calibrate(centralized, episodes=20, progress=False, lifted=lifted)
+        assert cal.lifted == lifted
+        figures[lifted] = bench(centralized, cal, cells, episodes=12, seed=0,
+                                progress=False)["cells"][1]
+    force, weight = figures["force"], figures["weight"]
+    assert weight["detected_within_2_steps_rate"] >= 0.5
+    assert (force["detected_within_2_steps_rate"] or 0.0) <= 0.45
+    assert weight["isolation_accuracy"] >= 0.75 and weight["class_accuracy"] >= 0.75
+
+
+def test_a_calibration_file_names_its_lifted_model_and_older_files_load_as_force(two_sac,
+                                                                                 tmp_path):
+    import json
+
+    policy, cal = two_sac
+    env = policy.env.unwrapped
+    path = tmp_path / "cal.json"
+    save_calibration(cal.model_copy(update={"lifted": "weight"}), path)
+    assert load_calibration(path, env).lifted == "weight"
+    data = json.loads(path.read_text())
+    del data["lifted"]  # a file from before the key
+    path.write_text(json.dumps(data))
+    assert load_calibration(path, env).lifted == "force"
+    data["lifted"] = "sideways"
+    path.write_text(json.dumps(data))
+    with pytest.raises(UserError, match="key 'lifted'.*'force' or 'weight'"):
+        load_calibration(path, env)

@@ -8,7 +8,7 @@ from typing import Any
 
 from modbot.cli import count_arg, file_out_arg, folder_out_arg, seed_arg
 from modbot.errors import UserError
-from modbot.spec.contact import CONTACT_MODELS
+from modbot.spec.contact import CONTACT_MODELS, LIFTED_CONTACTS
 
 
 def _policy(args: argparse.Namespace):
@@ -25,7 +25,7 @@ def _calibrate(args: argparse.Namespace) -> dict[str, Any]:
         raise UserError(f"--margin must be positive, got {args.margin}.")
     policy = _policy(args)
     cal = calibrate(policy, args.episodes, args.seed, args.margin, progress=not args.json,
-                    contact=args.contact, stalls=args.stalls)
+                    contact=args.contact, stalls=args.stalls, lifted=args.lifted)
     out = Path(args.out)
     save_calibration(cal, out)
     return {"out": str(out), **cal.model_dump()}
@@ -40,7 +40,8 @@ def _calibrate_text(r: dict[str, Any]) -> str:
                "force-torsion": "any force at the grip point, and while holding a moment "
                                 "about the vertical"}.get(r["contact"],
                                                          "a vertical force while holding")
-            + ")\n"
+            + ")" + (", carrying: r less the held object's weight alone"
+                     if r.get("lifted") == "weight" else "") + "\n"
             + (f"  thresholds, gripper open, {r['near_height']:.2f} m above the table or "
                f"higher [N·m]: {fmt(r['thresholds_far'])}\n" if r.get("thresholds_far") else "")
             + f"  thresholds, gripper open{' near it' if r.get('thresholds_far') else ''} "
@@ -117,6 +118,12 @@ def add_diagnose_commands(sub, emit) -> None:
                                 "holding, a moment about the vertical (force-torsion: a cube "
                                 "pressed on the table), or only a vertical force while "
                                 "holding (docs/diagnosis.md)")
+            p.add_argument("--lifted", choices=LIFTED_CONTACTS, default="force",
+                           help="under a force model, what is taken out while the closed hand "
+                                "carries its object above the table: any force at the grip "
+                                "point (default), or the object's weight alone (weight: a "
+                                "learned policy's locked elbow at mid-episode found sooner, "
+                                "more false alarms in high lifts; docs/diagnosis.md §2)")
             p.add_argument("--stalls", action="store_true",
                            help="also record how long each joint stands still against its "
                                 "velocity reference; a longer stall is then a locked joint "

@@ -48,7 +48,8 @@ from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-e
     RELEASE_STEPS, SETTLE_STEPS, SEVERITY_REACH, Diagnosis, EmptyHand, LoadDirection, ModuleFit,
     RegimeWindow, SeverityFit, hand_empty, letting_go, project_off, regime, seen_residual,
     vertical_force)
-from modbot.faults.stall import MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops
+from modbot.faults.stall import (MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops,
+                                 stopped_dead)
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
 from modbot.spec.contact import FORCE_MODELS
@@ -137,6 +138,7 @@ class Diagnoser:
 
     def reset(self) -> None:
         self.step = 0
+        self._speed = np.zeros(self.env.n_arm)  # the arm joints' |q̇| at the last update [rad/s]
         self.diagnosis: Diagnosis | None = None
         self._fit = SeverityFit()  # the k estimate
         self._refine_regime: str | None = None  # the regime of the first refitted step
@@ -172,20 +174,22 @@ class Diagnoser:
         """Whether a residual of exactly `torques` [N·m] would pass the last update's fixed
         thresholds, after what its regime takes out for contact (the benchmark's "visible")."""
         seen = seen_residual(torques, self.load.linear[2], self.load.linear, self._regime,
-                             self.cal.contact, self.load.twist)
+                             self.cal.contact, self.load.twist, self.cal.lifted)
         return bool(np.any(np.abs(seen) > self.current_thresholds()))
 
     def update(self) -> Diagnosis | None:
         env = self.env
         r = self._off_stops(env.control_step.residual)
         step, self.step = self.step, self.step + 1
+        previous_speed, self._speed = self._speed, np.abs(env.data.qvel[env.index.arm_qvel])
         jz = self.load()
         holding = self.is_holding()
         settled = self.empty_hand.push(hand_empty(env))
         where = regime(holding, settled, self.load.height, self.cal.near_height)
         letting = letting_go(env, settled, self.load.height, self.cal.near_height)
         self._regime = where = where if where != "lifted" or self.has_lifted else "holding"
-        seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact, self.load.twist)
+        seen = seen_residual(r, jz, self.load.linear, where, self.cal.contact, self.load.twist,
+                             self.cal.lifted)
         force = vertical_force(r, jz)
         if self.stall_limit is not None:  # the stall watch is on (calibrated with --stalls)
             self.stalls.push()
@@ -269,6 +273,13 @@ class Diagnoser:
             self._fallback = self._isolate(self._alarm_step, r, jz, holding, force - floor,
                                            load_alarm, beside_contact=False)
             return None
+        stopped = stopped_dead(previous_speed, self._speed, env.last_ref,
+                               np.abs(seen) / thresholds)
+        if stopped is not None:  # a joint stopped dead where r is largest: locked
+            self.diagnosis = Diagnosis(self._alarm_step, "locked", env.robot.arm_joints[stopped],
+                                       stopped, self._agent_of(stopped), None, 1.0,
+                                       float(r[stopped]), isolated_step=step)
+            return self.diagnosis
         self.diagnosis = self._isolate(self._alarm_step, r, jz, holding, force - floor,
                                        load_alarm)
         if self.diagnosis.fault_class == "payload" and not holding and hand_empty(env):

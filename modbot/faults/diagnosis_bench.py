@@ -28,7 +28,7 @@ from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Dia
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
 from modbot.faults.stall import StallWatch, off_stops
-from modbot.spec.contact import CONTACT_MODELS, FORCE_MODELS
+from modbot.spec.contact import CONTACT_MODELS, FORCE_MODELS, LIFTED_CONTACTS
 from modbot.spec.faults import FaultScenario
 
 EFFECTIVE_TORQUE = 1.0  # [N·m]: a fault counts once it removes more than this
@@ -45,7 +45,7 @@ def _partition(policy: Policy) -> list[list[str]] | None:
 def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: float = 0.5,
               progress: bool = True, window: int = 4,
               near_height: float = NEAR_HEIGHT, contact: str = "force",
-              stalls: bool = False) -> Calibration:
+              stalls: bool = False, lifted: str = "force") -> Calibration:
     """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open far
     above the table, open near it, closed near it, closed far above it: see `regime`) and
     joint, (1 + margin) × the largest |r_j| seen (closed: projected off J_z) plus 0.2 N·m, and
@@ -54,7 +54,8 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     gripper's near the table, lifted: the closed gripper's near it). The seeds
     default to a range no evaluation uses (evaluations start at 0), so calibration and
     benchmark episodes differ. `contact`: what is taken out of r near the table and while
-    holding before the peaks are taken (Calibration.contact). `stalls`: also record each
+    holding before the peaks are taken (Calibration.contact); `lifted`: what the lifted regime
+    takes out under a force model (Calibration.lifted). `stalls`: also record each
     joint's longest stall (Calibration.stall_steps, modbot/faults/stall.py), which turns on
     the diagnosis of a longer one as a locked joint."""
     from modbot.errors import UserError
@@ -62,6 +63,9 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     if contact not in CONTACT_MODELS:  # before any episode runs
         raise UserError(f"calibration: contact model '{contact}' is not one of "
                         + ", ".join(f"'{m}'" for m in CONTACT_MODELS) + ".")
+    if lifted not in LIFTED_CONTACTS:
+        raise UserError(f"calibration: lifted '{lifted}' is not one of "
+                        + ", ".join(f"'{m}'" for m in LIFTED_CONTACTS) + ".")
     env = policy.env.unwrapped
     if env.control_step.residual is None:
         raise UserError("calibration needs the momentum observer "
@@ -86,7 +90,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         jz = load()
         holding = env.robot.has_gripper and env.last_action[n] > 0.0
         key = regime(holding, empty_hand.push(hand_empty(env)), load.height, near_height)
-        seen = seen_residual(r, jz, load.linear, key, contact, load.twist)
+        seen = seen_residual(r, jz, load.linear, key, contact, load.twist, lifted)
         np.maximum(peak[key], np.abs(seen), out=peak[key])
         seen_in[key] += 1
         mean = recent.push(seen, key)
@@ -112,7 +116,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        policy=policy.label, episodes=episodes, margin=margin,
                        thresholds_free=threshold(peak["free"]),
                        thresholds_holding=threshold(peak["holding"]), window=window,
-                       near_height=near_height, contact=contact,
+                       near_height=near_height, contact=contact, lifted=lifted,
                        # far: where nominal episodes never left the table, the near ones
                        thresholds_far=threshold(peak["far"] if seen_in["far"] else peak["free"]),
                        persistent_far=threshold(lasting["far"] if seen_in["far"]

@@ -14,7 +14,7 @@ from pydantic import Field
 from modbot.envs.manipulator import ManipulatorEnv
 from modbot.errors import UserError
 from modbot.spec.base import StrictModel, read_format_json
-from modbot.spec.contact import FORCE_MODELS, ContactModel
+from modbot.spec.contact import FORCE_MODELS, ContactModel, LiftedContact
 
 FORMAT = "modbot-diagnosis-calibration/1"
 
@@ -57,6 +57,9 @@ class Calibration(StrictModel):
     # pressed on the table resists turning; docs/diagnosis.md §3). Isolation fits the residual
     # as it is either way. Files written before the switch are 'vertical'.
     contact: ContactModel = "vertical"
+    # What the lifted regime takes out under a force model: every force at the grip point
+    # ('force'; files before the key) or the held object's weight alone ('weight').
+    lifted: LiftedContact = "force"
     # Early warning (`force` models only; None: files before it, or `vertical`): per regime
     # (free, holding) and joint, the largest nominal |projected r_j| per newton of grip force
     # [N·m/N], the force floored at EARLY_FORCE_FLOOR. A nominal residual that is large comes

@@ -137,14 +137,19 @@ def project_off(r: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, float
 
 
 def seen_residual(r: np.ndarray, jz: np.ndarray, linear: np.ndarray, where: str,
-                  contact: str, twist: np.ndarray | None = None) -> np.ndarray:
+                  contact: str, twist: np.ndarray | None = None,
+                  lifted: str = "force") -> np.ndarray:
     """What the thresholds of regime `where` judge: r as it is far from the table; near it and
     while holding, r less the contact that the calibration's `contact` model allows for
     (vertical: only while holding, off J_z; force: off every force at the grip point;
     force-torsion: that, and while holding near the table also off a moment about the
-    vertical at the hand, `twist` the row of the hand's Jacobian for it)."""
+    vertical at the hand, `twist` the row of the hand's Jacobian for it). `lifted`: under a
+    force model, what the lifted regime takes out (modbot.spec.contact.LiftedContact):
+    every force at the grip point, or the held object's weight alone (off J_z)."""
     if where == "far":
         return r
+    if where == "lifted" and lifted == "weight":
+        return project_off(r, jz)[0]
     if contact == "force-torsion" and where == "holding":
         if twist is None:
             raise ValueError("seen_residual: the force-torsion model needs the hand's twist row")

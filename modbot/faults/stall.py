@@ -27,6 +27,28 @@ AT_LIMIT = 0.01  # [rad]: within this of its range limit, a joint pushed outward
 # joint 5: at most 2 steps in 50 calibration episodes, 4 in one of 30 others), a lock's grows
 # without end, so the margin costs a few steps of delay, not detections.
 STALL_FACTOR, STALL_MARGIN = 2, 2
+# [rad/s] A joint at least this fast one control step and standing still (STILL_VELOCITY) the
+# next stopped dead: a lock's signature (a joint slowing to rest under its controller takes
+# several steps of 40 ms for it).
+STOP_FROM = 10 * STILL_VELOCITY
+
+
+def stopped_dead(previous_speed: np.ndarray, speed: np.ndarray, reference: np.ndarray,
+                 over: np.ndarray) -> int | None:
+    """At an alarm, the arm joint that a lock explains better than its residual can: the one
+    joint that stopped dead at this step (|q̇| [rad/s] at least STOP_FROM a control step
+    before, under STILL_VELOCITY now) while its reference [rad/s] asks it to move
+    (STALL_REFERENCE), provided its own residual is past its threshold and the furthest past
+    of all (`over`: |seen r_j| / threshold_j). Else None. Where the table or the held object
+    spreads a lock's constraint torque over the chain, the residual at its first step fits a
+    load as well as the lock (a locked elbow under a carried cube, docs/diagnosis.md §2); the
+    encoders do not."""
+    stopped = (speed < STILL_VELOCITY) & (previous_speed >= STOP_FROM) & \
+        (np.abs(reference) > STALL_REFERENCE) & (over > 1.0)
+    if stopped.sum() != 1:
+        return None
+    j = int(np.flatnonzero(stopped)[0])
+    return j if int(np.argmax(over)) == j else None
 
 
 class StallWatch:

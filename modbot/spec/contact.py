@@ -11,3 +11,10 @@ CONTACT_MODELS: tuple[str, ...] = get_args(ContactModel)
 # The models that take any force at the grip point out near the table and while holding (and
 # so carry early-warning thresholds that grow with that force).
 FORCE_MODELS: tuple[str, ...] = ("force", "force-torsion")
+# What a force model takes out of r while the closed hand carries its object above the near
+# height (the lifted regime): every force at the grip point ('force'), or the held object's
+# weight alone, a vertical force ('weight': only the object touches the hand up there, and a
+# locked elbow's constraint torque lies mostly in the span of the other two; docs/diagnosis.md
+# §2). The vertical model takes out the weight alone in any case.
+LiftedContact = Literal["force", "weight"]
+LIFTED_CONTACTS: tuple[str, ...] = get_args(LiftedContact)
