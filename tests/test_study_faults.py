@@ -293,3 +293,22 @@ def test_the_force_contact_model_is_a_setting_of_its_own_in_the_plan():
     assert all(after[i].payload["contact"] == "force" for i in responds)
     others = [i for i in before if before[i].kind != "respond"]
     assert all(after[i].fingerprint == before[i].fingerprint for i in others)
+
+
+def test_the_lifted_model_is_a_setting_of_its_own_in_the_plan():
+    """`closed_loop.lifted: weight` plans other closed-loop tasks, their payload carries it to
+    the calibration; 'force', the default, plans what studies did before the key (a committed
+    study's journal still matches its plan: the test above)."""
+    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / \
+        "closed-loop-force-late"
+    spec, path = load_study(str(folder / "study.yaml"))
+    assert spec.closed_loop.lifted == "force"
+    weight = spec.model_copy(update={"closed_loop": spec.closed_loop.model_copy(
+        update={"lifted": "weight"})})
+    before = {t.id: t for t in plan_study(spec, path, folder, folder / "work")}
+    after = {t.id: t for t in plan_study(weight, path, folder, folder / "work")}
+    responds = [i for i in before if before[i].kind == "respond"]
+    assert responds and all(after[i].fingerprint != before[i].fingerprint for i in responds)
+    assert all(after[i].payload["lifted"] == "weight" for i in responds)
+    assert all(after[i].fingerprint == before[i].fingerprint
+               for i in before if before[i].kind != "respond")

@@ -9,7 +9,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, Strict, field_validator, model_validator
 
-from modbot.spec.contact import ContactModel
+from modbot.spec.contact import ContactModel, LiftedContact
 from modbot.spec.responses import RESPONSES, Response
 from modbot.spec.base import SafeName, Seed, StrictModel
 from modbot.spec.experiment import StopSpec
@@ -38,6 +38,9 @@ class StudyDiagnosis(StrictModel):
     # used from the start (so that finished studies keep their meaning), 'force' or
     # 'force-torsion'.
     contact: ContactModel = "vertical"
+    # Under a force model, what the lifted regime takes out: 'force' (every grip force) or
+    # 'weight' (the held object's weight alone; `modbot diagnose calibrate --lifted`).
+    lifted: LiftedContact = "force"
 
 
 def _no_repeats(values: list) -> list:
@@ -80,6 +83,7 @@ class StudyClosedLoop(StrictModel):
     calibration_episodes: int = Field(50, ge=1, le=100_000)
     calibration_seed: Seed = 10_000  # as `modbot diagnose calibrate`
     contact: ContactModel = "vertical"  # as StudyDiagnosis.contact
+    lifted: LiftedContact = "force"  # as StudyDiagnosis.lifted
 
 
 class StudySpec(StrictModel):

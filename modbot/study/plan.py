@@ -50,9 +50,11 @@ NEUTRAL_SETTINGS: dict[tuple[str, ...], Any] = {
     ("experiment", "transfer"): None,
 }
 # The same for the settings of a diagnose or closed-loop task (its section of the study file):
-# the calibration's contact model was 'vertical' before it became a setting.
+# the calibration's contact model was 'vertical' before it became a setting, and its lifted
+# regime took out every grip force before `lifted` did.
 NEUTRAL_DIAGNOSIS: dict[tuple[str, ...], Any] = {
     ("contact",): "vertical",
+    ("lifted",): "force",
 }
 
 

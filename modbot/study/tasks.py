@@ -209,7 +209,8 @@ def _diagnose(task: dict[str, Any]) -> dict[str, Any]:
     policy = policy_from_run(str(_policy_dir(task, p["policy_dir"])))
     env = policy.env.unwrapped
     calibration = calibrate(policy, p["calibration_episodes"], p["calibration_seed"],
-                            progress=False, contact=p.get("contact", "vertical"))
+                            progress=False, contact=p.get("contact", "vertical"),
+                            lifted=p.get("lifted", "force"))
     if p["faults"] is not None:
         scenario = load_scenario(p["faults"], env)
         cells = [{"name": "nominal", "faults": []},
@@ -298,7 +299,8 @@ def _respond(task: dict[str, Any]) -> dict[str, Any]:
     if p["respond"] == "diagnosed":
         calibration = calibrate(policy_from_run(str(parent)), p["calibration_episodes"],
                                 p["calibration_seed"], progress=False,
-                                contact=p.get("contact", "vertical"))
+                                contact=p.get("contact", "vertical"),
+                                lifted=p.get("lifted", "force"))
     with tempfile.TemporaryDirectory(prefix="modbot-library-") as folder:
         library = None
         if p["respond"] != "none":
