@@ -181,6 +181,78 @@ def test_a_joint_that_stops_dead_at_an_alarm_where_its_residual_is_largest_is_th
     assert stopped_dead(before, two, ref, np.where(np.arange(7) == 1, 1.5, over)) is None
 
 
+def test_a_joint_has_just_stopped_dead_for_two_control_steps_while_it_stays_still():
+    """stall.RecentStops: a joint that stopped dead (fast a step before, still now, asked to
+    move) counts as just stopped for STOP_RECENT steps while it stays still and asked; not
+    after, not once it moves or its reference lets it rest, and not while another has too."""
+    from modbot.faults.stall import STOP_RECENT, RecentStops
+
+    stops = RecentStops(7)
+    ref = np.full(7, 0.05)  # [rad/s]
+    moving, stopped = np.full(7, 0.05), np.full(7, 0.05)  # [rad/s]
+    stopped[3] = 0.0
+    stops.push(moving, moving, ref)
+    assert stops.recent() is None
+    stops.push(moving, stopped, ref)
+    assert stops.recent() == 3
+    for _ in range(STOP_RECENT):
+        stops.push(stopped, stopped, ref)
+        assert stops.recent() == 3
+    stops.push(stopped, stopped, ref)
+    assert stops.recent() is None  # stopped too long ago: a stall, the stall watch's
+    stops.reset()
+    stops.push(moving, stopped, ref)
+    stops.push(stopped, moving, ref)
+    assert stops.recent() is None  # moving again
+    stops.push(moving, stopped, ref)
+    stops.push(stopped, stopped, np.where(np.arange(7) == 3, 0.0, ref))
+    assert stops.recent() is None  # its reference lets it rest
+    both = stopped.copy()
+    both[1] = 0.0
+    stops.push(moving, both, ref)
+    assert stops.recent() is None  # two joints: no one lock
+
+
+def test_a_lock_explains_a_residual_furthest_past_its_threshold_or_fitted_by_its_joint_alone():
+    """stall.lock_explains: joint 2 is the lock where its residual is the furthest past its
+    threshold, or where a torque at it alone leaves at most STOP_FIT_SHARE unexplained though
+    another joint passes first; not where neither holds (a weak motor elsewhere)."""
+    from modbot.faults.stall import STOP_FIT_SHARE, lock_explains
+
+    over = np.array([0.1, 2.0, 0.1, 1.5, 0.1, 0.5, 0.1])  # |seen r| / threshold
+    poor = np.full(7, 0.9)  # shares of |seen r|² left unexplained
+    assert lock_explains(1, over, poor)
+    assert not lock_explains(3, over, poor)  # past its threshold, but not the furthest
+    fits = np.where(np.arange(7) == 3, 0.5 * STOP_FIT_SHARE, poor)
+    assert lock_explains(3, over, fits)
+    assert not lock_explains(5, over, np.where(np.arange(7) == 5, 2 * STOP_FIT_SHARE, poor))
+
+
+def test_a_lock_fits_its_own_joint_beside_the_weight_though_another_joint_passes_first(two_sac):
+    """stall.single_joint_shares on r as the lifted regime judges it under `weight`: a lock's
+    torque at joint 2 less its part along J_z spreads onto joints 4 and 6 (parallel axes; here
+    more of it at joint 4 than at 2), yet a torque at joint 2 beside the weight leaves none of
+    it unexplained, and every other joint's more than a tenth."""
+    from modbot.faults.residual import LoadDirection, seen_residual
+    from modbot.faults.stall import single_joint_shares
+
+    policy, _ = two_sac
+    env = policy.env.unwrapped
+    env.reset(seed=0)
+    load = LoadDirection(env)
+    jz = load()
+    lock = np.zeros(7)
+    lock[1] = 6.0  # [N·m] a constraint torque at joint 2
+
+    def seen(r):
+        return seen_residual(r, jz, load.linear, "lifted", "force", load.twist, "weight")
+    assert abs(seen(lock)[3]) > abs(seen(lock)[1])
+    shares = single_joint_shares(seen(lock), np.array([seen(e) for e in np.eye(7)]))
+    assert shares[1] < 1e-9
+    assert shares.min() == shares[1] and np.sort(shares)[1] > 0.1
+    assert np.all(single_joint_shares(np.zeros(7), np.eye(7)) == 1.0)  # nothing to fit
+
+
 @pytest.fixture(scope="module")
 def centralized():
     return policy_from_run(Path(__file__).resolve().parents[1] / "modbot" / "examples"
@@ -194,13 +266,14 @@ def test_a_lock_under_the_carried_cube_is_found_at_once_under_the_weight_model(c
     episodes (here 3 of 11 effective within 2 control steps of its first 1 N·m). Judged less
     the weight alone (`lifted: weight`) it is detected within 2 steps in most of them (8 of
     11), and isolated to joint 4 by its stop (the residual alone fits a load at the hand as
-    well: the benchmark, docs/diagnosis.md §6)."""
+    well: the benchmark, docs/diagnosis.md §6); so it is under `weight-if-stopped`, which
+    judges by the weight alone only where a joint has just stopped dead (here 8 of 11)."""
     cells = [{"name": "nominal", "faults": []},
              {"name": "locked", "faults": [{"type": "locked_joint", "onset_step": 50,
                                             "params": {"joint": "panda_joint4"}}]}]
-    figures = {}
-    for lifted in ("force", "weight"):
-        cal = calibrate(centralized, episodes=20, progress=False, lifted=lifted)
+    figures, cals = {}, {}
+    for lifted in ("force", "weight", "weight-if-stopped"):
+        cals[lifted] = cal = calibrate(centralized, episodes=20, progress=False, lifted=lifted)
         assert cal.lifted == lifted
         figures[lifted] = bench(centralized, cal, cells, episodes=12, seed=0,
                                 progress=False)["cells"][1]
@@ -208,6 +281,15 @@ def test_a_lock_under_the_carried_cube_is_found_at_once_under_the_weight_model(c
     assert weight["detected_within_2_steps_rate"] >= 0.5
     assert (force["detected_within_2_steps_rate"] or 0.0) <= 0.45
     assert weight["isolation_accuracy"] >= 0.75 and weight["class_accuracy"] >= 0.75
+    # 'weight-if-stopped' judges the lifted regime as 'force' does, and where a joint has
+    # just stopped dead by the weight model's thresholds too: the lock found as soon.
+    both = cals["weight-if-stopped"]
+    assert both.thresholds_lifted == cals["force"].thresholds_lifted
+    assert both.thresholds_lifted_weight == cals["weight"].thresholds_lifted
+    assert cals["force"].thresholds_lifted_weight is None
+    stopped = figures["weight-if-stopped"]
+    assert stopped["detected_within_2_steps_rate"] >= 0.5
+    assert stopped["isolation_accuracy"] >= 0.75 and stopped["class_accuracy"] >= 0.75
 
 
 def test_a_calibration_file_names_its_lifted_model_and_older_files_load_as_force(two_sac,
@@ -225,5 +307,21 @@ def test_a_calibration_file_names_its_lifted_model_and_older_files_load_as_force
     assert load_calibration(path, env).lifted == "force"
     data["lifted"] = "sideways"
     path.write_text(json.dumps(data))
-    with pytest.raises(UserError, match="key 'lifted'.*'force' or 'weight'"):
+    with pytest.raises(UserError, match="key 'lifted'.*'force', 'weight' or 'weight-if-stopped'"):
+        load_calibration(path, env)
+    # 'weight-if-stopped' needs the weight model's lifted thresholds, and only it has them
+    data["lifted"] = "weight-if-stopped"
+    path.write_text(json.dumps(data))
+    with pytest.raises(UserError, match="cal.json: key 'thresholds_lifted_weight' comes with"):
+        load_calibration(path, env)
+    data["thresholds_lifted_weight"] = [0.5] * 7
+    path.write_text(json.dumps(data))
+    assert load_calibration(path, env).thresholds_lifted_weight == [0.5] * 7
+    data["lifted"] = "force"
+    path.write_text(json.dumps(data))
+    with pytest.raises(UserError, match="the file's lifted is 'force'"):
+        load_calibration(path, env)
+    data["lifted"], data["thresholds_lifted_weight"] = "weight-if-stopped", [0.5] * 6
+    path.write_text(json.dumps(data))
+    with pytest.raises(UserError, match="key 'thresholds_lifted_weight' needs 7 positive"):
         load_calibration(path, env)

@@ -123,7 +123,9 @@ def add_diagnose_commands(sub, emit) -> None:
                                 "carries its object above the table: any force at the grip "
                                 "point (default), or the object's weight alone (weight: a "
                                 "learned policy's locked elbow at mid-episode found sooner, "
-                                "more false alarms in high lifts; docs/diagnosis.md §2)")
+                                "more false alarms in high lifts; weight-if-stopped: as "
+                                "force, and where a joint has just stopped dead also less the "
+                                "weight alone; docs/diagnosis.md §2)")
             p.add_argument("--stalls", action="store_true",
                            help="also record how long each joint stands still against its "
                                 "velocity reference; a longer stall is then a locked joint "

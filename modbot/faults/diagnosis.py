@@ -48,7 +48,8 @@ from modbot.faults.residual import (  # noqa: F401  (the residual's pieces, re-e
     RELEASE_STEPS, SETTLE_STEPS, SEVERITY_REACH, Diagnosis, EmptyHand, LoadDirection, ModuleFit,
     RegimeWindow, SeverityFit, hand_empty, letting_go, project_off, regime, seen_residual,
     vertical_force)
-from modbot.faults.stall import (MOVE_REFERENCE, STILL_VELOCITY, StallWatch, at_limit, off_stops,
+from modbot.faults.stall import (MOVE_REFERENCE, STILL_VELOCITY, RecentStops, StallWatch,
+                                 at_limit, lock_explains, off_stops, single_joint_shares,
                                  stopped_dead)
 from modbot.faults.diagnosis_calibration import (  # noqa: F401  (the file, re-exported)
     FORMAT, Calibration, controller_fingerprint, load_calibration, save_calibration)
@@ -118,6 +119,11 @@ class Diagnoser:
             self.floors["lifted"] = calibration.force_floor_lifted
             self.early["lifted"] = None if calibration.early_scale_lifted is None else \
                 np.array(calibration.early_scale_lifted)
+        # lifted 'weight-if-stopped': where a joint has just stopped dead, r less the weight
+        # alone is judged too, by these thresholds [N·m] (the lock's own check, below).
+        self.weight_if_stopped = None if calibration.lifted != "weight-if-stopped" else \
+            np.array(calibration.thresholds_lifted_weight)
+        self.stops = RecentStops(env.unwrapped.n_arm)
         self.window = RegimeWindow(calibration.window, env.unwrapped.n_arm)
         self.empty_hand = EmptyHand()
         self.load = LoadDirection(self.env)
@@ -153,6 +159,7 @@ class Diagnoser:
         self._last_alarm = -1  # the last step any threshold was passed
         self.watch.reset()
         self.stalls.reset()
+        self.stops.reset()
         self._vertical_free = False  # the diagnosis's joint was fitted beside a free f_z
         self._projected = False  # ... or beside an unknown grip force
         self._regime = "free"
@@ -182,6 +189,7 @@ class Diagnoser:
         r = self._off_stops(env.control_step.residual)
         step, self.step = self.step, self.step + 1
         previous_speed, self._speed = self._speed, np.abs(env.data.qvel[env.index.arm_qvel])
+        self.stops.push(previous_speed, self._speed, env.last_ref)
         jz = self.load()
         holding = self.is_holding()
         settled = self.empty_hand.push(hand_empty(env))
@@ -238,6 +246,15 @@ class Diagnoser:
         lasting = self.lasting and mean is not None and bool(
             np.any(np.abs(mean) > self.persistent[where]))
         load_alarm = force < floor * (1 + self.cal.margin) - 0.5  # 0.5 N below the floor
+        if not (instant or lasting or load_alarm) and where == "lifted" and \
+                self.weight_if_stopped is not None:
+            locked = self._stopped_under_weight(r, jz)
+            if locked is not None:
+                first = step if self._alarm_step is None else self._alarm_step
+                self.diagnosis = Diagnosis(first, "locked", env.robot.arm_joints[locked], locked,
+                                           self._agent_of(locked), None, 1.0, float(r[locked]),
+                                           isolated_step=step)
+                return self.diagnosis
         if not (instant or lasting or load_alarm):
             if self._early_only and step - self._last_alarm >= EARLY_WAIT:
                 # an early warning that stayed away EARLY_WAIT steps: a transient, not a fault
@@ -290,6 +307,23 @@ class Diagnoser:
             return None
         self.diagnosis.isolated_step = step
         return self.diagnosis
+
+    def _stopped_under_weight(self, r: np.ndarray, jz: np.ndarray) -> int | None:
+        """lifted 'weight-if-stopped': the joint that has just stopped dead (RecentStops) where
+        r less the carried weight alone passes its thresholds and a lock there explains it
+        (stall.lock_explains), else None. A lock under the carried object puts its constraint
+        torque mostly in the span of a grip force's, which 'force' takes out; the weight alone
+        leaves it, and with it the grasp's horizontal forces as the hand swings, which no
+        fault needs a joint to stop for."""
+        joint = self.stops.recent()
+        if joint is None:
+            return None
+        weighed = project_off(r, jz)[0]
+        over = np.abs(weighed) / self.weight_if_stopped
+        if not np.any(over > 1.0):
+            return None
+        axes = np.array([project_off(axis, jz)[0] for axis in np.eye(len(r))])
+        return joint if lock_explains(joint, over, single_joint_shares(weighed, axes)) else None
 
     def _off_stops(self, r: np.ndarray) -> np.ndarray:
         """r with the joints resting on a range stop taken out (`off_stops`): what the stop

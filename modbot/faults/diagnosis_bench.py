@@ -23,8 +23,8 @@ from tqdm import tqdm
 from modbot.eval.rollout import Policy, run_episode, wilson_interval
 from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Diagnoser,
                                      EmptyHand, LoadDirection, RegimeWindow,
-                                     controller_fingerprint, hand_empty, regime, seen_residual,
-                                     vertical_force)
+                                     controller_fingerprint, hand_empty, project_off, regime,
+                                     seen_residual, vertical_force)
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
 from modbot.faults.stall import StallWatch, off_stops
@@ -81,6 +81,7 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     recent = RegimeWindow(window, n)
     empty_hand = EmptyHand()
     early = {k: np.zeros(n) for k in ("free", "holding", "lifted")}  # max |seen_j| per N of grip
+    weighed = {k: np.zeros(n) for k in ("holding", "lifted")}  # max |r off J_z| ('weight-if-stopped')
     # (not named `stalls`: that is the switch, read again below)
     stall_watch, longest_stall = StallWatch(env), np.zeros(n, dtype=int)
 
@@ -97,6 +98,8 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
         if mean is not None:
             np.maximum(lasting[key], np.abs(mean), out=lasting[key])
         floor[key] = min(floor[key], vertical_force(r, jz))
+        if lifted == "weight-if-stopped" and key in weighed:
+            np.maximum(weighed[key], np.abs(project_off(r, jz)[0]), out=weighed[key])
         if contact in FORCE_MODELS and key in early:
             force = max(grip_force(r, load.linear), EARLY_FORCE_FLOOR)
             np.maximum(early[key], np.abs(seen) / force, out=early[key])
@@ -130,6 +133,8 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
                        # gripper's near the table
                        **_lifted(peak, lasting, floor, seen_in, threshold),
                        stall_steps=[int(v) for v in longest_stall] if stalls else None,
+                       thresholds_lifted_weight=threshold(weighed[_seen("lifted", seen_in)])
+                       if lifted == "weight-if-stopped" else None,
                        # rounded up: a scale is an envelope, rounding down would cut it
                        **({f"early_scale_{k}": (np.ceil(early[_seen(k, seen_in)] * 1e5)
                                                 / 1e5).tolist()

@@ -58,8 +58,11 @@ class Calibration(StrictModel):
     # as it is either way. Files written before the switch are 'vertical'.
     contact: ContactModel = "vertical"
     # What the lifted regime takes out under a force model: every force at the grip point
-    # ('force'; files before the key) or the held object's weight alone ('weight').
+    # ('force'; files before the key) or the held object's weight alone ('weight'), or every
+    # force, and where a joint has just stopped dead also the weight alone, judged by
+    # `thresholds_lifted_weight` ('weight-if-stopped').
     lifted: LiftedContact = "force"
+    thresholds_lifted_weight: list[float] | None = None  # [N·m], 'weight-if-stopped' only
     # Early warning (`force` models only; None: files before it, or `vertical`): per regime
     # (free, holding) and joint, the largest nominal |projected r_j| per newton of grip force
     # [N·m/N], the force floored at EARLY_FORCE_FLOOR. A nominal residual that is large comes
@@ -115,9 +118,14 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
         raise UserError(f"{path}: keys 'thresholds_lifted', 'persistent_lifted' and "
                         "'force_floor_lifted' come together (all three, with 'near_height', or "
                         "none for one closed-gripper regime).")
+    if (cal.lifted == "weight-if-stopped") != (cal.thresholds_lifted_weight is not None) or \
+            (cal.lifted == "weight-if-stopped" and cal.thresholds_lifted is None):
+        raise UserError(f"{path}: key 'thresholds_lifted_weight' comes with lifted "
+                        "'weight-if-stopped' and the lifted regime's thresholds, and only with "
+                        f"them (the file's lifted is {cal.lifted!r}).")
     for key in ("thresholds_free", "thresholds_holding", "persistent_free",
                 "persistent_holding", "thresholds_far", "persistent_far", "thresholds_lifted",
-                "persistent_lifted"):
+                "persistent_lifted", "thresholds_lifted_weight"):
         values = getattr(cal, key)
         if values is None:
             continue

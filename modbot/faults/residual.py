@@ -145,7 +145,8 @@ def seen_residual(r: np.ndarray, jz: np.ndarray, linear: np.ndarray, where: str,
     force-torsion: that, and while holding near the table also off a moment about the
     vertical at the hand, `twist` the row of the hand's Jacobian for it). `lifted`: under a
     force model, what the lifted regime takes out (modbot.spec.contact.LiftedContact):
-    every force at the grip point, or the held object's weight alone (off J_z)."""
+    every force at the grip point, or the held object's weight alone (off J_z);
+    'weight-if-stopped' is judged here as 'force' (its weight check: Diagnoser.update)."""
     if where == "far":
         return r
     if where == "lifted" and lifted == "weight":

@@ -51,6 +51,66 @@ def stopped_dead(previous_speed: np.ndarray, speed: np.ndarray, reference: np.nd
     return j if int(np.argmax(over)) == j else None
 
 
+# [control steps] A joint that stopped dead this many steps ago or fewer, still since and
+# asked to move, has "just stopped" (RecentStops): the goal's 2 steps from a lock's first.
+STOP_RECENT = 2
+
+
+# A lock at the joint that just stopped explains the residual where a torque at that joint
+# alone leaves at most this share of |r|² unexplained (RecentStops.explains): under the weight
+# model a lock at joint 2 spreads onto joints 4 and 6, e_2 and e_4 judged off J_z are nearly
+# parallel, and which of them fits best, or passes its threshold first, is noise.
+STOP_FIT_SHARE = 0.2
+
+
+def single_joint_shares(seen: np.ndarray, seen_axes: np.ndarray) -> np.ndarray:
+    """Per arm joint j, the share of |seen|² that a torque at j alone leaves unexplained:
+    `seen` is r as its regime judges it (less what its contact model takes out), row j of
+    `seen_axes` the same of e_j, so the fit is e_j beside that contact. 1 where e_j has no
+    part left to fit with, or there is nothing to fit."""
+    energy = float(seen @ seen)
+    shares = np.ones(len(seen_axes))
+    if energy < 1e-12:
+        return shares
+    for j, axis in enumerate(seen_axes):
+        norm = float(axis @ axis)
+        if norm > 1e-12:
+            shares[j] = 1.0 - float(axis @ seen) ** 2 / (norm * energy)
+    return shares
+
+
+def lock_explains(j: int, over: np.ndarray, shares: np.ndarray) -> bool:
+    """Whether a lock at joint j explains a residual: it is past its threshold and the furthest
+    past of all (`over`: |seen r_j| / threshold_j), or a torque at j alone leaves at most
+    STOP_FIT_SHARE of it unexplained (`shares`: single_joint_shares). A weak motor elsewhere
+    while j comes to rest by chance does neither."""
+    return bool((over[j] > 1.0 and int(np.argmax(over)) == j) or shares[j] <= STOP_FIT_SHARE)
+
+
+class RecentStops:
+    """Per arm joint, the control steps since it stopped dead (|q̇| at least STOP_FROM one
+    step, under STILL_VELOCITY the next, its reference asking it to move), while it stays
+    still and asked; -1 for a joint that has not."""
+
+    def __init__(self, n: int):
+        self.since = np.full(n, -1)
+
+    def reset(self) -> None:
+        self.since[:] = -1
+
+    def push(self, previous_speed: np.ndarray, speed: np.ndarray,
+             reference: np.ndarray) -> None:
+        """Count this control step (|q̇| a step before and now [rad/s], the reference)."""
+        still = (speed < STILL_VELOCITY) & (np.abs(reference) > STALL_REFERENCE)
+        stopped = still & (previous_speed >= STOP_FROM)
+        self.since = np.where(stopped, 0, np.where(still & (self.since >= 0), self.since + 1, -1))
+
+    def recent(self) -> int | None:
+        """The one joint that stopped dead at most STOP_RECENT steps ago, if exactly one did."""
+        hits = (self.since >= 0) & (self.since <= STOP_RECENT)
+        return int(np.flatnonzero(hits)[0]) if hits.sum() == 1 else None
+
+
 class StallWatch:
     """Per arm joint, the control steps it has been asked to move since it last moved."""
 
