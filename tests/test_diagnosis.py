@@ -665,7 +665,8 @@ def test_a_calibration_file_from_before_the_contact_switch_loads_as_vertical(
     old = cal.model_dump()
     del old["contact"]
     for key in ("early_scale_free", "early_scale_holding", "early_scale_lifted",
-                "thresholds_lifted", "persistent_lifted", "force_floor_lifted"):
+                "thresholds_lifted", "persistent_lifted", "force_floor_lifted", "lifted",
+                "thresholds_lifted_weight"):
         del old[key]  # later than the contact switch
     path = tmp_path / "old.json"
     path.write_text(json.dumps(old))

@@ -73,7 +73,8 @@ def test_the_lifted_keys_come_together(two_sac, tmp_path):
     # A file from before the split loads, and judges a lifted hand by the closed gripper's.
     save_calibration(cal.model_copy(update={"thresholds_lifted": None, "persistent_lifted": None,
                                             "force_floor_lifted": None,
-                                            "early_scale_lifted": None}), bad)
+                                            "early_scale_lifted": None, "lifted": "force",
+                                            "thresholds_lifted_weight": None}), bad)
     assert load_calibration(bad, env).thresholds_lifted is None
 
 
@@ -299,7 +300,9 @@ def test_a_calibration_file_names_its_lifted_model_and_older_files_load_as_force
     policy, cal = two_sac
     env = policy.env.unwrapped
     path = tmp_path / "cal.json"
-    save_calibration(cal.model_copy(update={"lifted": "weight"}), path)
+    assert cal.lifted == "weight-if-stopped"  # the default since the twenty-second session
+    save_calibration(cal.model_copy(update={"lifted": "weight",
+                                            "thresholds_lifted_weight": None}), path)
     assert load_calibration(path, env).lifted == "weight"
     data = json.loads(path.read_text())
     del data["lifted"]  # a file from before the key

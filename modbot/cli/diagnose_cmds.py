@@ -40,8 +40,10 @@ def _calibrate_text(r: dict[str, Any]) -> str:
                "force-torsion": "any force at the grip point, and while holding a moment "
                                 "about the vertical"}.get(r["contact"],
                                                          "a vertical force while holding")
-            + ")" + (", carrying: r less the held object's weight alone"
-                     if r.get("lifted") == "weight" else "") + "\n"
+            + ")" + {"weight": ", carrying: r less the held object's weight alone",
+                     "weight-if-stopped": ", carrying: as near it, and where a joint has just "
+                                          "stopped dead also r less the held object's weight "
+                                          "alone"}.get(r.get("lifted"), "") + "\n"
             + (f"  thresholds, gripper open, {r['near_height']:.2f} m above the table or "
                f"higher [N·m]: {fmt(r['thresholds_far'])}\n" if r.get("thresholds_far") else "")
             + f"  thresholds, gripper open{' near it' if r.get('thresholds_far') else ''} "
@@ -51,6 +53,9 @@ def _calibrate_text(r: dict[str, Any]) -> str:
             + (f"  thresholds, gripper closed, {r['near_height']:.2f} m above the table or "
                f"higher [N·m]: {fmt(r['thresholds_lifted'])}\n"
                if r.get("thresholds_lifted") else "")
+            + (f"  thresholds, gripper closed and lifted, r less the weight alone, where a "
+               f"joint has just stopped dead [N·m]: {fmt(r['thresholds_lifted_weight'])}\n"
+               if r.get("thresholds_lifted_weight") else "")
             + f"  most downward grip force seen [N]: open {r['force_floor_free']:.2f}, "
             f"closed {r['force_floor_holding']:.2f}"
             + (f", closed and lifted {r['force_floor_lifted']:.2f}"
@@ -118,14 +123,16 @@ def add_diagnose_commands(sub, emit) -> None:
                                 "holding, a moment about the vertical (force-torsion: a cube "
                                 "pressed on the table), or only a vertical force while "
                                 "holding (docs/diagnosis.md)")
-            p.add_argument("--lifted", choices=LIFTED_CONTACTS, default="force",
+            p.add_argument("--lifted", choices=LIFTED_CONTACTS, default="weight-if-stopped",
                            help="under a force model, what is taken out while the closed hand "
                                 "carries its object above the table: any force at the grip "
-                                "point (default), or the object's weight alone (weight: a "
-                                "learned policy's locked elbow at mid-episode found sooner, "
-                                "more false alarms in high lifts; weight-if-stopped: as "
-                                "force, and where a joint has just stopped dead also less the "
-                                "weight alone; docs/diagnosis.md §2)")
+                                "point, and where a joint has just stopped dead also the "
+                                "object's weight alone (weight-if-stopped, the default since "
+                                "the twenty-second session: a learned policy's locked elbow "
+                                "at mid-episode found sooner, the same false alarms), any "
+                                "force only (force, the default before), or the weight alone "
+                                "everywhere (weight: more false alarms in high lifts); "
+                                "docs/diagnosis.md §2-§3")
             p.add_argument("--stalls", action="store_true",
                            help="also record how long each joint stands still against its "
                                 "velocity reference; a longer stall is then a locked joint "

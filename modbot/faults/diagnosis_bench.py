@@ -45,7 +45,7 @@ def _partition(policy: Policy) -> list[list[str]] | None:
 def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: float = 0.5,
               progress: bool = True, window: int = 4,
               near_height: float = NEAR_HEIGHT, contact: str = "force",
-              stalls: bool = False, lifted: str = "force") -> Calibration:
+              stalls: bool = False, lifted: str = "weight-if-stopped") -> Calibration:
     """Thresholds from `episodes` nominal episodes of `policy`: per regime (gripper open far
     above the table, open near it, closed near it, closed far above it: see `regime`) and
     joint, (1 + margin) × the largest |r_j| seen (closed: projected off J_z) plus 0.2 N·m, and

@@ -9,9 +9,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/../../../.."
 O=docs/results/diagnosis/force-torsion
 M="tools/venv.sh modbot"
 for p in grasp-centralized-sac grasp-two-sac; do
-  $M diagnose calibrate modbot/examples/$p --episodes 50 --contact force-torsion --out $O/calibration-$p.json > /dev/null
+  $M diagnose calibrate modbot/examples/$p --episodes 50 --contact force-torsion --lifted force --out $O/calibration-$p.json > /dev/null
 done
-$M diagnose calibrate --policy scripted --episodes 50 --contact force-torsion --out $O/calibration-scripted-learn.json > /dev/null
+$M diagnose calibrate --policy scripted --episodes 50 --contact force-torsion --lifted force --out $O/calibration-scripted-learn.json > /dev/null
 $M diagnose bench modbot/examples/grasp-centralized-sac --calibration $O/calibration-grasp-centralized-sac.json --nominal-only --episodes 1000 --seed 30000 --per-episode --out $O/nominal-1000-centralized.json > $O/nominal-1000-centralized.txt
 $M diagnose bench modbot/examples/grasp-two-sac --calibration $O/calibration-grasp-two-sac.json --nominal-only --episodes 1000 --seed 30000 --per-episode --out $O/nominal-1000-two-sac.json > $O/nominal-1000-two-sac.txt
 $M diagnose bench --policy scripted --calibration $O/calibration-scripted-learn.json --nominal-only --episodes 1000 --seed 30000 --out $O/nominal-1000-scripted.json > $O/nominal-1000-scripted.txt

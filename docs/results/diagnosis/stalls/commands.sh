@@ -9,9 +9,9 @@
 set -e
 cd "$(dirname "${BASH_SOURCE[0]}")/../../../.."
 D=docs/results/diagnosis; S=$D/stalls; M="tools/venv.sh modbot"
-$M diagnose calibrate --policy scripted --episodes 50 --stalls --out $S/calibration-scripted-learn-stalls.json > /dev/null
+$M diagnose calibrate --policy scripted --episodes 50 --stalls --lifted force --out $S/calibration-scripted-learn-stalls.json > /dev/null
 for p in two-sac centralized-sac; do
-  $M diagnose calibrate modbot/examples/grasp-$p --episodes 50 --stalls --out $S/calibration-grasp-$p-stalls.json > /dev/null
+  $M diagnose calibrate modbot/examples/grasp-$p --episodes 50 --stalls --lifted force --out $S/calibration-grasp-$p-stalls.json > /dev/null
 done
 $M diagnose bench --policy scripted --calibration $D/calibration-scripted-learn.json --episodes 10 --json --out $S/bench-scripted-10.json > /dev/null
 $M diagnose bench --policy scripted --calibration $S/calibration-scripted-learn-stalls.json --episodes 10 --json --out $S/bench-scripted-stalls-10.json > /dev/null

@@ -9,7 +9,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/../../../../.."
 D=docs/results/diagnosis
 O=$D/nominal-3000/fresh-40000
 M="tools/venv.sh modbot"
-$M diagnose calibrate modbot/examples/grasp-centralized-sac --episodes 200 --contact force-torsion --out $O/calibration-grasp-centralized-sac-force-torsion-200.json > /dev/null
+$M diagnose calibrate modbot/examples/grasp-centralized-sac --episodes 200 --contact force-torsion --lifted force --out $O/calibration-grasp-centralized-sac-force-torsion-200.json > /dev/null
 $M diagnose bench modbot/examples/grasp-centralized-sac --calibration $O/calibration-grasp-centralized-sac-force-torsion-200.json --nominal-only --episodes 3000 --seed 40000 --per-episode --out $O/centralized-force-torsion-200.json > $O/centralized-force-torsion-200.txt
 $M diagnose bench modbot/examples/grasp-two-sac --calibration $D/calibration-grasp-two-sac.json --nominal-only --episodes 3000 --seed 40000 --per-episode --out $O/two-sac.json > $O/two-sac.txt
 $M diagnose bench modbot/examples/grasp-centralized-sac --calibration $D/calibration-grasp-centralized-sac.json --nominal-only --episodes 3000 --seed 40000 --per-episode --out $O/centralized.json > $O/centralized.txt
