@@ -183,10 +183,11 @@ def test_a_joint_that_stops_dead_at_an_alarm_where_its_residual_is_largest_is_th
 
 
 def test_a_joint_has_just_stopped_dead_for_two_control_steps_while_it_stays_still():
-    """stall.RecentStops: a joint that stopped dead (fast a step before, still now, asked to
-    move) counts as just stopped for STOP_RECENT steps while it stays still and asked; not
-    after, not once it moves or its reference lets it rest, and not while another has too."""
-    from modbot.faults.stall import STOP_RECENT, RecentStops
+    """stall.RecentStops: a joint that stopped dead (fast one or two steps before, still now,
+    asked to move) counts as just stopped for STOP_RECENT steps while it stays still and
+    asked; not after, not once it moves or its reference lets it rest, and not while another
+    has too."""
+    from modbot.faults.stall import STILL_VELOCITY, STOP_RECENT, RecentStops
 
     stops = RecentStops(7)
     ref = np.full(7, 0.05)  # [rad/s]
@@ -212,6 +213,15 @@ def test_a_joint_has_just_stopped_dead_for_two_control_steps_while_it_stays_stil
     both[1] = 0.0
     stops.push(moving, both, ref)
     assert stops.recent() is None  # two joints: no one lock
+    # A lock's first step may leave the joint a hair over still (1.2 mrad/s): it stops dead at
+    # the next, where it moved fast two steps before.
+    stops.reset()
+    slowing = moving.copy()
+    slowing[3] = 1.2 * STILL_VELOCITY
+    stops.push(moving, slowing, ref)
+    assert stops.recent() is None
+    stops.push(slowing, stopped, ref)
+    assert stops.recent() == 3
 
 
 def test_a_lock_explains_a_residual_furthest_past_its_threshold_or_fitted_by_its_joint_alone():

@@ -94,15 +94,21 @@ class RecentStops:
 
     def __init__(self, n: int):
         self.since = np.full(n, -1)
+        self.older = np.zeros(n)  # |q̇| two control steps ago [rad/s]
 
     def reset(self) -> None:
         self.since[:] = -1
+        self.older[:] = 0.0
 
     def push(self, previous_speed: np.ndarray, speed: np.ndarray,
              reference: np.ndarray) -> None:
-        """Count this control step (|q̇| a step before and now [rad/s], the reference)."""
+        """Count this control step (|q̇| a step before and now [rad/s], the reference). A
+        joint stops dead where it moved at STOP_FROM or more one or two steps before: a lock
+        brings it from 0.13 rad/s to 1.2 mrad/s in its first step, still only at the next."""
         still = (speed < STILL_VELOCITY) & (np.abs(reference) > STALL_REFERENCE)
-        stopped = still & (previous_speed >= STOP_FROM)
+        moved = np.maximum(previous_speed, self.older) >= STOP_FROM
+        self.older = previous_speed.copy()
+        stopped = still & moved & (self.since < 0)
         self.since = np.where(stopped, 0, np.where(still & (self.since >= 0), self.since + 1, -1))
 
     def recent(self) -> int | None:
