@@ -2,9 +2,12 @@
 # regime judged less the weight"), from the repository root, in the twenty-second session:
 #   weight/             `--lifted weight` (7d6e3ee), run at ec5e532 from its worktree and venv
 #                       (PYTHONPATH=<worktree> .venv/bin/modbot ...);
-#   weight-if-stopped/  `--lifted weight-if-stopped` (the default since), run at 0101b3d from
-#                       its worktree and venv; its nominal records are nominal-3000/'s and
-#                       nominal-3000/fresh-40000/'s JSON files, episode for episode;
+#   weight-if-stopped/  `--lifted weight-if-stopped` (the default since), run with the code
+#                       of 46569a9 (a worktree of bc3aec1 with 46569a9's modbot/faults/stall.py,
+#                       the same code) and its venv; its nominal records are nominal-3000/'s and
+#                       nominal-3000/fresh-40000/'s JSON files, episode for episode (0101b3d's
+#                       one-step stop test gave the same false alarms, and 97.9 / 90.9 % for
+#                       98.1 / 91.1 % within 2 steps at step 50);
 #   stop-rule/          the default calibrations of the parent folder with the stop rule
 #                       (stall.stopped_dead, 7d6e3ee), at ec5e532: beside the parent folder's
 #                       bench files (ab55e4d), the scripted expert's and the two-agent policy's
