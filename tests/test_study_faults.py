@@ -278,37 +278,25 @@ def test_the_committed_closed_loop_study_still_matches_its_plan(study, tasks):
     assert [r["id"] for r in rows if planned[r["id"]] != r["fingerprint"]] == []
 
 
-def test_the_force_contact_model_is_a_setting_of_its_own_in_the_plan():
-    """`closed_loop.contact: force` plans other closed-loop tasks (their fingerprints differ,
-    their payload carries it); 'vertical', the default, plans what studies always did."""
-    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / "closed-loop"
+@pytest.mark.parametrize("study, key, default, value", [
+    ("closed-loop", "contact", "vertical", "force"),
+    ("closed-loop-force-late", "lifted", "force", "weight"),
+])
+def test_a_closed_loop_calibration_setting_is_a_setting_of_its_own_in_the_plan(
+        study, key, default, value):
+    """`closed_loop.contact: force` or `closed_loop.lifted: weight` plans other closed-loop
+    tasks (their fingerprints differ, their payload carries it to the calibration); the
+    default, 'vertical' or 'force', plans what studies did before the key, so a committed
+    study's journal still matches its plan."""
+    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / study
     spec, path = load_study(str(folder / "study.yaml"))
-    assert spec.closed_loop.contact == "vertical"
-    force = spec.model_copy(update={"closed_loop": spec.closed_loop.model_copy(
-        update={"contact": "force"})})
+    assert getattr(spec.closed_loop, key) == default
+    changed = spec.model_copy(update={"closed_loop": spec.closed_loop.model_copy(
+        update={key: value})})
     before = {t.id: t for t in plan_study(spec, path, folder, folder / "work")}
-    after = {t.id: t for t in plan_study(force, path, folder, folder / "work")}
+    after = {t.id: t for t in plan_study(changed, path, folder, folder / "work")}
     responds = [i for i in before if before[i].kind == "respond"]
     assert responds and all(after[i].fingerprint != before[i].fingerprint for i in responds)
-    assert all(after[i].payload["contact"] == "force" for i in responds)
-    others = [i for i in before if before[i].kind != "respond"]
-    assert all(after[i].fingerprint == before[i].fingerprint for i in others)
-
-
-def test_the_lifted_model_is_a_setting_of_its_own_in_the_plan():
-    """`closed_loop.lifted: weight` plans other closed-loop tasks, their payload carries it to
-    the calibration; 'force', the default, plans what studies did before the key (a committed
-    study's journal still matches its plan: the test above)."""
-    folder = Path(__file__).resolve().parents[1] / "docs" / "results" / "studies" / \
-        "closed-loop-force-late"
-    spec, path = load_study(str(folder / "study.yaml"))
-    assert spec.closed_loop.lifted == "force"
-    weight = spec.model_copy(update={"closed_loop": spec.closed_loop.model_copy(
-        update={"lifted": "weight"})})
-    before = {t.id: t for t in plan_study(spec, path, folder, folder / "work")}
-    after = {t.id: t for t in plan_study(weight, path, folder, folder / "work")}
-    responds = [i for i in before if before[i].kind == "respond"]
-    assert responds and all(after[i].fingerprint != before[i].fingerprint for i in responds)
-    assert all(after[i].payload["lifted"] == "weight" for i in responds)
+    assert all(after[i].payload[key] == value for i in responds)
     assert all(after[i].fingerprint == before[i].fingerprint
                for i in before if before[i].kind != "respond")

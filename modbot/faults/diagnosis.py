@@ -189,7 +189,8 @@ class Diagnoser:
         r = self._off_stops(env.control_step.residual)
         step, self.step = self.step, self.step + 1
         previous_speed, self._speed = self._speed, np.abs(env.data.qvel[env.index.arm_qvel])
-        self.stops.push(previous_speed, self._speed, env.last_ref)
+        if self.weight_if_stopped is not None:  # only its weight check asks for stops
+            self.stops.push(previous_speed, self._speed, env.last_ref)
         jz = self.load()
         holding = self.is_holding()
         settled = self.empty_hand.push(hand_empty(env))

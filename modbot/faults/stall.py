@@ -43,12 +43,23 @@ def stopped_dead(previous_speed: np.ndarray, speed: np.ndarray, reference: np.nd
     spreads a lock's constraint torque over the chain, the residual at its first step fits a
     load as well as the lock (a locked elbow under a carried cube, docs/diagnosis.md §2); the
     encoders do not."""
-    stopped = (speed < STILL_VELOCITY) & (previous_speed >= STOP_FROM) & \
-        (np.abs(reference) > STALL_REFERENCE) & (over > 1.0)
+    stopped = _still_asked(speed, reference) & (previous_speed >= STOP_FROM) & (over > 1.0)
     if stopped.sum() != 1:
         return None
     j = int(np.flatnonzero(stopped)[0])
-    return j if int(np.argmax(over)) == j else None
+    return j if _furthest_past(j, over) else None
+
+
+def _still_asked(speed: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Per arm joint: standing still (|q̇| under STILL_VELOCITY [rad/s]) while its reference
+    asks it to move (more than STALL_REFERENCE)."""
+    return (speed < STILL_VELOCITY) & (np.abs(reference) > STALL_REFERENCE)
+
+
+def _furthest_past(j: int, over: np.ndarray) -> bool:
+    """Joint j's residual past its threshold and the furthest past of all (`over`:
+    |seen r_j| / threshold_j)."""
+    return bool(over[j] > 1.0 and int(np.argmax(over)) == j)
 
 
 # [control steps] A joint that stopped dead this many steps ago or fewer, still since and
@@ -57,7 +68,7 @@ STOP_RECENT = 2
 
 
 # A lock at the joint that just stopped explains the residual where a torque at that joint
-# alone leaves at most this share of |r|² unexplained (RecentStops.explains): under the weight
+# alone leaves at most this share of |r|² unexplained (lock_explains): under the weight
 # model a lock at joint 2 spreads onto joints 4 and 6, e_2 and e_4 judged off J_z are nearly
 # parallel, and which of them fits best, or passes its threshold first, is noise.
 STOP_FIT_SHARE = 0.2
@@ -84,13 +95,13 @@ def lock_explains(j: int, over: np.ndarray, shares: np.ndarray) -> bool:
     past of all (`over`: |seen r_j| / threshold_j), or a torque at j alone leaves at most
     STOP_FIT_SHARE of it unexplained (`shares`: single_joint_shares). A weak motor elsewhere
     while j comes to rest by chance does neither."""
-    return bool((over[j] > 1.0 and int(np.argmax(over)) == j) or shares[j] <= STOP_FIT_SHARE)
+    return _furthest_past(j, over) or bool(shares[j] <= STOP_FIT_SHARE)
 
 
 class RecentStops:
-    """Per arm joint, the control steps since it stopped dead (|q̇| at least STOP_FROM one
-    step, under STILL_VELOCITY the next, its reference asking it to move), while it stays
-    still and asked; -1 for a joint that has not."""
+    """Per arm joint, the control steps since it stopped dead (|q̇| at least STOP_FROM one or
+    two steps before, under STILL_VELOCITY now, its reference asking it to move), while it
+    stays still and asked; -1 for a joint that has not."""
 
     def __init__(self, n: int):
         self.since = np.full(n, -1)
@@ -105,9 +116,9 @@ class RecentStops:
         """Count this control step (|q̇| a step before and now [rad/s], the reference). A
         joint stops dead where it moved at STOP_FROM or more one or two steps before: a lock
         brings it from 0.13 rad/s to 1.2 mrad/s in its first step, still only at the next."""
-        still = (speed < STILL_VELOCITY) & (np.abs(reference) > STALL_REFERENCE)
+        still = _still_asked(speed, reference)
         moved = np.maximum(previous_speed, self.older) >= STOP_FROM
-        self.older = previous_speed.copy()
+        self.older = previous_speed.copy()  # reset() writes into it
         stopped = still & moved & (self.since < 0)
         self.since = np.where(stopped, 0, np.where(still & (self.since >= 0), self.since + 1, -1))
 

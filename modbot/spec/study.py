@@ -38,8 +38,10 @@ class StudyDiagnosis(StrictModel):
     # used from the start (so that finished studies keep their meaning), 'force' or
     # 'force-torsion'.
     contact: ContactModel = "vertical"
-    # Under a force model, what the lifted regime takes out: 'force' (every grip force) or
-    # 'weight' (the held object's weight alone; `modbot diagnose calibrate --lifted`).
+    # Under a force model, what the lifted regime takes out: 'force' (every grip force; what
+    # studies did before the key), 'weight' (the held object's weight alone) or
+    # 'weight-if-stopped' (both, the weight where a joint has just stopped dead; the default of
+    # `modbot diagnose calibrate --lifted`).
     lifted: LiftedContact = "force"
 
 
