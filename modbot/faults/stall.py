@@ -62,6 +62,12 @@ def _furthest_past(j: int, over: np.ndarray) -> bool:
     return bool(over[j] > 1.0 and int(np.argmax(over)) == j)
 
 
+# [rad/s] RecentStops' motion before a stop: half STOP_FROM, since a learned policy may move a
+# joint at 5 mrad/s when it locks (two-sac's locked joint 4, seed 31, found 5 steps late at
+# STOP_FROM); weight-if-stopped still asks the weight alone to pass its thresholds and a lock at
+# that joint to explain it (docs/diagnosis.md §6).
+RECENT_STOP_FROM = 0.5 * STOP_FROM
+
 # [control steps] A joint that stopped dead this many steps ago or fewer, still since and
 # asked to move, has "just stopped" (RecentStops): the goal's 2 steps from a lock's first.
 STOP_RECENT = 2
@@ -99,8 +105,8 @@ def lock_explains(j: int, over: np.ndarray, shares: np.ndarray) -> bool:
 
 
 class RecentStops:
-    """Per arm joint, the control steps since it stopped dead (|q̇| at least STOP_FROM one or
-    two steps before, under STILL_VELOCITY now, its reference asking it to move), while it
+    """Per arm joint, the control steps since it stopped dead (|q̇| at least RECENT_STOP_FROM
+    one or two steps before, under STILL_VELOCITY now, its reference asking it to move), while it
     stays still and asked; -1 for a joint that has not."""
 
     def __init__(self, n: int):
@@ -114,10 +120,11 @@ class RecentStops:
     def push(self, previous_speed: np.ndarray, speed: np.ndarray,
              reference: np.ndarray) -> None:
         """Count this control step (|q̇| a step before and now [rad/s], the reference). A
-        joint stops dead where it moved at STOP_FROM or more one or two steps before: a lock
-        brings it from 0.13 rad/s to 1.2 mrad/s in its first step, still only at the next."""
+        joint stops dead where it moved at RECENT_STOP_FROM or more one or two steps before: a
+        lock brings it from 0.13 rad/s to 1.2 mrad/s in its first step, still only at the
+        next."""
         still = _still_asked(speed, reference)
-        moved = np.maximum(previous_speed, self.older) >= STOP_FROM
+        moved = np.maximum(previous_speed, self.older) >= RECENT_STOP_FROM
         self.older = previous_speed.copy()  # reset() writes into it
         stopped = still & moved & (self.since < 0)
         self.since = np.where(stopped, 0, np.where(still & (self.since >= 0), self.since + 1, -1))
