@@ -547,7 +547,14 @@ def test_tradeoff_rescales_thresholds_and_plots(scripted_calibration, tmp_path):
 
     policy, cal, _ = scripted_calibration
     low, high = with_margin(cal, 0.0), with_margin(cal, 2.0)
-    assert all(a < b for a, b in zip(low.thresholds_holding, high.thresholds_holding))
+    # Every per-joint threshold list the file holds, weight-if-stopped's (the default) too.
+    assert cal.thresholds_lifted_weight is not None
+    keys = [k for k, v in cal.model_dump().items()
+            if k.startswith(("thresholds_", "persistent_")) and v is not None]
+    assert {"thresholds_holding", "thresholds_lifted_weight"} <= set(keys)
+    for key in keys:  # a joint with a nominal peak moves with the margin, one at 0 stays 0.2
+        for a, b, c in zip(getattr(low, key), getattr(high, key), getattr(cal, key)):
+            assert (a < b) if c > 0.2 + 1e-6 else (a == b == c), key
     assert with_margin(cal, cal.margin).thresholds_free == cal.thresholds_free
     cells = [{"name": "nominal", "faults": []}, {"name": "weak", "faults": [
         {"type": "weak_motor", "params": {"joint": "panda_joint4", "scale": 0.5}}]}]

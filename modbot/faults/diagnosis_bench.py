@@ -441,16 +441,18 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
 
 def with_margin(calibration: Calibration, margin: float) -> Calibration:
     """The calibration's thresholds for another margin: (1 + margin) × the same nominal peaks
-    + 0.2 N·m (the peaks are recovered from the thresholds)."""
+    + 0.2 N·m (the peaks are recovered from the thresholds), every per-joint threshold list of
+    the file (`thresholds_*`, `persistent_*`: one added later is scaled too); the early
+    warning's scales read the margin where they are used."""
     def scale(values: list[float]) -> list[float]:
         return [round((v - 0.2) / (1 + calibration.margin) * (1 + margin) + 0.2, 4)
                 for v in values]
 
+    keys = [key for key in type(calibration).model_fields
+            if key.startswith(("thresholds_", "persistent_"))]
     return calibration.model_copy(update={
-        "margin": margin, **{key: scale(getattr(calibration, key)) for key in (
-            "thresholds_free", "thresholds_holding", "persistent_free", "persistent_holding",
-            "thresholds_far", "persistent_far", "thresholds_lifted", "persistent_lifted")
-        if getattr(calibration, key) is not None}})
+        "margin": margin, **{key: scale(getattr(calibration, key)) for key in keys
+                             if getattr(calibration, key) is not None}})
 
 
 def tradeoff(policy: Policy, calibration: Calibration, margins: list[float],
