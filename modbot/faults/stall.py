@@ -105,9 +105,10 @@ def lock_explains(j: int, over: np.ndarray, shares: np.ndarray) -> bool:
 
 
 class RecentStops:
-    """Per arm joint, the control steps since it stopped dead (|q̇| at least RECENT_STOP_FROM
-    one or two steps before, under STILL_VELOCITY now, its reference asking it to move), while it
-    stays still and asked; -1 for a joint that has not."""
+    """Per arm joint, the control steps asked to move since it stopped dead (|q̇| at least
+    RECENT_STOP_FROM one or two steps before, under STILL_VELOCITY now, its reference asking it
+    to move), while it stays still (a step that does not ask holds the count); -1 for a joint
+    that has not."""
 
     def __init__(self, n: int):
         self.since = np.full(n, -1)
@@ -123,11 +124,16 @@ class RecentStops:
         joint stops dead where it moved at RECENT_STOP_FROM or more one or two steps before: a
         lock brings it from 0.13 rad/s to 1.2 mrad/s in its first step, still only at the
         next."""
-        still = _still_asked(speed, reference)
+        still = speed < STILL_VELOCITY
+        asked = np.abs(reference) > STALL_REFERENCE
         moved = np.maximum(previous_speed, self.older) >= RECENT_STOP_FROM
         self.older = previous_speed.copy()  # reset() writes into it
-        stopped = still & moved & (self.since < 0)
-        self.since = np.where(stopped, 0, np.where(still & (self.since >= 0), self.since + 1, -1))
+        stopped = still & asked & moved & (self.since < 0)
+        # A step whose reference lets the joint rest holds the count, as in a stall: a policy
+        # that reverses a locked joint asks ~0 on the way through (the centralized policy's
+        # locked joint 2, whose lock torque passes 1 N·m only after the reversal).
+        self.since = np.where(stopped, 0, np.where(still & (self.since >= 0),
+                                                   self.since + asked, -1))
 
     def recent(self) -> int | None:
         """The one joint that stopped dead at most STOP_RECENT steps ago, if exactly one did."""
