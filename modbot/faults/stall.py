@@ -113,10 +113,12 @@ class RecentStops:
     def __init__(self, n: int):
         self.since = np.full(n, -1)
         self.older = np.zeros(n)  # |q̇| two control steps ago [rad/s]
+        self.asked = np.zeros(n, dtype=bool)  # this step's reference asks it to move
 
     def reset(self) -> None:
         self.since[:] = -1
         self.older[:] = 0.0
+        self.asked[:] = False
 
     def push(self, previous_speed: np.ndarray, speed: np.ndarray,
              reference: np.ndarray) -> None:
@@ -134,10 +136,12 @@ class RecentStops:
         # locked joint 2, whose lock torque passes 1 N·m only after the reversal).
         self.since = np.where(stopped, 0, np.where(still & (self.since >= 0),
                                                    self.since + asked, -1))
+        self.asked = asked
 
     def recent(self) -> int | None:
-        """The one joint that stopped dead at most STOP_RECENT steps ago, if exactly one did."""
-        hits = (self.since >= 0) & (self.since <= STOP_RECENT)
+        """The one joint that stopped dead at most STOP_RECENT asked steps ago and is asked to
+        move now, if exactly one did (a joint resting on a resting reference is no lock's)."""
+        hits = (self.since >= 0) & (self.since <= STOP_RECENT) & self.asked
         return int(np.flatnonzero(hits)[0]) if hits.sum() == 1 else None
 
 
