@@ -130,7 +130,9 @@ class RecentStops:
         asked = np.abs(reference) > STALL_REFERENCE
         moved = np.maximum(previous_speed, self.older) >= RECENT_STOP_FROM
         self.older = previous_speed.copy()  # reset() writes into it
-        stopped = still & asked & moved & (self.since < 0)
+        # Stopped dead, or asked to start from rest and not starting: a lock while the joint
+        # rested (two-sac's locked joint 2, seed 27) shows when the reference asks again.
+        stopped = still & asked & (moved | ~self.asked) & (self.since < 0)
         # A step whose reference lets the joint rest holds the count, as in a stall: a policy
         # that reverses a locked joint asks ~0 on the way through (the centralized policy's
         # locked joint 2, whose lock torque passes 1 N·m only after the reversal).
