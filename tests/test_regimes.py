@@ -184,10 +184,11 @@ def test_a_joint_that_stops_dead_at_an_alarm_where_its_residual_is_largest_is_th
 
 def test_a_joint_has_just_stopped_dead_for_two_control_steps_while_it_stays_still():
     """stall.RecentStops: a joint that stopped dead (fast one or two steps before, still now,
-    asked to move) counts as just stopped for STOP_RECENT steps while it stays still and
-    asked; not after, not once it moves or its reference lets it rest, and not while another
-    has too."""
-    from modbot.faults.stall import STILL_VELOCITY, STOP_RECENT, RecentStops
+    asked to move), or that its reference asks to start from rest and does not, counts as just
+    stopped for STOP_RECENT asked steps while it stays still; a step whose reference lets it
+    rest holds the count, and does not count as stopped itself; not after, not once it moves,
+    not after creeping slower than RECENT_STOP_FROM, and not while another has too."""
+    from modbot.faults.stall import RECENT_STOP_FROM, STILL_VELOCITY, STOP_RECENT, RecentStops
 
     stops = RecentStops(7)
     ref = np.full(7, 0.05)  # [rad/s]
@@ -207,8 +208,30 @@ def test_a_joint_has_just_stopped_dead_for_two_control_steps_while_it_stays_stil
     stops.push(stopped, moving, ref)
     assert stops.recent() is None  # moving again
     stops.push(moving, stopped, ref)
-    stops.push(stopped, stopped, np.where(np.arange(7) == 3, 0.0, ref))
+    resting = np.where(np.arange(7) == 3, 0.0, ref)
+    stops.push(stopped, stopped, resting)
     assert stops.recent() is None  # its reference lets it rest
+    stops.push(stopped, stopped, ref)
+    assert stops.recent() == 3  # asked again, still: the rest held the count (1 asked step)
+    stops.push(stopped, stopped, ref)
+    assert stops.recent() == 3
+    stops.push(stopped, stopped, ref)
+    assert stops.recent() is None  # 3 asked steps since
+    # Asked to start from rest and not starting: a lock that came while the joint rested.
+    stops.reset()
+    stops.push(stopped, stopped, resting)
+    assert stops.recent() is None
+    stops.push(stopped, stopped, ref)
+    assert stops.recent() == 3
+    # Creeping under RECENT_STOP_FROM, asked all along, then still: no stop; a little faster
+    # than it, a stop.
+    for speed, expected in ((0.8 * RECENT_STOP_FROM, None), (1.2 * RECENT_STOP_FROM, 3)):
+        stops.reset()
+        creeping = np.where(np.arange(7) == 3, speed, moving)
+        for _ in range(3):
+            stops.push(creeping, creeping, ref)
+        stops.push(creeping, stopped, ref)
+        assert stops.recent() == expected, speed
     both = stopped.copy()
     both[1] = 0.0
     stops.push(moving, both, ref)
