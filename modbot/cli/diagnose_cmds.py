@@ -42,7 +42,7 @@ def _calibrate_text(r: dict[str, Any]) -> str:
                                                          "a vertical force while holding")
             + ")" + {"weight": ", carrying: r less the held object's weight alone",
                      "weight-if-stopped": ", carrying: as near it, and where a joint has just "
-                                          "stopped dead also r less the held object's weight "
+                                          "stopped also r less the held object's weight "
                                           "alone"}.get(r.get("lifted"), "") + "\n"
             + (f"  thresholds, gripper open, {r['near_height']:.2f} m above the table or "
                f"higher [N·m]: {fmt(r['thresholds_far'])}\n" if r.get("thresholds_far") else "")
@@ -54,7 +54,7 @@ def _calibrate_text(r: dict[str, Any]) -> str:
                f"higher [N·m]: {fmt(r['thresholds_lifted'])}\n"
                if r.get("thresholds_lifted") else "")
             + (f"  thresholds, gripper closed and lifted, r less the weight alone, where a "
-               f"joint has just stopped dead [N·m]: {fmt(r['thresholds_lifted_weight'])}\n"
+               f"joint has just stopped [N·m]: {fmt(r['thresholds_lifted_weight'])}\n"
                if r.get("thresholds_lifted_weight") else "")
             + f"  most downward grip force seen [N]: open {r['force_floor_free']:.2f}, "
             f"closed {r['force_floor_holding']:.2f}"
@@ -126,7 +126,7 @@ def add_diagnose_commands(sub, emit) -> None:
             p.add_argument("--lifted", choices=LIFTED_CONTACTS, default="weight-if-stopped",
                            help="under a force model, what is taken out while the closed hand "
                                 "carries its object above the table: any force at the grip "
-                                "point, and where a joint has just stopped dead also the "
+                                "point, and where a joint has just stopped also the "
                                 "object's weight alone (weight-if-stopped, the default since "
                                 "the twenty-second session: a learned policy's locked elbow "
                                 "at mid-episode found sooner, the same false alarms), any "

@@ -119,7 +119,7 @@ class Diagnoser:
             self.floors["lifted"] = calibration.force_floor_lifted
             self.early["lifted"] = None if calibration.early_scale_lifted is None else \
                 np.array(calibration.early_scale_lifted)
-        # lifted 'weight-if-stopped': where a joint has just stopped dead, r less the weight
+        # lifted 'weight-if-stopped': where a joint has just stopped, r less the weight
         # alone is judged too, by these thresholds [N·m] (the lock's own check, below).
         self.weight_if_stopped = None if calibration.lifted != "weight-if-stopped" else \
             np.array(calibration.thresholds_lifted_weight)
@@ -310,7 +310,7 @@ class Diagnoser:
         return self.diagnosis
 
     def _stopped_under_weight(self, r: np.ndarray, jz: np.ndarray) -> int | None:
-        """lifted 'weight-if-stopped': the joint that has just stopped dead (RecentStops) where
+        """lifted 'weight-if-stopped': the joint that has just stopped (RecentStops) where
         r less the carried weight alone passes its thresholds and a lock there explains it
         (stall.lock_explains), else None. A lock under the carried object puts its constraint
         torque mostly in the span of a grip force's, which 'force' takes out; the weight alone

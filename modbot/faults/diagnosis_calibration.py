@@ -59,7 +59,7 @@ class Calibration(StrictModel):
     contact: ContactModel = "vertical"
     # What the lifted regime takes out under a force model: every force at the grip point
     # ('force'; files before the key) or the held object's weight alone ('weight'), or every
-    # force, and where a joint has just stopped dead also the weight alone, judged by
+    # force, and where a joint has just stopped also the weight alone, judged by
     # `thresholds_lifted_weight` ('weight-if-stopped').
     lifted: LiftedContact = "force"
     thresholds_lifted_weight: list[float] | None = None  # [N·m], 'weight-if-stopped' only

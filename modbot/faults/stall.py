@@ -65,11 +65,11 @@ def _furthest_past(j: int, over: np.ndarray) -> bool:
 # [rad/s] RecentStops' motion before a stop: half STOP_FROM, since a learned policy may move a
 # joint at 5 mrad/s when it locks (two-sac's locked joint 4, seed 31, found 5 steps late at
 # STOP_FROM); weight-if-stopped still asks the weight alone to pass its thresholds and a lock at
-# that joint to explain it (docs/diagnosis.md §6).
+# that joint to explain it (docs/diagnosis.md §2).
 RECENT_STOP_FROM = 0.5 * STOP_FROM
 
-# [control steps] A joint that stopped dead this many steps ago or fewer, still since and
-# asked to move, has "just stopped" (RecentStops): the goal's 2 steps from a lock's first.
+# [control steps] A joint that stopped this many asked steps ago or fewer, still since and
+# asked to move now, has "just stopped" (RecentStops): the goal's 2 steps from a lock's first.
 STOP_RECENT = 2
 
 
@@ -105,10 +105,11 @@ def lock_explains(j: int, over: np.ndarray, shares: np.ndarray) -> bool:
 
 
 class RecentStops:
-    """Per arm joint, the control steps asked to move since it stopped dead (|q̇| at least
-    RECENT_STOP_FROM one or two steps before, under STILL_VELOCITY now, its reference asking it
-    to move), while it stays still (a step that does not ask holds the count); -1 for a joint
-    that has not."""
+    """Per arm joint, the control steps asked to move since it stopped: still (under
+    STILL_VELOCITY) while its reference asks it to move (over STALL_REFERENCE), having moved at
+    RECENT_STOP_FROM or more one or two steps before (stopped dead) or rested on a resting
+    reference the step before (a start refused). Counted while it stays still, a step that
+    does not ask holding the count; -1 for a joint that has not stopped."""
 
     def __init__(self, n: int):
         self.since = np.full(n, -1)
@@ -122,10 +123,9 @@ class RecentStops:
 
     def push(self, previous_speed: np.ndarray, speed: np.ndarray,
              reference: np.ndarray) -> None:
-        """Count this control step (|q̇| a step before and now [rad/s], the reference). A
-        joint stops dead where it moved at RECENT_STOP_FROM or more one or two steps before: a
-        lock brings it from 0.13 rad/s to 1.2 mrad/s in its first step, still only at the
-        next."""
+        """Count this control step (|q̇| a step before and now [rad/s], the reference
+        [rad/s]). Two steps of motion are looked back at: a lock brings a joint from 0.13
+        rad/s to 1.2 mrad/s in its first step, still only at the next."""
         still = speed < STILL_VELOCITY
         asked = np.abs(reference) > STALL_REFERENCE
         moved = np.maximum(previous_speed, self.older) >= RECENT_STOP_FROM
@@ -141,7 +141,7 @@ class RecentStops:
         self.asked = asked
 
     def recent(self) -> int | None:
-        """The one joint that stopped dead at most STOP_RECENT asked steps ago and is asked to
+        """The one joint that stopped at most STOP_RECENT asked steps ago and is asked to
         move now, if exactly one did (a joint resting on a resting reference is no lock's)."""
         hits = (self.since >= 0) & (self.since <= STOP_RECENT) & self.asked
         return int(np.flatnonzero(hits)[0]) if hits.sum() == 1 else None

@@ -15,7 +15,7 @@ FORCE_MODELS: tuple[str, ...] = ("force", "force-torsion")
 # height (the lifted regime): every force at the grip point ('force'), or the held object's
 # weight alone, a vertical force ('weight': only the object touches the hand up there, and a
 # locked elbow's constraint torque lies mostly in the span of the other two; docs/diagnosis.md
-# §2), or every force and, where an arm joint has just stopped dead, the weight alone too
+# §2), or every force and, where an arm joint has just stopped, the weight alone too
 # ('weight-if-stopped': a lock found as soon as under 'weight', the horizontal forces of a
 # swinging grasp kept out of the alarms as under 'force'). The vertical model takes out the
 # weight alone in any case.

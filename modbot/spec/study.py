@@ -40,7 +40,7 @@ class StudyDiagnosis(StrictModel):
     contact: ContactModel = "vertical"
     # Under a force model, what the lifted regime takes out: 'force' (every grip force; what
     # studies did before the key), 'weight' (the held object's weight alone) or
-    # 'weight-if-stopped' (both, the weight where a joint has just stopped dead; the default of
+    # 'weight-if-stopped' (both, the weight where a joint has just stopped; the default of
     # `modbot diagnose calibrate --lifted`).
     lifted: LiftedContact = "force"
 

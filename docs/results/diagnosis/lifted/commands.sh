@@ -1,5 +1,6 @@
 # The commands that made the files of this folder (docs/diagnosis.md §2 and §3, "The lifted
-# regime judged less the weight"), from the repository root, in the twenty-second session:
+# regime judged less the weight" and "The stop test widened"), from the repository root, in
+# the twenty-second session (stops-widened/: the twenty-third, at the end of this file):
 #   weight/             `--lifted weight` (7d6e3ee), run at ec5e532 from its worktree and venv
 #                       (PYTHONPATH=<worktree> .venv/bin/modbot ...);
 #   weight-if-stopped/  `--lifted weight-if-stopped` (the default since), run with the code
@@ -43,3 +44,20 @@ for L in weight weight-if-stopped; do
   $M diagnose bench --policy scripted --calibration $O/calibration-scripted-learn.json --episodes 50 --out $O/bench-scripted.json > $O/bench-scripted.txt
   $M diagnose bench --policy scripted --calibration $O/calibration-scripted-learn.json --nominal-only --episodes 1000 --seed 30000 --out /tmp/nominal.json > $O/nominal-30000-scripted.txt
 done
+# stops-widened/: the calibrations of weight-if-stopped/ with the widened stop test (twenty-third
+# session, stall.RecentStops: 5 mrad/s of motion, a refused start, the count held through a
+# resting reference), run at e03b6ab from its worktree and venv; the nominal records
+# (--per-episode) were compared with nominal-3000/'s JSON files (seeds 30000+; fresh-40000/'s
+# for 40000+): the same, episode for episode.
+O=$D/lifted/stops-widened
+W=$D/lifted/weight-if-stopped
+for NS in grasp-two-sac:two-sac grasp-centralized-sac:centralized grasp-centralized-sac-force-torsion-200:centralized-force-torsion-200; do
+  N=${NS%%:*}; S=${NS#*:}
+  RUN=$C2; [ $N != grasp-two-sac ] && RUN=$CC
+  $M diagnose bench $RUN --calibration $W/calibration-$N.json --episodes 50 --out $O/bench-$N.json > $O/bench-$N.txt
+  for SEED in 30000 40000; do
+    $M diagnose bench $RUN --calibration $W/calibration-$N.json --nominal-only --episodes 3000 --seed $SEED --per-episode --out /tmp/nominal.json > $O/nominal-$SEED-$S.txt
+  done
+done
+$M diagnose bench --policy scripted --calibration $W/calibration-scripted-learn.json --episodes 50 --out $O/bench-scripted.json > $O/bench-scripted.txt
+$M diagnose bench --policy scripted --calibration $W/calibration-scripted-learn.json --nominal-only --episodes 1000 --seed 30000 --out /tmp/nominal.json > $O/nominal-30000-scripted.txt
