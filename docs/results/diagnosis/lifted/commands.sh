@@ -61,3 +61,13 @@ for NS in grasp-two-sac:two-sac grasp-centralized-sac:centralized grasp-centrali
 done
 $M diagnose bench --policy scripted --calibration $W/calibration-scripted-learn.json --episodes 50 --out $O/bench-scripted.json > $O/bench-scripted.txt
 $M diagnose bench --policy scripted --calibration $W/calibration-scripted-learn.json --nominal-only --episodes 1000 --seed 30000 --out /tmp/nominal.json > $O/nominal-30000-scripted.txt
+# margins/: the centralized policy calibrated under force-torsion on 200 episodes at lower
+# threshold margins (the default 0.5 is stops-widened/'s), run at e03b6ab the same way.
+for MARGIN in 0.25 0.1; do
+  O=$D/lifted/margins/margin-$MARGIN
+  $M diagnose calibrate $CC --episodes 200 --contact force-torsion --margin $MARGIN --out $O/calibration-grasp-centralized-sac-force-torsion-200.json > /dev/null
+  $M diagnose bench $CC --calibration $O/calibration-grasp-centralized-sac-force-torsion-200.json --episodes 50 --out $O/bench-grasp-centralized-sac-force-torsion-200.json > $O/bench-grasp-centralized-sac-force-torsion-200.txt
+  for SEED in 30000 40000; do
+    $M diagnose bench $CC --calibration $O/calibration-grasp-centralized-sac-force-torsion-200.json --nominal-only --episodes 3000 --seed $SEED --per-episode --out /tmp/nominal.json > $O/nominal-$SEED-centralized-force-torsion-200.txt
+  done
+done
