@@ -293,7 +293,16 @@ def centralized():
                            / "grasp-centralized-sac")
 
 
-def test_a_lock_under_the_carried_cube_is_found_at_once_under_the_weight_model(centralized):
+@pytest.fixture(scope="module")
+def centralized_calibrations(centralized):
+    """The shipped centralized policy calibrated on the same 20 episodes under each lifted
+    model."""
+    return {lifted: calibrate(centralized, episodes=20, progress=False, lifted=lifted)
+            for lifted in ("force", "weight", "weight-if-stopped")}
+
+
+def test_a_lock_under_the_carried_cube_is_found_at_once_under_the_weight_model(
+        centralized, centralized_calibrations):
     """The shipped centralized policy carries the cube up by step 50; joint 4 locked there puts
     its constraint torque mostly in the span of a grip force's (joints 2, 4, 6 have parallel
     axes), which `lifted: force` takes out: the lock is found late or not at all in most of 12
@@ -305,9 +314,8 @@ def test_a_lock_under_the_carried_cube_is_found_at_once_under_the_weight_model(c
     cells = [{"name": "nominal", "faults": []},
              {"name": "locked", "faults": [{"type": "locked_joint", "onset_step": 50,
                                             "params": {"joint": "panda_joint4"}}]}]
-    figures, cals = {}, {}
-    for lifted in ("force", "weight", "weight-if-stopped"):
-        cals[lifted] = cal = calibrate(centralized, episodes=20, progress=False, lifted=lifted)
+    figures, cals = {}, centralized_calibrations
+    for lifted, cal in cals.items():
         assert cal.lifted == lifted
         figures[lifted] = bench(centralized, cal, cells, episodes=12, seed=0,
                                 progress=False)["cells"][1]
@@ -324,6 +332,27 @@ def test_a_lock_under_the_carried_cube_is_found_at_once_under_the_weight_model(c
     stopped = figures["weight-if-stopped"]
     assert stopped["detected_within_2_steps_rate"] >= 0.5
     assert stopped["isolation_accuracy"] >= 0.75 and stopped["class_accuracy"] >= 0.75
+
+
+def test_a_lock_the_policy_reverses_through_a_resting_reference_is_found_in_time(
+        centralized, centralized_calibrations):
+    """The shipped centralized policy carries the cube up by step 50 and, in these episodes,
+    reverses joint 2 there: its reference passes under 0.01 rad/s on the way, and a lock at
+    step 50 puts more than 1 N·m on the joint only after the reversal (step 54-56). The stop
+    test holds its count through the resting reference (stall.RecentStops), so the lock is
+    found within 2 control steps of that step, at joint 2; where the rest ended the count
+    (before the twenty-third session) it was found 3-4 steps late in each of the three."""
+    cal = centralized_calibrations["weight-if-stopped"]
+    cells = [{"name": "locked", "faults": [{"type": "locked_joint", "onset_step": 50,
+                                            "params": {"joint": "panda_joint2"}}]}]
+    in_time = 0
+    for seed in (20, 24, 38):  # docs/diagnosis.md §3, "The stop test widened"
+        record = bench(centralized, cal, cells, episodes=1, seed=seed,
+                       progress=False)["cells"][0]["episodes"][0]
+        assert record["diagnosis"]["joint"] == "panda_joint2", record
+        assert record["diagnosis"]["fault_class"] == "locked", record
+        in_time += record["delay_steps"] is not None and record["delay_steps"] <= 2
+    assert in_time >= 2  # 3 of 3 on this machine, 3-5 steps before the old test's
 
 
 def test_a_calibration_file_names_its_lifted_model_and_older_files_load_as_force(two_sac,
