@@ -13,13 +13,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
 from modbot.eval.rollout import run_episode
 from modbot.faults.diagnosis import Diagnoser, load_calibration
-from modbot.faults.residual import project_off
 from modbot.faults.scenario import FaultInjector
-from modbot.faults.stall import lock_explains, single_joint_shares
+from modbot.faults.stall import lock_explains
 from modbot.spec.faults import FaultScenario
 from modbot.train.policy import policy_from_run
 
@@ -50,10 +47,7 @@ def probe(policy, cal, joint: int, onset: int, seed: int, before: int, after: in
                 f"ref {base.last_ref[joint] * 1e3:7.1f} mrad/s "
                 f"stop count {diagnoser.stops.since[joint]:3d}")
         if diagnoser.weight_if_stopped is not None:
-            weighed = project_off(r, jz)[0]
-            over = np.abs(weighed) / diagnoser.weight_if_stopped
-            axes = np.array([project_off(axis, jz)[0] for axis in np.eye(len(r))])
-            shares = single_joint_shares(weighed, axes)
+            over, shares = diagnoser.weight_check(r, jz)
             line += (f"  weight alone: {over[joint]:5.2f} of its threshold (largest "
                      f"{over.max():5.2f} at joint {over.argmax() + 1}), unexplained "
                      f"{shares[joint]:4.2f}, a lock explains it: "

@@ -214,10 +214,7 @@ class Diagnoser:
             # residual is waiting for (its alarm, if one came first, is the detection).
             first = step if self._alarm_step is None else min(self._alarm_step, step)
             self._after_lift, self._watching = False, None
-            self.diagnosis = Diagnosis(first, "locked", self.env.robot.arm_joints[stalled],
-                                       stalled, self._agent_of(stalled), None, 1.0,
-                                       float(r[stalled]), isolated_step=step)
-            return self.diagnosis
+            return self._locked(first, stalled, r, step)
         if self._watching is not None:
             self.watch.push(r, self._contact_free(where))
             if not self.watch.full:
@@ -252,10 +249,7 @@ class Diagnoser:
             locked = self._stopped_under_weight(r, jz)
             if locked is not None:
                 first = step if self._alarm_step is None else self._alarm_step
-                self.diagnosis = Diagnosis(first, "locked", env.robot.arm_joints[locked], locked,
-                                           self._agent_of(locked), None, 1.0, float(r[locked]),
-                                           isolated_step=step)
-                return self.diagnosis
+                return self._locked(first, locked, r, step)
         if not (instant or lasting or load_alarm):
             if self._early_only and step - self._last_alarm >= EARLY_WAIT:
                 # an early warning that stayed away EARLY_WAIT steps: a transient, not a fault
@@ -294,10 +288,7 @@ class Diagnoser:
         stopped = stopped_dead(previous_speed, self._speed, env.last_ref,
                                np.abs(seen) / thresholds)
         if stopped is not None:  # a joint stopped dead where r is largest: locked
-            self.diagnosis = Diagnosis(self._alarm_step, "locked", env.robot.arm_joints[stopped],
-                                       stopped, self._agent_of(stopped), None, 1.0,
-                                       float(r[stopped]), isolated_step=step)
-            return self.diagnosis
+            return self._locked(self._alarm_step, stopped, r, step)
         self.diagnosis = self._isolate(self._alarm_step, r, jz, holding, force - floor,
                                        load_alarm)
         if self.diagnosis.fault_class == "payload" and not holding and hand_empty(env):
@@ -307,6 +298,13 @@ class Diagnoser:
             self.watch.push(r, self._contact_free(where))
             return None
         self.diagnosis.isolated_step = step
+        return self.diagnosis
+
+    def _locked(self, first: int, j: int, r: np.ndarray, step: int) -> Diagnosis:
+        """A lock at joint j, detected at `first` and isolated at `step` (no severity)."""
+        self.diagnosis = Diagnosis(first, "locked", self.env.robot.arm_joints[j], j,
+                                   self._agent_of(j), None, 1.0, float(r[j]),
+                                   isolated_step=step)
         return self.diagnosis
 
     def _stopped_under_weight(self, r: np.ndarray, jz: np.ndarray) -> int | None:
@@ -319,12 +317,18 @@ class Diagnoser:
         joint = self.stops.recent()
         if joint is None:
             return None
-        weighed = project_off(r, jz)[0]
-        over = np.abs(weighed) / self.weight_if_stopped
+        over, shares = self.weight_check(r, jz)
         if not np.any(over > 1.0):
             return None
+        return joint if lock_explains(joint, over, shares) else None
+
+    def weight_check(self, r: np.ndarray, jz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """weight-if-stopped's figures of a residual r [N·m]: per arm joint, |r less the
+        carried weight alone (off J_z)| over its weight threshold, and the share of that a
+        torque at the joint alone leaves unexplained (stall.single_joint_shares)."""
+        weighed = project_off(r, jz)[0]
         axes = np.array([project_off(axis, jz)[0] for axis in np.eye(len(r))])
-        return joint if lock_explains(joint, over, single_joint_shares(weighed, axes)) else None
+        return np.abs(weighed) / self.weight_if_stopped, single_joint_shares(weighed, axes)
 
     def _off_stops(self, r: np.ndarray) -> np.ndarray:
         """r with the joints resting on a range stop taken out (`off_stops`): what the stop

@@ -25,6 +25,7 @@ from modbot.faults.diagnosis import (NEAR_HEIGHT, REFINE_STEPS, Calibration, Dia
                                      EmptyHand, LoadDirection, RegimeWindow,
                                      controller_fingerprint, hand_empty, project_off, regime,
                                      seen_residual, vertical_force)
+from modbot.faults.diagnosis_calibration import THRESHOLD_KEYS
 from modbot.faults.contact import EARLY_FORCE_FLOOR, grip_force
 from modbot.faults.scenario import FaultInjector
 from modbot.faults.stall import StallWatch, off_stops
@@ -81,7 +82,8 @@ def calibrate(policy: Policy, episodes: int = 50, seed: int = 10_000, margin: fl
     recent = RegimeWindow(window, n)
     empty_hand = EmptyHand()
     early = {k: np.zeros(n) for k in ("free", "holding", "lifted")}  # max |seen_j| per N of grip
-    weighed = {k: np.zeros(n) for k in ("holding", "lifted")}  # max |r off J_z| ('weight-if-stopped')
+    # max |r off J_z| per regime ('weight-if-stopped'; the holding one where none lifted)
+    weighed = {k: np.zeros(n) for k in ("holding", "lifted")}
     # (not named `stalls`: that is the switch, read again below)
     stall_watch, longest_stall = StallWatch(env), np.zeros(n, dtype=int)
 
@@ -448,10 +450,8 @@ def with_margin(calibration: Calibration, margin: float) -> Calibration:
         return [round((v - 0.2) / (1 + calibration.margin) * (1 + margin) + 0.2, 4)
                 for v in values]
 
-    keys = [key for key in type(calibration).model_fields
-            if key.startswith(("thresholds_", "persistent_"))]
     return calibration.model_copy(update={
-        "margin": margin, **{key: scale(getattr(calibration, key)) for key in keys
+        "margin": margin, **{key: scale(getattr(calibration, key)) for key in THRESHOLD_KEYS
                              if getattr(calibration, key) is not None}})
 
 

@@ -100,6 +100,12 @@ def save_calibration(calibration: Calibration, path: Path) -> None:
     write_atomic(path, json.dumps(calibration.model_dump(), indent=2) + "\n")
 
 
+# The file's per-joint threshold lists [N·m] (`thresholds_*`, `persistent_*`): checked on
+# load, rescaled together by a margin (diagnosis_bench.with_margin).
+THRESHOLD_KEYS: tuple[str, ...] = tuple(
+    key for key in Calibration.model_fields if key.startswith(("thresholds_", "persistent_")))
+
+
 def load_calibration(path: str | Path, env: ManipulatorEnv,
                      partition: list[list[str]] | None = None) -> Calibration:
     """Read a calibration file and check it belongs to `env` (robot, preset, controller) and,
@@ -123,9 +129,7 @@ def load_calibration(path: str | Path, env: ManipulatorEnv,
         raise UserError(f"{path}: key 'thresholds_lifted_weight' comes with lifted "
                         "'weight-if-stopped' and the lifted regime's thresholds, and only with "
                         f"them (the file's lifted is {cal.lifted!r}).")
-    for key in ("thresholds_free", "thresholds_holding", "persistent_free",
-                "persistent_holding", "thresholds_far", "persistent_far", "thresholds_lifted",
-                "persistent_lifted", "thresholds_lifted_weight"):
+    for key in THRESHOLD_KEYS:
         values = getattr(cal, key)
         if values is None:
             continue
